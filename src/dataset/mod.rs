@@ -1,0 +1,1 @@
+//! Datasets: the on-disk layout, its loader, and canonical-frame normalization.

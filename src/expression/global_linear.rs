@@ -1,0 +1,1 @@
+//! Paper eq. (1): the global linear expression model.

@@ -1,0 +1,1 @@
+//! Paper eqs. (2)-(3): the two-step expression model.

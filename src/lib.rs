@@ -1,0 +1,17 @@
+//! facefuse: facial expression sequence synthesis from one neutral face, after Xiong, Zheng, You
+//! and Liu, "Facial expression sequence synthesis based on shape and texture fusion model".
+//!
+//! Shape comes from an Active Shape Model ([`shape`], [`expression`]); texture from Expression
+//! Ratio Images ([`texture`]); the training sample nearest in shape ties the two together. The
+//! conventions (pixels, colour, landmark files) are those of DESIGN.md and are stated once, in the
+//! module that owns them.
+
+#![warn(missing_docs)]
+
+pub mod dataset;
+pub mod expression;
+pub mod landmarks;
+pub mod model;
+pub mod shape;
+pub mod synth;
+pub mod texture;

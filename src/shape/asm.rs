@@ -1,0 +1,1 @@
+//! The ASM point distribution model.

@@ -1,0 +1,3 @@
+//! Texture: sample selection (paper eq. 5).
+
+pub mod select;

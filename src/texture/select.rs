@@ -1,0 +1,1 @@
+//! Paper eq. (5): shape-based sample selection.
