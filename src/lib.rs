@@ -10,8 +10,10 @@
 
 pub mod dataset;
 pub mod expression;
+pub mod io;
 pub mod landmarks;
 pub mod model;
 pub mod shape;
+pub mod sheet;
 pub mod synth;
 pub mod texture;

@@ -1,1 +1,189 @@
-fn main() {}
+//! The `facefuse` command line tool.
+
+mod cli;
+
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::{Context as _, Result, bail};
+use clap::Parser as _;
+use facefuse::dataset::Dataset;
+use facefuse::expression::Expression;
+use facefuse::{io, landmarks, sheet};
+use indicatif::{ProgressBar, ProgressStyle};
+
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    let cli = cli::Cli::parse();
+    let result = match cli.command {
+        cli::Command::Synth(args) => synth(args),
+        cli::Command::Inspect(args) => inspect(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", message(&e));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// The error and its causes on one line, leaving out a cause that the message above already quotes.
+fn message(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let cause = cause.to_string();
+        if !text.contains(&cause) {
+            text = format!("{text}: {cause}");
+        }
+    }
+    text
+}
+
+fn progress_bar(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    bar.set_message(what.to_string());
+    bar
+}
+
+fn synth(args: cli::SynthArgs) -> Result<()> {
+    if args.subjects == 0 {
+        bail!("--subjects must be at least 1");
+    }
+    if let Some(sheet) = &args.sheet
+        && sheet.exists()
+        && !args.force
+    {
+        bail!("sheet {} exists (pass --force to replace it)", sheet.display());
+    }
+    let staged = io::StagedDir::new(&args.out, args.force)?;
+    let mut dataset = Dataset::synthetic(args.seed, args.subjects, args.size, &args.intensities);
+    if let Some(k) = args.intensity_subjects {
+        for s in dataset.subjects.iter_mut().skip(k) {
+            s.intensities.clear();
+        }
+    }
+    let bar = progress_bar(dataset.num_images() as u64, "rendering");
+    dataset.write(staged.path(), &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let out = staged.commit()?;
+    println!(
+        "wrote {} subjects, {} images to {}",
+        dataset.num_subjects(),
+        dataset.num_images(),
+        out.display()
+    );
+    if let Some(path) = &args.sheet {
+        write_sheet(&dataset, path)?;
+        println!("wrote contact sheet {}", path.display());
+    }
+    Ok(())
+}
+
+/// One row per subject: neutral, then the six expressions at φ = 1.
+fn write_sheet(dataset: &Dataset, path: &Path) -> Result<()> {
+    use rayon::prelude::*;
+    let rows = dataset
+        .subjects
+        .par_iter()
+        .map(|s| {
+            let mut row = vec![s.neutral.load_image()?];
+            for e in Expression::ALL {
+                if let Some(face) = s.expressions.get(&e) {
+                    row.push(face.load_image()?);
+                }
+            }
+            Ok(row)
+        })
+        .collect::<Result<Vec<_>, io::ImageError>>()?;
+    let cell = if rows.len() > 16 { 96 } else { 128 };
+    io::write_png(path, &sheet::grid(&rows, cell, 4))
+        .with_context(|| format!("writing sheet {}", path.display()))
+}
+
+fn inspect(args: cli::InspectArgs) -> Result<()> {
+    let path = &args.path;
+    let summary = match kind_of(path) {
+        Kind::Dataset => {
+            let dataset = Dataset::load(path)?;
+            let counts: serde_json::Map<_, _> = dataset
+                .expression_counts()
+                .into_iter()
+                .map(|(e, n)| (e.name().to_string(), n.into()))
+                .collect();
+            serde_json::json!({
+                "kind": "dataset",
+                "path": path.display().to_string(),
+                "num_subjects": dataset.num_subjects(),
+                "num_images": dataset.num_images(),
+                "num_points": dataset.num_points(),
+                "expressions": counts,
+            })
+        }
+        Kind::Landmarks => {
+            let shape = landmarks::read(path, args.landmarks_origin)?;
+            let (lo, hi) = shape.bounds().unwrap_or_default();
+            let mut s = serde_json::json!({
+                "kind": "landmarks",
+                "path": path.display().to_string(),
+                "num_points": shape.num_points(),
+                "bounds": { "min": [lo.x, lo.y], "max": [hi.x, hi.y] },
+                "centroid": [shape.centroid().x, shape.centroid().y],
+            });
+            if let Ok((l, r)) = landmarks::ibug68::eye_centres(&shape) {
+                s["eye_centres"] = serde_json::json!([[l.x, l.y], [r.x, r.y]]);
+                s["inter_ocular"] = serde_json::json!(l.distance(r));
+            }
+            s
+        }
+    };
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print_text(&summary, "");
+    }
+    Ok(())
+}
+
+enum Kind {
+    Dataset,
+    Landmarks,
+}
+
+/// What a path given to `inspect` holds: a folder or a JSON file tagged `facefuse-dataset` is a
+/// dataset; anything else is read as landmarks (whose reader names the problem if it is not).
+fn kind_of(path: &Path) -> Kind {
+    if path.is_dir() {
+        return Kind::Dataset;
+    }
+    let format = std::fs::read(path)
+        .ok()
+        .filter(|_| path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")))
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
+        .and_then(|v| v.get("format").and_then(|f| f.as_str()).map(str::to_string));
+    match format.as_deref() {
+        Some(facefuse::dataset::manifest::FORMAT) => Kind::Dataset,
+        _ => Kind::Landmarks,
+    }
+}
+
+/// Prints a JSON summary as indented `key: value` lines.
+fn print_text(value: &serde_json::Value, indent: &str) {
+    if let serde_json::Value::Object(map) = value {
+        for (k, v) in map {
+            match v {
+                serde_json::Value::Object(_) => {
+                    println!("{indent}{k}:");
+                    print_text(v, &format!("{indent}  "));
+                }
+                serde_json::Value::String(s) => println!("{indent}{k}: {s}"),
+                other => println!("{indent}{k}: {other}"),
+            }
+        }
+    }
+}

@@ -59,7 +59,9 @@ impl fmt::Display for Expression {
 
 /// An expression name that is not one of the six.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
-#[error("unknown expression '{0}' (expected one of: anger, disgust, fear, happy, sadness, surprise)")]
+#[error(
+    "unknown expression '{0}' (expected one of: anger, disgust, fear, happy, sadness, surprise)"
+)]
 pub struct UnknownExpression(pub String);
 
 impl FromStr for Expression {

@@ -58,7 +58,166 @@ impl Shape {
         if self.num_points() != other.num_points() || self.points.is_empty() {
             return None;
         }
-        let sum: f32 = self.points.iter().zip(&other.points).map(|(a, b)| a.distance_squared(*b)).sum();
+        let sum: f32 =
+            self.points.iter().zip(&other.points).map(|(a, b)| a.distance_squared(*b)).sum();
         Some((sum / self.num_points() as f32).sqrt())
+    }
+}
+
+/// A landmark file that could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum LandmarkError {
+    /// The file could not be opened or read.
+    #[error("cannot read landmarks {path}: {source}")]
+    Read {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The file is larger than any landmark file should be.
+    #[error(
+        "landmarks {path}: the file is {size} bytes, more than the {MAX_FILE_BYTES}-byte limit"
+    )]
+    TooLarge {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Its size.
+        size: u64,
+    },
+    /// A `.pts` file is malformed.
+    #[error("landmarks {path}: {source}")]
+    Pts {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Line and problem.
+        source: pts::PtsSyntaxError,
+    },
+    /// A JSON landmark file is malformed.
+    #[error("landmarks {path}: {problem}")]
+    Json {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The problem.
+        problem: String,
+    },
+    /// The file name has no known landmark extension.
+    #[error("landmarks {path}: unknown landmark format (expected a .pts or .json file)")]
+    UnknownFormat {
+        /// The file.
+        path: std::path::PathBuf,
+    },
+    /// Writing failed.
+    #[error("cannot write landmarks {path}: {source}")]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+/// Largest landmark file read (1 MiB holds 10 000 points several times over).
+pub const MAX_FILE_BYTES: u64 = 1 << 20;
+
+/// Reads a landmark file by extension: `.pts` (with `origin`) or `.json` (always 0-based).
+pub fn read(path: &std::path::Path, origin: pts::Origin) -> Result<Shape, LandmarkError> {
+    use std::io::Read as _;
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("pts" | "json")) {
+        return Err(LandmarkError::UnknownFormat { path: path.to_path_buf() });
+    }
+    let read_err = |source| LandmarkError::Read { path: path.to_path_buf(), source };
+    let file = std::fs::File::open(path).map_err(read_err)?;
+    let size = file.metadata().map_err(read_err)?.len();
+    if file.metadata().map_err(read_err)?.is_dir() {
+        return Err(read_err(std::io::Error::other("it is a folder, not a file")));
+    }
+    if size > MAX_FILE_BYTES {
+        return Err(LandmarkError::TooLarge { path: path.to_path_buf(), size });
+    }
+    let mut bytes = Vec::with_capacity(size as usize);
+    file.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(read_err)?;
+    if ext.as_deref() == Some("json") {
+        json::parse(&bytes)
+            .map_err(|problem| LandmarkError::Json { path: path.to_path_buf(), problem })
+    } else {
+        pts::parse(&bytes, origin)
+            .map_err(|source| LandmarkError::Pts { path: path.to_path_buf(), source })
+    }
+}
+
+/// Writes a landmark file by extension (`.pts` with `origin`, or `.json`), atomically: a
+/// temporary file in the same folder, renamed over the target.
+pub fn write(
+    path: &std::path::Path,
+    shape: &Shape,
+    origin: pts::Origin,
+) -> Result<(), LandmarkError> {
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let text = match ext.as_deref() {
+        Some("pts") => pts::format(shape, origin),
+        Some("json") => json::format(shape),
+        _ => return Err(LandmarkError::UnknownFormat { path: path.to_path_buf() }),
+    };
+    crate::io::write_atomic(path, text.as_bytes())
+        .map_err(|source| LandmarkError::Write { path: path.to_path_buf(), source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn read_names_the_file_and_problem() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("missing.pts");
+        let e = read(&missing, pts::Origin::OneBased).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("cannot read landmarks {}: ", missing.display())), "{e}");
+
+        let bad = dir.path().join("bad.pts");
+        std::fs::write(&bad, "version: 1\nn_points: 68\n{\n1 2\n}\n").unwrap();
+        assert_eq!(
+            read(&bad, pts::Origin::OneBased).unwrap_err().to_string(),
+            format!(
+                "landmarks {}: line 0: n_points is 68 but the file has 1 points",
+                bad.display()
+            )
+        );
+
+        let txt = dir.path().join("face.txt");
+        std::fs::write(&txt, "1 2\n").unwrap();
+        assert!(
+            read(&txt, pts::Origin::OneBased)
+                .unwrap_err()
+                .to_string()
+                .contains("unknown landmark format")
+        );
+
+        let folder = dir.path().join("folder.pts");
+        std::fs::create_dir(&folder).unwrap();
+        assert!(
+            read(&folder, pts::Origin::OneBased)
+                .unwrap_err()
+                .to_string()
+                .contains("it is a folder")
+        );
+
+        let big = dir.path().join("big.json");
+        std::fs::write(&big, vec![b' '; (MAX_FILE_BYTES + 1) as usize]).unwrap();
+        assert!(matches!(read(&big, pts::Origin::OneBased), Err(LandmarkError::TooLarge { .. })));
+    }
+
+    #[test]
+    fn write_then_read_both_formats() {
+        let dir = tempfile::tempdir().unwrap();
+        let shape = Shape::new(vec![glam::Vec2::new(3.5, 4.25), glam::Vec2::new(0.0, 7.0)]);
+        for name in ["a.pts", "a.json"] {
+            let path = dir.path().join(name);
+            write(&path, &shape, pts::Origin::OneBased).unwrap();
+            assert_eq!(read(&path, pts::Origin::OneBased).unwrap(), shape);
+        }
+        let on_disk = std::fs::read_to_string(dir.path().join("a.pts")).unwrap();
+        assert_eq!(on_disk, "version: 1\nn_points: 2\n{\n4.5 5.25\n1 8\n}\n");
     }
 }

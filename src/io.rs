@@ -1,0 +1,279 @@
+//! File output that never leaves a half-written file: write to a temporary file in the target's
+//! folder, then rename it over the target (atomic on one file system).
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Writes `bytes` to `path` atomically. The folder must exist.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::Builder::new().prefix(".facefuse-").suffix(".tmp").tempfile_in(dir)?;
+    tmp.write_all(bytes)?;
+    tmp.as_file().sync_all()?;
+    tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+/// Largest image side accepted (16384 px: beyond any camera; the GPU texture limit is lower).
+pub const MAX_IMAGE_SIDE: u32 = 16_384;
+/// Largest decoded image accepted, in bytes (1 GiB), so that a decompression bomb is refused.
+pub const MAX_IMAGE_BYTES: u64 = 1 << 30;
+
+/// An image that could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("image {path}: {problem}")]
+pub struct ImageError {
+    /// The file.
+    pub path: PathBuf,
+    /// What went wrong.
+    pub problem: String,
+}
+
+fn limits() -> image::Limits {
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(MAX_IMAGE_BYTES);
+    limits
+}
+
+fn reader(
+    path: &Path,
+) -> Result<image::ImageReader<std::io::BufReader<std::fs::File>>, ImageError> {
+    let err = |problem: String| ImageError { path: path.to_path_buf(), problem };
+    if path.is_dir() {
+        return Err(err("it is a folder, not an image file".into()));
+    }
+    let mut reader = image::ImageReader::open(path)
+        .map_err(|e| err(format!("cannot open: {e}")))?
+        .with_guessed_format()
+        .map_err(|e| err(format!("cannot read: {e}")))?;
+    if reader.format().is_none() {
+        return Err(err("not a PNG, JPEG or GIF image".into()));
+    }
+    reader.limits(limits());
+    Ok(reader)
+}
+
+/// Reads an image (PNG, JPEG, GIF) as 8-bit sRGB RGBA, refusing images larger than
+/// [`MAX_IMAGE_SIDE`] or [`MAX_IMAGE_BYTES`] before decoding them.
+pub fn read_image(path: &Path) -> Result<image::RgbaImage, ImageError> {
+    let img = reader(path)?
+        .decode()
+        .map_err(|e| ImageError { path: path.to_path_buf(), problem: e.to_string() })?;
+    Ok(img.into_rgba8())
+}
+
+/// Reads an image's dimensions from its header, with the limits of [`read_image`].
+pub fn image_dimensions(path: &Path) -> Result<(u32, u32), ImageError> {
+    let (w, h) = reader(path)?
+        .into_dimensions()
+        .map_err(|e| ImageError { path: path.to_path_buf(), problem: e.to_string() })?;
+    if w > MAX_IMAGE_SIDE || h > MAX_IMAGE_SIDE {
+        return Err(ImageError {
+            path: path.to_path_buf(),
+            problem: format!("{w}×{h} is larger than the {MAX_IMAGE_SIDE}-pixel limit"),
+        });
+    }
+    Ok((w, h))
+}
+
+/// Checks that every landmark is finite and inside a `width`×`height` image (pixel centres run
+/// from 0 to size − 1, so the image covers [−0.5, size − 0.5]).
+pub fn check_inside(
+    shape: &crate::landmarks::Shape,
+    width: u32,
+    height: u32,
+) -> Result<(), String> {
+    for (i, p) in shape.points.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(format!("point {i} is not finite"));
+        }
+        let inside =
+            p.x >= -0.5 && p.y >= -0.5 && p.x <= width as f32 - 0.5 && p.y <= height as f32 - 0.5;
+        if !inside {
+            return Err(format!(
+                "point {i} ({}, {}) lies outside the {width}×{height} image",
+                p.x, p.y
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Encodes an RGBA image as PNG and writes it atomically.
+pub fn write_png(path: &Path, image: &image::RgbaImage) -> std::io::Result<()> {
+    write_atomic(path, &encode_png(image)?)
+}
+
+/// Encodes an RGBA image as PNG bytes (fast compression, adaptive filters: a good size for
+/// photographs at a fraction of the default level's time).
+pub fn encode_png(image: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
+    use image::ImageEncoder as _;
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut bytes,
+        image::codecs::png::CompressionType::Fast,
+        image::codecs::png::FilterType::Adaptive,
+    )
+    .write_image(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::Rgba8)
+    .map_err(std::io::Error::other)?;
+    Ok(bytes)
+}
+
+/// An output folder built under a temporary name beside its target and moved into place only
+/// when complete, so that a failed run leaves nothing behind and an existing folder is replaced
+/// only by a finished one.
+#[derive(Debug)]
+pub struct StagedDir {
+    tmp: tempfile::TempDir,
+    target: PathBuf,
+}
+
+/// An output folder that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// The target exists and holds files, and replacing was not asked for.
+    #[error("output folder {0} exists and is not empty (pass --force to replace it)")]
+    NotEmpty(PathBuf),
+    /// The target exists and is not a folder.
+    #[error("output {0} exists and is not a folder")]
+    NotAFolder(PathBuf),
+    /// A file system operation failed.
+    #[error("cannot write output {path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+}
+
+impl StagedDir {
+    /// Checks `target` (absent, an empty folder, or any folder with `force`) and creates the
+    /// staging folder beside it.
+    pub fn new(target: &Path, force: bool) -> Result<StagedDir, OutputError> {
+        let io = |source| OutputError::Io { path: target.to_path_buf(), source };
+        if target.exists() {
+            if !target.is_dir() {
+                return Err(OutputError::NotAFolder(target.to_path_buf()));
+            }
+            let non_empty = std::fs::read_dir(target).map_err(io)?.next().is_some();
+            if non_empty && !force {
+                return Err(OutputError::NotEmpty(target.to_path_buf()));
+            }
+        }
+        let parent = match target.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        std::fs::create_dir_all(&parent).map_err(io)?;
+        let tmp = tempfile::Builder::new()
+            .prefix(".facefuse-staging-")
+            .tempdir_in(&parent)
+            .map_err(io)?;
+        Ok(StagedDir { tmp, target: target.to_path_buf() })
+    }
+
+    /// The folder to write into.
+    pub fn path(&self) -> &Path {
+        self.tmp.path()
+    }
+
+    /// Moves the finished folder onto the target, replacing what was there.
+    pub fn commit(self) -> Result<PathBuf, OutputError> {
+        let io = |source| OutputError::Io { path: self.target.clone(), source };
+        let staged = self.tmp.keep();
+        let result = (|| {
+            if self.target.exists() {
+                let parent = staged.parent().unwrap_or(Path::new("."));
+                let old =
+                    tempfile::Builder::new().prefix(".facefuse-old-").tempdir_in(parent)?.keep();
+                std::fs::rename(&self.target, old.join("previous"))?;
+                std::fs::rename(&staged, &self.target)?;
+                std::fs::remove_dir_all(&old)?;
+            } else {
+                std::fs::rename(&staged, &self.target)?;
+            }
+            Ok(())
+        })();
+        if result.is_err() {
+            let _ = std::fs::remove_dir_all(&staged);
+        }
+        result.map_err(io)?;
+        Ok(self.target)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn staged_dir_refuses_non_empty_and_replaces_with_force() {
+        let root = tempfile::tempdir().unwrap();
+        let target = root.path().join("out");
+        std::fs::create_dir(&target).unwrap();
+        std::fs::write(target.join("keep.txt"), "mine").unwrap();
+        let e = StagedDir::new(&target, false).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "output folder {} exists and is not empty (pass --force to replace it)",
+                target.display()
+            )
+        );
+
+        // A staged folder that is dropped leaves nothing behind.
+        let staged = StagedDir::new(&target, true).unwrap();
+        std::fs::write(staged.path().join("new.txt"), "new").unwrap();
+        drop(staged);
+        let names: Vec<_> =
+            std::fs::read_dir(root.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names, vec![std::ffi::OsString::from("out")]);
+        assert_eq!(std::fs::read_to_string(target.join("keep.txt")).unwrap(), "mine");
+
+        let staged = StagedDir::new(&target, true).unwrap();
+        std::fs::write(staged.path().join("new.txt"), "new").unwrap();
+        staged.commit().unwrap();
+        assert!(!target.join("keep.txt").exists());
+        assert_eq!(std::fs::read_to_string(target.join("new.txt")).unwrap(), "new");
+        assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 1);
+
+        std::fs::write(root.path().join("file"), "x").unwrap();
+        assert!(matches!(
+            StagedDir::new(&root.path().join("file"), true),
+            Err(OutputError::NotAFolder(_))
+        ));
+    }
+
+    #[test]
+    fn images_over_the_limit_and_non_images_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let text = dir.path().join("notes.png");
+        std::fs::write(&text, "hello").unwrap();
+        assert_eq!(
+            read_image(&text).unwrap_err().problem,
+            "Format error decoding Png: Invalid PNG signature."
+        );
+        // A valid PNG header that claims 20000×20000 pixels: refused from the header alone.
+        let big = dir.path().join("bomb.png");
+        let mut png = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut png, 20_000, 20_000);
+            enc.set_color(png::ColorType::Grayscale);
+            let mut w = enc.write_header().unwrap();
+            let _ = w.write_image_data(&[]);
+        }
+        std::fs::write(&big, &png).unwrap();
+        assert!(read_image(&big).unwrap_err().problem.contains("limit"), "{:?}", read_image(&big));
+        let small = dir.path().join("ok.png");
+        write_png(&small, &image::RgbaImage::from_pixel(3, 2, image::Rgba([1, 2, 3, 255])))
+            .unwrap();
+        assert_eq!(image_dimensions(&small).unwrap(), (3, 2));
+        assert_eq!(read_image(&small).unwrap().get_pixel(2, 1).0, [1, 2, 3, 255]);
+    }
+}
