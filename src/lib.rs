@@ -12,6 +12,7 @@ pub mod dataset;
 pub mod expression;
 pub mod io;
 pub mod landmarks;
+pub mod mesh;
 pub mod model;
 pub mod shape;
 pub mod sheet;

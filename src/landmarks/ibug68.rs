@@ -55,7 +55,7 @@ pub fn feature_contours() -> [Contour; 7] {
 }
 
 /// Error for features that need the 68-point scheme.
-#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+#[derive(Debug, Clone, thiserror::Error, PartialEq, Eq)]
 #[error("{feature} needs the iBUG 68-point scheme, but the shape has {got} points")]
 pub struct NotIbug68 {
     /// What needed the scheme.

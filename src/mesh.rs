@@ -1,0 +1,420 @@
+//! The face mesh (DESIGN.md "Mesh"): a constrained Delaunay triangulation (spade) of the target's
+//! landmarks, forehead anchors, a ring of fixed anchors around the face, and 8 border anchors (the
+//! image corners and edge midpoints), with the feature contours (jaw, brows, eyes, lips) and the
+//! ring as constraint edges, so that no triangle crosses a lip and no triangle reaches from the
+//! face past the ring.
+//!
+//! One triangle list serves every shape of a plan. Vertex order: the `N` landmarks, then
+//! [`NUM_FOREHEAD`] forehead anchors, then the ring, then [`NUM_BORDER`] border anchors. The
+//! anchors of a shape are placed by [`FaceMesh::vertices_for`] from that face's own eye frame and
+//! image borders, so the sample images A and A' get anchors that follow their faces.
+//!
+//! The ring and the forehead anchors do not move with the expression, and the border anchors sit on
+//! the image edges, so outside the ring every output pixel is the input pixel.
+
+use glam::Vec2;
+use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation as _};
+
+use crate::landmarks::{Shape, ibug68};
+
+/// Number of forehead anchors (above points 17, 19, 21, 22, 24, 26).
+pub const NUM_FOREHEAD: usize = 6;
+/// Brow points the forehead anchors stand above.
+const FOREHEAD_ABOVE: [usize; NUM_FOREHEAD] = [17, 19, 21, 22, 24, 26];
+/// How far the forehead reaches above the brows, as a fraction of the brow-to-chin height
+/// (DESIGN.md: "up to about 0.6 of the face's height above the brows").
+pub const FOREHEAD_HEIGHT: f32 = 0.6;
+/// Number of ring anchors before any are dropped at the image border (every 15°).
+pub const RING_SIZE: usize = 24;
+/// Ring margin as a fraction of the face's size (DESIGN.md: "about a fifth of its size").
+pub const RING_MARGIN: f32 = 0.2;
+/// Number of border anchors.
+pub const NUM_BORDER: usize = 8;
+/// Inner-lip points closer than this (pixels) are pulled apart to it before meshing: a closed
+/// mouth is often annotated with coincident upper and lower inner-lip points, which a
+/// triangulation cannot keep apart, yet the mouth must be able to open.
+pub const MIN_INNER_LIP_GAP: f32 = 0.5;
+/// Smallest signed triangle area (pixels²) that counts as not degenerate.
+pub const MIN_AREA: f32 = 1e-4;
+/// Ring anchors closer than this (pixels) to the image edge are dropped: the border anchors
+/// already hold the edge there.
+const RING_EDGE_CLEARANCE: f32 = 2.0;
+
+/// A mesh problem.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MeshError {
+    /// The mesh needs the named regions of the 68-point scheme.
+    #[error(transparent)]
+    NotIbug68(#[from] ibug68::NotIbug68),
+    /// Two landmarks coincide (spade would merge them).
+    #[error("landmarks {first} and {second} coincide at ({x}, {y}); the mesh needs distinct points")]
+    Duplicate {
+        /// The earlier index.
+        first: usize,
+        /// The later index.
+        second: usize,
+        /// Position x.
+        x: f32,
+        /// Position y.
+        y: f32,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("vertex {index} of the {shape} is not finite")]
+    NonFinite {
+        /// Which shape.
+        shape: String,
+        /// The vertex.
+        index: usize,
+    },
+    /// A feature contour crosses another (for example the inner lips cross the outer lips).
+    #[error("the {contour} contour crosses another feature contour between points {from} and {to}")]
+    CrossingContour {
+        /// Contour name.
+        contour: &'static str,
+        /// First point.
+        from: usize,
+        /// Second point.
+        to: usize,
+    },
+    /// A triangle is degenerate or folded over in one of the shapes it is used with.
+    #[error("triangle {triangle} (vertices {a}, {b}, {c}) {what} in the {shape}")]
+    Fold {
+        /// Which shape.
+        shape: String,
+        /// Triangle index.
+        triangle: usize,
+        /// Its vertices.
+        a: u32,
+        /// Its vertices.
+        b: u32,
+        /// Its vertices.
+        c: u32,
+        /// "folds over" or "is degenerate".
+        what: &'static str,
+    },
+    /// The vertex count of a shape does not match the mesh.
+    #[error("the {shape} has {got} vertices, the mesh has {expected}")]
+    VertexCount {
+        /// Which shape.
+        shape: String,
+        /// Its count.
+        got: usize,
+        /// The mesh's count.
+        expected: usize,
+    },
+}
+
+/// The triangulated face, built once per target and shared by every shape of a plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaceMesh {
+    /// Number of landmarks (68).
+    pub num_landmarks: usize,
+    /// Vertex positions on the target's neutral face (its image pixels): landmarks (inner lips
+    /// separated where needed), forehead, ring, border.
+    pub vertices: Vec<Vec2>,
+    /// Face-mask weight per vertex: 1 on landmarks and forehead, 0 on ring and border.
+    pub mask: Vec<f32>,
+    /// Triangles as vertex indices, each with positive signed area (x right, y down) on
+    /// [`FaceMesh::vertices`].
+    pub triangles: Vec<[u32; 3]>,
+    /// Forehead and ring anchors in the target's eye frame (see [`EyeFrame`]), in vertex order.
+    anchors: Vec<Vec2>,
+}
+
+/// A face's eye frame: origin at the midpoint of the eye centres, x along the eye line, unit
+/// length the inter-ocular distance, y pointing down the face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EyeFrame {
+    origin: Vec2,
+    x_axis: Vec2,
+    scale: f32,
+}
+
+impl EyeFrame {
+    /// The frame of a 68-point face.
+    pub fn of(shape: &Shape) -> Result<EyeFrame, MeshError> {
+        let (l, r) = ibug68::eye_centres(shape)?;
+        let d = r - l;
+        let scale = d.length();
+        if !(scale.is_finite() && scale > 1e-3) {
+            return Err(MeshError::Duplicate { first: 36, second: 42, x: l.x, y: l.y });
+        }
+        Ok(EyeFrame { origin: (l + r) * 0.5, x_axis: d / scale, scale })
+    }
+
+    fn y_axis(&self) -> Vec2 {
+        Vec2::new(-self.x_axis.y, self.x_axis.x)
+    }
+
+    /// Frame coordinates of an image point.
+    pub fn frame_from_image(&self, p: Vec2) -> Vec2 {
+        let q = p - self.origin;
+        Vec2::new(q.dot(self.x_axis), q.dot(self.y_axis())) / self.scale
+    }
+
+    /// Image point of frame coordinates.
+    pub fn image_from_frame(&self, q: Vec2) -> Vec2 {
+        self.origin + (self.x_axis * q.x + self.y_axis() * q.y) * self.scale
+    }
+
+    /// The inter-ocular distance in pixels.
+    pub fn scale(&self) -> f32 {
+        self.scale
+    }
+}
+
+/// Pulls coincident inner-lip pairs (61–67, 62–66, 63–65) apart to [`MIN_INNER_LIP_GAP`] along
+/// the face's vertical; returns whether anything moved.
+pub fn separate_inner_lips(points: &mut [Vec2], down: Vec2) -> bool {
+    let mut moved = false;
+    for (upper, lower) in [(61, 67), (62, 66), (63, 65)] {
+        if points.len() <= upper.max(lower) {
+            continue;
+        }
+        let gap = (points[lower] - points[upper]).dot(down);
+        if gap < MIN_INNER_LIP_GAP {
+            let mid = (points[upper] + points[lower]) * 0.5;
+            let along = points[upper] - points[upper].dot(down) * down;
+            let along_l = points[lower] - points[lower].dot(down) * down;
+            let m = mid.dot(down);
+            points[upper] = along + down * (m - MIN_INNER_LIP_GAP * 0.5);
+            points[lower] = along_l + down * (m + MIN_INNER_LIP_GAP * 0.5);
+            moved = true;
+        }
+    }
+    moved
+}
+
+/// The 8 border anchors of a `width`×`height` image, on its edges (pixel-centre convention: the
+/// image covers [−0.5, size − 0.5]).
+pub fn border_anchors(width: u32, height: u32) -> [Vec2; NUM_BORDER] {
+    let (x0, y0, x1, y1) = (-0.5, -0.5, width as f32 - 0.5, height as f32 - 0.5);
+    let (xm, ym) = ((x0 + x1) * 0.5, (y0 + y1) * 0.5);
+    [
+        Vec2::new(x0, y0),
+        Vec2::new(xm, y0),
+        Vec2::new(x1, y0),
+        Vec2::new(x1, ym),
+        Vec2::new(x1, y1),
+        Vec2::new(xm, y1),
+        Vec2::new(x0, y1),
+        Vec2::new(x0, ym),
+    ]
+}
+
+/// The landmarks of a face with inner lips separated, and its eye frame.
+fn prepared(landmarks: &Shape) -> Result<(Vec<Vec2>, EyeFrame), MeshError> {
+    ibug68::require(landmarks, "the face mesh")?;
+    if let Some(i) = landmarks.first_non_finite() {
+        return Err(MeshError::NonFinite { shape: "landmarks".into(), index: i });
+    }
+    let frame = EyeFrame::of(landmarks)?;
+    let mut points = landmarks.points.clone();
+    if separate_inner_lips(&mut points, frame.y_axis()) {
+        log::info!("inner-lip points closer than {MIN_INNER_LIP_GAP} px were pulled apart for the mesh");
+    }
+    Ok((points, frame))
+}
+
+/// Forehead anchors and the full ring, in eye-frame coordinates, for a face.
+fn anchor_template(points: &[Vec2], frame: &EyeFrame) -> Vec<Vec2> {
+    let local: Vec<Vec2> = points.iter().map(|&p| frame.frame_from_image(p)).collect();
+    let brow_y = ibug68::LEFT_BROW.chain(ibug68::RIGHT_BROW).map(|i| local[i].y).sum::<f32>() / 10.0;
+    let height = (local[8].y - brow_y).max(0.5);
+    let forehead: Vec<Vec2> =
+        FOREHEAD_ABOVE.iter().map(|&i| Vec2::new(local[i].x, local[i].y - FOREHEAD_HEIGHT * height)).collect();
+    let all = || local.iter().chain(&forehead);
+    let (lo, hi) = all().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let centre = (lo + hi) * 0.5;
+    let face_size = {
+        let (llo, lhi) = local.iter().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(a, b), &p| (a.min(p), b.max(p)));
+        (lhi - llo).max_element()
+    };
+    let margin = RING_MARGIN * face_size;
+    let mut anchors = forehead.clone();
+    for k in 0..RING_SIZE {
+        let theta = std::f32::consts::TAU * k as f32 / RING_SIZE as f32;
+        let u = Vec2::new(theta.cos(), theta.sin());
+        let reach = all().map(|&p| (p - centre).dot(u)).fold(f32::MIN, f32::max);
+        anchors.push(centre + u * (reach + margin));
+    }
+    anchors
+}
+
+impl FaceMesh {
+    /// Builds the mesh of a target face: its 68 landmarks in a `width`×`height` image.
+    pub fn build(landmarks: &Shape, width: u32, height: u32) -> Result<FaceMesh, MeshError> {
+        let (points, frame) = prepared(landmarks)?;
+        let n = points.len();
+        let template = anchor_template(&points, &frame);
+        let inside = |p: Vec2| {
+            p.x >= -0.5 + RING_EDGE_CLEARANCE
+                && p.y >= -0.5 + RING_EDGE_CLEARANCE
+                && p.x <= width as f32 - 0.5 - RING_EDGE_CLEARANCE
+                && p.y <= height as f32 - 0.5 - RING_EDGE_CLEARANCE
+        };
+        // Forehead anchors are kept (clamped into the image); ring anchors off the image are
+        // dropped, the border taking their place.
+        let mut anchors = Vec::with_capacity(template.len());
+        let mut positions = points.clone();
+        for (k, &q) in template.iter().enumerate() {
+            let p = frame.image_from_frame(q);
+            if k < NUM_FOREHEAD {
+                anchors.push(q);
+                positions.push(clamp_inside(p, width, height));
+            } else if inside(p) {
+                anchors.push(q);
+                positions.push(p);
+            }
+        }
+        let num_ring = anchors.len() - NUM_FOREHEAD;
+        positions.extend(border_anchors(width, height));
+        let mut mask = vec![1.0; n + NUM_FOREHEAD];
+        mask.resize(positions.len(), 0.0);
+
+        let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
+        let mut handles = Vec::with_capacity(positions.len());
+        for (i, p) in positions.iter().enumerate() {
+            let h = cdt
+                .insert(Point2::new(p.x as f64, p.y as f64))
+                .map_err(|_| MeshError::NonFinite { shape: "target".into(), index: i })?;
+            if h.index() != i {
+                return Err(MeshError::Duplicate { first: h.index(), second: i, x: p.x, y: p.y });
+            }
+            handles.push(h);
+        }
+        let mut constrain = |contour: &'static str, from: usize, to: usize| {
+            let (a, b) = (handles[from], handles[to]);
+            if cdt.can_add_constraint(a, b) {
+                cdt.add_constraint(a, b);
+                Ok(())
+            } else {
+                Err(MeshError::CrossingContour { contour, from, to })
+            }
+        };
+        for contour in ibug68::feature_contours() {
+            let idx: Vec<usize> = contour.range.clone().collect();
+            for w in idx.windows(2) {
+                constrain(contour.name, w[0], w[1])?;
+            }
+            if contour.closed {
+                constrain(contour.name, idx[idx.len() - 1], idx[0])?;
+            }
+        }
+        let ring_start = n + NUM_FOREHEAD;
+        if num_ring >= 3 {
+            for k in 0..num_ring {
+                constrain("ring", ring_start + k, ring_start + (k + 1) % num_ring)?;
+            }
+        }
+        let triangles = cdt
+            .inner_faces()
+            .map(|f| {
+                let [a, b, c] = f.vertices().map(|v| v.fix().index() as u32);
+                if signed_area(&positions, [a, b, c]) < 0.0 { [a, c, b] } else { [a, b, c] }
+            })
+            .collect();
+        let mesh = FaceMesh { num_landmarks: n, vertices: positions, mask, triangles, anchors };
+        mesh.check(&mesh.vertices, "target face")?;
+        Ok(mesh)
+    }
+
+    /// Number of vertices.
+    pub fn num_vertices(&self) -> usize {
+        self.vertices.len()
+    }
+
+    /// Vertex positions for another face of this mesh: its landmarks (inner lips separated as
+    /// for the target), anchors placed from its own eye frame, and the borders of its own
+    /// `width`×`height` image.
+    pub fn vertices_for(&self, landmarks: &Shape, width: u32, height: u32) -> Result<Vec<Vec2>, MeshError> {
+        let (mut points, frame) = prepared(landmarks)?;
+        if points.len() != self.num_landmarks {
+            return Err(MeshError::VertexCount { shape: "face".into(), got: points.len(), expected: self.num_landmarks });
+        }
+        points.extend(self.anchors.iter().map(|&q| clamp_inside(frame.image_from_frame(q), width, height)));
+        points.extend(border_anchors(width, height));
+        Ok(points)
+    }
+
+    /// Target positions with the landmarks replaced by `landmarks` and every anchor kept where it
+    /// is on the target: the shape S(φ) of DESIGN.md, whose ring does not move.
+    pub fn with_landmarks(&self, landmarks: &[Vec2]) -> Vec<Vec2> {
+        let mut v = self.vertices.clone();
+        let n = self.num_landmarks.min(landmarks.len());
+        v[..n].copy_from_slice(&landmarks[..n]);
+        v
+    }
+
+    /// Checks that no triangle is degenerate or folded over in `positions`.
+    pub fn check(&self, positions: &[Vec2], shape: &str) -> Result<(), MeshError> {
+        if positions.len() != self.vertices.len() {
+            return Err(MeshError::VertexCount {
+                shape: shape.into(),
+                got: positions.len(),
+                expected: self.vertices.len(),
+            });
+        }
+        if let Some(index) = positions.iter().position(|p| !p.is_finite()) {
+            return Err(MeshError::NonFinite { shape: shape.into(), index });
+        }
+        for (t, &tri) in self.triangles.iter().enumerate() {
+            let area = signed_area(positions, tri);
+            if area < MIN_AREA {
+                let what = if area < 0.0 { "folds over" } else { "is degenerate" };
+                return Err(MeshError::Fold { shape: shape.into(), triangle: t, a: tri[0], b: tri[1], c: tri[2], what });
+            }
+        }
+        Ok(())
+    }
+
+    /// The largest t in [0, 1] such that the lerp `p0 + t·(p1 − p0)` keeps every triangle
+    /// unfolded (area ≥ [`MIN_AREA`]). Signed area is quadratic in t, so this is exact up to the
+    /// root finding. 1 when the whole segment is fold-free.
+    pub fn fold_free_extent(&self, p0: &[Vec2], p1: &[Vec2]) -> f32 {
+        let mut extent = 1.0f32;
+        for &tri in &self.triangles {
+            let [a, b, c] = tri.map(|i| i as usize);
+            let (e1, e2) = (p0[b] - p0[a], p0[c] - p0[a]);
+            let (d1, d2) = ((p1[b] - p1[a]) - e1, (p1[c] - p1[a]) - e2);
+            // area(t) = alpha + beta t + gamma t², times 2.
+            let alpha = e1.perp_dot(e2) as f64;
+            let beta = (e1.perp_dot(d2) + d1.perp_dot(e2)) as f64;
+            let gamma = d1.perp_dot(d2) as f64;
+            let floor = 2.0 * MIN_AREA as f64;
+            // Smallest t in (0, 1] where the doubled area reaches the floor.
+            let (qa, qb, qc) = (gamma, beta, alpha - floor);
+            let mut roots = Vec::with_capacity(2);
+            if qa.abs() < 1e-12 {
+                if qb.abs() > 1e-12 {
+                    roots.push(-qc / qb);
+                }
+            } else {
+                let disc = qb * qb - 4.0 * qa * qc;
+                if disc >= 0.0 {
+                    let s = disc.sqrt();
+                    roots.push((-qb - s) / (2.0 * qa));
+                    roots.push((-qb + s) / (2.0 * qa));
+                }
+            }
+            for t in roots {
+                if t > 0.0 && t < extent as f64 {
+                    extent = t as f32;
+                }
+            }
+        }
+        extent
+    }
+}
+
+fn clamp_inside(p: Vec2, width: u32, height: u32) -> Vec2 {
+    let c = RING_EDGE_CLEARANCE;
+    Vec2::new(p.x.clamp(-0.5 + c, width as f32 - 0.5 - c), p.y.clamp(-0.5 + c, height as f32 - 0.5 - c))
+}
+
+/// Signed area of a triangle (positive when a→b→c turns clockwise on screen, i.e.
+/// counter-clockwise in x-right, y-down coordinates read as a right-handed plane).
+pub fn signed_area(positions: &[Vec2], [a, b, c]: [u32; 3]) -> f32 {
+    let (a, b, c) = (positions[a as usize], positions[b as usize], positions[c as usize]);
+    0.5 * (b - a).perp_dot(c - a)
+}
