@@ -14,6 +14,7 @@ pub mod io;
 pub mod landmarks;
 pub mod mesh;
 pub mod model;
+pub mod plan;
 pub mod shape;
 pub mod sheet;
 pub mod synth;
