@@ -117,8 +117,9 @@ pub struct FaceMesh {
     /// Triangles as vertex indices, each with positive signed area (x right, y down) on
     /// [`FaceMesh::vertices`].
     pub triangles: Vec<[u32; 3]>,
-    /// Forehead and ring anchors in the target's eye frame (see [`EyeFrame`]), in vertex order.
-    anchors: Vec<Vec2>,
+    /// Forehead and ring anchors in the target's eye frame (see [`EyeFrame`]), in vertex order;
+    /// [`FaceMesh::vertices_for`] places them on other faces.
+    pub anchors: Vec<Vec2>,
 }
 
 /// A face's eye frame: origin at the midpoint of the eye centres, x along the eye line, unit
