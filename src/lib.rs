@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod dataset;
+pub mod export;
 pub mod expression;
 pub mod io;
 pub mod landmarks;

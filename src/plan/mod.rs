@@ -86,3 +86,7 @@ impl SynthesisPlan {
         self.pos0.iter().zip(&self.pos1).map(|(&a, &b)| a + (b - a) * phi).collect()
     }
 }
+
+mod build;
+
+pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build, build_with_sample};

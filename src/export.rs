@@ -1,0 +1,110 @@
+//! Sequences on disk (DESIGN.md "Sequences and export"): frames as PNG named by φ, a contact
+//! sheet (one row of frames, as the paper's figure 5), and an animated GIF.
+
+use std::path::{Path, PathBuf};
+
+use image::RgbaImage;
+
+/// φ_i = i / (n − 1), i = 0 … n − 1 (the paper's figure 5: n = 6). One frame is φ = 1.
+pub fn phis(num_frames: usize) -> Vec<f32> {
+    match num_frames {
+        0 => Vec::new(),
+        1 => vec![1.0],
+        n => (0..n).map(|i| i as f32 / (n - 1) as f32).collect(),
+    }
+}
+
+/// File name of a frame: `STEM_phi0.200.png`, so that φ can be read from the name.
+pub fn frame_name(stem: &str, phi: f32) -> String {
+    format!("{stem}_phi{phi:.3}.png")
+}
+
+/// File name of a sequence's contact sheet.
+pub fn sheet_name(stem: &str) -> String {
+    format!("{stem}_sheet.png")
+}
+
+/// File name of a sequence's GIF.
+pub fn gif_name(stem: &str) -> String {
+    format!("{stem}.gif")
+}
+
+/// Gap between the frames of a sheet, pixels.
+const SHEET_GAP: u32 = 4;
+/// GIF frame time: 6 frames then back again in about 2 s.
+const GIF_FRAME_MS: u32 = 160;
+
+/// A row of frames at full size: the figure-5 strip.
+pub fn sheet(frames: &[RgbaImage]) -> RgbaImage {
+    let cell = frames.iter().map(|f| f.width().max(f.height())).max().unwrap_or(1);
+    crate::sheet::grid(&[frames.to_vec()], cell, SHEET_GAP)
+}
+
+/// An animated GIF that plays the frames forward and back (ping-pong), looping forever.
+pub fn gif(frames: &[RgbaImage]) -> std::io::Result<Vec<u8>> {
+    use image::codecs::gif::{GifEncoder, Repeat};
+    let mut bytes = Vec::new();
+    {
+        // Speed 10 of 1–30: NeuQuant quality that is indistinguishable on faces at a third of
+        // the time of the best setting.
+        let mut enc = GifEncoder::new_with_speed(&mut bytes, 10);
+        enc.set_repeat(Repeat::Infinite).map_err(std::io::Error::other)?;
+        let back = frames.iter().rev().skip(1).take(frames.len().saturating_sub(2));
+        for f in frames.iter().chain(back) {
+            let delay = image::Delay::from_numer_denom_ms(GIF_FRAME_MS, 1);
+            enc.encode_frame(image::Frame::from_parts(f.clone(), 0, 0, delay)).map_err(std::io::Error::other)?;
+        }
+    }
+    Ok(bytes)
+}
+
+/// What to write for a sequence besides its frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SequenceOutputs {
+    /// Write the sheet.
+    pub sheet: bool,
+    /// Write the GIF.
+    pub gif: bool,
+}
+
+/// Writes the sheet and GIF of a finished sequence into `dir` (frames are written as they come,
+/// by the caller). Returns the paths written.
+pub fn write_extras(dir: &Path, stem: &str, frames: &[RgbaImage], outputs: SequenceOutputs) -> std::io::Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    if outputs.sheet && frames.len() > 1 {
+        let path = dir.join(sheet_name(stem));
+        crate::io::write_png(&path, &sheet(frames))?;
+        written.push(path);
+    }
+    if outputs.gif && frames.len() > 1 {
+        let path = dir.join(gif_name(stem));
+        crate::io::write_atomic(&path, &gif(frames)?)?;
+        written.push(path);
+    }
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phis_and_names() {
+        assert_eq!(phis(6), vec![0.0, 0.2, 0.4, 0.6, 0.8, 1.0]);
+        assert_eq!(phis(1), vec![1.0]);
+        assert_eq!(frame_name("s080_happy_fusion", 0.2), "s080_happy_fusion_phi0.200.png");
+    }
+
+    #[test]
+    fn gif_ping_pongs_and_sheet_is_a_row() {
+        let frames: Vec<RgbaImage> =
+            (0..4).map(|i| RgbaImage::from_pixel(10, 6, image::Rgba([i * 60, 0, 0, 255]))).collect();
+        let bytes = gif(&frames).unwrap();
+        use image::AnimationDecoder as _;
+        let decoded = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(bytes)).unwrap().into_frames().collect_frames().unwrap();
+        assert_eq!(decoded.len(), 6); // 0 1 2 3 2 1
+        assert_eq!(decoded[4].buffer().dimensions(), (10, 6));
+        let s = sheet(&frames);
+        assert_eq!(s.dimensions(), (4 * 10 + 5 * SHEET_GAP, 10 + 2 * SHEET_GAP));
+    }
+}

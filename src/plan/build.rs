@@ -1,0 +1,333 @@
+//! Building a [`SynthesisPlan`] for each method: where S(0) and S(1) come from and which sample
+//! provides the ratio image.
+
+use std::fmt;
+
+use glam::Vec2;
+use image::RgbaImage;
+
+use super::{SynthesisPlan, TextureOptions};
+use crate::dataset::Dataset;
+use crate::expression::Expression;
+use crate::landmarks::{Shape, ibug68};
+use crate::mesh::{FaceMesh, MeshError};
+use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, ShapePair};
+use crate::shape::procrustes::align_similarity;
+use crate::texture::prefilter::gaussian_blur;
+use crate::texture::select::SelectTarget;
+
+/// A synthesis method: a name users can pass.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The paper: two-step shape (eqs. 2–3), ratio image of the shape-nearest sample (eq. 5).
+    Fusion,
+    /// Liu et al. 2001: one fixed sample for every target; geometry by transferring the sample's
+    /// landmark displacement A → A' into the target's frame; ratio image of that sample.
+    Eri,
+    /// The global linear shape (eq. 1) with the fusion texture: isolates the shape model.
+    Linear,
+    /// The two-step shape with no ratio (R = 1): isolates the texture.
+    Warp,
+}
+
+impl Method {
+    /// All methods, in the order of the docs.
+    pub const ALL: [Method; 4] = [Method::Fusion, Method::Eri, Method::Linear, Method::Warp];
+
+    /// The name used on the command line and in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Fusion => "fusion",
+            Method::Eri => "eri",
+            Method::Linear => "linear",
+            Method::Warp => "warp",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// How to build a plan.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlanOptions {
+    /// The method.
+    pub method: Method,
+    /// The expression.
+    pub expression: Expression,
+    /// Prefilter σ in target pixels (scaled by the sample-to-target face size for A and A').
+    pub sigma: f32,
+    /// Ratio constants.
+    pub texture: TextureOptions,
+    /// Whether the target keeps its own shape detail.
+    pub residual: ResidualRule,
+    /// The fixed sample of `eri` (a training subject id); `None`: the default, the training
+    /// subject nearest the mean shape (the most average face), the same for every target.
+    pub eri_sample: Option<String>,
+}
+
+impl PlanOptions {
+    /// Defaults for a method and expression.
+    pub fn new(method: Method, expression: Expression) -> PlanOptions {
+        PlanOptions {
+            method,
+            expression,
+            sigma: super::DEFAULT_SIGMA,
+            texture: TextureOptions::default(),
+            residual: ResidualRule::Keep,
+            eri_sample: None,
+        }
+    }
+}
+
+/// The face to synthesize: its neutral image B and landmarks (its own pixels).
+#[derive(Clone, Debug)]
+pub struct Target {
+    /// Training subject id when the target is one (it is then never its own sample).
+    pub id: Option<String>,
+    /// B.
+    pub image: RgbaImage,
+    /// Its 68 landmarks.
+    pub landmarks: Shape,
+}
+
+/// A sample pair: A (neutral) and A' (the expression) with landmarks.
+#[derive(Clone, Debug)]
+pub struct Sample {
+    /// Name for messages (a subject id or a file).
+    pub id: String,
+    /// A.
+    pub neutral: RgbaImage,
+    /// A's landmarks.
+    pub neutral_landmarks: Shape,
+    /// A'.
+    pub expression: RgbaImage,
+    /// A''s landmarks.
+    pub expression_landmarks: Shape,
+}
+
+/// What a plan was built from, for logs, file names and the viewer.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PlanInfo {
+    /// The method.
+    pub method: Method,
+    /// The expression.
+    pub expression: Expression,
+    /// The sample that gave the ratio image (`None` for `warp`).
+    pub sample: Option<String>,
+    /// Paper eq. (5) distance of the sample, when chosen by shape.
+    pub distance: Option<f64>,
+    /// The part of the expression kept: 1, or less when S(1) would fold a triangle and was
+    /// pulled back (see [`PlanInfo::warnings`]).
+    pub extent: f32,
+    /// What was repaired.
+    pub warnings: Vec<String>,
+    /// S(0) and S(1) of the landmarks, target pixels.
+    pub shapes: ShapePair,
+}
+
+/// A plan that cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The shape model refused.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The mesh of the target or a sample is unusable.
+    #[error("{what}: {source}")]
+    Mesh {
+        /// Which face.
+        what: String,
+        /// The problem.
+        source: MeshError,
+    },
+    /// A sample named by id is not in the dataset or lacks the expression.
+    #[error("sample '{id}': {problem}")]
+    Sample {
+        /// The id.
+        id: String,
+        /// What is missing.
+        problem: String,
+    },
+    /// A sample image could not be loaded.
+    #[error(transparent)]
+    Image(#[from] crate::io::ImageError),
+}
+
+/// Of the shape fraction extent kept when S(1) folds a triangle, back off this much further so
+/// that the last triangle does not end exactly degenerate.
+const FOLD_BACKOFF: f32 = 0.95;
+
+/// Builds the plan of `options.method` for `target`, choosing samples from `dataset` (whose
+/// subjects the `model` was trained on).
+pub fn build(model: &Model, dataset: &Dataset, target: &Target, options: &PlanOptions) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+    let e = options.expression;
+    let fit = model.fit(&target.landmarks)?;
+    let select = SelectTarget { id: target.id.as_deref(), params: &fit.params };
+    let (sample_id, distance) = match options.method {
+        Method::Fusion | Method::Linear | Method::Warp => {
+            let s = model.select_sample(e, &select)?;
+            (s.id, Some(s.distance))
+        }
+        Method::Eri => (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None),
+    };
+    let sample = load_sample(dataset, &sample_id, e)?;
+    let (plan, mut info) = build_with_sample(Some(model), target, &sample, options)?;
+    info.distance = distance;
+    if options.method == Method::Warp {
+        info.sample = None;
+    }
+    Ok((plan, info))
+}
+
+/// The fixed `eri` sample: the one asked for, or the training subject (other than the target)
+/// whose neutral parameters are nearest the mean shape (all zeros).
+fn eri_sample(model: &Model, e: Expression, target: Option<&str>, asked: Option<&str>) -> Result<String, PlanError> {
+    if let Some(id) = asked {
+        return Ok(id.to_string());
+    }
+    let zeros = vec![0.0; model.shape_model().num_modes()];
+    Ok(model.select_sample(e, &SelectTarget { id: target, params: &zeros })?.id)
+}
+
+/// Loads the neutral and `e` images of a dataset subject.
+pub(crate) fn load_sample(dataset: &Dataset, id: &str, e: Expression) -> Result<Sample, PlanError> {
+    let subject = dataset
+        .subject(id)
+        .ok_or_else(|| PlanError::Sample { id: id.to_string(), problem: format!("no such subject in {}", dataset.name) })?;
+    let face = subject
+        .expressions
+        .get(&e)
+        .ok_or_else(|| PlanError::Sample { id: id.to_string(), problem: format!("has no {e} image") })?;
+    Ok(Sample {
+        id: id.to_string(),
+        neutral: subject.neutral.load_image()?,
+        neutral_landmarks: subject.neutral.landmarks.clone(),
+        expression: face.load_image()?,
+        expression_landmarks: face.landmarks.clone(),
+    })
+}
+
+/// Builds a plan with a given sample. The shape comes from `model` (fusion, linear, warp) or from
+/// the sample's displacement (eri; also every method when `model` is `None`).
+pub fn build_with_sample(
+    model: Option<&Model>,
+    target: &Target,
+    sample: &Sample,
+    options: &PlanOptions,
+) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+    let e = options.expression;
+    let shapes = match (options.method, model) {
+        (Method::Fusion | Method::Warp, Some(m)) => m.shape_pair(&target.landmarks, e, ExpressionMethod::TwoStep, options.residual)?,
+        (Method::Linear, Some(m)) => m.shape_pair(&target.landmarks, e, ExpressionMethod::GlobalLinear, options.residual)?,
+        _ => transfer_displacement(target, sample)?,
+    };
+    let (w, h) = target.image.dimensions();
+    let mesh_err = |what: &str| {
+        let what = what.to_string();
+        move |source| PlanError::Mesh { what: what.clone(), source }
+    };
+    let mesh = FaceMesh::build(&target.landmarks, w, h).map_err(mesh_err("target face"))?;
+    let mut warnings = Vec::new();
+
+    // S(φ) of every vertex: the mesh's own target vertices (inner lips separated) moved by the
+    // landmark displacement S(φ) − S_target, anchors fixed.
+    let moved = |s: &Shape| -> Vec<Vec2> {
+        let lm: Vec<Vec2> = mesh.vertices[..mesh.num_landmarks]
+            .iter()
+            .zip(s.points.iter().zip(&target.landmarks.points))
+            .map(|(&v, (&p, &t))| v + (p - t))
+            .collect();
+        mesh.with_landmarks(&lm)
+    };
+    let pos0 = moved(&shapes.s0);
+    let mut pos1 = moved(&shapes.s1);
+    mesh.check(&pos0, "synthesized shape at φ = 0").map_err(mesh_err("target face"))?;
+    let mut extent = 1.0;
+    if mesh.check(&pos1, "synthesized shape at φ = 1").is_err() {
+        extent = mesh.fold_free_extent(&pos0, &pos1) * FOLD_BACKOFF;
+        pos1 = pos0.iter().zip(&pos1).map(|(&a, &b)| a + (b - a) * extent).collect();
+        mesh.check(&pos1, "synthesized shape at φ = 1").map_err(mesh_err("target face"))?;
+        let msg = format!("the {e} shape would fold the mesh at full intensity; kept {:.0} % of it", extent * 100.0);
+        log::warn!("{msg}");
+        warnings.push(msg);
+    }
+
+    let warp_only = options.method == Method::Warp;
+    let (a_img, a_pos, e_img, e_pos, texture) = if warp_only {
+        // R = 1 everywhere: a clamp of [1, 1] makes the ratio exactly 1 in both renderers.
+        let one = RgbaImage::from_pixel(1, 1, image::Rgba([255, 255, 255, 255]));
+        let zeros = vec![Vec2::ZERO; mesh.num_vertices()];
+        let texture = TextureOptions { ratio_min: 1.0, ratio_max: 1.0, ..options.texture };
+        (one.clone(), zeros.clone(), one, zeros, texture)
+    } else {
+        let what = format!("sample '{}'", sample.id);
+        let a_pos = mesh
+            .vertices_for(&sample.neutral_landmarks, sample.neutral.width(), sample.neutral.height())
+            .map_err(mesh_err(&format!("{what} neutral")))?;
+        mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
+        let e_pos = mesh
+            .vertices_for(&sample.expression_landmarks, sample.expression.width(), sample.expression.height())
+            .map_err(mesh_err(&format!("{what} {e}")))?;
+        mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
+        let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
+        let sigma = options.sigma * scale;
+        (gaussian_blur(&sample.neutral, sigma), a_pos, gaussian_blur(&sample.expression, sigma), e_pos, options.texture)
+    };
+    let plan = SynthesisPlan {
+        target_pos: mesh.vertices.clone(),
+        mesh,
+        pos0,
+        pos1,
+        sample_neutral_pos: a_pos,
+        sample_expression_pos: e_pos,
+        target: target.image.clone(),
+        sample_neutral: a_img,
+        sample_expression: e_img,
+        texture,
+    };
+    let info = PlanInfo {
+        method: options.method,
+        expression: e,
+        sample: Some(sample.id.clone()),
+        distance: None,
+        extent,
+        warnings,
+        shapes,
+    };
+    Ok((plan, info))
+}
+
+/// Inter-ocular distance, the face size that scales σ.
+fn face_scale(shape: &Shape) -> f32 {
+    ibug68::inter_ocular(shape).unwrap_or(1.0)
+}
+
+/// Liu et al.'s geometry: the sample's displacement A' − A, rotated and scaled into the target's
+/// frame by the similarity that aligns A onto the target, added to the target's landmarks.
+fn transfer_displacement(target: &Target, sample: &Sample) -> Result<ShapePair, PlanError> {
+    let (a, a2, t) = (&sample.neutral_landmarks, &sample.expression_landmarks, &target.landmarks);
+    if a.num_points() != t.num_points() || a2.num_points() != t.num_points() {
+        return Err(PlanError::Sample {
+            id: sample.id.clone(),
+            problem: format!("has {}/{} points, the target has {}", a.num_points(), a2.num_points(), t.num_points()),
+        });
+    }
+    let target_from_sample = align_similarity(&crate::shape::shape_to_vector(a), &crate::shape::shape_to_vector(t))
+        .map_err(|e| PlanError::Sample { id: sample.id.clone(), problem: e.to_string() })?;
+    let linear = target_from_sample.linear();
+    let s1 = t
+        .points
+        .iter()
+        .zip(a.points.iter().zip(&a2.points))
+        .map(|(&p, (&q0, &q1))| {
+            let d = q1 - q0;
+            let m = linear * nalgebra::Vector2::new(d.x as f64, d.y as f64);
+            p + Vec2::new(m.x as f32, m.y as f32)
+        })
+        .collect();
+    Ok(ShapePair { s0: t.clone(), s1: Shape::new(s1) })
+}
