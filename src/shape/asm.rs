@@ -475,4 +475,67 @@ mod tests {
         .unwrap_err();
         assert!(err.to_string().contains("centred with unit norm"), "{err}");
     }
+
+    #[test]
+    fn hand_checkable_case_matches_an_independent_numpy_computation() {
+        // Expected numbers from a one-off numpy 2.4.6 script, an independent implementation of
+        // the same conventions with closed-form 2-D rotations instead of SVD and `eigh` instead
+        // of nalgebra (it converged in 6 rounds):
+        //   unit = lambda s: (c := s - s.mean(0)) / np.linalg.norm(c)
+        //   def rot_onto(s, t):
+        //       th = np.arctan2(np.sum(s[:,0]*t[:,1] - s[:,1]*t[:,0]), np.sum(s*t))
+        //       return s @ np.array([[cos(th), -sin(th)], [sin(th), cos(th)]]).T
+        //   U = [unit(s) for s in X]; x0 = mean = U[0]
+        //   loop: m = mean(rot_onto(u, mean) for u in U); m = rot_onto(unit(m), x0);
+        //         stop when |m - mean| < 1e-10; mean = m
+        //   D = columns (rot_onto(u, mean) - mean).reshape(-1)  (interleaved x, y)
+        //   w = eigh(D @ D.T / n) descending; ratios = w / w.sum()
+        /// The brief's agreement target; the computations agree to about 1e-15.
+        const AGREEMENT: f64 = 1e-6;
+        let shapes: Vec<DVector<f64>> = [
+            [0.0, 0.0, 4.0, 0.0, 4.0, 3.0, 0.0, 3.0],
+            [1.0, 1.0, 5.0, 2.0, 4.0, 5.0, 0.0, 4.0],
+            [10.0, 10.0, 14.0, 9.0, 15.0, 13.0, 10.0, 14.0],
+            [2.0, 8.0, 7.0, 8.0, 6.0, 11.0, 1.0, 10.0],
+        ]
+        .iter()
+        .map(|s| DVector::from_column_slice(s))
+        .collect();
+        let expected_mean = [
+            -0.3720583087306192,
+            -0.26423190641071226,
+            0.41282167712057716,
+            -0.32020479463274787,
+            0.39625600998666727,
+            0.2896322683402794,
+            -0.43701937837662524,
+            0.2948044327031808,
+        ];
+        let expected_eigenvalues = [
+            9.5633003955898181e-03,
+            1.7208175573207346e-03,
+            1.2448870260681709e-04,
+            3.2227607341327425e-05,
+        ];
+        let expected_ratios = [
+            8.3589187430465028e-01,
+            1.5041014647919196e-01,
+            1.0881086094477813e-02,
+            2.8168931216799903e-03,
+        ];
+        let m = PointDistributionModel::build_from_vectors(&shapes, ModeChoice::default()).unwrap();
+        for (got, want) in m.mean().iter().zip(expected_mean) {
+            assert!((got - want).abs() < AGREEMENT, "{got} vs {want}");
+        }
+        for (got, want) in m.eigenvalues().iter().zip(expected_eigenvalues) {
+            assert!((got - want).abs() < AGREEMENT * want, "{got} vs {want}");
+        }
+        assert!(m.eigenvalues()[4..].iter().all(|&l| l < 1e-15));
+        for (got, want) in m.mode_variance_ratios(4).iter().zip(expected_ratios) {
+            assert!((got - want).abs() < AGREEMENT, "{got} vs {want}");
+        }
+        // Cumulative 0.8358918743046503, 0.9863020207838422, 0.99718310687832: 98 % needs 2 modes.
+        assert!((m.explained_variance_ratio(2) - 0.9863020207838422).abs() < AGREEMENT);
+        assert_eq!(m.num_modes(), 2);
+    }
 }
