@@ -87,3 +87,6 @@ mod tests {
         assert!("joy".parse::<Expression>().unwrap_err().to_string().contains("'joy'"));
     }
 }
+
+pub use global_linear::GlobalLinearModel;
+pub use two_step::{ExpressionError, ExpressionModel, ParamLine, TwoStepModel};
