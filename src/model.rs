@@ -1,1 +1,1100 @@
-//! The trained model file.
+//! The trained model: the ASM point distribution model, per-expression two-step (paper eqs. 2–3)
+//! and global-linear (eq. 1) shape models, and every training subject's ASM parameters (for the
+//! sample selection of eq. 5). Trained from plain data ([`TrainingSubject`]), saved as versioned
+//! JSON ([`Model::save`], [`Model::load`]).
+//!
+//! It also maps a parameter line to landmarks in the target's image ([`shape_pair`]), with the
+//! residual rule of DESIGN.md "Expression shape model".
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::expression::{
+    Expression, ExpressionError, ExpressionModel, GlobalLinearModel, ParamLine, TwoStepModel,
+};
+use crate::landmarks::Shape;
+use crate::shape::{
+    Degeneracy, Fit, ModeChoice, PointDistributionModel, ShapeError, ShapeProblem, Similarity,
+    check_shape, shape_to_vector,
+};
+use crate::texture::select::{self, SelectError, SelectTarget, Selection, WeightedSelection};
+
+/// The `format` field of a model file.
+pub const FORMAT: &str = "facefuse-model";
+
+/// The model file version this build writes and reads.
+pub const VERSION: u32 = 1;
+
+/// Modes listed in [`Summary::explained_variance_ratio`].
+pub const SUMMARY_MODES: usize = 20;
+
+/// One training subject: a neutral shape and any of the six expressions, in the canonical frame
+/// (DESIGN.md pixel convention).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainingSubject {
+    /// Unique id (used to keep a target out of its own sample selection).
+    pub id: String,
+    /// Neutral landmarks.
+    pub neutral: Shape,
+    /// Landmarks at full intensity (φ = 1), per expression.
+    pub expressions: BTreeMap<Expression, Shape>,
+}
+
+/// Options of [`Model::train`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TrainOptions {
+    /// ASM modes to keep (default: explain 98 % of the variance).
+    pub modes: ModeChoice,
+}
+
+/// Which image of a subject a shape belongs to (for error messages).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ImageKind {
+    /// The neutral face.
+    Neutral,
+    /// An expression.
+    Expression(Expression),
+}
+
+impl fmt::Display for ImageKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ImageKind::Neutral => f.write_str("neutral"),
+            ImageKind::Expression(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+/// A training subject's ASM parameters ([`Fit::params`] of each of its shapes).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SubjectParams {
+    /// The subject's id.
+    pub id: String,
+    /// c_in: parameters of the neutral shape.
+    pub neutral: Vec<f64>,
+    /// c_ie: parameters of each expression shape it has.
+    pub expressions: BTreeMap<Expression, Vec<f64>>,
+}
+
+/// The two shape models of one expression.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExpressionModels {
+    /// Paper eqs. (2)–(3), the default.
+    pub two_step: TwoStepModel,
+    /// Paper eq. (1), the baseline.
+    pub global_linear: GlobalLinearModel,
+}
+
+/// Which expression shape model drives the synthesis.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ExpressionMethod {
+    /// The paper's two-step model (eqs. 2–3).
+    #[default]
+    TwoStep,
+    /// Abboud's global linear model (eq. 1), the paper's foil.
+    GlobalLinear,
+}
+
+/// How the target's own shape detail is treated (DESIGN.md "Expression shape model").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ResidualRule {
+    /// S(φ) = S_target + [S_model(φ) − S_model(0)]: the target keeps its exact landmarks at φ = 0,
+    /// so the first frame is the input photo.
+    #[default]
+    Keep,
+    /// S(φ) = S_model(φ), as the paper renders it: the target's shape detail outside the kept
+    /// modes is dropped, even at φ = 0.
+    Drop,
+}
+
+/// Landmarks at φ = 0 and φ = 1 in the target's image pixels; S(φ) is affine in φ, so a renderer
+/// lerps between them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShapePair {
+    /// S(0).
+    pub s0: Shape,
+    /// S(1).
+    pub s1: Shape,
+}
+
+impl ShapePair {
+    /// S(φ) = S(0) + φ·(S(1) − S(0)).
+    pub fn at(&self, phi: f32) -> Shape {
+        Shape::new(
+            self.s0.points.iter().zip(&self.s1.points).map(|(a, b)| a.lerp(*b, phi)).collect(),
+        )
+    }
+}
+
+/// Maps a parameter line to landmarks in the target's image: S_model(φ) = pose(x̄ + P·c(φ)), then
+/// the residual rule (DESIGN.md): with [`ResidualRule::Keep`], S(0) is `target` bit for bit and
+/// S(1) = S_target + S_model(1) − S_model(0) (computed in f64); with [`ResidualRule::Drop`],
+/// S(φ) = S_model(φ).
+pub fn shape_pair(
+    pdm: &PointDistributionModel,
+    line: &ParamLine,
+    target: &Shape,
+    pose: &Similarity,
+    rule: ResidualRule,
+) -> Result<ShapePair, ShapeError> {
+    let m0 = pdm.to_image_vector(&line.at(0.0), pose)?;
+    let m1 = pdm.to_image_vector(&line.at(1.0), pose)?;
+    match rule {
+        ResidualRule::Drop => Ok(ShapePair {
+            s0: crate::shape::vector_to_shape(&m0),
+            s1: crate::shape::vector_to_shape(&m1),
+        }),
+        ResidualRule::Keep => {
+            if target.num_points() != pdm.num_points() {
+                return Err(ShapeError::Invalid(ShapeProblem::PointCount {
+                    got: target.num_points(),
+                    expected: pdm.num_points(),
+                }));
+            }
+            let s1 = shape_to_vector(target) + (m1 - m0);
+            Ok(ShapePair { s0: target.clone(), s1: crate::shape::vector_to_shape(&s1) })
+        }
+    }
+}
+
+/// Errors of training and using a [`Model`].
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    /// The training set is empty.
+    #[error("no training subjects")]
+    NoSubjects,
+    /// A subject id is empty.
+    #[error("training subject {index} has an empty id")]
+    EmptyId {
+        /// Position in the training set.
+        index: usize,
+    },
+    /// Two subjects share an id.
+    #[error("training subject id '{id}' appears more than once")]
+    DuplicateSubject {
+        /// The id.
+        id: String,
+    },
+    /// A shape's point count differs from the first subject's neutral shape.
+    #[error(
+        "subject '{subject}' {image} shape has {got} points, but the first subject's neutral shape has {expected}"
+    )]
+    MixedPointCounts {
+        /// The subject.
+        subject: String,
+        /// Which of its images.
+        image: ImageKind,
+        /// Its point count.
+        got: usize,
+        /// The first neutral shape's.
+        expected: usize,
+    },
+    /// A coordinate is NaN or infinite.
+    #[error("subject '{subject}' {image} shape has a non-finite coordinate at point {point}")]
+    NonFinite {
+        /// The subject.
+        subject: String,
+        /// Which of its images.
+        image: ImageKind,
+        /// The point.
+        point: usize,
+    },
+    /// A shape cannot be aligned.
+    #[error("subject '{subject}' {image} shape is degenerate: {reason}")]
+    DegenerateShape {
+        /// The subject.
+        subject: String,
+        /// Which of its images.
+        image: ImageKind,
+        /// Why.
+        reason: Degeneracy,
+    },
+    /// No training subject had this expression.
+    #[error("the model has no {expression} expression (no training subject had one)")]
+    NotTrained {
+        /// The expression asked for.
+        expression: Expression,
+    },
+    /// From the shape model (fitting a target, …).
+    #[error(transparent)]
+    Shape(#[from] ShapeError),
+    /// From an expression model (too few subjects, …).
+    #[error(transparent)]
+    Expression(#[from] ExpressionError),
+    /// From sample selection.
+    #[error(transparent)]
+    Select(#[from] SelectError),
+}
+
+/// Errors of reading and writing model files.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelFileError {
+    /// The file cannot be read.
+    #[error("cannot read model file {}: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file cannot be written.
+    #[error("cannot write model file {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The JSON ends early.
+    #[error("model file is truncated: the JSON ends early (line {line}, column {column})")]
+    Truncated {
+        /// Line where it ends.
+        line: usize,
+        /// Column where it ends.
+        column: usize,
+    },
+    /// The text is not JSON.
+    #[error("model file is not valid JSON at line {line}, column {column}: {message}")]
+    Corrupt {
+        /// Line of the error.
+        line: usize,
+        /// Column of the error.
+        column: usize,
+        /// serde_json's description.
+        message: String,
+    },
+    /// The JSON is not a facefuse model.
+    #[error("not a facefuse model file: format is {found}, expected \"{FORMAT}\"")]
+    NotAModel {
+        /// The `format` value found, as JSON, or `missing`.
+        found: String,
+    },
+    /// A model of another version.
+    #[error("model file version {found} is not supported; this build reads version {VERSION}")]
+    UnsupportedVersion {
+        /// The `version` value found, as JSON, or `missing`.
+        found: String,
+    },
+    /// Valid JSON of the right version, but fields are missing or of the wrong type.
+    #[error("model file has an unexpected structure: {message}")]
+    Structure {
+        /// serde_json's description.
+        message: String,
+    },
+    /// Sizes that do not agree.
+    #[error("model file is inconsistent: {what} has {got} values, expected {expected}")]
+    SizeMismatch {
+        /// The field, e.g. `subjects[2].neutral`.
+        what: String,
+        /// Its length.
+        got: usize,
+        /// The length it must have.
+        expected: usize,
+    },
+    /// Other disagreements (subject counts, duplicate ids).
+    #[error("model file is inconsistent: {0}")]
+    Inconsistent(String),
+    /// The shape model violates an invariant.
+    #[error("model file has an invalid shape model: {0}")]
+    Shape(ShapeError),
+    /// An expression model is invalid.
+    #[error("model file has an invalid expression model: {0}")]
+    Expression(ExpressionError),
+    /// Serialization failed (not expected for a valid model).
+    #[error("cannot encode the model as JSON: {0}")]
+    Encode(serde_json::Error),
+}
+
+/// What `facefuse inspect model.json --json` prints.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    /// [`FORMAT`].
+    pub format: &'static str,
+    /// [`VERSION`].
+    pub version: u32,
+    /// Landmarks per shape.
+    pub num_points: usize,
+    /// ASM modes kept.
+    pub num_modes: usize,
+    /// Training subjects.
+    pub num_subjects: usize,
+    /// λ_j / Σλ for the first [`SUMMARY_MODES`] modes of the full PCA, whatever the number kept.
+    pub explained_variance_ratio: Vec<f64>,
+    /// Fraction of the variance explained by the modes kept.
+    pub explained_variance_kept: f64,
+    /// The GPA mean shape as `[x, y]` points (centred, unit norm).
+    pub mean_shape: Vec<[f64; 2]>,
+    /// The expressions modelled, in canonical order, with their training subjects.
+    pub expressions: Vec<ExpressionSummary>,
+}
+
+/// One expression in a [`Summary`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ExpressionSummary {
+    /// The expression.
+    pub expression: Expression,
+    /// Training subjects with both a neutral and this expression's shape.
+    pub num_subjects: usize,
+}
+
+/// The trained model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    pdm: PointDistributionModel,
+    expressions: BTreeMap<Expression, ExpressionModels>,
+    subjects: Vec<SubjectParams>,
+}
+
+impl Model {
+    /// Trains the model. The ASM is built from *every* shape, neutral and expressive (as the
+    /// paper's 517 images); each subject's shapes are fitted to it; then, for each expression
+    /// that any subject has, the two-step (eq. 3) and global-linear (eq. 1) models are learnt
+    /// from the subjects that have it (fewer than 3 is an error naming the expression).
+    pub fn train(
+        subjects: &[TrainingSubject],
+        options: &TrainOptions,
+    ) -> Result<Model, ModelError> {
+        let first = subjects.first().ok_or(ModelError::NoSubjects)?;
+        let expected = first.neutral.num_points();
+        let mut seen = std::collections::BTreeSet::new();
+        let mut shapes = Vec::new();
+        for (index, s) in subjects.iter().enumerate() {
+            if s.id.is_empty() {
+                return Err(ModelError::EmptyId { index });
+            }
+            if !seen.insert(s.id.as_str()) {
+                return Err(ModelError::DuplicateSubject { id: s.id.clone() });
+            }
+            let images = std::iter::once((ImageKind::Neutral, &s.neutral))
+                .chain(s.expressions.iter().map(|(e, sh)| (ImageKind::Expression(*e), sh)));
+            for (image, shape) in images {
+                check_training_shape(&s.id, image, shape, expected)?;
+                shapes.push(shape_to_vector(shape));
+            }
+        }
+        let pdm = PointDistributionModel::build_from_vectors(&shapes, options.modes)?;
+        let params = |shape: &Shape| pdm.fit(shape).map(|f| f.params);
+        let mut fitted = Vec::with_capacity(subjects.len());
+        for s in subjects {
+            let mut expressions = BTreeMap::new();
+            for (e, shape) in &s.expressions {
+                expressions.insert(*e, params(shape)?);
+            }
+            fitted.push(SubjectParams {
+                id: s.id.clone(),
+                neutral: params(&s.neutral)?,
+                expressions,
+            });
+        }
+        let mut expressions = BTreeMap::new();
+        for e in Expression::ALL {
+            let pairs: Vec<(&[f64], &[f64])> = fitted
+                .iter()
+                .filter_map(|s| s.expressions.get(&e).map(|c| (s.neutral.as_slice(), c.as_slice())))
+                .collect();
+            if pairs.is_empty() {
+                log::info!("no training subject has {e}; the model will not synthesize it");
+                continue;
+            }
+            let models = ExpressionModels {
+                two_step: TwoStepModel::fit(e, &pairs)?,
+                global_linear: GlobalLinearModel::fit(e, &pairs)?,
+            };
+            expressions.insert(e, models);
+        }
+        log::info!(
+            "trained on {} subjects ({} shapes): {} points, {} modes ({:.1} % of the variance)",
+            subjects.len(),
+            shapes.len(),
+            pdm.num_points(),
+            pdm.num_modes(),
+            100.0 * pdm.explained_variance_ratio(pdm.num_modes())
+        );
+        Ok(Model { pdm, expressions, subjects: fitted })
+    }
+
+    /// The ASM point distribution model.
+    pub fn shape_model(&self) -> &PointDistributionModel {
+        &self.pdm
+    }
+
+    /// Every training subject's parameters, in training order.
+    pub fn subjects(&self) -> &[SubjectParams] {
+        &self.subjects
+    }
+
+    /// The training subject with this id and its index.
+    pub fn subject(&self, id: &str) -> Option<(usize, &SubjectParams)> {
+        self.subjects.iter().enumerate().find(|(_, s)| s.id == id)
+    }
+
+    /// The expressions modelled, in canonical order.
+    pub fn expressions(&self) -> Vec<Expression> {
+        self.expressions.keys().copied().collect()
+    }
+
+    /// The two models of an expression.
+    pub fn expression_models(
+        &self,
+        expression: Expression,
+    ) -> Result<&ExpressionModels, ModelError> {
+        self.expressions.get(&expression).ok_or(ModelError::NotTrained { expression })
+    }
+
+    /// Fits a target's neutral landmarks to the ASM ([`PointDistributionModel::fit`]).
+    pub fn fit(&self, shape: &Shape) -> Result<Fit, ModelError> {
+        Ok(self.pdm.fit(shape)?)
+    }
+
+    /// The parameter line c(φ) of a target with neutral parameters `c_in` (eq. 2 or eq. 1).
+    pub fn line(
+        &self,
+        expression: Expression,
+        method: ExpressionMethod,
+        c_in: &[f64],
+    ) -> Result<ParamLine, ModelError> {
+        let models = self.expression_models(expression)?;
+        Ok(match method {
+            ExpressionMethod::TwoStep => models.two_step.line(c_in)?,
+            ExpressionMethod::GlobalLinear => models.global_linear.line(c_in)?,
+        })
+    }
+
+    /// S(0) and S(1) for a target's neutral landmarks (its own image pixels): fit, line, then
+    /// [`shape_pair`] with the residual rule.
+    pub fn shape_pair(
+        &self,
+        target: &Shape,
+        expression: Expression,
+        method: ExpressionMethod,
+        rule: ResidualRule,
+    ) -> Result<ShapePair, ModelError> {
+        let fit = self.fit(target)?;
+        let line = self.line(expression, method, &fit.params)?;
+        Ok(shape_pair(&self.pdm, &line, target, &fit.pose, rule)?)
+    }
+
+    /// Paper eq. (5): the training sample nearest to the target in neutral ASM parameters.
+    pub fn select_sample(
+        &self,
+        expression: Expression,
+        target: &SelectTarget<'_>,
+    ) -> Result<Selection, ModelError> {
+        Ok(select::nearest(&self.subjects, expression, target)?)
+    }
+
+    /// The `k` nearest samples with blending weights ([`select::k_nearest`]).
+    pub fn select_samples(
+        &self,
+        expression: Expression,
+        target: &SelectTarget<'_>,
+        k: usize,
+    ) -> Result<Vec<WeightedSelection>, ModelError> {
+        Ok(select::k_nearest(&self.subjects, expression, target, k)?)
+    }
+
+    /// The summary printed by `facefuse inspect`.
+    pub fn summary(&self) -> Summary {
+        Summary {
+            format: FORMAT,
+            version: VERSION,
+            num_points: self.pdm.num_points(),
+            num_modes: self.pdm.num_modes(),
+            num_subjects: self.subjects.len(),
+            explained_variance_ratio: self.pdm.mode_variance_ratios(SUMMARY_MODES),
+            explained_variance_kept: self.pdm.explained_variance_ratio(self.pdm.num_modes()),
+            mean_shape: self.pdm.mean_points(),
+            expressions: self
+                .expressions
+                .iter()
+                .map(|(e, m)| ExpressionSummary {
+                    expression: *e,
+                    num_subjects: m.two_step.num_subjects(),
+                })
+                .collect(),
+        }
+    }
+
+    /// The model as JSON text (see [`Model::save`]).
+    pub fn to_json_string(&self) -> Result<String, ModelFileError> {
+        let modes = self.pdm.modes();
+        let file = ModelFile {
+            format: FORMAT.to_string(),
+            version: VERSION,
+            num_points: self.pdm.num_points(),
+            num_modes: self.pdm.num_modes(),
+            shape_model: ShapeModelFile {
+                mean: self.pdm.mean().iter().copied().collect(),
+                eigenvalues: self.pdm.eigenvalues().to_vec(),
+                modes: (0..modes.ncols())
+                    .map(|k| modes.column(k).iter().copied().collect())
+                    .collect(),
+            },
+            expressions: self
+                .expressions
+                .iter()
+                .map(|(e, m)| {
+                    let file = ExpressionFile {
+                        num_subjects: m.two_step.num_subjects(),
+                        two_step: TwoStepFile {
+                            beta2: m.two_step.beta2().to_vec(),
+                            beta1: m.two_step.beta1().to_vec(),
+                            beta0: m.two_step.beta0().to_vec(),
+                        },
+                        global_linear: GlobalLinearFile {
+                            displacement: m.global_linear.displacement().to_vec(),
+                        },
+                    };
+                    (*e, file)
+                })
+                .collect(),
+            subjects: self.subjects.clone(),
+        };
+        let mut text = serde_json::to_string_pretty(&file).map_err(ModelFileError::Encode)?;
+        text.push('\n');
+        Ok(text)
+    }
+
+    /// Parses and checks a model from JSON text: refuses text that is not JSON or is truncated,
+    /// another `format` or `version`, missing fields, and sizes that disagree (mean, eigenvalues
+    /// and modes against `num_points`; modes, coefficients and subject parameters against
+    /// `num_modes`; subject counts per expression).
+    pub fn from_json_str(text: &str) -> Result<Model, ModelFileError> {
+        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| {
+            if e.is_eof() {
+                ModelFileError::Truncated { line: e.line(), column: e.column() }
+            } else {
+                ModelFileError::Corrupt {
+                    line: e.line(),
+                    column: e.column(),
+                    message: e.to_string(),
+                }
+            }
+        })?;
+        let field = |name: &str| value.get(name).map_or("missing".to_string(), |v| v.to_string());
+        if value.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
+            return Err(ModelFileError::NotAModel { found: field("format") });
+        }
+        if value.get("version").and_then(|v| v.as_u64()) != Some(u64::from(VERSION)) {
+            return Err(ModelFileError::UnsupportedVersion { found: field("version") });
+        }
+        let file: ModelFile = serde_json::from_value(value)
+            .map_err(|e| ModelFileError::Structure { message: e.to_string() })?;
+        file.into_model()
+    }
+
+    /// Writes the model as versioned JSON (`format`, `version` first), atomically: to a temporary
+    /// file in the same folder, flushed to disk, then renamed over `path`. Whether an existing file
+    /// may be replaced is the caller's decision. f64 values round-trip bit for bit (serde_json's
+    /// shortest-representation output, parsed back with its `float_roundtrip` feature).
+    pub fn save(&self, path: &Path) -> Result<(), ModelFileError> {
+        let text = self.to_json_string()?;
+        let write = |source| ModelFileError::Write { path: path.to_path_buf(), source };
+        let dir = match path.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p,
+            _ => Path::new("."),
+        };
+        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(write)?;
+        tmp.write_all(text.as_bytes()).map_err(write)?;
+        tmp.as_file().sync_all().map_err(write)?;
+        tmp.persist(path).map_err(|e| write(e.error))?;
+        Ok(())
+    }
+
+    /// Reads a model written by [`Model::save`]; see [`Model::from_json_str`] for what is refused.
+    pub fn load(path: &Path) -> Result<Model, ModelFileError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ModelFileError::Read { path: path.to_path_buf(), source })?;
+        Self::from_json_str(&text)
+    }
+}
+
+fn check_training_shape(
+    subject: &str,
+    image: ImageKind,
+    shape: &Shape,
+    expected: usize,
+) -> Result<(), ModelError> {
+    let subject = subject.to_string();
+    match check_shape(shape, Some(expected)) {
+        Ok(()) => Ok(()),
+        Err(ShapeProblem::PointCount { got, expected }) => {
+            Err(ModelError::MixedPointCounts { subject, image, got, expected })
+        }
+        Err(ShapeProblem::NonFinite { point }) => {
+            Err(ModelError::NonFinite { subject, image, point })
+        }
+        Err(ShapeProblem::Degenerate(reason)) => {
+            Err(ModelError::DegenerateShape { subject, image, reason })
+        }
+    }
+}
+
+/// The on-disk layout, version 1.
+#[derive(Serialize, Deserialize)]
+struct ModelFile {
+    format: String,
+    version: u32,
+    num_points: usize,
+    num_modes: usize,
+    shape_model: ShapeModelFile,
+    expressions: BTreeMap<Expression, ExpressionFile>,
+    subjects: Vec<SubjectParams>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ShapeModelFile {
+    /// 2N, interleaved x, y.
+    mean: Vec<f64>,
+    /// All 2N, descending.
+    eigenvalues: Vec<f64>,
+    /// t modes of 2N values each.
+    modes: Vec<Vec<f64>>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ExpressionFile {
+    num_subjects: usize,
+    two_step: TwoStepFile,
+    global_linear: GlobalLinearFile,
+}
+
+#[derive(Serialize, Deserialize)]
+struct TwoStepFile {
+    beta2: Vec<f64>,
+    beta1: Vec<f64>,
+    beta0: Vec<f64>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct GlobalLinearFile {
+    displacement: Vec<f64>,
+}
+
+fn check_len(
+    what: impl FnOnce() -> String,
+    got: usize,
+    expected: usize,
+) -> Result<(), ModelFileError> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(ModelFileError::SizeMismatch { what: what(), got, expected })
+    }
+}
+
+impl ModelFile {
+    fn into_model(self) -> Result<Model, ModelFileError> {
+        let (dim, t) = (2 * self.num_points, self.num_modes);
+        let sm = &self.shape_model;
+        check_len(|| "shape_model.mean".into(), sm.mean.len(), dim)?;
+        check_len(|| "shape_model.eigenvalues".into(), sm.eigenvalues.len(), dim)?;
+        check_len(|| "shape_model.modes (num_modes)".into(), sm.modes.len(), t)?;
+        for (k, m) in sm.modes.iter().enumerate() {
+            check_len(|| format!("shape_model.modes[{k}]"), m.len(), dim)?;
+        }
+        let modes = DMatrix::from_iterator(dim, t, sm.modes.iter().flatten().copied());
+        let pdm = PointDistributionModel::from_parts(
+            DVector::from_column_slice(&sm.mean),
+            modes,
+            sm.eigenvalues.clone(),
+        )
+        .map_err(ModelFileError::Shape)?;
+
+        let mut ids = std::collections::BTreeSet::new();
+        for (i, s) in self.subjects.iter().enumerate() {
+            if !ids.insert(s.id.as_str()) {
+                return Err(ModelFileError::Inconsistent(format!(
+                    "subject id '{}' appears more than once",
+                    s.id
+                )));
+            }
+            check_len(|| format!("subjects[{i}].neutral ('{}')", s.id), s.neutral.len(), t)?;
+            for (e, c) in &s.expressions {
+                check_len(|| format!("subjects[{i}].expressions.{e} ('{}')", s.id), c.len(), t)?;
+            }
+            if s.neutral.iter().chain(s.expressions.values().flatten()).any(|v| !v.is_finite()) {
+                return Err(ModelFileError::Inconsistent(format!(
+                    "subject '{}' has a non-finite parameter",
+                    s.id
+                )));
+            }
+        }
+
+        let mut expressions = BTreeMap::new();
+        for (e, f) in self.expressions {
+            let with_e = self.subjects.iter().filter(|s| s.expressions.contains_key(&e)).count();
+            if with_e != f.num_subjects {
+                return Err(ModelFileError::Inconsistent(format!(
+                    "expressions.{e}.num_subjects is {}, but {with_e} subjects have {e} parameters",
+                    f.num_subjects
+                )));
+            }
+            let ts = &f.two_step;
+            check_len(|| format!("expressions.{e}.two_step.beta2"), ts.beta2.len(), t)?;
+            check_len(|| format!("expressions.{e}.two_step.beta1"), ts.beta1.len(), t)?;
+            check_len(|| format!("expressions.{e}.two_step.beta0"), ts.beta0.len(), t)?;
+            let gl = &f.global_linear.displacement;
+            check_len(|| format!("expressions.{e}.global_linear.displacement"), gl.len(), t)?;
+            let models = ExpressionModels {
+                two_step: TwoStepModel::from_coefficients(
+                    e,
+                    f.num_subjects,
+                    f.two_step.beta2,
+                    f.two_step.beta1,
+                    f.two_step.beta0,
+                )
+                .map_err(ModelFileError::Expression)?,
+                global_linear: GlobalLinearModel::from_displacement(
+                    e,
+                    f.num_subjects,
+                    f.global_linear.displacement,
+                )
+                .map_err(ModelFileError::Expression)?,
+            };
+            expressions.insert(e, models);
+        }
+        Ok(Model { pdm, expressions, subjects: self.subjects })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shape::procrustes::tests::{Lcg, random_similarity};
+    use glam::Vec2;
+
+    const NUM_POINTS: usize = 8;
+
+    /// A base face-like octagon.
+    const BASE: [[f64; 2]; NUM_POINTS] = [
+        [0.0, 0.0],
+        [3.0, -1.0],
+        [6.0, 0.0],
+        [7.0, 3.0],
+        [6.0, 6.0],
+        [3.0, 7.5],
+        [0.0, 6.0],
+        [-1.0, 3.0],
+    ];
+
+    /// Subjects with person-specific shape (3 random directions) and, per expression, a
+    /// displacement that depends on the face (so the two-step model has something to learn), each
+    /// shape in its own random pose.
+    fn training_set(
+        num_subjects: usize,
+        expressions: &[Expression],
+        seed: u64,
+    ) -> Vec<TrainingSubject> {
+        let mut rng = Lcg(seed);
+        let dirs: Vec<[[f64; 2]; NUM_POINTS]> = (0..5)
+            .map(|_| std::array::from_fn(|_| [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)]))
+            .collect();
+        let to_shape = |pts: &[[f64; 2]; NUM_POINTS], rng: &mut Lcg| {
+            let pose = Similarity { scale: rng.range(10.0, 30.0), ..random_similarity(rng) };
+            Shape::new(
+                pts.iter()
+                    .map(|&p| {
+                        let [x, y] = pose.apply_point(p);
+                        Vec2::new(x as f32, y as f32)
+                    })
+                    .collect(),
+            )
+        };
+        (0..num_subjects)
+            .map(|i| {
+                let a: [f64; 3] = std::array::from_fn(|_| rng.range(-0.5, 0.5));
+                let face: [[f64; 2]; NUM_POINTS] = std::array::from_fn(|j| {
+                    let mut p = BASE[j];
+                    for (d, ak) in dirs.iter().zip(a) {
+                        p[0] += ak * d[j][0];
+                        p[1] += ak * d[j][1];
+                    }
+                    p
+                });
+                let neutral = to_shape(&face, &mut rng);
+                let expressions = expressions
+                    .iter()
+                    .enumerate()
+                    .map(|(n, &e)| {
+                        let d = &dirs[3 + n % 2];
+                        let amount = 0.6 + a[0] + a[1] * a[1];
+                        let pts = std::array::from_fn(|j| {
+                            [face[j][0] + amount * d[j][0], face[j][1] + amount * d[j][1]]
+                        });
+                        (e, to_shape(&pts, &mut rng))
+                    })
+                    .collect();
+                TrainingSubject { id: format!("s{i:02}"), neutral, expressions }
+            })
+            .collect()
+    }
+
+    fn model() -> Model {
+        let set = training_set(10, &[Expression::Happy, Expression::Surprise], 42);
+        Model::train(&set, &TrainOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn trains_all_parts_with_consistent_sizes() {
+        let m = model();
+        let t = m.shape_model().num_modes();
+        assert!(t >= 1 && t <= 2 * NUM_POINTS);
+        assert_eq!(m.expressions(), [Expression::Happy, Expression::Surprise]);
+        assert_eq!(m.subjects().len(), 10);
+        assert!(m.subjects().iter().all(|s| s.neutral.len() == t && s.expressions.len() == 2));
+        let summary = m.summary();
+        assert_eq!(summary.num_points, NUM_POINTS);
+        assert_eq!(summary.explained_variance_ratio.len(), 2 * NUM_POINTS);
+        let mean_norm: f64 = summary.mean_shape.iter().map(|[x, y]| x * x + y * y).sum();
+        assert!((mean_norm - 1.0).abs() < 1e-12);
+        assert_eq!(summary.expressions[1].num_subjects, 10);
+        let json = serde_json::to_value(&summary).unwrap();
+        assert_eq!(json["expressions"][0]["expression"], "happy");
+        assert_eq!(json["num_modes"], t);
+    }
+
+    #[test]
+    fn residual_rule_keeps_the_target_at_phi_zero() {
+        let m = model();
+        // A new face from outside the training set.
+        let target = training_set(1, &[], 777).remove(0).neutral;
+        let pair = m
+            .shape_pair(&target, Expression::Happy, ExpressionMethod::TwoStep, ResidualRule::Keep)
+            .unwrap();
+        assert_eq!(pair.s0, target, "S(0) must be the target's landmarks bit for bit");
+        let moved = pair.s0.rmse(&pair.s1).unwrap();
+        assert!(moved > 0.5, "the expression moves the landmarks ({moved} px)");
+        // S(1) − S(0) is the model's displacement, S_model(1) − S_model(0).
+        let fit = m.fit(&target).unwrap();
+        let line = m.line(Expression::Happy, ExpressionMethod::TwoStep, &fit.params).unwrap();
+        let pdm = m.shape_model();
+        let m0 = pdm.to_image(&line.at(0.0), &fit.pose).unwrap();
+        let m1 = pdm.to_image(&line.at(1.0), &fit.pose).unwrap();
+        /// f32 landmark storage of pixel coordinates of about 100 px.
+        const PIXEL: f32 = 1e-4;
+        for j in 0..NUM_POINTS {
+            let want = target.points[j] + (m1.points[j] - m0.points[j]);
+            assert!((pair.s1.points[j] - want).length() < PIXEL, "point {j}");
+        }
+        // Drop renders the model itself: S(0) is the model's reconstruction of the target.
+        let dropped = m
+            .shape_pair(&target, Expression::Happy, ExpressionMethod::TwoStep, ResidualRule::Drop)
+            .unwrap();
+        assert_eq!(dropped.s0, m0);
+        assert_eq!(dropped.s1, m1);
+        // The baseline moves it differently.
+        let global = m
+            .shape_pair(
+                &target,
+                Expression::Happy,
+                ExpressionMethod::GlobalLinear,
+                ResidualRule::Keep,
+            )
+            .unwrap();
+        assert_eq!(global.s0, target);
+        assert!(global.s1.rmse(&pair.s1).unwrap() > 1e-3);
+        let half = pair.at(0.5);
+        assert!((half.points[3] - (pair.s0.points[3] + pair.s1.points[3]) * 0.5).length() < PIXEL);
+    }
+
+    #[test]
+    fn selection_through_the_model_excludes_the_target() {
+        let m = model();
+        let (_, me) = m.subject("s03").unwrap();
+        let target = SelectTarget { id: Some("s03"), params: &me.neutral };
+        let got = m.select_sample(Expression::Happy, &target).unwrap();
+        assert_ne!(got.id, "s03");
+        let best = m
+            .subjects()
+            .iter()
+            .filter(|s| s.id != "s03")
+            .map(|s| s.neutral.iter().zip(&me.neutral).map(|(a, b)| (a - b).powi(2)).sum::<f64>())
+            .fold(f64::INFINITY, f64::min)
+            .sqrt();
+        assert_eq!(got.distance, best);
+        assert_eq!(
+            m.select_sample(Expression::Fear, &target).unwrap_err().to_string(),
+            "no training subject other than the target 's03' has both neutral and fear shapes"
+        );
+        assert_eq!(
+            m.line(Expression::Fear, ExpressionMethod::TwoStep, &me.neutral)
+                .unwrap_err()
+                .to_string(),
+            "the model has no fear expression (no training subject had one)"
+        );
+    }
+
+    #[test]
+    fn training_errors_name_the_culprit() {
+        let base = training_set(4, &[Expression::Happy], 5);
+        let train =
+            |set: &[TrainingSubject]| Model::train(set, &TrainOptions::default()).unwrap_err();
+
+        let mut set = base.clone();
+        let n = set[2].neutral.clone();
+        set[2].expressions.insert(Expression::Anger, n);
+        let n = set[3].neutral.clone();
+        set[3].expressions.insert(Expression::Anger, n);
+        assert_eq!(
+            train(&set).to_string(),
+            "anger: 2 training subjects have both neutral and anger shapes; at least 3 are needed"
+        );
+
+        let mut set = base.clone();
+        set[1].expressions.get_mut(&Expression::Happy).unwrap().points.pop();
+        assert_eq!(
+            train(&set).to_string(),
+            "subject 's01' happy shape has 7 points, but the first subject's neutral shape has 8"
+        );
+
+        let mut set = base.clone();
+        set[2].neutral.points[5].y = f32::NAN;
+        assert_eq!(
+            train(&set).to_string(),
+            "subject 's02' neutral shape has a non-finite coordinate at point 5"
+        );
+
+        let mut set = base.clone();
+        let p = set[3].neutral.points[0];
+        set[3].expressions.get_mut(&Expression::Happy).unwrap().points.fill(p);
+        assert_eq!(
+            train(&set).to_string(),
+            "subject 's03' happy shape is degenerate: all its points coincide"
+        );
+
+        let mut set = base.clone();
+        for (j, q) in set[0].neutral.points.iter_mut().enumerate() {
+            *q = Vec2::new(j as f32, 2.0 * j as f32 + 1.0);
+        }
+        let err = train(&set);
+        assert!(matches!(
+            &err,
+            ModelError::DegenerateShape {
+                subject,
+                image: ImageKind::Neutral,
+                reason: Degeneracy::Collinear { .. }
+            } if subject == "s00"
+        ));
+
+        let mut set = base.clone();
+        set[3].id = "s01".into();
+        assert_eq!(train(&set).to_string(), "training subject id 's01' appears more than once");
+        assert_eq!(train(&[]), ModelError::NoSubjects);
+    }
+
+    #[test]
+    fn save_load_round_trips_bit_exactly() {
+        let m = model();
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.json");
+        m.save(&path).unwrap();
+        let back = Model::load(&path).unwrap();
+        assert_eq!(back, m);
+        // Same bits: re-encoding gives the same text (shortest round-trip output is injective).
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(back.to_json_string().unwrap(), text);
+        for (a, b) in m.shape_model().modes().iter().zip(back.shape_model().modes().iter()) {
+            assert_eq!(a.to_bits(), b.to_bits());
+        }
+        // Overwriting is atomic and leaves no temporary file behind.
+        back.save(&path).unwrap();
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn f64_survives_json_bit_for_bit() {
+        // 9.008966719419209e-5 is one of the values serde_json 1.0.157's default (fast, inexact)
+        // parser reads one ULP off; the `float_roundtrip` feature makes it exact. A scratch run
+        // found 347 252 of 2 000 000 random f64 off by default, none with the feature.
+        let mut rng = Lcg(1234);
+        let mut values = vec![9.008966719419209e-5, 3.6587992443022757e-4, -0.0, 1e-300, f64::MAX];
+        values.extend(
+            (0..20_000).map(|_| rng.range(-1.0, 1.0) * 10f64.powi((rng.next() * 20.0) as i32 - 10)),
+        );
+        let text = serde_json::to_string(&values).unwrap();
+        let back: Vec<f64> = serde_json::from_str(&text).unwrap();
+        for (a, b) in values.iter().zip(&back) {
+            assert_eq!(a.to_bits(), b.to_bits(), "{a:e} came back as {b:e}");
+        }
+    }
+
+    #[test]
+    fn bad_files_are_refused_with_a_clear_message() {
+        let text = model().to_json_string().unwrap();
+        let load = |t: &str| Model::from_json_str(t).unwrap_err().to_string();
+        let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+            let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            f(&mut v);
+            load(&v.to_string())
+        };
+
+        assert_eq!(
+            edit(&|v| v["version"] = 2.into()),
+            "model file version 2 is not supported; this build reads version 1"
+        );
+        assert_eq!(
+            edit(&|v| v["format"] = "something-else".into()),
+            "not a facefuse model file: format is \"something-else\", expected \"facefuse-model\""
+        );
+        assert!(load(&text[..text.len() / 2]).starts_with("model file is truncated"));
+        assert!(load("").starts_with("model file is truncated"));
+        let corrupt = text.replacen("\"mean\": [", "\"mean\": [#", 1);
+        assert!(
+            load(&corrupt).starts_with("model file is not valid JSON at line"),
+            "{}",
+            load(&corrupt)
+        );
+        assert!(
+            edit(&|v| v.as_object_mut().unwrap().remove("subjects").map(drop).unwrap_or(()))
+                .starts_with("model file has an unexpected structure: missing field `subjects`")
+        );
+        assert_eq!(
+            edit(&|v| {
+                v["subjects"][1]["neutral"].as_array_mut().unwrap().pop();
+            }),
+            format!(
+                "model file is inconsistent: subjects[1].neutral ('s01') has {} values, expected {}",
+                model().shape_model().num_modes() - 1,
+                model().shape_model().num_modes()
+            )
+        );
+        assert_eq!(
+            edit(&|v| {
+                v["shape_model"]["modes"][0].as_array_mut().unwrap().pop();
+            }),
+            "model file is inconsistent: shape_model.modes[0] has 15 values, expected 16"
+        );
+        assert_eq!(
+            edit(&|v| {
+                v["shape_model"]["eigenvalues"].as_array_mut().unwrap().push(0.0.into());
+            }),
+            "model file is inconsistent: shape_model.eigenvalues has 17 values, expected 16"
+        );
+        assert_eq!(
+            edit(&|v| v["num_points"] = 9.into()),
+            "model file is inconsistent: shape_model.mean has 16 values, expected 18"
+        );
+        assert!(
+            edit(&|v| v["expressions"]["happy"]["num_subjects"] = 4.into())
+                .contains("expressions.happy.num_subjects is 4, but 10 subjects")
+        );
+        assert!(
+            edit(&|v| v["shape_model"]["modes"][0][0] = 5.0.into()).contains("not orthonormal")
+        );
+        let missing = std::path::Path::new("/nonexistent/facefuse/model.json");
+        assert!(
+            Model::load(missing)
+                .unwrap_err()
+                .to_string()
+                .starts_with("cannot read model file /nonexistent/facefuse/model.json:")
+        );
+    }
+}
