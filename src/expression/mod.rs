@@ -73,6 +73,9 @@ impl FromStr for Expression {
     }
 }
 
+pub use global_linear::GlobalLinearModel;
+pub use two_step::{ExpressionError, ExpressionModel, ParamLine, TwoStepModel};
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -87,6 +90,3 @@ mod tests {
         assert!("joy".parse::<Expression>().unwrap_err().to_string().contains("'joy'"));
     }
 }
-
-pub use global_linear::GlobalLinearModel;
-pub use two_step::{ExpressionError, ExpressionModel, ParamLine, TwoStepModel};

@@ -1,8 +1,8 @@
 //! Paper eqs. (2)–(3): the two-step expression shape model, DESIGN.md "Expression shape model".
 //!
 //! Step 1 (eq. 3), learnt per expression e and per ASM parameter component k independently:
-//! c_ie[k] = β2[k]·c_in[k]² + β1[k]·c_in[k] + β0[k]. Step 2 (eq. 2), per target: the line
-//! c(φ) = α0 + α1·φ through c_in (φ = 0) and the predicted ĉ_ie (φ = 1).
+//! c_ie\[k\] = β2\[k\]·c_in\[k\]² + β1\[k\]·c_in\[k\] + β0\[k\]. Step 2 (eq. 2), per
+//! target: the line c(φ) = α0 + α1·φ through c_in (φ = 0) and the predicted ĉ_ie (φ = 1).
 //!
 //! This file also holds what both expression models share: [`ParamLine`], the
 //! [`ExpressionModel`] trait and [`ExpressionError`].
@@ -11,11 +11,11 @@ use serde::{Deserialize, Serialize};
 
 use super::Expression;
 
-/// Ridge weight of the eq. (3) least squares, in standardized units: the regressors c_in[k] and
-/// c_in[k]² are centred and scaled to unit variance before the penalty λ·n·‖γ‖² is applied (the
+/// Ridge weight of the eq. (3) least squares, in standardized units: the regressors c_in\[k\] and
+/// c_in\[k\]² are centred and scaled to unit variance before the penalty λ·n·‖γ‖² is applied (the
 /// intercept β0 is not penalized), so its effect is the same whatever the scale of the ASM
 /// parameters. With 3 subjects a quadratic interpolates exactly, and subjects sharing a value of
-/// c_in[k] make the normal equations singular; 1e-6 keeps them invertible (condition ≤ ~1e6)
+/// c_in\[k\] make the normal equations singular; 1e-6 keeps them invertible (condition ≤ ~1e6)
 /// while shrinking well-determined coefficients by about one part per million.
 pub const RIDGE: f64 = 1e-6;
 
@@ -144,8 +144,8 @@ impl TwoStepModel {
     /// Subjects needed: a quadratic has three coefficients.
     pub const MIN_SUBJECTS: usize = 3;
 
-    /// Learns paper eq. (3), c_ie[k] = β2[k]·c_in[k]² + β1[k]·c_in[k] + β0[k], for every component
-    /// k by ridge least squares ([`RIDGE`]) over training pairs `(c_in, c_ie)`.
+    /// Learns paper eq. (3), c_ie\[k\] = β2\[k\]·c_in\[k\]² + β1\[k\]·c_in\[k\] + β0\[k\],
+    /// for every component k by ridge least squares ([`RIDGE`]) over training pairs `(c_in, c_ie)`.
     pub fn fit(
         expression: Expression,
         pairs: &[(&[f64], &[f64])],
@@ -206,7 +206,7 @@ impl TwoStepModel {
         &self.beta0
     }
 
-    /// Paper eq. (3): ĉ_ie[k] = β2[k]·c_in[k]² + β1[k]·c_in[k] + β0[k].
+    /// Paper eq. (3): ĉ_ie\[k\] = β2\[k\]·c_in\[k\]² + β1\[k\]·c_in\[k\] + β0\[k\].
     pub fn predict(&self, c_in: &[f64]) -> Result<Vec<f64>, ExpressionError> {
         if c_in.len() != self.beta2.len() {
             return Err(ExpressionError::TargetParamCount {
@@ -256,7 +256,7 @@ fn fit_quadratic(x: &[f64], y: &[f64]) -> [f64; 3] {
     let (mu, y_mean) = (mean(x), mean(y));
     let sigma = std(x, mu);
     // A component that does not vary over the subjects carries no information: predict its mean.
-    if !(sigma > f64::EPSILON * mu.abs()) {
+    if sigma <= f64::EPSILON * mu.abs() {
         return [0.0, 0.0, y_mean];
     }
     let z: Vec<f64> = x.iter().map(|a| (a - mu) / sigma).collect();
@@ -292,9 +292,9 @@ fn fit_quadratic(x: &[f64], y: &[f64]) -> [f64; 3] {
 mod tests {
     use super::*;
 
-    /// The ridge shrinks coefficients by ~RIDGE relative (uncorrelated regressors here); 1e-4
-    /// leaves a factor 100 for the correlation of x and x² in these samples.
-    const RECOVERY: f64 = 1e-4;
+    /// Effect of a coefficient error on c_ie (~1e-2 here): the ridge shrinks by ~RIDGE relative,
+    /// more along the correlated direction of x and x²; 1e-6 is 1e-4 of the signal.
+    const RECOVERY: f64 = 1e-6;
 
     #[test]
     fn recovers_known_coefficients() {
@@ -313,10 +313,14 @@ mod tests {
         let pairs: Vec<(&[f64], &[f64])> =
             c_in.iter().zip(&c_ie).map(|(a, b)| (a.as_slice(), b.as_slice())).collect();
         let m = TwoStepModel::fit(Expression::Happy, &pairs).unwrap();
-        for k in 0..3 {
+        for (k, truth) in beta.iter().enumerate() {
+            // Compare coefficients by their effect on c_ie over the data: a tiny x² makes the
+            // raw β2 poorly determined yet irrelevant (|x| ≤ 0.05 here, c_ie ~ 1e-2).
+            let x_max = c_in.iter().map(|c| c[k].abs()).fold(0.0, f64::max);
             let got = [m.beta2()[k], m.beta1()[k], m.beta0()[k]];
-            for (g, want) in got.iter().zip(beta[k]) {
-                assert!((g - want).abs() < RECOVERY * want.abs().max(1.0), "k={k}: {got:?}");
+            let effect = [x_max * x_max, x_max, 1.0];
+            for ((g, want), w) in got.iter().zip(truth).zip(effect) {
+                assert!((g - want).abs() * w < RECOVERY, "k={k}: {got:?}");
             }
         }
         // Scale-aware: multiplying every parameter by 1000 gives the same predictions ×1000.

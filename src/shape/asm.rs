@@ -3,9 +3,9 @@
 //! b. Shapes are interleaved f64 vectors (see [`crate::shape`]).
 //!
 //! **PCA convention.** The mean is the GPA mean (centred, unit norm), and the modes are the
-//! eigenvectors of the second moment C = (1/n)·Σ (x_i − x̄)(x_i − x̄)ᵀ of the aligned shapes about
-//! *that* mean (not about their arithmetic mean, which is slightly shorter than 1). So b = Pᵀ(x − x̄)
-//! with every mode kept reconstructs every aligned training shape exactly. The divisor is n: the
+//! eigenvectors of the second moment C = (1/n)·Σ (x_i − x̄)(x_i − x̄)ᵀ of the aligned shapes
+//! about *that* mean (not about their arithmetic mean, which is slightly shorter than 1). So
+//! b = Pᵀ(x − x̄) with every mode kept reconstructs every aligned training shape exactly. The divisor is n: the
 //! deviations are from a mean fixed by GPA, not from the sample mean, so no Bessel correction
 //! applies (ratios of eigenvalues are unaffected either way).
 
@@ -130,7 +130,7 @@ impl PointDistributionModel {
         /// Saved models hold f64 computed to ~1e-15; anything beyond 1e-9 is damage, not round-off.
         const INVARIANT_TOLERANCE: f64 = 1e-9;
         let dim = mean.len();
-        if dim % 2 != 0 || dim < 2 * super::MIN_POINTS {
+        if !dim.is_multiple_of(2) || dim < 2 * super::MIN_POINTS {
             return Err(ShapeError::InvalidModel(format!(
                 "mean has {dim} values, expected an even number of at least {}",
                 2 * super::MIN_POINTS

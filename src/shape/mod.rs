@@ -19,9 +19,9 @@ use crate::landmarks::Shape;
 /// Smallest point count a shape may have: fewer points are always collinear.
 pub const MIN_POINTS: usize = 3;
 
-/// A shape is *collinear* when the thickness ratio σ_min/σ_max of its centred point cloud is below
-/// this. f32 rounding of truly collinear pixel coordinates gives ratios near 1e-7; a face, even a
-/// strongly rotated one, is above 0.1. 1e-4 separates the two by three orders of magnitude each way.
+/// A shape is *collinear* when the thickness ratio σ_min/σ_max of its centred point cloud is
+/// below this. f32 rounding of truly collinear pixel coordinates gives ratios near 1e-7; a face,
+/// about as wide as it is high, is above 0.1. 1e-4 leaves three orders of magnitude each way.
 pub const COLLINEAR_RATIO: f64 = 1e-4;
 
 /// Points *coincide* when the spread of the centred cloud is below this fraction of the largest
@@ -160,7 +160,7 @@ pub enum ShapeError {
 pub fn check_vector(v: &DVector<f64>, expected: Option<usize>) -> Result<(), ShapeProblem> {
     let num_points = v.len() / 2;
     if let Some(expected) = expected
-        && (num_points != expected || v.len() % 2 != 0)
+        && (num_points != expected || !v.len().is_multiple_of(2))
     {
         return Err(ShapeProblem::PointCount { got: num_points, expected });
     }

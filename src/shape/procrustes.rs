@@ -135,7 +135,8 @@ pub fn optimal_rotation(
         m[(1, 0)] += y[1] * x[0];
         m[(1, 1)] += y[1] * x[1];
     }
-    // `SVD::new` panics on NaN; `try_new` (sorted, eps = machine epsilon, no iteration cap) does not.
+    // `SVD::new` panics on NaN; `try_new` (sorted, eps = machine epsilon, no iteration cap)
+    // returns None instead.
     let svd = SVD::try_new(m, true, true, f64::EPSILON, 0)
         .ok_or(ShapeError::NoConvergence("2 × 2 Procrustes SVD"))?;
     let (Some(u), Some(v_t)): (Option<Matrix2<f64>>, Option<Matrix2<f64>>) = (svd.u, svd.v_t)
