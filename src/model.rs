@@ -30,12 +30,17 @@ pub const FORMAT: &str = "facefuse-model";
 /// The model file version this build writes and reads.
 pub const VERSION: u32 = 1;
 
+/// Unix permissions of a saved model file: rw-r--r--, what a plain `File::create` gives under
+/// the usual umask 022.
+#[cfg(unix)]
+const MODEL_FILE_MODE: u32 = 0o644;
+
 /// Modes listed in [`Summary::explained_variance_ratio`].
 pub const SUMMARY_MODES: usize = 20;
 
 /// One training subject: a neutral shape and any of the six expressions, in the canonical frame
 /// (DESIGN.md pixel convention).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainingSubject {
     /// Unique id (used to keep a target out of its own sample selection).
     pub id: String,
@@ -602,6 +607,13 @@ impl Model {
             _ => Path::new("."),
         };
         let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(write)?;
+        // A temporary file is created private (0600); a model file is an ordinary document.
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let readable = std::fs::Permissions::from_mode(MODEL_FILE_MODE);
+            tmp.as_file().set_permissions(readable).map_err(write)?;
+        }
         tmp.write_all(text.as_bytes()).map_err(write)?;
         tmp.as_file().sync_all().map_err(write)?;
         tmp.persist(path).map_err(|e| write(e.error))?;
@@ -692,7 +704,10 @@ fn check_len(
 
 impl ModelFile {
     fn into_model(self) -> Result<Model, ModelFileError> {
-        let (dim, t) = (2 * self.num_points, self.num_modes);
+        let t = self.num_modes;
+        let dim = self.num_points.checked_mul(2).ok_or_else(|| {
+            ModelFileError::Inconsistent(format!("num_points {} is absurd", self.num_points))
+        })?;
         let sm = &self.shape_model;
         check_len(|| "shape_model.mean".into(), sm.mean.len(), dim)?;
         check_len(|| "shape_model.eigenvalues".into(), sm.eigenvalues.len(), dim)?;
@@ -862,6 +877,44 @@ mod tests {
     }
 
     #[test]
+    fn training_is_invariant_to_the_pose_of_every_shape() {
+        /// Landmarks are f32 pixels of about 100 px (relative rounding ~1e-7), amplified by the
+        /// small spread of the parameters (~1e-2) and by Procrustes; 1e-5 is ample.
+        const POSE_NOISE: f64 = 1e-5;
+        let set = training_set(10, &[Expression::Happy], 42);
+        let mut rng = Lcg(2024);
+        let mut moved = set.clone();
+        for s in &mut moved {
+            s.neutral = random_similarity(&mut rng).apply_shape(&s.neutral);
+            for shape in s.expressions.values_mut() {
+                *shape = random_similarity(&mut rng).apply_shape(shape);
+            }
+        }
+        let options = TrainOptions { modes: ModeChoice::Count(4) };
+        let (a, b) =
+            (Model::train(&set, &options).unwrap(), Model::train(&moved, &options).unwrap());
+        for (la, lb) in a.shape_model().eigenvalues().iter().zip(b.shape_model().eigenvalues()) {
+            assert!((la - lb).abs() < POSE_NOISE * a.shape_model().eigenvalues()[0], "{la} {lb}");
+        }
+        for k in 0..4 {
+            // Each mode's sign is a convention; take it from the data.
+            let dot: f64 = a
+                .subjects()
+                .iter()
+                .zip(b.subjects())
+                .map(|(p, q)| p.neutral[k] * q.neutral[k])
+                .sum();
+            let sign = dot.signum();
+            for (p, q) in a.subjects().iter().zip(b.subjects()) {
+                assert!((p.neutral[k] - sign * q.neutral[k]).abs() < POSE_NOISE, "mode {k}");
+                let (pe, qe) =
+                    (&p.expressions[&Expression::Happy], &q.expressions[&Expression::Happy]);
+                assert!((pe[k] - sign * qe[k]).abs() < POSE_NOISE, "mode {k}");
+            }
+        }
+    }
+
+    #[test]
     fn residual_rule_keeps_the_target_at_phi_zero() {
         let m = model();
         // A new face from outside the training set.
@@ -1007,6 +1060,12 @@ mod tests {
         // Overwriting is atomic and leaves no temporary file behind.
         back.save(&path).unwrap();
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+            assert_eq!(mode & 0o777, MODEL_FILE_MODE);
+        }
     }
 
     #[test]
@@ -1081,6 +1140,10 @@ mod tests {
         assert_eq!(
             edit(&|v| v["num_points"] = 9.into()),
             "model file is inconsistent: shape_model.mean has 16 values, expected 18"
+        );
+        assert_eq!(
+            edit(&|v| v["num_points"] = u64::MAX.into()),
+            "model file is inconsistent: num_points 18446744073709551615 is absurd"
         );
         assert!(
             edit(&|v| v["expressions"]["happy"]["num_subjects"] = 4.into())
