@@ -861,7 +861,7 @@ mod tests {
     fn trains_all_parts_with_consistent_sizes() {
         let m = model();
         let t = m.shape_model().num_modes();
-        assert!(t >= 1 && t <= 2 * NUM_POINTS);
+        assert!((1..=2 * NUM_POINTS).contains(&t));
         assert_eq!(m.expressions(), [Expression::Happy, Expression::Surprise]);
         assert_eq!(m.subjects().len(), 10);
         assert!(m.subjects().iter().all(|s| s.neutral.len() == t && s.expressions.len() == 2));

@@ -512,17 +512,13 @@ mod tests {
             0.2948044327031808,
         ];
         let expected_eigenvalues = [
-            9.5633003955898181e-03,
-            1.7208175573207346e-03,
-            1.2448870260681709e-04,
+            0.009563300395589818,
+            0.0017208175573207346,
+            0.0001244887026068171,
             3.2227607341327425e-05,
         ];
-        let expected_ratios = [
-            8.3589187430465028e-01,
-            1.5041014647919196e-01,
-            1.0881086094477813e-02,
-            2.8168931216799903e-03,
-        ];
+        let expected_ratios =
+            [0.8358918743046503, 0.15041014647919196, 0.010881086094477813, 0.0028168931216799903];
         let m = PointDistributionModel::build_from_vectors(&shapes, ModeChoice::default()).unwrap();
         for (got, want) in m.mean().iter().zip(expected_mean) {
             assert!((got - want).abs() < AGREEMENT, "{got} vs {want}");
