@@ -75,6 +75,9 @@ impl FromStr for Expression {
     }
 }
 
+pub use global_linear::GlobalLinearModel;
+pub use two_step::{ExpressionError, ExpressionModel, ParamLine, TwoStepModel};
+
 #[cfg(test)]
 mod tests {
     use super::*;
