@@ -21,8 +21,123 @@ pub struct Cli {
 pub enum Command {
     /// Generate a synthetic dataset (faces with ground-truth expressions) in the dataset layout.
     Synth(SynthArgs),
-    /// Summarize a landmark file (.pts, .json) or a dataset folder.
+    /// Train the shape model (ASM + expression models) and write it as JSON.
+    Train(TrainArgs),
+    /// Summarize a landmark file (.pts, .json), a dataset folder, or a model file.
     Inspect(InspectArgs),
+    /// Synthesize expression sequences and write frames, contact sheets and GIFs.
+    ///
+    /// With no options but --out it writes the paper's figure 5: happy and surprise at
+    /// φ = 0, 0.2, … 1 for a built-in face outside the training set, with sheets and GIFs.
+    Export(ExportArgs),
+}
+
+/// Where the training data comes from.
+#[derive(Debug, Args)]
+pub struct DatasetArgs {
+    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces
+    /// (80 subjects, generated in memory).
+    #[arg(long, value_name = "DIR")]
+    pub dataset: Option<PathBuf>,
+}
+
+/// `facefuse train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    #[command(flatten)]
+    pub data: DatasetArgs,
+    /// Model file to write (JSON).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Keep the fewest ASM modes that explain this fraction of the shape variance, in (0, 1].
+    #[arg(long, default_value_t = 0.98, conflicts_with = "modes")]
+    pub variance: f64,
+    /// Keep exactly K ASM modes instead.
+    #[arg(long, value_name = "K")]
+    pub modes: Option<usize>,
+    /// Replace an existing model file.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `facefuse export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    pub data: DatasetArgs,
+    /// A trained model file (default: train on the dataset at start, which takes milliseconds).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Target: a subject of the dataset. Default: with the built-in dataset, s080, a built-in
+    /// face outside the training set; with --dataset, its first subject (never its own sample).
+    #[arg(long, value_name = "ID", conflicts_with = "target")]
+    pub subject: Option<String>,
+    /// Target: any neutral face image (PNG or JPEG), with --target-landmarks.
+    #[arg(long, value_name = "IMG", requires = "target_landmarks")]
+    pub target: Option<PathBuf>,
+    /// The target's 68 landmarks (.pts or .json).
+    #[arg(long, value_name = "PTS", requires = "target")]
+    pub target_landmarks: Option<PathBuf>,
+    /// Expressions, comma-separated, or "all" (default: happy,surprise, as the paper's figure 5).
+    #[arg(long, value_delimiter = ',', default_value = "happy,surprise")]
+    pub expression: Vec<String>,
+    /// Frames per sequence: φ = i / (N − 1), i = 0 … N − 1.
+    #[arg(long, value_name = "N", default_value_t = 6, conflicts_with = "phi", value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub frames: u32,
+    /// A single frame at this intensity, in [0, 1].
+    #[arg(long, value_name = "X", value_parser = parse_unit)]
+    pub phi: Option<f32>,
+    /// Synthesis method: fusion (the paper), eri (one fixed sample, Liu 2001), linear (global
+    /// linear shape, eq. 1), warp (shape only, no ratio image).
+    #[arg(long, value_enum, default_value = "fusion")]
+    pub method: facefuse::plan::Method,
+    /// The fixed sample of --method eri (a subject id; default: the most average face).
+    #[arg(long, value_name = "ID")]
+    pub eri_sample: Option<String>,
+    /// Explicit sample: neutral image A (with the three options below it replaces the chosen
+    /// sample's texture, for any method but warp).
+    #[arg(long, value_name = "IMG", requires_all = ["sample_neutral_landmarks", "sample_expression", "sample_expression_landmarks"])]
+    pub sample_neutral: Option<PathBuf>,
+    /// Landmarks of the explicit sample's neutral image.
+    #[arg(long, value_name = "PTS", requires = "sample_neutral")]
+    pub sample_neutral_landmarks: Option<PathBuf>,
+    /// Explicit sample: expression image A'.
+    #[arg(long, value_name = "IMG", requires = "sample_neutral")]
+    pub sample_expression: Option<PathBuf>,
+    /// Landmarks of the explicit sample's expression image.
+    #[arg(long, value_name = "PTS", requires = "sample_neutral")]
+    pub sample_expression_landmarks: Option<PathBuf>,
+    /// Origin of .pts coordinates: 1 (iBUG, Matlab) or 0 (dlib).
+    #[arg(long, value_enum, default_value = "1")]
+    pub landmarks_origin: Origin,
+    /// Gaussian prefilter σ of the sample images, in target pixels.
+    #[arg(long, value_name = "PX", default_value_t = facefuse::plan::DEFAULT_SIGMA)]
+    pub sigma: f32,
+    /// ε of the ratio (A' + ε) / (A + ε), in linear light.
+    #[arg(long, value_name = "E", default_value_t = facefuse::plan::DEFAULT_EPSILON)]
+    pub epsilon: f32,
+    /// Clamp of the ratio image R, as MIN,MAX.
+    #[arg(long, value_name = "MIN,MAX", default_value = "0.2,5", value_parser = parse_clamp)]
+    pub ratio_clamp: (f32, f32),
+    /// Render S_model(φ) itself, as the paper does (drops the target's shape detail, so the
+    /// first frame is no longer exactly the input photo).
+    #[arg(long)]
+    pub drop_residual: bool,
+    /// Output folder (must be absent or empty unless --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Write a contact sheet (one row of frames) per sequence.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+    pub sheet: bool,
+    /// Write an animated GIF (forward and back) per sequence.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
+    pub gif: bool,
+    /// Also write the mesh as JSON (triangles and every shape's vertex positions), per sequence.
+    #[arg(long)]
+    pub dump_mesh: bool,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `facefuse synth`.
@@ -58,7 +173,7 @@ pub struct SynthArgs {
 /// `facefuse inspect`.
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// A landmark file (.pts or .json) or a dataset folder (or its manifest.json).
+    /// A landmark file (.pts or .json), a dataset folder (or its manifest.json), or a model file.
     pub path: PathBuf,
     /// Print machine-readable JSON instead of text.
     #[arg(long)]
@@ -66,6 +181,22 @@ pub struct InspectArgs {
     /// Origin of .pts coordinates: 1 (iBUG, Matlab) or 0 (dlib).
     #[arg(long, value_enum, default_value = "1")]
     pub landmarks_origin: Origin,
+}
+
+fn parse_unit(s: &str) -> Result<f32, String> {
+    let v: f32 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if (0.0..=1.0).contains(&v) { Ok(v) } else { Err(format!("φ = {v} is outside [0, 1]")) }
+}
+
+fn parse_clamp(s: &str) -> Result<(f32, f32), String> {
+    let (lo, hi) = s.split_once(',').ok_or_else(|| format!("'{s}' is not MIN,MAX"))?;
+    let lo: f32 = lo.trim().parse().map_err(|_| format!("'{lo}' is not a number"))?;
+    let hi: f32 = hi.trim().parse().map_err(|_| format!("'{hi}' is not a number"))?;
+    if lo > 0.0 && lo <= 1.0 && hi >= 1.0 && hi.is_finite() {
+        Ok((lo, hi))
+    } else {
+        Err(format!("the ratio clamp must satisfy 0 < MIN ≤ 1 ≤ MAX, got {lo},{hi}"))
+    }
 }
 
 fn parse_open_unit(s: &str) -> Result<f32, String> {

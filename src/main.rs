@@ -1,6 +1,7 @@
 //! The `facefuse` command line tool.
 
 mod cli;
+mod export_cmd;
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -9,6 +10,8 @@ use anyhow::{Context as _, Result, bail};
 use clap::Parser as _;
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
+use facefuse::model::{Model, TrainOptions};
+use facefuse::shape::asm::ModeChoice;
 use facefuse::{io, landmarks, sheet};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -17,7 +20,9 @@ fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     let result = match cli.command {
         cli::Command::Synth(args) => synth(args),
+        cli::Command::Train(args) => train(args),
         cli::Command::Inspect(args) => inspect(args),
+        cli::Command::Export(args) => export_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -40,7 +45,7 @@ fn message(e: &anyhow::Error) -> String {
     text
 }
 
-fn progress_bar(len: u64, what: &str) -> ProgressBar {
+pub(crate) fn progress_bar(len: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})")
@@ -106,6 +111,46 @@ fn write_sheet(dataset: &Dataset, path: &Path) -> Result<()> {
         .with_context(|| format!("writing sheet {}", path.display()))
 }
 
+/// The dataset of `--dataset`, or the built-in one.
+pub(crate) fn load_dataset(args: &cli::DatasetArgs) -> Result<Dataset> {
+    match &args.dataset {
+        Some(dir) => Ok(Dataset::load(dir)?),
+        None => Ok(Dataset::builtin()),
+    }
+}
+
+/// Trains the shape model on a dataset's landmarks.
+pub(crate) fn train_model(dataset: &Dataset, modes: ModeChoice) -> Result<Model> {
+    Model::train(&dataset.training_subjects(), &TrainOptions { modes })
+        .with_context(|| format!("training on {}", dataset.name))
+}
+
+fn train(args: cli::TrainArgs) -> Result<()> {
+    if args.out.exists() && !args.force {
+        bail!("model file {} exists (pass --force to replace it)", args.out.display());
+    }
+    let dataset = load_dataset(&args.data)?;
+    let modes = match args.modes {
+        Some(k) => ModeChoice::Count(k),
+        None => ModeChoice::Variance(args.variance),
+    };
+    let start = std::time::Instant::now();
+    let model = train_model(&dataset, modes)?;
+    let elapsed = start.elapsed();
+    model.save(&args.out).with_context(|| format!("writing model {}", args.out.display()))?;
+    let summary = model.summary();
+    println!(
+        "trained on {} subjects ({} points, {} modes, {:.1} % of the variance) in {:.1} ms; wrote {}",
+        summary.num_subjects,
+        summary.num_points,
+        summary.num_modes,
+        summary.explained_variance_kept * 100.0,
+        elapsed.as_secs_f64() * 1e3,
+        args.out.display()
+    );
+    Ok(())
+}
+
 fn inspect(args: cli::InspectArgs) -> Result<()> {
     let path = &args.path;
     let summary = match kind_of(path) {
@@ -124,6 +169,10 @@ fn inspect(args: cli::InspectArgs) -> Result<()> {
                 "num_points": dataset.num_points(),
                 "expressions": counts,
             })
+        }
+        Kind::Model => {
+            let model = Model::load(path)?;
+            serde_json::to_value(model.summary())?
         }
         Kind::Landmarks => {
             let shape = landmarks::read(path, args.landmarks_origin)?;
@@ -152,6 +201,7 @@ fn inspect(args: cli::InspectArgs) -> Result<()> {
 
 enum Kind {
     Dataset,
+    Model,
     Landmarks,
 }
 
@@ -168,6 +218,7 @@ fn kind_of(path: &Path) -> Kind {
         .and_then(|v| v.get("format").and_then(|f| f.as_str()).map(str::to_string));
     match format.as_deref() {
         Some(facefuse::dataset::manifest::FORMAT) => Kind::Dataset,
+        Some(facefuse::model::FORMAT) => Kind::Model,
         _ => Kind::Landmarks,
     }
 }

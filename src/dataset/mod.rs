@@ -467,3 +467,17 @@ impl Dataset {
         Ok(manifest)
     }
 }
+
+impl Dataset {
+    /// The landmarks of every subject, as the shape model trains on them.
+    pub fn training_subjects(&self) -> Vec<crate::model::TrainingSubject> {
+        self.subjects
+            .iter()
+            .map(|s| crate::model::TrainingSubject {
+                id: s.id.clone(),
+                neutral: s.neutral.landmarks.clone(),
+                expressions: s.expressions.iter().map(|(&e, f)| (e, f.landmarks.clone())).collect(),
+            })
+            .collect()
+    }
+}

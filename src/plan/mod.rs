@@ -90,3 +90,27 @@ impl SynthesisPlan {
 mod build;
 
 pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build, build_with_sample};
+
+impl SynthesisPlan {
+    /// The mesh as JSON, so that any other tool can reproduce the warp: the triangles as index
+    /// triples, the mask weight per vertex, and every shape's vertex positions (0-based pixels of
+    /// its own image: S(0) and S(1) in the output, then B, A and A' with their image sizes).
+    pub fn mesh_json(&self) -> serde_json::Value {
+        let pts = |v: &[Vec2]| v.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>();
+        let size = |i: &RgbaImage| [i.width(), i.height()];
+        serde_json::json!({
+            "format": "facefuse-mesh",
+            "version": 1,
+            "num_landmarks": self.mesh.num_landmarks,
+            "triangles": self.mesh.triangles,
+            "mask": self.mesh.mask,
+            "shapes": {
+                "s0": { "size": size(&self.target), "vertices": pts(&self.pos0) },
+                "s1": { "size": size(&self.target), "vertices": pts(&self.pos1) },
+                "target_neutral": { "size": size(&self.target), "vertices": pts(&self.target_pos) },
+                "sample_neutral": { "size": size(&self.sample_neutral), "vertices": pts(&self.sample_neutral_pos) },
+                "sample_expression": { "size": size(&self.sample_expression), "vertices": pts(&self.sample_expression_pos) },
+            }
+        })
+    }
+}

@@ -1,0 +1,156 @@
+//! `facefuse export`: targets × expressions → sequences on disk.
+
+use std::path::PathBuf;
+
+use anyhow::{Context as _, Result, bail};
+use facefuse::dataset::Dataset;
+use facefuse::expression::Expression;
+use facefuse::landmarks::{self, Shape};
+use facefuse::model::{Model, ResidualRule};
+use facefuse::plan::{self, PlanOptions, Sample, Target, TextureOptions};
+use facefuse::shape::asm::ModeChoice;
+use facefuse::{export, io, synth, texture};
+use image::RgbaImage;
+
+use crate::cli::ExportArgs;
+
+/// A target with the name its files carry.
+struct NamedTarget {
+    name: String,
+    target: Target,
+}
+
+fn read_face(image: &PathBuf, landmarks_path: &PathBuf, origin: landmarks::pts::Origin) -> Result<(RgbaImage, Shape)> {
+    let img = io::read_image(image)?;
+    let shape = landmarks::read(landmarks_path, origin)?;
+    landmarks::ibug68::require(&shape, "synthesis").with_context(|| format!("landmarks {}", landmarks_path.display()))?;
+    io::check_inside(&shape, img.width(), img.height())
+        .map_err(|p| anyhow::anyhow!("landmarks {}: {p} {}", landmarks_path.display(), image.display()))?;
+    Ok((img, shape))
+}
+
+fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
+    if let (Some(img), Some(pts)) = (&args.target, &args.target_landmarks) {
+        let (image, landmarks) = read_face(img, pts, args.landmarks_origin)?;
+        let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
+        return Ok(vec![NamedTarget { name, target: Target { id: None, image, landmarks } }]);
+    }
+    if let Some(id) = &args.subject {
+        let s = dataset.subject(id).with_context(|| {
+            let ids: Vec<_> = dataset.subjects.iter().take(5).map(|s| s.id.as_str()).collect();
+            format!("subject '{id}' is not in {} (its subjects are {}, …)", dataset.name, ids.join(", "))
+        })?;
+        let image = s.neutral.load_image()?;
+        return Ok(vec![NamedTarget {
+            name: id.clone(),
+            target: Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() },
+        }]);
+    }
+    if args.data.dataset.is_none() {
+        // A face the model never saw, as the paper's figure 5 ("we input a new target face").
+        let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+        let image = person.render(None, synth::CANONICAL_SIZE);
+        let landmarks = person.landmarks_at(None, synth::CANONICAL_SIZE);
+        return Ok(vec![NamedTarget { name: person.id().to_string(), target: Target { id: None, image, landmarks } }]);
+    }
+    let first = dataset.subjects.first().context("the dataset has no subjects")?;
+    Ok(vec![NamedTarget {
+        name: first.id.clone(),
+        target: Target { id: Some(first.id.clone()), image: first.neutral.load_image()?, landmarks: first.neutral.landmarks.clone() },
+    }])
+}
+
+fn expressions(args: &ExportArgs) -> Result<Vec<Expression>> {
+    let mut out = Vec::new();
+    for name in &args.expression {
+        if name.trim().eq_ignore_ascii_case("all") {
+            return Ok(Expression::ALL.to_vec());
+        }
+        let e: Expression = name.parse()?;
+        if !out.contains(&e) {
+            out.push(e);
+        }
+    }
+    if out.is_empty() {
+        bail!("no expression given");
+    }
+    Ok(out)
+}
+
+fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
+    let (Some(a), Some(al), Some(b), Some(bl)) =
+        (&args.sample_neutral, &args.sample_neutral_landmarks, &args.sample_expression, &args.sample_expression_landmarks)
+    else {
+        return Ok(None);
+    };
+    let (neutral, neutral_landmarks) = read_face(a, al, args.landmarks_origin)?;
+    let (expression, expression_landmarks) = read_face(b, bl, args.landmarks_origin)?;
+    let id = format!("{} ({e})", a.display());
+    Ok(Some(Sample { id, neutral, neutral_landmarks, expression, expression_landmarks }))
+}
+
+/// Runs the export.
+pub fn run(args: ExportArgs) -> Result<()> {
+    if !(args.sigma >= 0.0 && args.sigma.is_finite()) {
+        bail!("--sigma must be a finite number ≥ 0, got {}", args.sigma);
+    }
+    if !(args.epsilon > 0.0 && args.epsilon.is_finite()) {
+        bail!("--epsilon must be a finite number > 0, got {}", args.epsilon);
+    }
+    let expressions = expressions(&args)?;
+    let dataset = crate::load_dataset(&args.data)?;
+    let model = match &args.model {
+        Some(path) => Model::load(path)?,
+        None => crate::train_model(&dataset, ModeChoice::default())?,
+    };
+    let targets = targets(&args, &dataset)?;
+    let phis = match args.phi {
+        Some(phi) => vec![phi],
+        None => export::phis(args.frames as usize),
+    };
+    let staged = io::StagedDir::new(&args.out, args.force)?;
+    let outputs = export::SequenceOutputs { sheet: args.sheet, gif: args.gif };
+    let total = (targets.len() * expressions.len() * phis.len()) as u64;
+    let bar = crate::progress_bar(total, "rendering");
+    let mut written = 0usize;
+    for t in &targets {
+        for &e in &expressions {
+            let mut options = PlanOptions::new(args.method, e);
+            options.sigma = args.sigma;
+            options.texture = TextureOptions { epsilon: args.epsilon, ratio_min: args.ratio_clamp.0, ratio_max: args.ratio_clamp.1, ..TextureOptions::default() };
+            options.residual = if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
+            options.eri_sample = args.eri_sample.clone();
+            let (plan, info) = match explicit_sample(&args, e)? {
+                Some(sample) => {
+                    let model = (args.method != plan::Method::Eri).then_some(&model);
+                    plan::build_with_sample(model, &t.target, &sample, &options)?
+                }
+                None => plan::build(&model, &dataset, &t.target, &options)?,
+            };
+            log::info!("{} {e} {}: sample {:?} (d = {:?})", t.name, args.method, info.sample, info.distance);
+            for w in &info.warnings {
+                bar.suspend(|| eprintln!("warning: {} {e}: {w}", t.name));
+            }
+            let stem = format!("{}_{}_{}", t.name, e, args.method);
+            if args.dump_mesh {
+                let path = staged.path().join(format!("{stem}_mesh.json"));
+                let text = serde_json::to_string(&plan.mesh_json())? + "\n";
+                io::write_atomic(&path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+            }
+            let mut frames = Vec::with_capacity(phis.len());
+            for &phi in &phis {
+                let frame = texture::cpu::render(&plan, phi);
+                let path = staged.path().join(export::frame_name(&stem, phi));
+                io::write_png(&path, &frame).with_context(|| format!("writing {}", path.display()))?;
+                frames.push(frame);
+                written += 1;
+                bar.inc(1);
+            }
+            written += export::write_extras(staged.path(), &stem, &frames, outputs)?.len();
+        }
+    }
+    bar.finish_and_clear();
+    let out = staged.commit()?;
+    println!("wrote {written} files to {}", out.display());
+    Ok(())
+}
