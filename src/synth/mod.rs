@@ -1,1 +1,606 @@
-//! The synthetic face generator.
+//! The synthetic face generator: deterministic subjects with ground-truth landmarks and images of
+//! the neutral face and the six basic expressions at any intensity.
+//!
+//! No public expression database may be shipped (DESIGN.md, "Synthetic data"), so facefuse makes
+//! its own. A [`Subject`] is drawn from `(seed, index)` and renders itself; the built-in dataset is
+//! [`builtin_subjects`] ([`BUILTIN_SUBJECTS`] subjects of [`BUILTIN_SEED`], 7 images each).
+//!
+//! # Canonical frame
+//!
+//! Landmarks live in a 256 × 256 frame ([`CANONICAL_SIZE`], the paper's §3 normalization) with the
+//! neutral eye centres (means of points 36–41 and 42–47) exactly on [`CANONICAL_LEFT_EYE`] and
+//! [`CANONICAL_RIGHT_EYE`]; pixel centres follow DESIGN.md (pixel `(i, j)` has centre `(i, j)`).
+//! Faces are about 130–160 px wide with the chin near `y = 205–225`, so the face, a forehead of
+//! about 0.6 face heights above the brows and most of a fifth-of-a-face margin fit in the frame.
+//! [`Subject::landmarks_at`] and [`Subject::render`] scale to any size; [`Subject::render_posed`]
+//! adds an in-plane similarity ([`Pose`]) for "raw" images.
+//!
+//! # Shape and expressions
+//!
+//! A subject's shape is a vector of standard-normal deviates mapped to measurements (face width
+//! and length, jaw squareness and taper, eye size and tilt, brow height, arch and gap, nose length
+//! and width, mouth width and height, lip thickness). The landmarks follow iBUG-68 semantics
+//! (`landmarks::ibug68`). Expression geometry is a smooth **non-linear** function of those
+//! measurements: the smile's corner lift grows as `mouth width² / face width`, the surprised jaw
+//! drop as `face length²`, brow raises with a power of the brow height, the disgusted upper-lip
+//! raise with the philtrum length to the 1.5, and so on, plus a small per-person gain and jitter.
+//! That is what makes the paper's per-component quadratic regression (eqs. 2–3) beat one mean
+//! displacement (eq. 1). Intensity φ ∈ [0, 1] scales the displacement linearly, so φ = 0 is the
+//! neutral face exactly.
+//!
+//! # Forward model (texture)
+//!
+//! The image is a pure function of the canonical point (module `raster`): background, hair,
+//! ears and neck from the neutral geometry (they never change with expression); on the face,
+//! the neutral skin texture with its moles and freckles is sampled through the inverse of a
+//! smooth displacement field interpolated (normalized Gaussian RBF, zero at the frame border)
+//! from the 68 landmark displacements, so marks move with the skin ([`Subject::marks`] reports
+//! where). Shading (head ellipsoid plus relief, Lambert under the subject's light), tone patches
+//! and wrinkles are evaluated in the expression geometry and multiply the albedo in linear
+//! light, as the ratio images of the paper (eq. 4) assume. Wrinkle depth, count and placement
+//! are smooth functions of the shape (through an "age" derived from it), never independent
+//! random draws, so shape-nearest faces wrinkle alike (eq. 5 is meaningful on this data). Brows,
+//! eyes, nostrils, lips, the open mouth and teeth are drawn from the expression landmarks with
+//! anti-aliased signed distances; the result is encoded to sRGB.
+//!
+//! # Determinism
+//!
+//! Subject `i` of seed `s` comes from a ChaCha8 stream keyed by `(s, i)` only, so it does not
+//! depend on other subjects. Rendering evaulates each pixel independently (rayon over rows), with
+//! no hash-map iteration, so the bytes do not depend on thread count or order.
+
+mod details;
+mod expressions;
+mod face;
+mod prims;
+mod raster;
+
+use glam::Vec2;
+use image::RgbaImage;
+use rayon::prelude::*;
+
+use crate::expression::Expression;
+use crate::landmarks::Shape;
+
+/// Side of the canonical frame in pixels.
+pub const CANONICAL_SIZE: u32 = 256;
+/// Image-left eye centre (mean of points 36–41) of every neutral face, canonical pixels.
+pub const CANONICAL_LEFT_EYE: Vec2 = Vec2::new(96.0, 112.0);
+/// Image-right eye centre (mean of points 42–47) of every neutral face, canonical pixels.
+pub const CANONICAL_RIGHT_EYE: Vec2 = Vec2::new(160.0, 112.0);
+/// Seed of the built-in dataset.
+pub const BUILTIN_SEED: u64 = 0x000F_ACEF_0517;
+/// Subjects in the built-in dataset: 80 × 7 images = 560, about the paper's 517.
+pub const BUILTIN_SUBJECTS: usize = 80;
+
+/// Centre of the canonical frame under the pixel-centre convention.
+const FRAME_CENTRE: Vec2 = Vec2::new(127.5, 127.5);
+
+/// Intensity clamped to [0, 1] (NaN reads as 0).
+pub(crate) fn clamp_phi(phi: f32) -> f32 {
+    if phi.is_nan() { 0.0 } else { phi.clamp(0.0, 1.0) }
+}
+
+/// A person-specific skin mark.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mark {
+    /// Centre, canonical pixels.
+    pub centre: Vec2,
+    /// Radius, canonical pixels.
+    pub radius: f32,
+    /// Mole or freckle.
+    pub kind: MarkKind,
+}
+
+/// What a [`Mark`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MarkKind {
+    /// A mole: dark brown, crisp edge, 0.9–2.5 px radius at 256².
+    Mole,
+    /// A freckle: light brown, soft edge, under about 1.2 px radius.
+    Freckle,
+}
+
+/// An in-plane pose for "raw" images: canvas = R(rotation) · scale · (p − frame centre) + canvas
+/// centre + offset, with p in canonical pixels, the frame centre (127.5, 127.5) and the canvas
+/// centre ((w − 1)/2, (h − 1)/2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Rotation in radians (positive turns +x towards +y, clockwise on screen).
+    pub rotation: f32,
+    /// Scale from canonical to canvas pixels.
+    pub scale: f32,
+    /// Offset of the frame centre from the canvas centre, canvas pixels.
+    pub offset: Vec2,
+    /// Canvas size `(width, height)`.
+    pub canvas: (u32, u32),
+}
+
+impl Default for Pose {
+    /// The identity on a 256 × 256 canvas.
+    fn default() -> Self {
+        Self {
+            rotation: 0.0,
+            scale: 1.0,
+            offset: Vec2::ZERO,
+            canvas: (CANONICAL_SIZE, CANONICAL_SIZE),
+        }
+    }
+}
+
+impl Pose {
+    fn canvas_centre(&self) -> Vec2 {
+        Vec2::new(self.canvas.0 as f32 - 1.0, self.canvas.1 as f32 - 1.0) * 0.5
+    }
+
+    /// Maps a canonical point to canvas pixels.
+    pub fn canvas_from_canonical(&self, p: Vec2) -> Vec2 {
+        Vec2::from_angle(self.rotation).rotate((p - FRAME_CENTRE) * self.scale)
+            + self.canvas_centre()
+            + self.offset
+    }
+
+    /// Maps a canvas pixel back to the canonical frame (the scale must be non-zero).
+    pub fn canonical_from_canvas(&self, c: Vec2) -> Vec2 {
+        let s = if self.scale.abs() > 1e-9 { self.scale } else { 1e-9 };
+        Vec2::from_angle(-self.rotation).rotate(c - self.canvas_centre() - self.offset) / s
+            + FRAME_CENTRE
+    }
+}
+
+/// One synthetic person: shape, appearance, marks and per-person expression noise.
+#[derive(Clone, Debug)]
+pub struct Subject {
+    /// Identifier, `s000`, `s001`, … from the index.
+    pub id: String,
+    geo: face::Geometry,
+    look: face::Appearance,
+    neutral: [Vec2; 68],
+    /// Full-intensity displacement per expression, in [`Expression::ALL`] order.
+    displacement: [[Vec2; 68]; 6],
+    marks: Vec<face::MarkSpec>,
+}
+
+/// Subject `index` of `seed`. Deterministic, and independent of every other index.
+pub fn subject(seed: u64, index: usize) -> Subject {
+    let mut rng = face::subject_rng(seed, index, 0);
+    let z = face::draw_z(&mut rng);
+    let geo = face::Geometry::from_z(z);
+    let look = face::draw_appearance(&mut rng, &geo);
+    let neutral = face::neutral_landmarks(&geo);
+    let marks = face::draw_marks(&mut face::subject_rng(seed, index, 1), &neutral, &look);
+    let mut noise_rng = face::subject_rng(seed, index, 2);
+    let mut displacement = [[Vec2::ZERO; 68]; 6];
+    for (k, e) in Expression::ALL.into_iter().enumerate() {
+        let noise = face::draw_expr_noise(&mut noise_rng);
+        displacement[k] = expressions::displacement(&geo, &neutral, e, &noise);
+    }
+    Subject { id: format!("s{index:03}"), geo, look, neutral, displacement, marks }
+}
+
+/// The built-in dataset's subjects: `subject(BUILTIN_SEED, i)` for `i < BUILTIN_SUBJECTS`.
+pub fn builtin_subjects() -> Vec<Subject> {
+    (0..BUILTIN_SUBJECTS).map(|i| subject(BUILTIN_SEED, i)).collect()
+}
+
+impl Subject {
+    /// The identifier (`s000`, …).
+    pub fn id(&self) -> &str {
+        &self.id
+    }
+
+    /// The subject's "age" in [0, 1]: a smooth function of its shape that sets wrinkle depth.
+    pub fn age(&self) -> f32 {
+        self.geo.age
+    }
+
+    pub(crate) fn landmark_array(&self, expression: Option<(Expression, f32)>) -> [Vec2; 68] {
+        let mut p = self.neutral;
+        if let Some((e, phi)) = expression {
+            let phi = clamp_phi(phi);
+            let d = &self.displacement[expressions::index(e)];
+            for (q, di) in p.iter_mut().zip(d) {
+                *q += *di * phi;
+            }
+        }
+        p
+    }
+
+    /// The 68 iBUG landmarks in canonical-frame pixels for the neutral face (`None`) or
+    /// expression `e` at intensity `φ` (clamped to [0, 1]). At φ = 0 this is the neutral shape
+    /// exactly. Cheap: no rasterization.
+    pub fn landmarks(&self, expression: Option<(Expression, f32)>) -> Shape {
+        Shape::new(self.landmark_array(expression).to_vec())
+    }
+
+    /// [`Subject::landmarks`] mapped to a `size` × `size` image: p' = (p + 0.5) · size/256 − 0.5.
+    pub fn landmarks_at(&self, expression: Option<(Expression, f32)>, size: u32) -> Shape {
+        let k = size as f32 / CANONICAL_SIZE as f32;
+        self.landmarks(expression).map(|p| (p + 0.5) * k - 0.5)
+    }
+
+    /// The face image (RGBA8, sRGB, opaque), `size` × `size`, rendered by the generator's own
+    /// forward model (see the module docs). `size == 0` gives an empty image.
+    pub fn render(&self, expression: Option<(Expression, f32)>, size: u32) -> RgbaImage {
+        let scene = raster::Scene::new(self, expression);
+        let k = CANONICAL_SIZE as f32 / size.max(1) as f32;
+        rasterize(&scene, size, size, k, |x, y| (Vec2::new(x, y) + 0.5) * k - 0.5)
+    }
+
+    /// The person-specific marks (moles, then freckles, by row) at that expression, canonical
+    /// pixels: where the rendered image shows them.
+    pub fn marks(&self, expression: Option<(Expression, f32)>) -> Vec<Mark> {
+        let scene = match expression {
+            Some((_, phi)) if clamp_phi(phi) > 0.0 => Some(raster::Scene::new(self, expression)),
+            _ => None,
+        };
+        let warp = scene.as_ref().and_then(|s| s.warp());
+        let mut out: Vec<Mark> = self
+            .marks
+            .iter()
+            .map(|m| Mark {
+                centre: warp.map_or(m.centre, |w| w.forward(m.centre)),
+                radius: m.radius,
+                kind: if m.mole { MarkKind::Mole } else { MarkKind::Freckle },
+            })
+            .collect();
+        out.sort_by_key(|m| m.kind != MarkKind::Mole);
+        out
+    }
+
+    /// A "raw" image: the face under an in-plane `pose` on a canvas of `pose.canvas` pixels
+    /// (the background continues beyond the frame), with its landmarks in canvas pixels.
+    pub fn render_posed(
+        &self,
+        expression: Option<(Expression, f32)>,
+        pose: &Pose,
+    ) -> (RgbaImage, Shape) {
+        let scene = raster::Scene::new(self, expression);
+        let aa = 1.0 / pose.scale.abs().max(1e-3);
+        let (w, h) = pose.canvas;
+        let img = rasterize(&scene, w, h, aa, |x, y| pose.canonical_from_canvas(Vec2::new(x, y)));
+        let shape = self.landmarks(expression).map(|p| pose.canvas_from_canonical(p));
+        (img, shape)
+    }
+}
+
+/// Evaluates `scene` at `at(x, y)` for every pixel, in parallel over rows; each pixel is a pure
+/// function of its coordinates, so the bytes do not depend on scheduling.
+fn rasterize(
+    scene: &raster::Scene<'_>,
+    w: u32,
+    h: u32,
+    aa: f32,
+    at: impl Fn(f32, f32) -> Vec2 + Sync,
+) -> RgbaImage {
+    let (wu, hu) = (w as usize, h as usize);
+    let mut buf = vec![0u8; wu * hu * 4];
+    if wu > 0 {
+        buf.par_chunks_mut(wu * 4).enumerate().for_each(|(y, row)| {
+            for (x, px) in row.chunks_exact_mut(4).enumerate() {
+                let c = scene.pixel(at(x as f32, y as f32), aa);
+                let [r, g, b] = prims::encode(c);
+                px.copy_from_slice(&[r, g, b, 255]);
+            }
+        });
+    }
+    RgbaImage::from_raw(w, h, buf).unwrap_or_else(|| RgbaImage::new(w, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::landmarks::ibug68;
+
+    const SEED: u64 = 42;
+
+    fn luma(img: &RgbaImage, p: Vec2) -> f32 {
+        let x = (p.x.round() as u32).min(img.width() - 1);
+        let y = (p.y.round() as u32).min(img.height() - 1);
+        let c = img.get_pixel(x, y).0;
+        0.299 * c[0] as f32 + 0.587 * c[1] as f32 + 0.114 * c[2] as f32
+    }
+
+    #[test]
+    fn same_seed_same_bytes_and_indices_are_independent() {
+        let a = subject(SEED, 3);
+        let b = subject(SEED, 3);
+        assert_eq!(a.id(), "s003");
+        assert_eq!(a.landmarks(None), b.landmarks(None));
+        let e = Some((Expression::Happy, 0.7));
+        assert_eq!(a.render(e, 96).as_raw(), b.render(e, 96).as_raw());
+        // Index 3 does not depend on having drawn 0..3 first, nor on the seed of others.
+        let _ = (0..3).map(|i| subject(SEED, i)).count();
+        assert_eq!(subject(SEED, 3).landmarks(e), a.landmarks(e));
+        assert_ne!(subject(SEED, 4).landmarks(None), a.landmarks(None));
+        assert_ne!(subject(SEED + 1, 3).landmarks(None), a.landmarks(None));
+    }
+
+    #[test]
+    fn neutral_eye_centres_are_canonical() {
+        for i in 0..20 {
+            let s = subject(BUILTIN_SEED, i);
+            let (l, r) = ibug68::eye_centres(&s.landmarks(None)).unwrap();
+            // Sums of six f32 near 100: a few ulps.
+            assert!(l.distance(CANONICAL_LEFT_EYE) < 1e-4, "{i}: {l}");
+            assert!(r.distance(CANONICAL_RIGHT_EYE) < 1e-4, "{i}: {r}");
+        }
+    }
+
+    #[test]
+    fn all_landmarks_inside_the_frame_for_every_expression() {
+        let margin = 4.0;
+        for s in builtin_subjects() {
+            let mut shapes = vec![s.landmarks(None)];
+            shapes.extend(Expression::ALL.iter().map(|&e| s.landmarks(Some((e, 1.0)))));
+            for sh in shapes {
+                assert_eq!(sh.num_points(), 68);
+                let (lo, hi) = sh.bounds().unwrap();
+                assert!(
+                    lo.min_element() > margin && hi.max_element() < 256.0 - margin,
+                    "{} {lo} {hi}",
+                    s.id
+                );
+            }
+            let w = s.neutral[16].x - s.neutral[0].x;
+            assert!((125.0..=165.0).contains(&w), "{} face width {w}", s.id);
+            assert!((200.0..=230.0).contains(&s.neutral[8].y), "{} chin {}", s.id, s.neutral[8].y);
+        }
+    }
+
+    #[test]
+    fn phi_zero_is_neutral_and_phi_is_clamped() {
+        let s = subject(SEED, 0);
+        for e in Expression::ALL {
+            assert_eq!(s.landmarks(Some((e, 0.0))), s.landmarks(None));
+            assert_eq!(s.landmarks(Some((e, 1.5))), s.landmarks(Some((e, 1.0))));
+            assert_eq!(s.landmarks(Some((e, f32::NAN))), s.landmarks(None));
+        }
+    }
+
+    #[test]
+    fn ibug_semantics() {
+        for i in 0..10 {
+            let s = subject(BUILTIN_SEED, i);
+            for expr in [None, Some((Expression::Surprise, 1.0)), Some((Expression::Happy, 1.0))] {
+                let p = s.landmarks(expr).points;
+                // Jaw: left ear to right ear through the chin, 8 lowest.
+                assert!(p[0].x < p[8].x && p[8].x < p[16].x);
+                assert!((0..17).all(|k| p[k].y <= p[8].y));
+                // Brows: 17 outer-left → 21 inner, 22 inner → 26 outer-right, above the eyes.
+                assert!(p[17].x < p[21].x && p[21].x < p[22].x && p[22].x < p[26].x);
+                assert!(p[19].y < p[37].y && p[24].y < p[44].y);
+                // Nose bridge top to tip, lower nose left to right.
+                assert!((27..30).all(|k| p[k].y < p[k + 1].y));
+                assert!((31..35).all(|k| p[k].x < p[k + 1].x));
+                // Eyes: 36 outer, 39 inner; 42 inner, 45 outer; lids above/below.
+                assert!(p[36].x < p[39].x && p[39].x < p[42].x && p[42].x < p[45].x);
+                assert!(p[37].y < p[41].y && p[38].y < p[40].y && p[43].y < p[47].y);
+                // Clockwise in image coordinates (y down): positive shoelace area.
+                for r in [ibug68::LEFT_EYE, ibug68::RIGHT_EYE, ibug68::OUTER_LIPS] {
+                    let pts = &p[r];
+                    let area: f32 =
+                        (0..pts.len()).map(|k| pts[k].perp_dot(pts[(k + 1) % pts.len()])).sum();
+                    assert!(area > 0.0, "{} contour not clockwise", s.id);
+                }
+                // Lips: corners 48 left of 54, upper above lower; inner corners inside.
+                assert!(p[48].x < p[60].x && p[64].x < p[54].x);
+                assert!(p[51].y < p[62].y && p[62].y <= p[66].y && p[66].y < p[57].y);
+                assert!(p[33].y < p[51].y);
+            }
+        }
+    }
+
+    #[test]
+    fn expression_geometry_reads_right() {
+        for i in 0..BUILTIN_SUBJECTS {
+            let s = subject(BUILTIN_SEED, i);
+            let n = s.landmarks(None).points;
+            let at = |e| s.landmarks(Some((e, 1.0))).points;
+            let h = at(Expression::Happy);
+            assert!(h[48].y < n[48].y - 2.0 && h[54].y < n[54].y - 2.0, "{} happy corners", s.id);
+            assert!(h[54].x - h[48].x > n[54].x - n[48].x + 2.0, "{} happy widens", s.id);
+            let su = at(Expression::Surprise);
+            assert!(su[66].y - su[62].y > 8.0, "{} surprise opens the mouth", s.id);
+            assert!(su[19].y < n[19].y - 6.0 && su[24].y < n[24].y - 6.0, "{} brows up", s.id);
+            assert!(su[8].y > n[8].y + 8.0);
+            let sa = at(Expression::Sadness);
+            assert!(sa[48].y > n[48].y + 1.5 && sa[54].y > n[54].y + 1.5, "{} sad corners", s.id);
+            assert!(sa[21].y < n[21].y - 2.0, "{} sad inner brows", s.id);
+            let an = at(Expression::Anger);
+            assert!(an[21].y > n[21].y + 2.0 && an[22].x - an[21].x < n[22].x - n[21].x - 3.0);
+            let di = at(Expression::Disgust);
+            assert!(di[51].y < n[51].y - 0.4 && di[21].y > n[21].y + 1.0);
+            let fe = at(Expression::Fear);
+            assert!(fe[66].y - fe[62].y > 3.0 && fe[54].x - fe[48].x > n[54].x - n[48].x + 3.0);
+            assert!(fe[37].y < n[37].y - 1.5 && fe[19].y < n[19].y - 3.0);
+        }
+    }
+
+    /// Expression displacement differs across subjects beyond the per-person jitter, and is not
+    /// an affine function of face width over the dataset: a quadratic fit explains the smile's
+    /// corner lift clearly better than a line.
+    #[test]
+    fn displacement_depends_on_the_face_non_linearly() {
+        let subjects = builtin_subjects();
+        let lift: Vec<f32> = subjects
+            .iter()
+            .map(|s| s.neutral[48].y - s.landmark_array(Some((Expression::Happy, 1.0)))[48].y)
+            .collect();
+        let (lo, hi) = lift.iter().fold((f32::MAX, f32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        // Jitter s.d. is 0.25 px and gain 6 %: a spread of several px is shape-driven.
+        assert!(hi - lo > 3.0, "lift range {lo}..{hi}");
+        // Lift against mouth width: residual of a quadratic fit vs an affine fit.
+        let x: Vec<f64> = subjects.iter().map(|s| (s.geo.mw as f64 - 52.0) / 4.0).collect();
+        let y: Vec<f64> = lift.iter().map(|&v| v as f64).collect();
+        let rss = |deg: usize| {
+            // Normal equations for a polynomial fit of degree 1 or 2 (tiny, well-conditioned).
+            let k = deg + 1;
+            let mut a = vec![vec![0.0f64; k + 1]; k];
+            for (xi, yi) in x.iter().zip(&y) {
+                let pw: Vec<f64> = (0..k).map(|j| xi.powi(j as i32)).collect();
+                for r in 0..k {
+                    for c in 0..k {
+                        a[r][c] += pw[r] * pw[c];
+                    }
+                    a[r][k] += pw[r] * yi;
+                }
+            }
+            for col in 0..k {
+                for r in col + 1..k {
+                    let f = a[r][col] / a[col][col];
+                    for c in col..=k {
+                        a[r][c] -= f * a[col][c];
+                    }
+                }
+            }
+            let mut beta = vec![0.0; k];
+            for r in (0..k).rev() {
+                let s: f64 = (r + 1..k).map(|c| a[r][c] * beta[c]).sum();
+                beta[r] = (a[r][k] - s) / a[r][r];
+            }
+            x.iter()
+                .zip(&y)
+                .map(|(xi, yi)| {
+                    let f: f64 = (0..k).map(|j| beta[j] * xi.powi(j as i32)).sum();
+                    (yi - f).powi(2)
+                })
+                .sum::<f64>()
+        };
+        let (r1, r2) = (rss(1), rss(2));
+        assert!(r2 < 0.9 * r1, "quadratic {r2} vs affine {r1}");
+    }
+
+    #[test]
+    fn moles_are_dark_and_move_with_the_skin() {
+        for i in 0..6 {
+            let s = subject(BUILTIN_SEED, i);
+            for expr in [None, Some((Expression::Happy, 1.0)), Some((Expression::Surprise, 1.0))] {
+                let img = s.render(expr, 256);
+                let marks = s.marks(expr);
+                let m = marks[0];
+                assert_eq!(m.kind, MarkKind::Mole);
+                assert!(m.radius >= 1.7);
+                let centre = luma(&img, m.centre);
+                let ring: f32 = (0..8)
+                    .map(|k| {
+                        let a = k as f32 * std::f32::consts::FRAC_PI_4;
+                        luma(&img, m.centre + Vec2::from_angle(a) * (m.radius + 4.0))
+                    })
+                    .sum::<f32>()
+                    / 8.0;
+                // Moles multiply albedo by ≤ 0.5: in sRGB that is ≥ ~25 % darker.
+                assert!(
+                    centre < 0.8 * ring,
+                    "{} {expr:?}: mole {centre} ring {ring} at {}",
+                    s.id,
+                    m.centre
+                );
+            }
+            let moved = s.marks(Some((Expression::Surprise, 1.0)));
+            let still = s.marks(None);
+            assert_eq!(moved.len(), still.len());
+        }
+    }
+
+    #[test]
+    fn background_does_not_change_with_expression() {
+        let s = subject(BUILTIN_SEED, 1);
+        let n = s.render(None, 128);
+        for e in Expression::ALL {
+            let x = s.render(Some((e, 1.0)), 128);
+            for (cx, cy) in [(0, 0), (127, 0), (0, 60), (127, 60), (3, 3)] {
+                assert_eq!(n.get_pixel(cx, cy), x.get_pixel(cx, cy), "{e} at ({cx}, {cy})");
+            }
+            assert_ne!(n.as_raw(), x.as_raw(), "{e} changes the face");
+        }
+    }
+
+    #[test]
+    fn render_posed_maps_landmarks_through_the_pose() {
+        let s = subject(BUILTIN_SEED, 2);
+        let pose =
+            Pose { rotation: 0.3, scale: 1.5, offset: Vec2::new(20.0, -10.0), canvas: (420, 380) };
+        let (img, shape) = s.render_posed(None, &pose);
+        assert_eq!((img.width(), img.height()), (420, 380));
+        let (l, r) = ibug68::eye_centres(&shape).unwrap();
+        assert!(l.distance(pose.canvas_from_canonical(CANONICAL_LEFT_EYE)) < 1e-3);
+        assert!(r.distance(pose.canvas_from_canonical(CANONICAL_RIGHT_EYE)) < 1e-3);
+        assert!((l.distance(r) - 64.0 * 1.5).abs() < 1e-3);
+        assert!(((r - l).to_angle() - 0.3).abs() < 1e-4);
+        // The posed pixel at a landmark matches the canonical render there (nose tip, chin).
+        let canon = s.render(None, 256);
+        for k in [30usize, 33, 8, 19] {
+            let a = luma(&img, shape.points[k]);
+            let b = luma(&canon, s.landmarks(None).points[k]);
+            assert!((a - b).abs() < 30.0, "point {k}: posed {a} canonical {b}");
+        }
+        // Identity pose reproduces render().
+        let (id, _) = s.render_posed(None, &Pose::default());
+        assert_eq!(id.as_raw(), canon.as_raw());
+        let back = pose.canonical_from_canvas(pose.canvas_from_canonical(Vec2::new(10.0, 200.0)));
+        assert!(back.distance(Vec2::new(10.0, 200.0)) < 1e-3);
+    }
+
+    #[test]
+    fn landmarks_at_uses_the_pixel_centre_convention() {
+        let s = subject(SEED, 5);
+        let a = s.landmarks_at(None, 512).points;
+        let c = s.landmarks(None).points;
+        assert!((a[30] - ((c[30] + 0.5) * 2.0 - 0.5)).length() < 1e-4);
+        assert_eq!(s.landmarks_at(None, 256), s.landmarks(None));
+    }
+
+    #[test]
+    fn degenerate_sizes_do_not_panic() {
+        let s = subject(SEED, 0);
+        assert_eq!(s.render(None, 0).width(), 0);
+        assert_eq!(s.render(None, 1).width(), 1);
+        let pose = Pose { canvas: (0, 5), ..Pose::default() };
+        assert_eq!(s.render_posed(None, &pose).0.height(), 5);
+    }
+
+    /// Writes /tmp/synth_sheet.png (6 subjects × neutral + six expressions) and a 512² face.
+    #[test]
+    #[ignore]
+    fn write_contact_sheet() {
+        let n = 6u32;
+        let sz = 192u32;
+        let mut sheet = RgbaImage::new(sz * 7, sz * n);
+        for i in 0..n {
+            let s = subject(BUILTIN_SEED, i as usize);
+            let mut exprs = vec![None];
+            exprs.extend(Expression::ALL.iter().map(|&e| Some((e, 1.0))));
+            for (c, e) in exprs.into_iter().enumerate() {
+                let img = s.render(e, sz);
+                image::imageops::overlay(&mut sheet, &img, (c as u32 * sz) as i64, (i * sz) as i64);
+            }
+        }
+        sheet.save("/tmp/synth_sheet.png").unwrap();
+        let s = subject(BUILTIN_SEED, 0);
+        s.render(None, 512).save("/tmp/synth_512.png").unwrap();
+        s.render(Some((Expression::Happy, 1.0)), 512).save("/tmp/synth_512_happy.png").unwrap();
+    }
+
+    /// Times the built-in dataset: 80 subjects × 7 images at 256². Run in release:
+    /// `cargo test --release --lib synth::tests::time_builtin -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn time_builtin_render() {
+        let t = std::time::Instant::now();
+        let subjects = builtin_subjects();
+        let t_sub = t.elapsed();
+        let mut bytes = 0usize;
+        for s in &subjects {
+            bytes += s.render(None, 256).len();
+            for e in Expression::ALL {
+                bytes += s.render(Some((e, 1.0)), 256).len();
+            }
+        }
+        let total = t.elapsed();
+        println!(
+            "80 subjects in {t_sub:?}; 560 renders at 256² in {total:?} ({:?} each), {bytes} bytes",
+            total / 560
+        );
+    }
+}

@@ -1,0 +1,348 @@
+//! Expression geometry: the full-intensity displacement of every landmark, as a smooth non-linear
+//! function of the neutral face's measurements.
+//!
+//! Each expression is described by a handful of region motions ([`Motion`]: brow ends, lids, lip
+//! corners and centres, jaw drop, cheeks, nose) whose amplitudes are products and powers of the
+//! face's ratios to the average face, for example a smile lifts the lip corners by
+//! `7 · m² / w` px (`m` mouth width, `w` face width, both relative to the mean) and surprise drops
+//! the jaw by `13 · l²` px (`l` face length). The motions are then spread over the points of each
+//! region with fixed profiles (a lip point at horizontal position `t ∈ [−1, 1]` follows the corners
+//! with weight `|t|^2.2` vertically and `|t|` horizontally). A per-person gain and jitter
+//! ([`super::face::ExprNoise`]) keeps the relation from being exactly deterministic, as in real
+//! data. Intensity `φ` scales the displacement linearly, so `φ = 0` is the neutral face exactly.
+
+use glam::Vec2;
+
+use super::face::{ExprNoise, Geometry, MID_X};
+use crate::expression::Expression;
+
+/// Position of `e` in [`Expression::ALL`].
+pub(crate) fn index(e: Expression) -> usize {
+    match e {
+        Expression::Anger => 0,
+        Expression::Disgust => 1,
+        Expression::Fear => 2,
+        Expression::Happy => 3,
+        Expression::Sadness => 4,
+        Expression::Surprise => 5,
+    }
+}
+
+/// Region motions of one expression at full intensity. `(out, up)` pairs are in pixels, `out`
+/// away from the midline and `up` towards the top of the image.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Motion {
+    /// Outer brow end (17, 26).
+    pub brow_outer: (f32, f32),
+    /// Inner brow end (21, 22).
+    pub brow_inner: (f32, f32),
+    /// Extra lift of the brow's middle (negative flattens the arch).
+    pub brow_mid_up: f32,
+    /// Upper lid (37, 38, 43, 44) lift.
+    pub lid_upper_up: f32,
+    /// Lower lid (40, 41, 46, 47) lift.
+    pub lid_lower_up: f32,
+    /// Lip corners (48, 54, and the inner corners 60, 64).
+    pub corner: (f32, f32),
+    /// Lift of the upper lip's outer contour at the centre.
+    pub upper_outer_up: f32,
+    /// Lift of the lower lip's outer contour at the centre.
+    pub lower_outer_up: f32,
+    /// Lift of the upper lip's inner contour at the centre.
+    pub upper_inner_up: f32,
+    /// Lift of the lower lip's inner contour at the centre.
+    pub lower_inner_up: f32,
+    /// Chin drop (point 8); spread along the jaw as `sin²θ`.
+    pub jaw_drop: f32,
+    /// Outward motion of the mid jaw (cheeks), peaking at points 4 and 12.
+    pub cheek_out: f32,
+    /// Alae (31, 35).
+    pub ala: (f32, f32),
+    /// Nose tip (30) lift.
+    pub tip_up: f32,
+}
+
+/// The face's ratios to the mean face, the inputs of every amplitude.
+struct Ratios {
+    w: f32,
+    l: f32,
+    m: f32,
+    b: f32,
+    e: f32,
+    a: f32,
+    arch: f32,
+    /// Philtrum: gap between the nose bottom and the upper lip, px.
+    ph: f32,
+    mw: f32,
+    ul: f32,
+    ll: f32,
+}
+
+fn ratios(g: &Geometry) -> Ratios {
+    Ratios {
+        w: g.fw / 145.0,
+        l: g.chin_d / 103.0,
+        m: g.mw / 52.0,
+        b: g.bh / 20.0,
+        e: g.eh / 10.0,
+        a: g.age,
+        arch: g.arch,
+        ph: ((g.my - g.ul) - (g.nl + 5.5)).max(1.0),
+        mw: g.mw,
+        ul: g.ul,
+        ll: g.ll,
+    }
+}
+
+/// The region motions of `e` for the face `g` (paper's "shape": the ground truth the ASM
+/// expression model has to learn).
+pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
+    let r = ratios(g);
+    match e {
+        Expression::Happy => {
+            let drop = 0.6 + 3.6 * r.m * r.m / r.l;
+            Motion {
+                corner: (3.0 * r.m.powf(1.5) + 1.0, 7.0 * r.m * r.m / r.w * (0.85 + 0.3 * r.a)),
+                upper_outer_up: 0.8 + 0.4 * r.ul / 5.5,
+                upper_inner_up: 1.2,
+                lower_outer_up: -drop,
+                lower_inner_up: -(drop + 1.0 + 0.5 * r.m),
+                lid_upper_up: -0.6 * r.e,
+                lid_lower_up: 2.0 * r.e * r.e / r.w,
+                cheek_out: 1.5 * r.w * r.w,
+                ala: (0.8, 1.2),
+                tip_up: 0.3,
+                brow_outer: (0.0, -0.8),
+                brow_inner: (0.0, -0.3),
+                jaw_drop: 1.5 * r.l,
+                ..Motion::default()
+            }
+        }
+        Expression::Surprise => {
+            let jaw = 13.0 * r.l * r.l;
+            Motion {
+                brow_outer: (0.0, 5.5 + 3.5 * r.b * r.b),
+                brow_inner: (0.0, 6.0 + 3.5 * r.b * r.b),
+                brow_mid_up: 1.5 + 0.4 * r.arch,
+                lid_upper_up: 2.2 * r.e.powf(1.5),
+                lid_lower_up: -0.8,
+                jaw_drop: jaw,
+                corner: (-3.0 * r.m, -0.4 * jaw),
+                upper_outer_up: 1.5,
+                upper_inner_up: 1.8,
+                lower_outer_up: -0.9 * jaw,
+                lower_inner_up: -0.95 * jaw,
+                cheek_out: -1.0,
+                ala: (0.0, 0.3),
+                ..Motion::default()
+            }
+        }
+        Expression::Sadness => Motion {
+            brow_outer: (0.0, -1.5),
+            brow_inner: (-1.5, 4.0 * r.b.powf(1.5)),
+            brow_mid_up: 0.5,
+            lid_upper_up: -1.3 * r.e,
+            lid_lower_up: 0.5,
+            corner: (-1.0, -(3.2 * r.m * r.m / r.w.sqrt() + 0.5)),
+            upper_outer_up: 0.4,
+            lower_outer_up: 0.6,
+            upper_inner_up: 0.6,
+            lower_inner_up: 0.6,
+            jaw_drop: -1.2,
+            ..Motion::default()
+        },
+        Expression::Anger => Motion {
+            brow_outer: (0.0, -2.0 * r.b),
+            brow_inner: (-3.0, -4.5 * r.b.powf(1.3)),
+            brow_mid_up: -0.5,
+            lid_upper_up: -0.8,
+            lid_lower_up: 1.6 * r.e,
+            corner: (-0.06 * r.mw * r.m, -0.6),
+            upper_outer_up: -0.4 * r.ul,
+            lower_outer_up: 0.35 * r.ll,
+            ala: (1.8 * r.w, 0.5),
+            jaw_drop: -0.5,
+            ..Motion::default()
+        },
+        Expression::Disgust => {
+            let raise = (4.0 * (r.ph / 16.5).powf(1.5)).min(0.45 * r.ph);
+            Motion {
+                brow_outer: (0.0, -2.0 * r.b),
+                brow_inner: (-2.0, -3.0 * r.b.powf(1.2)),
+                brow_mid_up: -0.5,
+                lid_upper_up: -0.5,
+                lid_lower_up: 2.2 * r.e,
+                corner: (0.5, 0.25 * raise),
+                upper_outer_up: 0.85 * raise,
+                upper_inner_up: 1.1 * raise,
+                lower_outer_up: -1.2,
+                lower_inner_up: -0.6,
+                ala: (1.2, 0.45 * raise + 1.0),
+                tip_up: 1.0,
+                jaw_drop: 1.0,
+                cheek_out: 0.5,
+                ..Motion::default()
+            }
+        }
+        Expression::Fear => {
+            let jaw = 3.5 * r.l * r.l;
+            Motion {
+                brow_outer: (0.0, 3.5 * r.b.powf(1.5) + 1.0),
+                brow_inner: (-2.5, 5.5 * r.b.powf(1.5) + 1.5),
+                brow_mid_up: -1.0,
+                lid_upper_up: 2.6 * r.e.powf(1.5),
+                lid_lower_up: -0.7,
+                corner: (3.5 * r.m / r.w.sqrt() + 1.5, -2.0),
+                upper_outer_up: 0.3,
+                upper_inner_up: 0.5,
+                jaw_drop: jaw,
+                lower_outer_up: -(0.8 * jaw + 1.5),
+                lower_inner_up: -(0.9 * jaw + 1.8),
+                cheek_out: -0.3,
+                ..Motion::default()
+            }
+        }
+    }
+}
+
+/// Full-intensity (φ = 1) displacement of the 68 landmarks of the neutral face `p` (built from
+/// `g`) for expression `e`, including the person's noise.
+pub(crate) fn displacement(
+    g: &Geometry,
+    p: &[Vec2; 68],
+    e: Expression,
+    noise: &ExprNoise,
+) -> [Vec2; 68] {
+    let mo = motion(g, e);
+    let mut d = [Vec2::ZERO; 68];
+    // (out, up) on the side of point `q` → image displacement.
+    let side =
+        |q: Vec2| (q.x - MID_X).signum() * if (q.x - MID_X).abs() < 1e-3 { 0.0 } else { 1.0 };
+    let img = |q: Vec2, (out, up): (f32, f32)| Vec2::new(out * side(q), -up);
+
+    // Jaw: drop grows towards the chin, cheeks bulge at the mid jaw.
+    for (i, di) in d.iter_mut().enumerate().take(17) {
+        let k = if i <= 8 { i } else { 16 - i };
+        let th = k as f32 / 8.0 * std::f32::consts::FRAC_PI_2;
+        let s = th.sin();
+        let drop = mo.jaw_drop * s * s;
+        let inward = 0.1 * mo.jaw_drop.max(0.0) * (2.0 * th).sin();
+        let cheek = mo.cheek_out * (2.0 * th).sin().powi(2);
+        *di = img(p[i], (cheek - inward, -drop));
+    }
+    // Brows: outer → inner interpolation plus a mid-arch term.
+    for k in 0..5 {
+        let t = k as f32 / 4.0;
+        let lerp2 = |a: (f32, f32), b: (f32, f32)| (a.0 + (b.0 - a.0) * t, a.1 + (b.1 - a.1) * t);
+        let (o, u) = lerp2(mo.brow_outer, mo.brow_inner);
+        let mid = mo.brow_mid_up * (std::f32::consts::PI * t).sin();
+        for i in [17 + k, 26 - k] {
+            d[i] = img(p[i], (o, u + mid));
+        }
+    }
+    // Nose: bridge shortens with the tip, alae follow their motion.
+    d[28] = Vec2::new(0.0, -0.3 * mo.tip_up);
+    d[29] = Vec2::new(0.0, -0.7 * mo.tip_up);
+    d[30] = Vec2::new(0.0, -mo.tip_up);
+    for i in [31, 35] {
+        d[i] = img(p[i], mo.ala);
+    }
+    for i in [32, 34] {
+        d[i] = img(p[i], (0.5 * mo.ala.0, 0.6 * mo.ala.1 + 0.4 * mo.tip_up));
+    }
+    d[33] = Vec2::new(0.0, -(0.8 * mo.tip_up + 0.3 * mo.ala.1));
+    // Eyes: lids move, corners follow the lower lid a little (cheek push).
+    for i in [37, 38, 43, 44] {
+        d[i] = Vec2::new(0.0, -mo.lid_upper_up);
+    }
+    for i in [40, 41, 46, 47] {
+        d[i] = Vec2::new(0.0, -mo.lid_lower_up);
+    }
+    for i in [36, 39, 42, 45] {
+        d[i] = Vec2::new(0.0, -0.25 * mo.lid_lower_up);
+    }
+    // Lips: position t along the mouth, corners pull with |t| horizontally and |t|^2.2
+    // vertically, the rest follows the contour's centre motion.
+    let hm = 0.5 * g.mw;
+    let lip = |i: usize, centre_up: f32| {
+        let q = p[i];
+        let t = ((q.x - MID_X) / hm).clamp(-1.0, 1.0).abs();
+        let wy = t.powf(2.2);
+        let out = mo.corner.0 * t;
+        let up = mo.corner.1 * wy + centre_up * (1.0 - wy);
+        img(q, (out, up))
+    };
+    for i in 48..=54 {
+        d[i] = lip(i, mo.upper_outer_up);
+    }
+    for i in 55..=59 {
+        d[i] = lip(i, mo.lower_outer_up);
+    }
+    for i in [60, 64] {
+        d[i] = img(p[i], mo.corner);
+    }
+    for i in 61..=63 {
+        d[i] = lip(i, mo.upper_inner_up);
+    }
+    for i in 65..=67 {
+        d[i] = lip(i, mo.lower_inner_up);
+    }
+    // Corners are exact: the profile above gives t slightly below 1 for the inner corners.
+    d[48] = img(p[48], mo.corner);
+    d[54] = img(p[54], mo.corner);
+
+    for (di, j) in d.iter_mut().zip(noise.jitter.iter()) {
+        *di = *di * noise.gain + *j;
+    }
+    d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::face::{NUM_Z, neutral_landmarks};
+    use super::*;
+
+    fn quiet() -> ExprNoise {
+        ExprNoise { gain: 1.0, jitter: [Vec2::ZERO; 68] }
+    }
+
+    fn disp_with_z(k: usize, v: f32, e: Expression, i: usize) -> Vec2 {
+        let mut z = [0.0; NUM_Z];
+        z[k] = v;
+        let g = Geometry::from_z(z);
+        displacement(&g, &neutral_landmarks(&g), e, &quiet())[i]
+    }
+
+    /// The smile's corner lift is not affine in face width: its second difference over three
+    /// equally spaced widths is far from zero (an affine law would give 0 up to rounding).
+    #[test]
+    fn smile_lift_is_nonlinear_in_face_width() {
+        let y = |v| disp_with_z(0, v, Expression::Happy, 48).y;
+        let second = y(-2.0) - 2.0 * y(0.0) + y(2.0);
+        // Rounding in f32 on values of ~8 px is ~1e-6; 0.02 px is a clear curvature.
+        assert!(second.abs() > 0.02, "second difference {second}");
+        // Wider faces (relative to the mouth) smile with less lift... but the mouth grows with
+        // the face, so the net lift still changes; just check it does change.
+        assert!((y(-2.0) - y(2.0)).abs() > 0.3);
+    }
+
+    #[test]
+    fn surprise_jaw_drop_grows_quadratically_with_face_length() {
+        let y = |v| disp_with_z(1, v, Expression::Surprise, 8).y;
+        let (a, b, c) = (y(-2.0), y(0.0), y(2.0));
+        assert!(a < b && b < c, "{a} {b} {c}");
+        let second = a - 2.0 * b + c;
+        // 13 l² with l = 1 ± 0.064: second difference 2·13·0.064² ≈ 0.107 px.
+        assert!((second - 0.107).abs() < 0.02, "{second}");
+    }
+
+    #[test]
+    fn happy_corners_symmetric_without_noise() {
+        let g = Geometry::from_z([0.3; NUM_Z]);
+        let p = neutral_landmarks(&g);
+        let d = displacement(&g, &p, Expression::Happy, &quiet());
+        assert!((d[48].x + d[54].x).abs() < 1e-4);
+        assert!((d[48].y - d[54].y).abs() < 1e-4);
+        assert!(d[48].x < -1.0 && d[48].y < -3.0, "{:?}", d[48]);
+    }
+}

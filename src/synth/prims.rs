@@ -1,0 +1,339 @@
+//! Drawing primitives: signed distances, splines, coverage, value noise, sRGB encoding.
+//!
+//! Every function here is pure, so the rasterizer can evaluate pixels in any order (and on any
+//! number of threads) and still produce the same bytes.
+
+use std::sync::OnceLock;
+
+use glam::{Vec2, Vec3};
+
+/// Anti-aliased coverage of a signed distance `sd` (negative inside) for a pixel footprint `aa`:
+/// a smoothstep over one footprint centred on the edge.
+#[inline]
+pub(crate) fn coverage(sd: f32, aa: f32) -> f32 {
+    let t = (0.5 - sd / aa.max(1e-3)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Hermite smoothstep between `a` and `b` (either order).
+#[inline]
+pub(crate) fn smoothstep(a: f32, b: f32, x: f32) -> f32 {
+    let d = b - a;
+    if d.abs() < 1e-9 {
+        return if x < a { 0.0 } else { 1.0 };
+    }
+    let t = ((x - a) / d).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// Axis-aligned bounds of a point list.
+fn bounds(pts: &[Vec2]) -> (Vec2, Vec2) {
+    let mut lo = Vec2::splat(f32::MAX);
+    let mut hi = Vec2::splat(f32::MIN);
+    for &p in pts {
+        lo = lo.min(p);
+        hi = hi.max(p);
+    }
+    (lo, hi)
+}
+
+/// Closest point on segment `a`–`b` to `q`, as the parameter in [0, 1].
+#[inline]
+fn seg_t(q: Vec2, a: Vec2, b: Vec2) -> f32 {
+    let e = b - a;
+    let l2 = e.length_squared();
+    if l2 < 1e-12 { 0.0 } else { ((q - a).dot(e) / l2).clamp(0.0, 1.0) }
+}
+
+/// A closed polygon with its bounds.
+#[derive(Clone, Debug)]
+pub(crate) struct Poly {
+    pts: Vec<Vec2>,
+    lo: Vec2,
+    hi: Vec2,
+}
+
+impl Poly {
+    /// Wraps the vertices (implicitly closed).
+    pub fn new(pts: Vec<Vec2>) -> Self {
+        let (lo, hi) = bounds(&pts);
+        Self { pts, lo, hi }
+    }
+
+    /// Whether `q` is within `margin` of the bounds.
+    #[inline]
+    pub fn near(&self, q: Vec2, margin: f32) -> bool {
+        q.x >= self.lo.x - margin
+            && q.y >= self.lo.y - margin
+            && q.x <= self.hi.x + margin
+            && q.y <= self.hi.y + margin
+    }
+
+    /// Signed distance, negative inside (even–odd rule), after Inigo Quilez's `sdPolygon`.
+    pub fn sd(&self, q: Vec2) -> f32 {
+        let v = &self.pts;
+        let n = v.len();
+        if n == 0 {
+            return f32::MAX;
+        }
+        let mut d = (q - v[0]).length_squared();
+        let mut s = 1.0;
+        let mut j = n - 1;
+        for i in 0..n {
+            let e = v[j] - v[i];
+            let w = q - v[i];
+            let b = w - e * seg_t(q, v[i], v[j]);
+            d = d.min(b.length_squared());
+            let c0 = q.y >= v[i].y;
+            let c1 = q.y < v[j].y;
+            let c2 = e.x * w.y > e.y * w.x;
+            if (c0 && c1 && c2) || (!c0 && !c1 && !c2) {
+                s = -s;
+            }
+            j = i;
+        }
+        s * d.sqrt()
+    }
+}
+
+/// An open polyline with its bounds and normalized arc length.
+#[derive(Clone, Debug)]
+pub(crate) struct Line {
+    pts: Vec<Vec2>,
+    /// Arc length at each vertex divided by the total.
+    cum: Vec<f32>,
+    lo: Vec2,
+    hi: Vec2,
+}
+
+impl Line {
+    /// Wraps the vertices.
+    pub fn new(pts: Vec<Vec2>) -> Self {
+        let (lo, hi) = bounds(&pts);
+        let mut cum = Vec::with_capacity(pts.len());
+        let mut acc = 0.0;
+        for (k, p) in pts.iter().enumerate() {
+            if k > 0 {
+                acc += p.distance(pts[k - 1]);
+            }
+            cum.push(acc);
+        }
+        let total = acc.max(1e-6);
+        for c in &mut cum {
+            *c /= total;
+        }
+        Self { pts, cum, lo, hi }
+    }
+
+    /// Whether `q` is within `margin` of the bounds.
+    #[inline]
+    pub fn near(&self, q: Vec2, margin: f32) -> bool {
+        q.x >= self.lo.x - margin
+            && q.y >= self.lo.y - margin
+            && q.x <= self.hi.x + margin
+            && q.y <= self.hi.y + margin
+    }
+
+    /// Distance to the polyline and the normalized arc position of the closest point.
+    pub fn dist(&self, q: Vec2) -> (f32, f32) {
+        let mut best = f32::MAX;
+        let mut best_t = 0.0;
+        if self.pts.len() == 1 {
+            return (q.distance(self.pts[0]), 0.0);
+        }
+        for k in 1..self.pts.len() {
+            let (a, b) = (self.pts[k - 1], self.pts[k]);
+            let t = seg_t(q, a, b);
+            let d2 = (a + (b - a) * t).distance_squared(q);
+            if d2 < best {
+                best = d2;
+                best_t = self.cum[k - 1] + (self.cum[k] - self.cum[k - 1]) * t;
+            }
+        }
+        (best.sqrt(), best_t)
+    }
+
+    /// The polyline's `y` at column `x`, for polylines monotone in `x` (lip lines); clamped to
+    /// the end points outside their span.
+    pub fn y_at(&self, x: f32) -> f32 {
+        let p = &self.pts;
+        let Some(first) = p.first() else { return 0.0 };
+        let Some(last) = p.last() else { return 0.0 };
+        let (l, r) = if first.x <= last.x { (*first, *last) } else { (*last, *first) };
+        if x <= l.x {
+            return l.y;
+        }
+        if x >= r.x {
+            return r.y;
+        }
+        for k in 1..p.len() {
+            let (a, b) = (p[k - 1], p[k]);
+            let (lo, hi) = if a.x <= b.x { (a, b) } else { (b, a) };
+            if x >= lo.x && x <= hi.x {
+                let t = if hi.x - lo.x > 1e-6 { (x - lo.x) / (hi.x - lo.x) } else { 0.5 };
+                return lo.y + (hi.y - lo.y) * t;
+            }
+        }
+        0.5 * (l.y + r.y)
+    }
+}
+
+/// Catmull–Rom spline through `ctrl` (open: end tangents by reflection), `k` samples per span,
+/// both end points included.
+pub(crate) fn spline(ctrl: &[Vec2], k: usize) -> Vec<Vec2> {
+    let n = ctrl.len();
+    if n < 3 || k == 0 {
+        return ctrl.to_vec();
+    }
+    let at = |i: isize| -> Vec2 {
+        if i < 0 {
+            2.0 * ctrl[0] - ctrl[1]
+        } else if i as usize >= n {
+            2.0 * ctrl[n - 1] - ctrl[n - 2]
+        } else {
+            ctrl[i as usize]
+        }
+    };
+    let mut out = Vec::with_capacity((n - 1) * k + 1);
+    for i in 0..n - 1 {
+        let (p0, p1, p2, p3) =
+            (at(i as isize - 1), at(i as isize), at(i as isize + 1), at(i as isize + 2));
+        for j in 0..k {
+            let t = j as f32 / k as f32;
+            let (t2, t3) = (t * t, t * t * t);
+            out.push(
+                0.5 * ((2.0 * p1)
+                    + (p2 - p0) * t
+                    + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t2
+                    + (3.0 * p1 - p0 - 3.0 * p2 + p3) * t3),
+            );
+        }
+    }
+    out.push(ctrl[n - 1]);
+    out
+}
+
+/// Quadratic Bézier from `a` to `c` with control `b`, `n + 1` samples.
+pub(crate) fn bezier(a: Vec2, b: Vec2, c: Vec2, n: usize) -> Vec<Vec2> {
+    (0..=n)
+        .map(|i| {
+            let t = i as f32 / n.max(1) as f32;
+            let u = 1.0 - t;
+            a * (u * u) + b * (2.0 * u * t) + c * (t * t)
+        })
+        .collect()
+}
+
+/// Approximate signed distance to an axis-aligned ellipse (first order: f / |∇f|), good near
+/// the edge, which is all anti-aliasing needs.
+#[inline]
+pub(crate) fn sd_ellipse(q: Vec2, centre: Vec2, axes: Vec2) -> f32 {
+    let u = (q - centre) / axes;
+    let r = u.length();
+    if r < 1e-6 {
+        return -axes.min_element();
+    }
+    let grad = (u / (r * axes)).length();
+    (r - 1.0) / grad.max(1e-6)
+}
+
+/// Integer hash (a variant of the lowbias32 finalizer).
+#[inline]
+fn hash(x: i32, y: i32, seed: u32) -> u32 {
+    let mut h = (x as u32).wrapping_mul(0x8da6_b343) ^ (y as u32).wrapping_mul(0xd816_3841) ^ seed;
+    h ^= h >> 16;
+    h = h.wrapping_mul(0x7feb_352d);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x846c_a68b);
+    h ^= h >> 16;
+    h
+}
+
+/// Smooth value noise in [0, 1] with unit lattice spacing.
+pub(crate) fn value_noise(q: Vec2, seed: u32) -> f32 {
+    let f = q.floor();
+    let (ix, iy) = (f.x as i32, f.y as i32);
+    let t = q - f;
+    let s = t * t * (Vec2::splat(3.0) - 2.0 * t);
+    let v = |dx: i32, dy: i32| (hash(ix + dx, iy + dy, seed) >> 8) as f32 / (1u32 << 24) as f32;
+    let a = v(0, 0) + (v(1, 0) - v(0, 0)) * s.x;
+    let b = v(0, 1) + (v(1, 1) - v(0, 1)) * s.x;
+    a + (b - a) * s.y
+}
+
+const LUT_SIZE: usize = 8192;
+
+fn srgb_lut() -> &'static [u8] {
+    static LUT: OnceLock<Vec<u8>> = OnceLock::new();
+    LUT.get_or_init(|| {
+        (0..LUT_SIZE)
+            .map(|i| {
+                let v = i as f32 / (LUT_SIZE - 1) as f32;
+                let e =
+                    if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+                (e * 255.0 + 0.5).clamp(0.0, 255.0) as u8
+            })
+            .collect()
+    })
+}
+
+/// Linear light to 8-bit sRGB (table of the exact transfer function; within one level).
+pub(crate) fn encode(c: Vec3) -> [u8; 3] {
+    let lut = srgb_lut();
+    let f = |v: f32| {
+        let i = (v.clamp(0.0, 1.0) * (LUT_SIZE - 1) as f32 + 0.5) as usize;
+        lut.get(i).copied().unwrap_or(255)
+    };
+    [f(c.x), f(c.y), f(c.z)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn square_polygon_distances() {
+        let sq = Poly::new(vec![
+            Vec2::new(0.0, 0.0),
+            Vec2::new(10.0, 0.0),
+            Vec2::new(10.0, 10.0),
+            Vec2::new(0.0, 10.0),
+        ]);
+        assert!((sq.sd(Vec2::new(5.0, 5.0)) + 5.0).abs() < 1e-5);
+        assert!((sq.sd(Vec2::new(13.0, 5.0)) - 3.0).abs() < 1e-5);
+        assert!((sq.sd(Vec2::new(5.0, -2.0)) - 2.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn line_distance_and_parameter() {
+        let l = Line::new(vec![Vec2::ZERO, Vec2::new(10.0, 0.0), Vec2::new(10.0, 10.0)]);
+        let (d, t) = l.dist(Vec2::new(5.0, 2.0));
+        assert!((d - 2.0).abs() < 1e-5 && (t - 0.25).abs() < 1e-5);
+        assert_eq!(l.y_at(-3.0), 0.0);
+    }
+
+    #[test]
+    fn spline_interpolates_control_points() {
+        let c = [Vec2::ZERO, Vec2::new(5.0, 3.0), Vec2::new(10.0, 0.0)];
+        let s = spline(&c, 4);
+        assert_eq!(s.len(), 9);
+        assert!((s[4] - c[1]).length() < 1e-5);
+        assert_eq!(s[8], c[2]);
+    }
+
+    #[test]
+    fn encode_matches_transfer_function() {
+        assert_eq!(encode(Vec3::new(0.0, 1.0, 0.214_041)), [0, 255, 128]);
+        assert_eq!(encode(Vec3::splat(-1.0)), [0, 0, 0]);
+    }
+
+    #[test]
+    fn noise_is_bounded_and_seeded() {
+        for i in 0..100 {
+            let q = Vec2::new(i as f32 * 0.37, i as f32 * 0.71);
+            let v = value_noise(q, 7);
+            assert!((0.0..=1.0).contains(&v));
+        }
+        assert_ne!(value_noise(Vec2::new(0.5, 0.5), 1), value_noise(Vec2::new(0.5, 0.5), 2));
+    }
+}
