@@ -138,26 +138,26 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
             }
         }
         Expression::Sadness => Motion {
-            brow_outer: (0.0, -1.5),
-            brow_inner: (-1.5, 4.0 * r.b.powf(1.5)),
+            brow_outer: (0.0, -1.5 * r.b * r.b),
+            brow_inner: (-1.5 * r.w * r.w, 5.0 * r.b * r.b),
             brow_mid_up: 0.5,
-            lid_upper_up: -1.3 * r.e,
+            lid_upper_up: -1.3 * r.e * r.e,
             lid_lower_up: 0.5,
-            corner: (-1.0, -(3.2 * r.m * r.m / r.w.sqrt() + 0.5)),
+            corner: (-1.0 * r.m * r.m, -(3.5 * r.m.powi(3) / r.w.sqrt() + 1.2 * r.a)),
             upper_outer_up: 0.4,
             lower_outer_up: 0.6,
             upper_inner_up: 0.6,
             lower_inner_up: 0.6,
-            jaw_drop: -1.2,
+            jaw_drop: -1.2 * r.l * r.l,
             ..Motion::default()
         },
         Expression::Anger => Motion {
-            brow_outer: (0.0, -2.0 * r.b),
-            brow_inner: (-3.0, -4.5 * r.b.powf(1.3)),
+            brow_outer: (0.0, -2.0 * r.b.powf(1.5)),
+            brow_inner: (-3.0 * r.w * r.w, -4.5 * r.b * r.b),
             brow_mid_up: -0.5,
             lid_upper_up: -0.8,
-            lid_lower_up: 1.6 * r.e,
-            corner: (-0.06 * r.mw * r.m, -0.6),
+            lid_lower_up: 1.6 * r.e * r.e,
+            corner: (-0.07 * r.mw * r.m, -0.6 - 0.8 * r.a),
             upper_outer_up: -0.4 * r.ul,
             lower_outer_up: 0.35 * r.ll,
             ala: (1.8 * r.w, 0.5),
@@ -189,8 +189,8 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
             Motion {
                 brow_outer: (0.0, 3.5 * r.b.powf(1.5) + 1.0),
                 brow_inner: (-2.5, 5.5 * r.b.powf(1.5) + 1.5),
-                brow_mid_up: -1.0,
-                lid_upper_up: 2.6 * r.e.powf(1.5),
+                brow_mid_up: -0.5,
+                lid_upper_up: 3.2 * r.e.powf(1.5),
                 lid_lower_up: -0.7,
                 corner: (3.5 * r.m / r.w.sqrt() + 1.5, -2.0),
                 upper_outer_up: 0.3,
@@ -313,17 +313,20 @@ mod tests {
         displacement(&g, &neutral_landmarks(&g), e, &quiet())[i]
     }
 
-    /// The smile's corner lift is not affine in face width: its second difference over three
-    /// equally spaced widths is far from zero (an affine law would give 0 up to rounding).
+    /// The smile's corner lift is not affine in mouth width: its second difference over three
+    /// equally spaced widths is the one of `7 m²` (an affine law would give 0 up to rounding).
     #[test]
-    fn smile_lift_is_nonlinear_in_face_width() {
-        let y = |v| disp_with_z(0, v, Expression::Happy, 48).y;
-        let second = y(-2.0) - 2.0 * y(0.0) + y(2.0);
-        // Rounding in f32 on values of ~8 px is ~1e-6; 0.02 px is a clear curvature.
-        assert!(second.abs() > 0.02, "second difference {second}");
-        // Wider faces (relative to the mouth) smile with less lift... but the mouth grows with
-        // the face, so the net lift still changes; just check it does change.
-        assert!((y(-2.0) - y(2.0)).abs() > 0.3);
+    fn smile_lift_is_quadratic_in_mouth_width() {
+        let lift = |v| -disp_with_z(12, v, Expression::Happy, 48).y;
+        let (a, b, c) = (lift(-2.0), lift(0.0), lift(2.0));
+        assert!(a < b && b < c, "{a} {b} {c}");
+        // m = 1 + 3.6 z / 52: second difference 7 · 2 · (2 · 3.6 / 52)² = 0.268 px.
+        let second = a - 2.0 * b + c;
+        assert!((second - 0.268).abs() < 0.01, "second difference {second}");
+        // Wider faces lift less for the same mouth: m² / w.
+        let wide = -disp_with_z(0, 2.0, Expression::Happy, 48).y;
+        let narrow = -disp_with_z(0, -2.0, Expression::Happy, 48).y;
+        assert!((wide - narrow).abs() > 0.05, "{wide} {narrow}");
     }
 
     #[test]

@@ -409,8 +409,10 @@ pub(crate) fn draw_marks(rng: &mut ChaCha8Rng, p: &[Vec2; 68], look: &Appearance
         (Vec2::new(p[36].x + 3.0, p[41].y + 10.0), Vec2::new(p[31].x - 6.0, p[48].y - 4.0));
     let right_cheek =
         (Vec2::new(p[35].x + 6.0, p[46].y + 10.0), Vec2::new(p[45].x - 3.0, p[54].y - 4.0));
-    let forehead =
-        (Vec2::new(p[19].x, look.hairline_y + 8.0), Vec2::new(p[24].x, p[19].y.min(p[24].y) - 8.0));
+    let forehead = (
+        Vec2::new(p[19].x, look.hairline_y + 14.0),
+        Vec2::new(p[24].x, p[19].y.min(p[24].y) - 8.0),
+    );
     let chin = (Vec2::new(p[48].x + 5.0, p[57].y + 6.0), Vec2::new(p[54].x - 5.0, p[8].y - 7.0));
     let regions = [left_cheek, right_cheek, forehead, chin];
     let n_moles = 1 + (uniform(rng) * 4.0) as usize % 4;

@@ -323,7 +323,7 @@ mod tests {
 
     #[test]
     fn encode_matches_transfer_function() {
-        assert_eq!(encode(Vec3::new(0.0, 1.0, 0.214_041)), [0, 255, 128]);
+        assert_eq!(encode(Vec3::new(0.0, 1.0, 0.215_86)), [0, 255, 128]);
         assert_eq!(encode(Vec3::splat(-1.0)), [0, 0, 0]);
     }
 

@@ -14,7 +14,7 @@ use glam::{Vec2, Vec3};
 
 use super::Subject;
 use super::details::{Details, details};
-use super::face::{EYE_Y, MID_X};
+use super::face::{Appearance, EYE_Y, Geometry, MID_X};
 use super::prims::{Line, Poly, coverage, sd_ellipse, smoothstep, spline, value_noise};
 use crate::expression::Expression;
 
@@ -39,7 +39,7 @@ pub(crate) struct WarpGrid {
 impl WarpGrid {
     /// Normalized Gaussian-RBF interpolation of `disp[i]` located at `at[i]`, with a zero-weight
     /// term that pulls the field to zero away from the face.
-    pub fn new(at: &[Vec2; 68], disp: &[Vec2; 68]) -> Self {
+    pub fn new(at: &[Vec2], disp: &[Vec2]) -> Self {
         let mut vals = vec![Vec2::ZERO; GRID_N * GRID_N];
         let inv = 1.0 / (2.0 * WARP_SIGMA * WARP_SIGMA);
         for gy in 1..GRID_N - 1 {
@@ -85,6 +85,17 @@ impl WarpGrid {
         }
         q
     }
+}
+
+/// The hairline's row at column `x` and its slope magnitude: high at the midline, curving down
+/// to the temples.
+fn hairline_curve(look: &Appearance, g: &Geometry, x: f32) -> (f32, f32) {
+    let hw = g.hw();
+    let span = (g.jaw_top_y() - 18.0) - look.hairline_y;
+    let u = ((x - MID_X) / (1.02 * hw)).abs().min(1.2);
+    let y = look.hairline_y + span * u.powf(2.6);
+    let slope = span * 2.6 * u.powf(1.6) / (1.02 * hw);
+    (y, slope)
 }
 
 /// One eye, drawn from its six landmarks.
@@ -148,11 +159,20 @@ impl<'a> Scene<'a> {
         let g = &s.geo;
         let warp = match expr {
             Some((_, phi)) if phi > 0.0 => {
-                let mut d = [Vec2::ZERO; 68];
-                for i in 0..68 {
-                    d[i] = p[i] - n[i];
+                let mut at = p.to_vec();
+                let mut d: Vec<Vec2> = p.iter().zip(n).map(|(a, b)| *a - *b).collect();
+                // Skin that does not move: the hairline and the ears (the scalp holds still
+                // while the brows rise, so the forehead stretches).
+                for k in 0..9 {
+                    let x = MID_X + (k as f32 / 4.0 - 1.0) * 0.95 * g.hw();
+                    at.push(Vec2::new(x, hairline_curve(&s.look, g, x).0));
+                    d.push(Vec2::ZERO);
                 }
-                Some(WarpGrid::new(&p, &d))
+                for sx in [-1.0, 1.0] {
+                    at.push(Vec2::new(MID_X + sx * (g.hw() + 4.0), g.jaw_top_y()));
+                    d.push(Vec2::ZERO);
+                }
+                Some(WarpGrid::new(&at, &d))
             }
             _ => None,
         };
@@ -338,22 +358,12 @@ impl<'a> Scene<'a> {
         col.lerp(skin, coverage(sd, aa))
     }
 
-    fn hairline_y(&self, x: f32) -> (f32, f32) {
-        let look = &self.s.look;
-        let hw = self.s.geo.hw();
-        let span = (self.jaw_top - 18.0) - look.hairline_y;
-        let u = ((x - MID_X) / (1.02 * hw)).abs().min(1.2);
-        let y = look.hairline_y + span * u.powf(2.6);
-        let slope = span * 2.6 * u.powf(1.6) / (1.02 * hw);
-        (y, slope)
-    }
-
     fn hair_front(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
         if q.y > self.jaw_top {
             return col;
         }
         let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
-        let (yh, slope) = self.hairline_y(q.x);
+        let (yh, slope) = hairline_curve(&self.s.look, &self.s.geo, q.x);
         let line = (q.y - yh) / (1.0 + slope * slope).sqrt();
         let sd = sk.max(line);
         if sd > 2.0 * aa + 2.0 {
