@@ -332,7 +332,7 @@ pub(crate) fn details(
             Vec2::new(MID_X + half, y + 1.0),
             8,
         );
-        wr.push(Wrinkle::new(pts, 1.0, d));
+        wr.push(Wrinkle::new(pts, 1.5, 0.6 * d));
         // Marionette lines below the lowered corners.
         for (i, s) in [(48usize, -1.0f32), (54, 1.0)] {
             let q = p[i];

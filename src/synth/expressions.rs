@@ -152,8 +152,8 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
             ..Motion::default()
         },
         Expression::Anger => Motion {
-            brow_outer: (0.0, -2.0 * r.b.powf(1.5)),
-            brow_inner: (-3.0 * r.w * r.w, -4.5 * r.b * r.b),
+            brow_outer: (0.0, 0.5 - 1.0 * r.b.powf(1.5)),
+            brow_inner: (-3.0 * r.w * r.w, -6.0 * r.b * r.b),
             brow_mid_up: -0.5,
             lid_upper_up: -0.8,
             lid_lower_up: 1.6 * r.e * r.e,

@@ -119,8 +119,8 @@ impl Geometry {
             z,
             fw,
             chin_d: 103.0 + 3.3 * c(1),
-            jaw_n: 2.45 + 0.3 * c(2),
-            jaw_taper: 0.12 + 0.035 * c(3),
+            jaw_n: 2.25 + 0.3 * c(2),
+            jaw_taper: 0.2 + 0.04 * c(3),
             ew,
             eh: 10.0 + 0.9 * c(5),
             tilt: 0.05 * c(6),
@@ -289,7 +289,7 @@ pub(crate) fn draw_appearance(rng: &mut ChaCha8Rng, geo: &Geometry) -> Appearanc
         } else {
             range(rng, 0.0, 12.0)
         },
-        brow_thick: range(rng, 2.6, 4.0),
+        brow_thick: range(rng, 3.2, 4.6),
         blush: range(rng, 0.0, 0.25),
         gaze: Vec2::new(range(rng, -0.15, 0.15), range(rng, -0.1, 0.1)),
         noise_seed: rng.next_u32(),

@@ -548,11 +548,13 @@ mod tests {
     #[test]
     #[ignore]
     fn write_contact_sheet() {
+        let first: usize =
+            std::env::var("SYNTH_FIRST").ok().and_then(|v| v.parse().ok()).unwrap_or(0);
         let n = 6u32;
         let sz = 192u32;
         let mut sheet = RgbaImage::new(sz * 7, sz * n);
         for i in 0..n {
-            let s = subject(BUILTIN_SEED, i as usize);
+            let s = subject(BUILTIN_SEED, first + i as usize);
             let mut exprs = vec![None];
             exprs.extend(Expression::ALL.iter().map(|&e| Some((e, 1.0))));
             for (c, e) in exprs.into_iter().enumerate() {
@@ -561,9 +563,11 @@ mod tests {
             }
         }
         sheet.save("/tmp/synth_sheet.png").unwrap();
-        let s = subject(BUILTIN_SEED, 0);
+        let s = subject(BUILTIN_SEED, first);
         s.render(None, 512).save("/tmp/synth_512.png").unwrap();
-        s.render(Some((Expression::Happy, 1.0)), 512).save("/tmp/synth_512_happy.png").unwrap();
+        for e in Expression::ALL {
+            s.render(Some((e, 1.0)), 512).save(format!("/tmp/synth_512_{e}.png")).unwrap();
+        }
     }
 
     /// Times the built-in dataset: 80 subjects × 7 images at 256². Run in release:

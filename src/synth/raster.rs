@@ -324,7 +324,7 @@ impl<'a> Scene<'a> {
         }
         let y_sh = g.chin_y() + 14.0;
         let flare = ((q.y - y_sh).max(0.0)).powi(2) * 0.12;
-        let half = 0.33 * g.fw + flare;
+        let half = 0.27 * g.fw + flare;
         let sd = (q.x - MID_X).abs() - half;
         if sd > aa {
             return col;
@@ -461,8 +461,9 @@ impl<'a> Scene<'a> {
             let (d, t) = b.line.dist(q);
             let t = if b.tail_first { t } else { 1.0 - t };
             let r = b.r_tail + (b.r_head - b.r_tail) * smoothstep(0.0, 0.7, t);
-            let hairs = value_noise(Vec2::new(q.x * 0.9, q.y * 0.9), look.noise_seed ^ 0xb);
-            let density = (0.7 + 0.3 * hairs) * smoothstep(0.0, 0.15, t).max(0.3);
+            // Hairs run along the brow: noise stretched along x, fading at the tail.
+            let hairs = value_noise(Vec2::new(q.x * 0.35, q.y * 1.2), look.noise_seed ^ 0xb);
+            let density = (0.8 + 0.2 * hairs) * (0.35 + 0.65 * smoothstep(0.0, 0.25, t));
             let cov = coverage(d - r, aa.max(1.1)) * density;
             c = c.lerp(look.brow * shade, cov);
         }
