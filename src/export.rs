@@ -52,7 +52,8 @@ pub fn gif(frames: &[RgbaImage]) -> std::io::Result<Vec<u8>> {
         let back = frames.iter().rev().skip(1).take(frames.len().saturating_sub(2));
         for f in frames.iter().chain(back) {
             let delay = image::Delay::from_numer_denom_ms(GIF_FRAME_MS, 1);
-            enc.encode_frame(image::Frame::from_parts(f.clone(), 0, 0, delay)).map_err(std::io::Error::other)?;
+            enc.encode_frame(image::Frame::from_parts(f.clone(), 0, 0, delay))
+                .map_err(std::io::Error::other)?;
         }
     }
     Ok(bytes)
@@ -69,7 +70,12 @@ pub struct SequenceOutputs {
 
 /// Writes the sheet and GIF of a finished sequence into `dir` (frames are written as they come,
 /// by the caller). Returns the paths written.
-pub fn write_extras(dir: &Path, stem: &str, frames: &[RgbaImage], outputs: SequenceOutputs) -> std::io::Result<Vec<PathBuf>> {
+pub fn write_extras(
+    dir: &Path,
+    stem: &str,
+    frames: &[RgbaImage],
+    outputs: SequenceOutputs,
+) -> std::io::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     if outputs.sheet && frames.len() > 1 {
         let path = dir.join(sheet_name(stem));
@@ -97,11 +103,16 @@ mod tests {
 
     #[test]
     fn gif_ping_pongs_and_sheet_is_a_row() {
-        let frames: Vec<RgbaImage> =
-            (0..4).map(|i| RgbaImage::from_pixel(10, 6, image::Rgba([i * 60, 0, 0, 255]))).collect();
+        let frames: Vec<RgbaImage> = (0..4)
+            .map(|i| RgbaImage::from_pixel(10, 6, image::Rgba([i * 60, 0, 0, 255])))
+            .collect();
         let bytes = gif(&frames).unwrap();
         use image::AnimationDecoder as _;
-        let decoded = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(bytes)).unwrap().into_frames().collect_frames().unwrap();
+        let decoded = image::codecs::gif::GifDecoder::new(std::io::Cursor::new(bytes))
+            .unwrap()
+            .into_frames()
+            .collect_frames()
+            .unwrap();
         assert_eq!(decoded.len(), 6); // 0 1 2 3 2 1
         assert_eq!(decoded[4].buffer().dimensions(), (10, 6));
         let s = sheet(&frames);

@@ -20,12 +20,18 @@ struct NamedTarget {
     target: Target,
 }
 
-fn read_face(image: &PathBuf, landmarks_path: &PathBuf, origin: landmarks::pts::Origin) -> Result<(RgbaImage, Shape)> {
+fn read_face(
+    image: &PathBuf,
+    landmarks_path: &PathBuf,
+    origin: landmarks::pts::Origin,
+) -> Result<(RgbaImage, Shape)> {
     let img = io::read_image(image)?;
     let shape = landmarks::read(landmarks_path, origin)?;
-    landmarks::ibug68::require(&shape, "synthesis").with_context(|| format!("landmarks {}", landmarks_path.display()))?;
-    io::check_inside(&shape, img.width(), img.height())
-        .map_err(|p| anyhow::anyhow!("landmarks {}: {p} {}", landmarks_path.display(), image.display()))?;
+    landmarks::ibug68::require(&shape, "synthesis")
+        .with_context(|| format!("landmarks {}", landmarks_path.display()))?;
+    io::check_inside(&shape, img.width(), img.height()).map_err(|p| {
+        anyhow::anyhow!("landmarks {}: {p} {}", landmarks_path.display(), image.display())
+    })?;
     Ok((img, shape))
 }
 
@@ -38,7 +44,11 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
     if let Some(id) = &args.subject {
         let s = dataset.subject(id).with_context(|| {
             let ids: Vec<_> = dataset.subjects.iter().take(5).map(|s| s.id.as_str()).collect();
-            format!("subject '{id}' is not in {} (its subjects are {}, …)", dataset.name, ids.join(", "))
+            format!(
+                "subject '{id}' is not in {} (its subjects are {}, …)",
+                dataset.name,
+                ids.join(", ")
+            )
         })?;
         let image = s.neutral.load_image()?;
         return Ok(vec![NamedTarget {
@@ -51,12 +61,19 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
         let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
         let image = person.render(None, synth::CANONICAL_SIZE);
         let landmarks = person.landmarks_at(None, synth::CANONICAL_SIZE);
-        return Ok(vec![NamedTarget { name: person.id().to_string(), target: Target { id: None, image, landmarks } }]);
+        return Ok(vec![NamedTarget {
+            name: person.id().to_string(),
+            target: Target { id: None, image, landmarks },
+        }]);
     }
     let first = dataset.subjects.first().context("the dataset has no subjects")?;
     Ok(vec![NamedTarget {
         name: first.id.clone(),
-        target: Target { id: Some(first.id.clone()), image: first.neutral.load_image()?, landmarks: first.neutral.landmarks.clone() },
+        target: Target {
+            id: Some(first.id.clone()),
+            image: first.neutral.load_image()?,
+            landmarks: first.neutral.landmarks.clone(),
+        },
     }])
 }
 
@@ -78,9 +95,12 @@ fn expressions(args: &ExportArgs) -> Result<Vec<Expression>> {
 }
 
 fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
-    let (Some(a), Some(al), Some(b), Some(bl)) =
-        (&args.sample_neutral, &args.sample_neutral_landmarks, &args.sample_expression, &args.sample_expression_landmarks)
-    else {
+    let (Some(a), Some(al), Some(b), Some(bl)) = (
+        &args.sample_neutral,
+        &args.sample_neutral_landmarks,
+        &args.sample_expression,
+        &args.sample_expression_landmarks,
+    ) else {
         return Ok(None);
     };
     let (neutral, neutral_landmarks) = read_face(a, al, args.landmarks_origin)?;
@@ -117,8 +137,14 @@ pub fn run(args: ExportArgs) -> Result<()> {
         for &e in &expressions {
             let mut options = PlanOptions::new(args.method, e);
             options.sigma = args.sigma;
-            options.texture = TextureOptions { epsilon: args.epsilon, ratio_min: args.ratio_clamp.0, ratio_max: args.ratio_clamp.1, ..TextureOptions::default() };
-            options.residual = if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
+            options.texture = TextureOptions {
+                epsilon: args.epsilon,
+                ratio_min: args.ratio_clamp.0,
+                ratio_max: args.ratio_clamp.1,
+                ..TextureOptions::default()
+            };
+            options.residual =
+                if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
             options.eri_sample = args.eri_sample.clone();
             let (plan, info) = match explicit_sample(&args, e)? {
                 Some(sample) => {
@@ -127,7 +153,13 @@ pub fn run(args: ExportArgs) -> Result<()> {
                 }
                 None => plan::build(&model, &dataset, &t.target, &options)?,
             };
-            log::info!("{} {e} {}: sample {:?} (d = {:?})", t.name, args.method, info.sample, info.distance);
+            log::info!(
+                "{} {e} {}: sample {:?} (d = {:?})",
+                t.name,
+                args.method,
+                info.sample,
+                info.distance
+            );
             for w in &info.warnings {
                 bar.suspend(|| eprintln!("warning: {} {e}: {w}", t.name));
             }
@@ -135,13 +167,15 @@ pub fn run(args: ExportArgs) -> Result<()> {
             if args.dump_mesh {
                 let path = staged.path().join(format!("{stem}_mesh.json"));
                 let text = serde_json::to_string(&plan.mesh_json())? + "\n";
-                io::write_atomic(&path, text.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+                io::write_atomic(&path, text.as_bytes())
+                    .with_context(|| format!("writing {}", path.display()))?;
             }
             let mut frames = Vec::with_capacity(phis.len());
             for &phi in &phis {
                 let frame = texture::cpu::render(&plan, phi);
                 let path = staged.path().join(export::frame_name(&stem, phi));
-                io::write_png(&path, &frame).with_context(|| format!("writing {}", path.display()))?;
+                io::write_png(&path, &frame)
+                    .with_context(|| format!("writing {}", path.display()))?;
                 frames.push(frame);
                 written += 1;
                 bar.inc(1);

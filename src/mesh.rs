@@ -47,7 +47,9 @@ pub enum MeshError {
     #[error(transparent)]
     NotIbug68(#[from] ibug68::NotIbug68),
     /// Two landmarks coincide (spade would merge them).
-    #[error("landmarks {first} and {second} coincide at ({x}, {y}); the mesh needs distinct points")]
+    #[error(
+        "landmarks {first} and {second} coincide at ({x}, {y}); the mesh needs distinct points"
+    )]
     Duplicate {
         /// The earlier index.
         first: usize,
@@ -212,7 +214,9 @@ fn prepared(landmarks: &Shape) -> Result<(Vec<Vec2>, EyeFrame), MeshError> {
     let frame = EyeFrame::of(landmarks)?;
     let mut points = landmarks.points.clone();
     if separate_inner_lips(&mut points, frame.y_axis()) {
-        log::info!("inner-lip points closer than {MIN_INNER_LIP_GAP} px were pulled apart for the mesh");
+        log::info!(
+            "inner-lip points closer than {MIN_INNER_LIP_GAP} px were pulled apart for the mesh"
+        );
     }
     Ok((points, frame))
 }
@@ -220,15 +224,23 @@ fn prepared(landmarks: &Shape) -> Result<(Vec<Vec2>, EyeFrame), MeshError> {
 /// Forehead anchors and the full ring, in eye-frame coordinates, for a face.
 fn anchor_template(points: &[Vec2], frame: &EyeFrame) -> Vec<Vec2> {
     let local: Vec<Vec2> = points.iter().map(|&p| frame.frame_from_image(p)).collect();
-    let brow_y = ibug68::LEFT_BROW.chain(ibug68::RIGHT_BROW).map(|i| local[i].y).sum::<f32>() / 10.0;
+    let brow_y =
+        ibug68::LEFT_BROW.chain(ibug68::RIGHT_BROW).map(|i| local[i].y).sum::<f32>() / 10.0;
     let height = (local[8].y - brow_y).max(0.5);
-    let forehead: Vec<Vec2> =
-        FOREHEAD_ABOVE.iter().map(|&i| Vec2::new(local[i].x, local[i].y - FOREHEAD_HEIGHT * height)).collect();
+    let forehead: Vec<Vec2> = FOREHEAD_ABOVE
+        .iter()
+        .map(|&i| Vec2::new(local[i].x, local[i].y - FOREHEAD_HEIGHT * height))
+        .collect();
     let all = || local.iter().chain(&forehead);
-    let (lo, hi) = all().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let (lo, hi) = all().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(lo, hi), &p| {
+        (lo.min(p), hi.max(p))
+    });
     let centre = (lo + hi) * 0.5;
     let face_size = {
-        let (llo, lhi) = local.iter().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(a, b), &p| (a.min(p), b.max(p)));
+        let (llo, lhi) =
+            local.iter().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(a, b), &p| {
+                (a.min(p), b.max(p))
+            });
         (lhi - llo).max_element()
     };
     let margin = RING_MARGIN * face_size;
@@ -328,12 +340,23 @@ impl FaceMesh {
     /// Vertex positions for another face of this mesh: its landmarks (inner lips separated as
     /// for the target), anchors placed from its own eye frame, and the borders of its own
     /// `width`×`height` image.
-    pub fn vertices_for(&self, landmarks: &Shape, width: u32, height: u32) -> Result<Vec<Vec2>, MeshError> {
+    pub fn vertices_for(
+        &self,
+        landmarks: &Shape,
+        width: u32,
+        height: u32,
+    ) -> Result<Vec<Vec2>, MeshError> {
         let (mut points, frame) = prepared(landmarks)?;
         if points.len() != self.num_landmarks {
-            return Err(MeshError::VertexCount { shape: "face".into(), got: points.len(), expected: self.num_landmarks });
+            return Err(MeshError::VertexCount {
+                shape: "face".into(),
+                got: points.len(),
+                expected: self.num_landmarks,
+            });
         }
-        points.extend(self.anchors.iter().map(|&q| clamp_inside(frame.image_from_frame(q), width, height)));
+        points.extend(
+            self.anchors.iter().map(|&q| clamp_inside(frame.image_from_frame(q), width, height)),
+        );
         points.extend(border_anchors(width, height));
         Ok(points)
     }
@@ -363,7 +386,14 @@ impl FaceMesh {
             let area = signed_area(positions, tri);
             if area < MIN_AREA {
                 let what = if area < 0.0 { "folds over" } else { "is degenerate" };
-                return Err(MeshError::Fold { shape: shape.into(), triangle: t, a: tri[0], b: tri[1], c: tri[2], what });
+                return Err(MeshError::Fold {
+                    shape: shape.into(),
+                    triangle: t,
+                    a: tri[0],
+                    b: tri[1],
+                    c: tri[2],
+                    what,
+                });
             }
         }
         Ok(())
@@ -410,7 +440,10 @@ impl FaceMesh {
 
 fn clamp_inside(p: Vec2, width: u32, height: u32) -> Vec2 {
     let c = RING_EDGE_CLEARANCE;
-    Vec2::new(p.x.clamp(-0.5 + c, width as f32 - 0.5 - c), p.y.clamp(-0.5 + c, height as f32 - 0.5 - c))
+    Vec2::new(
+        p.x.clamp(-0.5 + c, width as f32 - 0.5 - c),
+        p.y.clamp(-0.5 + c, height as f32 - 0.5 - c),
+    )
 }
 
 /// Signed area of a triangle (positive when a→b→c turns clockwise on screen, i.e.

@@ -9,7 +9,9 @@ use serde_json::json;
 
 /// A 68-point face with eye centres at (20, 20) and (40, 20) in a 64×64 image.
 fn face_shape(shift: f32) -> Shape {
-    let mut points: Vec<Vec2> = (0..68).map(|i| Vec2::new(8.0 + (i % 17) as f32 * 3.0, 30.0 + (i / 17) as f32 * 5.0)).collect();
+    let mut points: Vec<Vec2> = (0..68)
+        .map(|i| Vec2::new(8.0 + (i % 17) as f32 * 3.0, 30.0 + (i / 17) as f32 * 5.0))
+        .collect();
     for i in 36..42 {
         points[i] = Vec2::new(20.0 + shift, 20.0);
     }
@@ -22,7 +24,8 @@ fn face_shape(shift: f32) -> Shape {
 fn write_face(dir: &Path, stem: &str, shape: &Shape) {
     let img = image::RgbaImage::from_pixel(64, 64, image::Rgba([120, 90, 70, 255]));
     img.save(dir.join(format!("{stem}.png"))).unwrap();
-    std::fs::write(dir.join(format!("{stem}.pts")), pts::format(shape, pts::Origin::OneBased)).unwrap();
+    std::fs::write(dir.join(format!("{stem}.pts")), pts::format(shape, pts::Origin::OneBased))
+        .unwrap();
 }
 
 fn face(stem: &str) -> serde_json::Value {
@@ -47,7 +50,11 @@ fn dataset(edit: impl FnOnce(&mut serde_json::Value)) -> tempfile::TempDir {
         ]
     });
     edit(&mut manifest);
-    std::fs::write(dir.path().join("manifest.json"), serde_json::to_string_pretty(&manifest).unwrap()).unwrap();
+    std::fs::write(
+        dir.path().join("manifest.json"),
+        serde_json::to_string_pretty(&manifest).unwrap(),
+    )
+    .unwrap();
     dir
 }
 
@@ -74,7 +81,10 @@ fn bad_entries_name_the_subject_and_problem() {
     let root = |d: &tempfile::TempDir| d.path().display().to_string();
 
     let d = dataset(|m| m["subjects"][1]["id"] = json!("a"));
-    assert_eq!(load_error(&d), format!("dataset {}: subject id 'a' appears more than once", root(&d)));
+    assert_eq!(
+        load_error(&d),
+        format!("dataset {}: subject id 'a' appears more than once", root(&d))
+    );
 
     let d = dataset(|m| m["subjects"][0]["expressions"]["joy"] = face("a_happy"));
     assert_eq!(
@@ -88,7 +98,10 @@ fn bad_entries_name_the_subject_and_problem() {
     let d = dataset(|m| m["subjects"][1]["neutral"]["image"] = json!("../outside.png"));
     assert_eq!(
         load_error(&d),
-        format!("dataset {}: subject 'b': path '../outside.png' leaves the dataset folder (absolute or with '..')", root(&d))
+        format!(
+            "dataset {}: subject 'b': path '../outside.png' leaves the dataset folder (absolute or with '..')",
+            root(&d)
+        )
     );
 
     let d = dataset(|m| m["subjects"][1]["neutral"]["image"] = json!("/etc/passwd"));
@@ -96,7 +109,14 @@ fn bad_entries_name_the_subject_and_problem() {
 
     let d = dataset(|m| m["subjects"][0]["neutral"]["landmarks"] = json!("missing.pts"));
     let e = load_error(&d);
-    assert!(e.starts_with(&format!("dataset {}: subject 'a': cannot read landmarks {}", root(&d), d.path().join("missing.pts").display())), "{e}");
+    assert!(
+        e.starts_with(&format!(
+            "dataset {}: subject 'a': cannot read landmarks {}",
+            root(&d),
+            d.path().join("missing.pts").display()
+        )),
+        "{e}"
+    );
 
     let d = dataset(|m| m["subjects"][0]["neutral"]["image"] = json!("missing.png"));
     assert!(load_error(&d).contains("missing.png: cannot open"), "{}", load_error(&d));
@@ -110,36 +130,64 @@ fn bad_entries_name_the_subject_and_problem() {
 fn point_counts_and_bounds_are_checked() {
     let d = dataset(|m| m["landmark_scheme"] = json!("custom"));
     let short = Shape::new(face_shape(0.0).points[..10].to_vec());
-    std::fs::write(d.path().join("b_happy.pts"), pts::format(&short, pts::Origin::OneBased)).unwrap();
+    std::fs::write(d.path().join("b_happy.pts"), pts::format(&short, pts::Origin::OneBased))
+        .unwrap();
     let e = load_error(&d);
-    assert!(e.contains(&format!("{} has 10 points, but {} has 68", d.path().join("b_happy.pts").display(), d.path().join("a_neutral.pts").display())), "{e}");
+    assert!(
+        e.contains(&format!(
+            "{} has 10 points, but {} has 68",
+            d.path().join("b_happy.pts").display(),
+            d.path().join("a_neutral.pts").display()
+        )),
+        "{e}"
+    );
 
     let d = dataset(|_| {});
     for stem in ["a_neutral", "a_happy", "b_neutral", "b_happy"] {
-        std::fs::write(d.path().join(format!("{stem}.pts")), pts::format(&short, pts::Origin::OneBased)).unwrap();
+        std::fs::write(
+            d.path().join(format!("{stem}.pts")),
+            pts::format(&short, pts::Origin::OneBased),
+        )
+        .unwrap();
     }
     assert!(load_error(&d).contains("needs the iBUG 68-point scheme, but the shape has 10 points"));
 
     let d = dataset(|_| {});
     let mut outside = face_shape(0.0);
     outside.points[8] = Vec2::new(70.0, 10.0);
-    std::fs::write(d.path().join("a_happy.pts"), pts::format(&outside, pts::Origin::OneBased)).unwrap();
-    assert!(load_error(&d).contains("a_happy.pts: point 8 (70, 10) lies outside the 64×64 image"), "{}", load_error(&d));
+    std::fs::write(d.path().join("a_happy.pts"), pts::format(&outside, pts::Origin::OneBased))
+        .unwrap();
+    assert!(
+        load_error(&d).contains("a_happy.pts: point 8 (70, 10) lies outside the 64×64 image"),
+        "{}",
+        load_error(&d)
+    );
 }
 
 #[test]
 fn manifest_level_errors() {
     let d = dataset(|m| m["version"] = json!(9));
-    assert!(load_error(&d).ends_with("unsupported version Some(9) (this build reads 1)"), "{}", load_error(&d));
+    assert!(
+        load_error(&d).ends_with("unsupported version Some(9) (this build reads 1)"),
+        "{}",
+        load_error(&d)
+    );
     let d = dataset(|m| m["format"] = json!("something"));
-    assert!(load_error(&d).contains("format is Some(\"something\"), expected \"facefuse-dataset\""));
+    assert!(
+        load_error(&d).contains("format is Some(\"something\"), expected \"facefuse-dataset\"")
+    );
     let d = dataset(|m| m["subjects"] = json!([]));
     assert!(load_error(&d).ends_with("the dataset has no subjects"));
     let d = dataset(|_| {});
     std::fs::write(d.path().join("manifest.json"), "{ truncated").unwrap();
     assert!(load_error(&d).contains("not valid JSON"));
     let empty = tempfile::tempdir().unwrap();
-    assert!(Dataset::load(empty.path()).unwrap_err().to_string().starts_with("cannot read dataset manifest"));
+    assert!(
+        Dataset::load(empty.path())
+            .unwrap_err()
+            .to_string()
+            .starts_with("cannot read dataset manifest")
+    );
 }
 
 #[test]

@@ -17,7 +17,19 @@ use crate::texture::prefilter::gaussian_blur;
 use crate::texture::select::SelectTarget;
 
 /// A synthesis method: a name users can pass.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// The paper: two-step shape (eqs. 2–3), ratio image of the shape-nearest sample (eq. 5).
@@ -163,7 +175,12 @@ const FOLD_BACKOFF: f32 = 0.95;
 
 /// Builds the plan of `options.method` for `target`, choosing samples from `dataset` (whose
 /// subjects the `model` was trained on).
-pub fn build(model: &Model, dataset: &Dataset, target: &Target, options: &PlanOptions) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+pub fn build(
+    model: &Model,
+    dataset: &Dataset,
+    target: &Target,
+    options: &PlanOptions,
+) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
     let e = options.expression;
     let fit = model.fit(&target.landmarks)?;
     let select = SelectTarget { id: target.id.as_deref(), params: &fit.params };
@@ -172,7 +189,9 @@ pub fn build(model: &Model, dataset: &Dataset, target: &Target, options: &PlanOp
             let s = model.select_sample(e, &select)?;
             (s.id, Some(s.distance))
         }
-        Method::Eri => (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None),
+        Method::Eri => {
+            (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None)
+        }
     };
     let sample = load_sample(dataset, &sample_id, e)?;
     let (plan, mut info) = build_with_sample(Some(model), target, &sample, options)?;
@@ -185,7 +204,12 @@ pub fn build(model: &Model, dataset: &Dataset, target: &Target, options: &PlanOp
 
 /// The fixed `eri` sample: the one asked for, or the training subject (other than the target)
 /// whose neutral parameters are nearest the mean shape (all zeros).
-fn eri_sample(model: &Model, e: Expression, target: Option<&str>, asked: Option<&str>) -> Result<String, PlanError> {
+fn eri_sample(
+    model: &Model,
+    e: Expression,
+    target: Option<&str>,
+    asked: Option<&str>,
+) -> Result<String, PlanError> {
     if let Some(id) = asked {
         return Ok(id.to_string());
     }
@@ -195,13 +219,14 @@ fn eri_sample(model: &Model, e: Expression, target: Option<&str>, asked: Option<
 
 /// Loads the neutral and `e` images of a dataset subject.
 pub(crate) fn load_sample(dataset: &Dataset, id: &str, e: Expression) -> Result<Sample, PlanError> {
-    let subject = dataset
-        .subject(id)
-        .ok_or_else(|| PlanError::Sample { id: id.to_string(), problem: format!("no such subject in {}", dataset.name) })?;
-    let face = subject
-        .expressions
-        .get(&e)
-        .ok_or_else(|| PlanError::Sample { id: id.to_string(), problem: format!("has no {e} image") })?;
+    let subject = dataset.subject(id).ok_or_else(|| PlanError::Sample {
+        id: id.to_string(),
+        problem: format!("no such subject in {}", dataset.name),
+    })?;
+    let face = subject.expressions.get(&e).ok_or_else(|| PlanError::Sample {
+        id: id.to_string(),
+        problem: format!("has no {e} image"),
+    })?;
     Ok(Sample {
         id: id.to_string(),
         neutral: subject.neutral.load_image()?,
@@ -221,8 +246,12 @@ pub fn build_with_sample(
 ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
     let e = options.expression;
     let shapes = match (options.method, model) {
-        (Method::Fusion | Method::Warp, Some(m)) => m.shape_pair(&target.landmarks, e, ExpressionMethod::TwoStep, options.residual)?,
-        (Method::Linear, Some(m)) => m.shape_pair(&target.landmarks, e, ExpressionMethod::GlobalLinear, options.residual)?,
+        (Method::Fusion | Method::Warp, Some(m)) => {
+            m.shape_pair(&target.landmarks, e, ExpressionMethod::TwoStep, options.residual)?
+        }
+        (Method::Linear, Some(m)) => {
+            m.shape_pair(&target.landmarks, e, ExpressionMethod::GlobalLinear, options.residual)?
+        }
         _ => transfer_displacement(target, sample)?,
     };
     let (w, h) = target.image.dimensions();
@@ -251,7 +280,10 @@ pub fn build_with_sample(
         extent = mesh.fold_free_extent(&pos0, &pos1) * FOLD_BACKOFF;
         pos1 = pos0.iter().zip(&pos1).map(|(&a, &b)| a + (b - a) * extent).collect();
         mesh.check(&pos1, "synthesized shape at φ = 1").map_err(mesh_err("target face"))?;
-        let msg = format!("the {e} shape would fold the mesh at full intensity; kept {:.0} % of it", extent * 100.0);
+        let msg = format!(
+            "the {e} shape would fold the mesh at full intensity; kept {:.0} % of it",
+            extent * 100.0
+        );
         log::warn!("{msg}");
         warnings.push(msg);
     }
@@ -266,16 +298,30 @@ pub fn build_with_sample(
     } else {
         let what = format!("sample '{}'", sample.id);
         let a_pos = mesh
-            .vertices_for(&sample.neutral_landmarks, sample.neutral.width(), sample.neutral.height())
+            .vertices_for(
+                &sample.neutral_landmarks,
+                sample.neutral.width(),
+                sample.neutral.height(),
+            )
             .map_err(mesh_err(&format!("{what} neutral")))?;
         mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
         let e_pos = mesh
-            .vertices_for(&sample.expression_landmarks, sample.expression.width(), sample.expression.height())
+            .vertices_for(
+                &sample.expression_landmarks,
+                sample.expression.width(),
+                sample.expression.height(),
+            )
             .map_err(mesh_err(&format!("{what} {e}")))?;
         mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
         let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
         let sigma = options.sigma * scale;
-        (gaussian_blur(&sample.neutral, sigma), a_pos, gaussian_blur(&sample.expression, sigma), e_pos, options.texture)
+        (
+            gaussian_blur(&sample.neutral, sigma),
+            a_pos,
+            gaussian_blur(&sample.expression, sigma),
+            e_pos,
+            options.texture,
+        )
     };
     let plan = SynthesisPlan {
         target_pos: mesh.vertices.clone(),
@@ -313,11 +359,17 @@ fn transfer_displacement(target: &Target, sample: &Sample) -> Result<ShapePair, 
     if a.num_points() != t.num_points() || a2.num_points() != t.num_points() {
         return Err(PlanError::Sample {
             id: sample.id.clone(),
-            problem: format!("has {}/{} points, the target has {}", a.num_points(), a2.num_points(), t.num_points()),
+            problem: format!(
+                "has {}/{} points, the target has {}",
+                a.num_points(),
+                a2.num_points(),
+                t.num_points()
+            ),
         });
     }
-    let target_from_sample = align_similarity(&crate::shape::shape_to_vector(a), &crate::shape::shape_to_vector(t))
-        .map_err(|e| PlanError::Sample { id: sample.id.clone(), problem: e.to_string() })?;
+    let target_from_sample =
+        align_similarity(&crate::shape::shape_to_vector(a), &crate::shape::shape_to_vector(t))
+            .map_err(|e| PlanError::Sample { id: sample.id.clone(), problem: e.to_string() })?;
     let linear = target_from_sample.linear();
     let s1 = t
         .points

@@ -89,7 +89,9 @@ impl SynthesisPlan {
 
 mod build;
 
-pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build, build_with_sample};
+pub use build::{
+    Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build, build_with_sample,
+};
 
 impl SynthesisPlan {
     /// The mesh as JSON, so that any other tool can reproduce the warp: the triangles as index

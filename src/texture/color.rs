@@ -15,7 +15,8 @@ pub fn linear_to_srgb(v: f32) -> f32 {
 }
 
 /// Linear value of each 8-bit sRGB code.
-static DECODE: LazyLock<[f32; 256]> = LazyLock::new(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)));
+static DECODE: LazyLock<[f32; 256]> =
+    LazyLock::new(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)));
 
 /// `THRESHOLDS[k]`: the linear value above which a colour encodes to code k + 1 or more (the
 /// linear image of the rounding boundary (k + 0.5) / 255).

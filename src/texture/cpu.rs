@@ -111,16 +111,27 @@ pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
                 if tri.identity {
                     continue; // `out` already holds B's pixel.
                 }
-                let at = |v: &[Vec2]| v[tri.idx[0]] * l[0] + v[tri.idx[1]] * l[1] + v[tri.idx[2]] * l[2];
-                let weight = mesh.mask[tri.idx[0]] * l[0] + mesh.mask[tri.idx[1]] * l[1] + mesh.mask[tri.idx[2]] * l[2];
+                let at =
+                    |v: &[Vec2]| v[tri.idx[0]] * l[0] + v[tri.idx[1]] * l[1] + v[tri.idx[2]] * l[2];
+                let weight = mesh.mask[tri.idx[0]] * l[0]
+                    + mesh.mask[tri.idx[1]] * l[1]
+                    + mesh.mask[tri.idx[2]] * l[2];
                 let b4 = sample_linear(target, at(&plan.target_pos));
                 let b = Vec3::new(b4[0], b4[1], b4[2]);
                 let rgb = if weight <= 0.0 {
                     b
                 } else {
                     let a4 = sample_linear(&plan.sample_neutral, at(&plan.sample_neutral_pos));
-                    let e4 = sample_linear(&plan.sample_expression, at(&plan.sample_expression_pos));
-                    modulate(b, Vec3::new(a4[0], a4[1], a4[2]), Vec3::new(e4[0], e4[1], e4[2]), weight, phi, plan)
+                    let e4 =
+                        sample_linear(&plan.sample_expression, at(&plan.sample_expression_pos));
+                    modulate(
+                        b,
+                        Vec3::new(a4[0], a4[1], a4[2]),
+                        Vec3::new(e4[0], e4[1], e4[2]),
+                        weight,
+                        phi,
+                        plan,
+                    )
                 };
                 let px = &mut row[x * 4..x * 4 + 4];
                 px[0] = encode(rgb.x);

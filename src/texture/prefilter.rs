@@ -16,7 +16,8 @@ pub fn gaussian_blur(image: &RgbaImage, sigma: f32) -> RgbaImage {
         return image.clone();
     }
     let radius = (3.0 * sigma).ceil() as i64;
-    let weights: Vec<f32> = (-radius..=radius).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
+    let weights: Vec<f32> =
+        (-radius..=radius).map(|i| (-(i * i) as f32 / (2.0 * sigma * sigma)).exp()).collect();
     let total: f32 = weights.iter().sum();
     let weights: Vec<f32> = weights.iter().map(|w| w / total).collect();
     let (w, h) = (image.width() as usize, image.height() as usize);
@@ -49,7 +50,12 @@ pub fn gaussian_blur(image: &RgbaImage, sigma: f32) -> RgbaImage {
     let blurred = pass(&pass(&linear, true), false);
     let mut out = RgbaImage::new(image.width(), image.height());
     for (p, v) in out.pixels_mut().zip(blurred) {
-        *p = image::Rgba([encode(v[0]), encode(v[1]), encode(v[2]), (v[3] * 255.0).round().clamp(0.0, 255.0) as u8]);
+        *p = image::Rgba([
+            encode(v[0]),
+            encode(v[1]),
+            encode(v[2]),
+            (v[3] * 255.0).round().clamp(0.0, 255.0) as u8,
+        ]);
     }
     out
 }
