@@ -15,6 +15,7 @@ pub mod landmarks;
 pub mod mesh;
 pub mod model;
 pub mod plan;
+pub mod render;
 pub mod shape;
 pub mod sheet;
 pub mod synth;

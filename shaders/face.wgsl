@@ -1,0 +1,104 @@
+// The face pipeline: DESIGN.md "Texture" (paper eq. 4, Liu et al. 2001) evaluated per fragment.
+// `src/texture/cpu.rs` is the reference: the same expressions, in the same order.
+//
+// Conventions (DESIGN.md): pixel (i, j) has its centre at (i, j); the texture coordinate of image
+// point (x, y) is ((x + 0.5) / W, (y + 0.5) / H). All ratio arithmetic is in linear light: the
+// three textures are `Rgba8UnormSrgb` (decoded before filtering) and so is the offscreen target
+// (encoded on store). A non-sRGB target sets `encode_srgb` and the shader encodes itself.
+
+// Mirrors `FaceUniforms` in src/render/pipeline.rs (32 bytes, no implicit padding).
+struct FaceUniforms {
+    // Expression intensity in [0, 1].
+    phi: f32,
+    // ε of the ratio, linear light.
+    epsilon: f32,
+    // Ratio clamp.
+    ratio_min: f32,
+    ratio_max: f32,
+    // Output size in pixels (the viewport the pass draws into maps onto it).
+    output_size: vec2<f32>,
+    // Mask feather in (0, 1].
+    feather: f32,
+    // 1: the colour target is not sRGB, so the shader applies the sRGB encoding itself.
+    encode_srgb: u32,
+}
+
+@group(0) @binding(0) var<uniform> u: FaceUniforms;
+@group(0) @binding(1) var t_target: texture_2d<f32>;
+@group(0) @binding(2) var t_neutral: texture_2d<f32>;
+@group(0) @binding(3) var t_expression: texture_2d<f32>;
+@group(0) @binding(4) var s_linear: sampler;
+
+struct VertexInput {
+    // S(0) and S(1), output pixels.
+    @location(0) pos0: vec2<f32>,
+    @location(1) pos1: vec2<f32>,
+    // Positions in B, A and A', pixels of each image.
+    @location(2) pos_b: vec2<f32>,
+    @location(3) pos_a: vec2<f32>,
+    @location(4) pos_a2: vec2<f32>,
+    // Face-mask weight of the vertex.
+    @location(5) mask: f32,
+}
+
+struct VertexOutput {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) uv_b: vec2<f32>,
+    @location(1) uv_a: vec2<f32>,
+    @location(2) uv_a2: vec2<f32>,
+    @location(3) mask: f32,
+}
+
+// Texture coordinate of a pixel position in a texture of the given size. Affine, so converting
+// per vertex and interpolating equals interpolating pixels and converting per fragment.
+fn uv_from_pixel(p: vec2<f32>, size: vec2<u32>) -> vec2<f32> {
+    return (p + vec2<f32>(0.5)) / vec2<f32>(size);
+}
+
+@vertex
+fn vs_main(in: VertexInput) -> VertexOutput {
+    // S(φ) = S(0) + (S(1) − S(0))·φ, exactly as `SynthesisPlan::positions`.
+    let p = in.pos0 + (in.pos1 - in.pos0) * u.phi;
+    // ndc_from_pixel: the pixel centre (i, j) lands on the centre of viewport pixel (i, j).
+    let ndc = vec2<f32>(
+        (p.x + 0.5) / u.output_size.x * 2.0 - 1.0,
+        1.0 - (p.y + 0.5) / u.output_size.y * 2.0,
+    );
+    var out: VertexOutput;
+    out.clip = vec4<f32>(ndc, 0.0, 1.0);
+    out.uv_b = uv_from_pixel(in.pos_b, textureDimensions(t_target));
+    out.uv_a = uv_from_pixel(in.pos_a, textureDimensions(t_neutral));
+    out.uv_a2 = uv_from_pixel(in.pos_a2, textureDimensions(t_expression));
+    out.mask = in.mask;
+    return out;
+}
+
+// Linear light to the sRGB encoding (IEC 61966-2-1), for non-sRGB targets only.
+fn srgb_from_linear(c: vec3<f32>) -> vec3<f32> {
+    let v = clamp(c, vec3<f32>(0.0), vec3<f32>(1.0));
+    let low = v * 12.92;
+    let high = 1.055 * pow(v, vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(high, low, v <= vec3<f32>(0.0031308));
+}
+
+@fragment
+fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
+    // No mip levels: sample level 0 explicitly (also legal in non-uniform control flow).
+    let b4 = textureSampleLevel(t_target, s_linear, in.uv_b, 0.0);
+    let a = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0).rgb;
+    let a2 = textureSampleLevel(t_expression, s_linear, in.uv_a2, 0.0).rgb;
+    let b = b4.rgb;
+
+    // R = clamp((a' + ε) / (a + ε), r_min, r_max), per channel.
+    let eps = vec3<f32>(u.epsilon);
+    var r = clamp((a2 + eps) / (a + eps), vec3<f32>(u.ratio_min), vec3<f32>(u.ratio_max));
+    // R = mix(1, R, m), m = clamp(w / feather, 0, 1).
+    let m = clamp(in.mask / u.feather, 0.0, 1.0);
+    r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * m;
+    // out = b · ((R − 1)·φ + 1).
+    var rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
+    if u.encode_srgb != 0u {
+        rgb = srgb_from_linear(rgb);
+    }
+    return vec4<f32>(rgb, b4.a);
+}

@@ -1,0 +1,137 @@
+//! Adapter and device setup: any wgpu backend (Vulkan preferred, GL allowed; Metal and DX12 where
+//! the platform has them), chosen by [`Backend`].
+
+use super::RenderError;
+
+/// Which renderer to use (`--backend auto|gpu|cpu`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Backend {
+    /// The GPU if an adapter exists, else the CPU reference renderer (with a warning).
+    #[default]
+    Auto,
+    /// The GPU; no adapter is an error.
+    Gpu,
+    /// The CPU reference renderer ([`crate::texture::cpu`]), no wgpu at all.
+    Cpu,
+}
+
+/// Environment variable that makes GPU tests fail, instead of skip, when no adapter exists (CI sets
+/// it to `1`).
+pub const REQUIRE_GPU_ENV: &str = "FACEFUSE_REQUIRE_GPU";
+
+/// A wgpu device and queue, and what they run on.
+///
+/// `wgpu::Device` and `wgpu::Queue` are reference-counted handles, so a context is cheap to clone
+/// and may be shared by several renderers.
+#[derive(Clone, Debug)]
+pub struct GpuContext {
+    /// The device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// The adapter the device was created from.
+    pub info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// Opens the default adapter (high performance preferred) of any enabled backend, honouring
+    /// wgpu's `WGPU_BACKEND`, `WGPU_ADAPTER_NAME` and related environment variables, and logs it.
+    /// Blocks (pollster) until the device is ready.
+    pub fn new() -> Result<GpuContext, RenderError> {
+        pollster::block_on(GpuContext::new_async())
+    }
+
+    /// [`GpuContext::new`], without blocking.
+    pub async fn new_async() -> Result<GpuContext, RenderError> {
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        // Vulkan covers lavapipe and every desktop GPU on Linux; GL is the fallback where Vulkan
+        // is missing; Metal and DX12 are the native APIs elsewhere. No browser WebGPU: this is a
+        // native tool.
+        desc.backends = wgpu::Backends::VULKAN
+            | wgpu::Backends::GL
+            | wgpu::Backends::METAL
+            | wgpu::Backends::DX12;
+        let instance = wgpu::Instance::new(desc.with_env());
+        let options = wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::from_env()
+                .unwrap_or(wgpu::PowerPreference::HighPerformance),
+            ..Default::default()
+        };
+        let adapter = match wgpu::util::initialize_adapter_from_env(&instance, None).await {
+            Ok(adapter) => adapter,
+            Err(_) => instance
+                .request_adapter(&options)
+                .await
+                .map_err(|e| RenderError::NoAdapter { reason: e.to_string() })?,
+        };
+        GpuContext::from_adapter(&adapter).await
+    }
+
+    /// Creates the device on a given adapter.
+    pub async fn from_adapter(adapter: &wgpu::Adapter) -> Result<GpuContext, RenderError> {
+        let info = adapter.get_info();
+        // Downlevel defaults run on GL ES 3 and every Vulkan driver; take the adapter's own
+        // texture size limits so that large photos fit.
+        let limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("facefuse device"),
+                required_limits: limits,
+                ..Default::default()
+            })
+            .await?;
+        log::info!(
+            "GPU adapter: {} ({:?}, {:?}, driver {} {})",
+            info.name,
+            info.backend,
+            info.device_type,
+            info.driver,
+            info.driver_info
+        );
+        Ok(GpuContext { device, queue, info })
+    }
+
+    /// Wraps a device made elsewhere (the viewer's, from eframe).
+    pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, info: wgpu::AdapterInfo) -> Self {
+        GpuContext { device, queue, info }
+    }
+
+    /// The context a [`Backend`] asks for: `Ok(None)` means "use the CPU reference renderer" —
+    /// chosen ([`Backend::Cpu`]) or fallen back to ([`Backend::Auto`] without an adapter, with a
+    /// warning). [`Backend::Gpu`] without an adapter is an error.
+    pub fn for_backend(backend: Backend) -> Result<Option<GpuContext>, RenderError> {
+        match backend {
+            Backend::Cpu => Ok(None),
+            Backend::Gpu => GpuContext::new().map(Some),
+            Backend::Auto => match GpuContext::new() {
+                Ok(ctx) => Ok(Some(ctx)),
+                Err(e) => {
+                    log::warn!("{e}; rendering with the CPU reference renderer instead");
+                    Ok(None)
+                }
+            },
+        }
+    }
+}
+
+/// A GPU context for a test, or `None` (with a loud message on stderr) when this machine has no
+/// adapter — unless [`REQUIRE_GPU_ENV`] is `1`, where no adapter panics, failing the test.
+///
+/// # Panics
+///
+/// With `FACEFUSE_REQUIRE_GPU=1` and no usable adapter.
+pub fn context_for_tests() -> Option<GpuContext> {
+    match GpuContext::new() {
+        Ok(ctx) => Some(ctx),
+        Err(e) => {
+            let required = std::env::var(REQUIRE_GPU_ENV).is_ok_and(|v| v == "1");
+            if required {
+                panic!("{REQUIRE_GPU_ENV}=1 but {e}");
+            }
+            eprintln!(
+                "\n*** SKIPPING GPU TEST: {e}.\n*** Set {REQUIRE_GPU_ENV}=1 to make this a failure.\n"
+            );
+            None
+        }
+    }
+}

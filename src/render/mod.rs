@@ -1,0 +1,177 @@
+//! The GPU renderer (DESIGN.md "Rendering"): the only module that uses wgpu.
+//!
+//! A [`SynthesisPlan`] is uploaded once — three `Rgba8UnormSrgb` textures (B, G_σ*A, G_σ*A'),
+//! the mesh's vertices and indices — and drawn by `shaders/face.wgsl`, whose vertex shader lerps
+//! S(0)→S(1) by φ, so a change of φ writes one uniform. The fragment maths is that of
+//! [`crate::texture::cpu`], the golden reference and the fallback where no adapter exists.
+//!
+//! - [`GpuContext`]: adapter and device, chosen by [`Backend`].
+//! - [`FaceRenderer`]: pipeline + uploaded plan, `prepare`/`paint` into any render pass and any
+//!   colour format (the viewer's egui-wgpu callback).
+//! - [`OffscreenRenderer`]: frames as images, and streamed sequences for export.
+//! - [`FrameRenderer`] / [`render_frames`]: GPU or CPU reference by [`Backend`].
+
+mod device;
+mod offscreen;
+mod pipeline;
+
+use image::RgbaImage;
+use rayon::prelude::*;
+
+pub use device::{Backend, GpuContext, REQUIRE_GPU_ENV, context_for_tests};
+pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, READBACK_RING, RowLayout, encode_png};
+pub use pipeline::{
+    FACE_WGSL, FaceRenderer, FaceUniforms, FaceVertex, plan_vertices, shader_encodes_srgb,
+};
+
+use crate::plan::SynthesisPlan;
+use crate::texture::cpu;
+
+/// A rendering problem.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    /// No adapter (no Vulkan/GL driver, or none that wgpu can use).
+    #[error(
+        "no GPU adapter found (Vulkan or GL): {reason}; on Debian install mesa-vulkan-drivers for \
+         the lavapipe CPU driver, or pass --backend cpu"
+    )]
+    NoAdapter {
+        /// What wgpu said.
+        reason: String,
+    },
+    /// The adapter refused the device.
+    #[error("the GPU adapter refused a device: {0}")]
+    RequestDevice(#[from] wgpu::RequestDeviceError),
+    /// A validation or out-of-memory error from wgpu.
+    #[error("wgpu: {0}")]
+    Wgpu(wgpu::Error),
+    /// An image is empty or larger than the device allows.
+    #[error("the {what} image is {width}×{height}; the GPU takes 1 to {max} pixels a side")]
+    TextureSize {
+        /// Which image.
+        what: &'static str,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+        /// The device's `max_texture_dimension_2d`.
+        max: u32,
+    },
+    /// A per-vertex array of the plan has the wrong length.
+    #[error("the plan's {what} has {got} vertices, its mesh has {expected}")]
+    PlanMismatch {
+        /// Which array.
+        what: &'static str,
+        /// Its length.
+        got: usize,
+        /// The mesh's vertex count (mask weights).
+        expected: usize,
+    },
+    /// A triangle names a vertex that does not exist.
+    #[error("triangle {triangle} {indices:?} names a vertex past the mesh's {num_vertices}")]
+    BadTriangle {
+        /// Triangle index.
+        triangle: usize,
+        /// Its vertices.
+        indices: [u32; 3],
+        /// The vertex count.
+        num_vertices: usize,
+    },
+    /// Waiting for the device failed (device lost, timeout).
+    #[error(transparent)]
+    Poll(#[from] wgpu::PollError),
+    /// Mapping a readback buffer failed.
+    #[error(transparent)]
+    Map(#[from] wgpu::BufferAsyncError),
+    /// Reading a mapped readback buffer failed.
+    #[error(transparent)]
+    MapRange(#[from] wgpu::MapRangeError),
+    /// The mapping callback of a readback never ran.
+    #[error("a readback buffer mapping was lost (device lost?)")]
+    MapLost,
+    /// PNG encoding failed.
+    #[error(transparent)]
+    Png(#[from] image::ImageError),
+}
+
+/// Frames of one plan from the GPU or from the CPU reference renderer, as a [`Backend`] chose.
+#[derive(Debug)]
+pub enum FrameRenderer<'a> {
+    /// wgpu, offscreen.
+    Gpu(Box<OffscreenRenderer>),
+    /// [`crate::texture::cpu::render`].
+    Cpu(&'a SynthesisPlan),
+}
+
+impl<'a> FrameRenderer<'a> {
+    /// The renderer `backend` asks for: [`Backend::Auto`] falls back to the CPU with a warning
+    /// when no adapter exists, [`Backend::Gpu`] fails then (see [`GpuContext::for_backend`]).
+    pub fn new(
+        backend: Backend,
+        plan: &'a SynthesisPlan,
+    ) -> Result<FrameRenderer<'a>, RenderError> {
+        Ok(match GpuContext::for_backend(backend)? {
+            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::new(&ctx, plan)?)),
+            None => FrameRenderer::Cpu(plan),
+        })
+    }
+
+    /// Whether frames come from the GPU.
+    pub fn is_gpu(&self) -> bool {
+        matches!(self, FrameRenderer::Gpu(_))
+    }
+
+    /// One frame at intensity `phi`.
+    pub fn render(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
+        match self {
+            FrameRenderer::Gpu(r) => r.render_to_image(phi),
+            FrameRenderer::Cpu(plan) => Ok(cpu::render(plan, phi)),
+        }
+    }
+
+    /// Frames for every φ, each turned into a `T` by `work` on the rayon pool and handed to
+    /// `deliver` in order (see [`OffscreenRenderer::render_sequence`]). On the CPU, as many frames
+    /// as the pool has threads are rendered and worked on at a time.
+    pub fn render_sequence<T, W, D>(
+        &mut self,
+        phis: &[f32],
+        work: W,
+        mut deliver: D,
+    ) -> Result<(), RenderError>
+    where
+        T: Send,
+        W: Fn(usize, RgbaImage) -> T + Sync,
+        D: FnMut(usize, T),
+    {
+        match self {
+            FrameRenderer::Gpu(r) => r.render_sequence(phis, work, deliver),
+            FrameRenderer::Cpu(plan) => {
+                let batch = rayon::current_num_threads().max(1);
+                for (b, chunk) in phis.chunks(batch).enumerate() {
+                    let results: Vec<T> = chunk
+                        .par_iter()
+                        .enumerate()
+                        .map(|(k, &phi)| work(b * batch + k, cpu::render(plan, phi)))
+                        .collect();
+                    for (k, t) in results.into_iter().enumerate() {
+                        deliver(b * batch + k, t);
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Renders every φ with the renderer `backend` asks for (GPU, or the CPU reference as a fallback
+/// or by choice); frames in order.
+pub fn render_frames(
+    backend: Backend,
+    plan: &SynthesisPlan,
+    phis: &[f32],
+) -> Result<Vec<RgbaImage>, RenderError> {
+    let mut renderer = FrameRenderer::new(backend, plan)?;
+    let mut frames = Vec::with_capacity(phis.len());
+    renderer.render_sequence(phis, |_, image| image, |_, image| frames.push(image))?;
+    Ok(frames)
+}

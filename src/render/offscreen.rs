@@ -1,0 +1,320 @@
+//! Headless frames: an `Rgba8UnormSrgb` target of the plan's size, readback through buffers with
+//! rows padded to [`wgpu::COPY_BYTES_PER_ROW_ALIGNMENT`], and a streaming sequence that overlaps
+//! GPU work, readback and per-frame CPU work (PNG encoding) on the rayon pool.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::mpsc;
+
+use image::RgbaImage;
+
+use super::{FaceRenderer, GpuContext, RenderError};
+use crate::plan::SynthesisPlan;
+
+/// Readback buffers in flight during a sequence: frame i + 2 renders while frame i is copied out
+/// and earlier frames are encoded.
+pub const READBACK_RING: usize = 3;
+
+/// The colour format of offscreen frames: sRGB, so the hardware encodes on store (DESIGN.md).
+pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+/// Row layout of a readback: `padded` bytes per row in the buffer, `unpadded` in the image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RowLayout {
+    /// Image width × 4.
+    pub unpadded: u32,
+    /// `unpadded` rounded up to [`wgpu::COPY_BYTES_PER_ROW_ALIGNMENT`] (256).
+    pub padded: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl RowLayout {
+    /// The layout of an RGBA8 image.
+    pub fn new(width: u32, height: u32) -> RowLayout {
+        let unpadded = width * 4;
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        RowLayout { unpadded, padded: unpadded.div_ceil(align) * align, height }
+    }
+
+    /// Buffer size in bytes.
+    pub fn buffer_size(&self) -> u64 {
+        u64::from(self.padded) * u64::from(self.height)
+    }
+
+    /// Drops the row padding.
+    pub fn unpad(&self, padded: &[u8]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.unpadded as usize * self.height as usize);
+        for row in padded.chunks_exact(self.padded as usize).take(self.height as usize) {
+            out.extend_from_slice(&row[..self.unpadded as usize]);
+        }
+        out
+    }
+}
+
+/// One frame submitted and not yet read back.
+struct InFlight {
+    frame: usize,
+    slot: usize,
+    submission: wgpu::SubmissionIndex,
+    mapped: mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
+}
+
+/// Renders a plan to images, headless.
+#[derive(Debug)]
+pub struct OffscreenRenderer {
+    ctx: GpuContext,
+    face: FaceRenderer,
+    target: wgpu::Texture,
+    target_view: wgpu::TextureView,
+    rows: RowLayout,
+    ring: Vec<wgpu::Buffer>,
+}
+
+impl OffscreenRenderer {
+    /// Uploads the plan and allocates the target and [`READBACK_RING`] readback buffers.
+    pub fn new(ctx: &GpuContext, plan: &SynthesisPlan) -> Result<OffscreenRenderer, RenderError> {
+        let device = &ctx.device;
+        let face = FaceRenderer::new(device, &ctx.queue, plan, OFFSCREEN_FORMAT)?;
+        let (width, height) = plan.size();
+        let target = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("face offscreen target"),
+            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: OFFSCREEN_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        let target_view = target.create_view(&wgpu::TextureViewDescriptor::default());
+        let rows = RowLayout::new(width, height);
+        let ring = (0..READBACK_RING)
+            .map(|_| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("face readback"),
+                    size: rows.buffer_size(),
+                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                    mapped_at_creation: false,
+                })
+            })
+            .collect();
+        Ok(OffscreenRenderer { ctx: ctx.clone(), face, target, target_view, rows, ring })
+    }
+
+    /// Output size (the target image's).
+    pub fn size(&self) -> (u32, u32) {
+        (self.rows.unpadded / 4, self.rows.height)
+    }
+
+    /// The adapter this renderer runs on.
+    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
+        &self.ctx.info
+    }
+
+    /// The face pipeline (for its uniforms).
+    pub fn face(&self) -> &FaceRenderer {
+        &self.face
+    }
+
+    /// Renders one frame at intensity `phi` and reads it back.
+    pub fn render_to_image(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
+        let in_flight = self.submit(0, 0, phi);
+        self.read_back(in_flight)
+    }
+
+    /// Renders a frame per φ and hands each, in order, to `deliver` after `work` has turned it
+    /// into a `T` on the rayon pool (PNG encoding, say). Up to [`READBACK_RING`] frames are on the
+    /// GPU while earlier ones are read back and worked on, and at most a few frames per rayon
+    /// thread wait for `work`, so memory stays bounded.
+    ///
+    /// Call it from outside the rayon pool: the calling thread blocks on results from it.
+    pub fn render_sequence<T, W, D>(
+        &mut self,
+        phis: &[f32],
+        work: W,
+        mut deliver: D,
+    ) -> Result<(), RenderError>
+    where
+        T: Send,
+        W: Fn(usize, RgbaImage) -> T + Sync,
+        D: FnMut(usize, T),
+    {
+        let max_waiting = 2 * rayon::current_num_threads().max(1);
+        let work = &work;
+        rayon::in_place_scope(|scope| {
+            let (tx, rx) = mpsc::channel::<(usize, T)>();
+            let mut in_flight: VecDeque<InFlight> = VecDeque::with_capacity(self.ring.len());
+            let mut done: BTreeMap<usize, T> = BTreeMap::new();
+            let mut next = 0usize;
+            let mut waiting = 0usize;
+            let mut accept = |(frame, t): (usize, T), waiting: &mut usize, next: &mut usize| {
+                *waiting -= 1;
+                done.insert(frame, t);
+                while let Some(t) = done.remove(next) {
+                    deliver(*next, t);
+                    *next += 1;
+                }
+            };
+            let read_oldest = |this: &mut Self, in_flight: &mut VecDeque<InFlight>| {
+                let Some(oldest) = in_flight.pop_front() else { return Ok(()) };
+                let frame = oldest.frame;
+                let image = this.read_back(oldest)?;
+                let tx = tx.clone();
+                scope.spawn(move |_| {
+                    // The receiver lives until every frame is delivered or an error ends the
+                    // sequence; after an error the result is not wanted.
+                    let _ = tx.send((frame, work(frame, image)));
+                });
+                Ok::<(), RenderError>(())
+            };
+            for (frame, &phi) in phis.iter().enumerate() {
+                if in_flight.len() == self.ring.len() {
+                    read_oldest(self, &mut in_flight)?;
+                    waiting += 1;
+                }
+                while let Ok(result) = rx.try_recv() {
+                    accept(result, &mut waiting, &mut next);
+                }
+                while waiting > max_waiting {
+                    let Ok(result) = rx.recv() else { break };
+                    accept(result, &mut waiting, &mut next);
+                }
+                let slot = frame % self.ring.len();
+                in_flight.push_back(self.submit(frame, slot, phi));
+            }
+            while !in_flight.is_empty() {
+                read_oldest(self, &mut in_flight)?;
+                waiting += 1;
+            }
+            while waiting > 0 {
+                let Ok(result) = rx.recv() else { break };
+                accept(result, &mut waiting, &mut next);
+            }
+            Ok(())
+        })
+    }
+
+    /// [`OffscreenRenderer::render_sequence`] with PNG encoding as the work: `deliver` gets each
+    /// frame's PNG file bytes, in order.
+    pub fn render_png_sequence(
+        &mut self,
+        phis: &[f32],
+        mut deliver: impl FnMut(usize, Vec<u8>),
+    ) -> Result<(), RenderError> {
+        let mut first_error = None;
+        self.render_sequence(
+            phis,
+            |_, image| encode_png(&image),
+            |frame, png| match png {
+                Ok(bytes) => deliver(frame, bytes),
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                }
+            },
+        )?;
+        first_error.map_or(Ok(()), Err)
+    }
+
+    /// Records and submits frame `frame` into readback slot `slot`: B copied into the target
+    /// (the background where no triangle is drawn, as `texture::cpu::render` starts from B), the
+    /// face drawn over it, the target copied into the slot's buffer; then asks for the mapping.
+    fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> InFlight {
+        let (device, queue) = (&self.ctx.device, &self.ctx.queue);
+        // Ordered before the submission below, after every earlier one: each frame sees its φ.
+        self.face.set_phi(queue, phi);
+        let (width, height) = self.size();
+        let extent = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+        let mut encoder = device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
+        encoder.copy_texture_to_texture(
+            self.face.target_texture().as_image_copy(),
+            self.target.as_image_copy(),
+            extent,
+        );
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("face pass"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.target_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            self.face.paint(&mut pass);
+        }
+        let buffer = &self.ring[slot];
+        encoder.copy_texture_to_buffer(
+            self.target.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(self.rows.padded),
+                    rows_per_image: Some(height),
+                },
+            },
+            extent,
+        );
+        let submission = queue.submit([encoder.finish()]);
+        let (tx, mapped) = mpsc::channel();
+        buffer.map_async(wgpu::MapMode::Read, .., move |result| {
+            // The receiver waits in `read_back`; if it is gone the frame was abandoned.
+            let _ = tx.send(result);
+        });
+        InFlight { frame, slot, submission, mapped }
+    }
+
+    /// Waits for a submitted frame and copies it out of its buffer.
+    fn read_back(&mut self, in_flight: InFlight) -> Result<RgbaImage, RenderError> {
+        let InFlight { slot, submission, mapped, .. } = in_flight;
+        self.ctx
+            .device
+            .poll(wgpu::PollType::Wait { submission_index: Some(submission), timeout: None })?;
+        mapped.recv().map_err(|_| RenderError::MapLost)??;
+        let buffer = &self.ring[slot];
+        let pixels = {
+            let view = buffer.get_mapped_range(..)?;
+            self.rows.unpad(&view)
+        };
+        buffer.unmap();
+        let (width, height) = self.size();
+        RgbaImage::from_raw(width, height, pixels).ok_or(RenderError::MapLost)
+    }
+}
+
+/// Encodes an image as PNG file bytes.
+pub fn encode_png(image: &RgbaImage) -> Result<Vec<u8>, RenderError> {
+    use image::ImageEncoder as _;
+    let mut bytes = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut bytes).write_image(
+        image.as_raw(),
+        image.width(),
+        image.height(),
+        image::ExtendedColorType::Rgba8,
+    )?;
+    Ok(bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_are_padded_to_256_bytes_and_unpadded_exactly() {
+        let rows = RowLayout::new(301, 3);
+        assert_eq!(rows.unpadded, 1204);
+        assert_eq!(rows.padded, 1280);
+        assert_eq!(RowLayout::new(64, 1).padded, 256);
+        let padded: Vec<u8> = (0..rows.buffer_size()).map(|i| (i % 1280 / 5) as u8).collect();
+        let out = rows.unpad(&padded);
+        assert_eq!(out.len(), 1204 * 3);
+        assert_eq!(&out[1204..1208], &padded[1280..1284]);
+    }
+}

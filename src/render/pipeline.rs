@@ -1,0 +1,445 @@
+//! The face pipeline: GPU structs, uploads of one [`SynthesisPlan`], and drawing into any render
+//! pass ([`FaceRenderer`]).
+
+use bytemuck::{Pod, Zeroable};
+use wgpu::util::DeviceExt as _;
+
+use super::RenderError;
+use crate::plan::SynthesisPlan;
+
+/// Per-frame and per-plan constants of the shader.
+///
+/// Mirrors `FaceUniforms` in face.wgsl. 32 bytes: the four scalars fill the first 16-byte row,
+/// `output_size` (8-byte aligned in WGSL) starts the second, and `feather` and `encode_srgb`
+/// complete it, so no implicit padding exists on either side; a unit test checks the offsets
+/// against naga's layout of the shader.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct FaceUniforms {
+    /// Expression intensity φ in [0, 1]. First, so that [`FaceRenderer::set_phi`] writes 4 bytes
+    /// at offset 0.
+    pub phi: f32,
+    /// ε of the ratio, linear light.
+    pub epsilon: f32,
+    /// Lower ratio clamp.
+    pub ratio_min: f32,
+    /// Upper ratio clamp.
+    pub ratio_max: f32,
+    /// Output size (W, H) in pixels: the frame of `pos0`/`pos1`.
+    pub output_size: [f32; 2],
+    /// Mask feather in (0, 1].
+    pub feather: f32,
+    /// 1 when the colour target is not sRGB and the shader must encode sRGB itself.
+    pub encode_srgb: u32,
+}
+
+/// One mesh vertex. Mirrors `VertexInput` in face.wgsl (locations 0–5).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+pub struct FaceVertex {
+    /// S(0), output pixels.
+    pub pos0: [f32; 2],
+    /// S(1), output pixels.
+    pub pos1: [f32; 2],
+    /// Position in B, pixels.
+    pub pos_b: [f32; 2],
+    /// Position in G_σ*A, pixels.
+    pub pos_a: [f32; 2],
+    /// Position in G_σ*A', pixels.
+    pub pos_a2: [f32; 2],
+    /// Face-mask weight.
+    pub mask: f32,
+}
+
+impl FaceVertex {
+    const ATTRIBUTES: [wgpu::VertexAttribute; 6] = wgpu::vertex_attr_array![
+        0 => Float32x2, 1 => Float32x2, 2 => Float32x2, 3 => Float32x2, 4 => Float32x2, 5 => Float32
+    ];
+
+    /// The vertex buffer layout of the pipeline.
+    pub fn layout() -> wgpu::VertexBufferLayout<'static> {
+        wgpu::VertexBufferLayout {
+            array_stride: size_of::<FaceVertex>() as wgpu::BufferAddress,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &Self::ATTRIBUTES,
+        }
+    }
+}
+
+/// The WGSL source of the pipeline.
+pub const FACE_WGSL: &str = include_str!("../../shaders/face.wgsl");
+
+/// Whether the shader must apply the sRGB encoding for a colour target of this format: yes for
+/// 8/10/16-bit *unorm* formats without the `Srgb` suffix (a window's `Bgra8Unorm` holds sRGB-encoded
+/// values that the compositor shows as they are, and egui draws into it so), no for sRGB formats
+/// (the hardware encodes on store) and float formats (linear by convention).
+pub fn shader_encodes_srgb(format: wgpu::TextureFormat) -> bool {
+    use wgpu::TextureFormat as F;
+    matches!(format, F::Rgba8Unorm | F::Bgra8Unorm | F::Rgb10a2Unorm | F::Rgba16Unorm)
+}
+
+/// The vertices of a plan, checked for consistent lengths and indices.
+pub fn plan_vertices(plan: &SynthesisPlan) -> Result<Vec<FaceVertex>, RenderError> {
+    let n = plan.mesh.mask.len();
+    let lengths = [
+        ("pos0", plan.pos0.len()),
+        ("pos1", plan.pos1.len()),
+        ("target_pos", plan.target_pos.len()),
+        ("sample_neutral_pos", plan.sample_neutral_pos.len()),
+        ("sample_expression_pos", plan.sample_expression_pos.len()),
+    ];
+    if let Some(&(what, got)) = lengths.iter().find(|(_, len)| *len != n) {
+        return Err(RenderError::PlanMismatch { what, got, expected: n });
+    }
+    if let Some((t, tri)) =
+        plan.mesh.triangles.iter().enumerate().find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
+    {
+        return Err(RenderError::BadTriangle { triangle: t, indices: *tri, num_vertices: n });
+    }
+    Ok((0..n)
+        .map(|i| FaceVertex {
+            pos0: plan.pos0[i].to_array(),
+            pos1: plan.pos1[i].to_array(),
+            pos_b: plan.target_pos[i].to_array(),
+            pos_a: plan.sample_neutral_pos[i].to_array(),
+            pos_a2: plan.sample_expression_pos[i].to_array(),
+            mask: plan.mesh.mask[i],
+        })
+        .collect())
+}
+
+/// The pipeline and the uploaded data of one plan: draws the face into a render pass whose
+/// viewport is the output image (the whole target offscreen, the callback rectangle in egui).
+///
+/// Shaped for egui-wgpu's `CallbackTrait`: create it once with the window's target format and keep
+/// it in the callback resources; `prepare` maps to [`FaceRenderer::prepare`] (one uniform write when
+/// φ changed) and `paint` to [`FaceRenderer::paint`]. With a non-sRGB window format
+/// (`Bgra8Unorm`) the shader encodes sRGB itself (see [`shader_encodes_srgb`]), so the picture is
+/// the same as offscreen.
+///
+/// The pass draws only the triangles; pixels that no triangle covers keep what the target held
+/// (offscreen that is B, copied in first). Plans from [`crate::mesh::FaceMesh::build`] cover the
+/// whole image through their border anchors.
+#[derive(Debug)]
+pub struct FaceRenderer {
+    pipeline: wgpu::RenderPipeline,
+    bind_group: wgpu::BindGroup,
+    uniform_buffer: wgpu::Buffer,
+    vertex_buffer: wgpu::Buffer,
+    index_buffer: wgpu::Buffer,
+    num_indices: u32,
+    uniforms: FaceUniforms,
+    target_texture: wgpu::Texture,
+    format: wgpu::TextureFormat,
+}
+
+impl FaceRenderer {
+    /// Uploads the plan's three textures, vertices and indices once, and builds the pipeline for
+    /// colour targets of `format`. φ starts at 0.
+    pub fn new(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        plan: &SynthesisPlan,
+        format: wgpu::TextureFormat,
+    ) -> Result<FaceRenderer, RenderError> {
+        let vertices = plan_vertices(plan)?;
+        let max = device.limits().max_texture_dimension_2d;
+        for (what, image) in [
+            ("target", &plan.target),
+            ("sample neutral", &plan.sample_neutral),
+            ("sample expression", &plan.sample_expression),
+        ] {
+            let (width, height) = image.dimensions();
+            if width == 0 || height == 0 || width > max || height > max {
+                return Err(RenderError::TextureSize { what, width, height, max });
+            }
+        }
+
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let upload = |label: &'static str, image: &image::RgbaImage, extra: wgpu::TextureUsages| {
+            let (width, height) = image.dimensions();
+            device.create_texture_with_data(
+                queue,
+                &wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    // sRGB: the sampler decodes to linear light before filtering (DESIGN.md
+                    // "Colour"), as `texture::cpu::sample_linear` does.
+                    format: wgpu::TextureFormat::Rgba8UnormSrgb,
+                    usage: wgpu::TextureUsages::TEXTURE_BINDING | extra,
+                    view_formats: &[],
+                },
+                wgpu::util::TextureDataOrder::LayerMajor,
+                image.as_raw(),
+            )
+        };
+        // B is also the background of offscreen frames (copied into the target first).
+        let target_texture = upload("face target B", &plan.target, wgpu::TextureUsages::COPY_SRC);
+        let neutral =
+            upload("face sample neutral A", &plan.sample_neutral, wgpu::TextureUsages::empty());
+        let expression = upload(
+            "face sample expression A'",
+            &plan.sample_expression,
+            wgpu::TextureUsages::empty(),
+        );
+        let view = |t: &wgpu::Texture| t.create_view(&wgpu::TextureViewDescriptor::default());
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("face linear clamp sampler"),
+            address_mode_u: wgpu::AddressMode::ClampToEdge,
+            address_mode_v: wgpu::AddressMode::ClampToEdge,
+            address_mode_w: wgpu::AddressMode::ClampToEdge,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Nearest,
+            ..Default::default()
+        });
+
+        let (width, height) = plan.size();
+        let t = &plan.texture;
+        let uniforms = FaceUniforms {
+            phi: 0.0,
+            epsilon: t.epsilon,
+            ratio_min: t.ratio_min,
+            ratio_max: t.ratio_max,
+            output_size: [width as f32, height as f32],
+            feather: t.feather,
+            encode_srgb: u32::from(shader_encodes_srgb(format)),
+        };
+        let uniform_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("face uniforms"),
+            contents: bytemuck::bytes_of(&uniforms),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let vertex_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("face vertices"),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let indices: Vec<u32> = plan.mesh.triangles.iter().flatten().copied().collect();
+        let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("face indices"),
+            contents: bytemuck::cast_slice(&indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+
+        let texture_entry = |binding| wgpu::BindGroupLayoutEntry {
+            binding,
+            // The vertex stage reads the sizes (textureDimensions) for the uv conversion.
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        };
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("face bind group layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: wgpu::BufferSize::new(size_of::<FaceUniforms>() as u64),
+                    },
+                    count: None,
+                },
+                texture_entry(1),
+                texture_entry(2),
+                texture_entry(3),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 4,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let (target_view, neutral_view, expression_view) =
+            (view(&target_texture), view(&neutral), view(&expression));
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("face bind group"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniform_buffer.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&target_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&neutral_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&expression_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+            ],
+        });
+
+        let shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("face.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(FACE_WGSL.into()),
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("face pipeline layout"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("face pipeline"),
+            layout: Some(&pipeline_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(FaceVertex::layout())],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                // Triangles of either winding are drawn, as the CPU reference draws them; folds
+                // are the mesh's to detect (`FaceMesh::check`), not the rasterizer's to hide.
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: None,
+            multisample: wgpu::MultisampleState::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &shader,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Wgpu(error));
+        }
+
+        Ok(FaceRenderer {
+            pipeline,
+            bind_group,
+            uniform_buffer,
+            vertex_buffer,
+            index_buffer,
+            num_indices: indices.len() as u32,
+            uniforms,
+            target_texture,
+            format,
+        })
+    }
+
+    /// Sets φ: one 4-byte write of the uniform buffer, nothing else is uploaded.
+    pub fn set_phi(&mut self, queue: &wgpu::Queue, phi: f32) {
+        self.uniforms.phi = phi;
+        queue.write_buffer(&self.uniform_buffer, 0, bytemuck::bytes_of(&phi));
+    }
+
+    /// The egui `CallbackTrait::prepare` step: [`FaceRenderer::set_phi`] if φ changed.
+    pub fn prepare(&mut self, queue: &wgpu::Queue, phi: f32) {
+        if phi.to_bits() != self.uniforms.phi.to_bits() {
+            self.set_phi(queue, phi);
+        }
+    }
+
+    /// Records the draw into `pass` (whose colour target has this renderer's format).
+    pub fn paint(&self, pass: &mut wgpu::RenderPass<'_>) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.set_vertex_buffer(0, self.vertex_buffer.slice(..));
+        pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.num_indices, 0, 0..1);
+    }
+
+    /// φ as last set.
+    pub fn phi(&self) -> f32 {
+        self.uniforms.phi
+    }
+
+    /// The uniforms as last written.
+    pub fn uniforms(&self) -> &FaceUniforms {
+        &self.uniforms
+    }
+
+    /// The colour target format the pipeline was built for.
+    pub fn format(&self) -> wgpu::TextureFormat {
+        self.format
+    }
+
+    /// The uploaded target image B (`Rgba8UnormSrgb`, `COPY_SRC`).
+    pub fn target_texture(&self) -> &wgpu::Texture {
+        &self.target_texture
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use wgpu::naga;
+
+    #[test]
+    fn uniforms_are_padded_to_16_bytes() {
+        assert_eq!(size_of::<FaceUniforms>() % 16, 0);
+        assert_eq!(size_of::<FaceUniforms>(), 32);
+        assert_eq!(std::mem::offset_of!(FaceUniforms, phi), 0);
+    }
+
+    /// The Rust struct and the WGSL struct agree member by member, as naga lays the latter out.
+    #[test]
+    fn uniforms_mirror_the_wgsl_layout() {
+        let module = naga::front::wgsl::parse_str(FACE_WGSL).expect("face.wgsl parses");
+        let (_, ty) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some("FaceUniforms"))
+            .expect("FaceUniforms in face.wgsl");
+        let naga::TypeInner::Struct { members, span } = &ty.inner else {
+            panic!("FaceUniforms is not a struct")
+        };
+        assert_eq!(*span as usize, size_of::<FaceUniforms>());
+        let offsets: Vec<(String, u32)> =
+            members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset)).collect();
+        let expected = [
+            ("phi", std::mem::offset_of!(FaceUniforms, phi)),
+            ("epsilon", std::mem::offset_of!(FaceUniforms, epsilon)),
+            ("ratio_min", std::mem::offset_of!(FaceUniforms, ratio_min)),
+            ("ratio_max", std::mem::offset_of!(FaceUniforms, ratio_max)),
+            ("output_size", std::mem::offset_of!(FaceUniforms, output_size)),
+            ("feather", std::mem::offset_of!(FaceUniforms, feather)),
+            ("encode_srgb", std::mem::offset_of!(FaceUniforms, encode_srgb)),
+        ];
+        let expected: Vec<(String, u32)> =
+            expected.iter().map(|&(n, o)| (n.to_string(), o as u32)).collect();
+        assert_eq!(offsets, expected);
+    }
+
+    #[test]
+    fn vertex_layout_matches_the_struct() {
+        assert_eq!(size_of::<FaceVertex>(), 44);
+        let attrs = FaceVertex::ATTRIBUTES;
+        assert_eq!(attrs[4].offset as usize, std::mem::offset_of!(FaceVertex, pos_a2));
+        assert_eq!(attrs[5].offset as usize, std::mem::offset_of!(FaceVertex, mask));
+    }
+
+    #[test]
+    fn window_formats_get_the_encoding_in_the_shader() {
+        assert!(shader_encodes_srgb(wgpu::TextureFormat::Bgra8Unorm));
+        assert!(!shader_encodes_srgb(wgpu::TextureFormat::Bgra8UnormSrgb));
+        assert!(!shader_encodes_srgb(wgpu::TextureFormat::Rgba8UnormSrgb));
+        assert!(!shader_encodes_srgb(wgpu::TextureFormat::Rgba16Float));
+    }
+}
