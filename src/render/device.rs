@@ -43,28 +43,37 @@ impl GpuContext {
 
     /// [`GpuContext::new`], without blocking.
     pub async fn new_async() -> Result<GpuContext, RenderError> {
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        // Vulkan covers lavapipe and every desktop GPU on Linux; GL is the fallback where Vulkan
-        // is missing; Metal and DX12 are the native APIs elsewhere. No browser WebGPU: this is a
-        // native tool.
-        desc.backends = wgpu::Backends::VULKAN
-            | wgpu::Backends::GL
-            | wgpu::Backends::METAL
-            | wgpu::Backends::DX12;
-        let instance = wgpu::Instance::new(desc.with_env());
-        let options = wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::from_env()
-                .unwrap_or(wgpu::PowerPreference::HighPerformance),
-            ..Default::default()
+        // `WGPU_BACKEND` names the backends outright. Otherwise the native APIs first (Vulkan
+        // covers lavapipe and every desktop GPU on Linux; Metal and DX12 elsewhere), and GL only
+        // where they give no adapter, so that a machine with both runs what CI tests (Vulkan)
+        // and GL/EGL is not probed needlessly. No browser WebGPU: this is a native tool.
+        let tries = match wgpu::Backends::from_env() {
+            Some(backends) => vec![backends],
+            None => vec![
+                wgpu::Backends::VULKAN | wgpu::Backends::METAL | wgpu::Backends::DX12,
+                wgpu::Backends::GL,
+            ],
         };
-        let adapter = match wgpu::util::initialize_adapter_from_env(&instance, None).await {
-            Ok(adapter) => adapter,
-            Err(_) => instance
-                .request_adapter(&options)
-                .await
-                .map_err(|e| RenderError::NoAdapter { reason: e.to_string() })?,
-        };
-        GpuContext::from_adapter(&adapter).await
+        let mut reasons = Vec::new();
+        for backends in tries {
+            let mut desc = wgpu::InstanceDescriptor::new_without_display_handle().with_env();
+            desc.backends = backends;
+            let instance = wgpu::Instance::new(desc);
+            let options = wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::from_env()
+                    .unwrap_or(wgpu::PowerPreference::HighPerformance),
+                ..Default::default()
+            };
+            let adapter = match wgpu::util::initialize_adapter_from_env(&instance, None).await {
+                Ok(adapter) => Ok(adapter),
+                Err(_) => instance.request_adapter(&options).await,
+            };
+            match adapter {
+                Ok(adapter) => return GpuContext::from_adapter(&adapter).await,
+                Err(e) => reasons.push(format!("{backends:?}: {e}")),
+            }
+        }
+        Err(RenderError::NoAdapter { reason: reasons.join("; ") })
     }
 
     /// Creates the device on a given adapter.

@@ -14,6 +14,7 @@
 mod device;
 mod offscreen;
 mod pipeline;
+pub mod testing;
 
 use image::RgbaImage;
 use rayon::prelude::*;
@@ -89,6 +90,9 @@ pub enum RenderError {
     /// The mapping callback of a readback never ran.
     #[error("a readback buffer mapping was lost (device lost?)")]
     MapLost,
+    /// The offscreen target takes `Rgba8UnormSrgb` or `Rgba8Unorm` only.
+    #[error("offscreen frames are Rgba8UnormSrgb or Rgba8Unorm, not {0:?}")]
+    UnsupportedFormat(wgpu::TextureFormat),
     /// PNG encoding failed.
     #[error(transparent)]
     Png(#[from] image::ImageError),

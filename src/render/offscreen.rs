@@ -71,10 +71,26 @@ pub struct OffscreenRenderer {
 }
 
 impl OffscreenRenderer {
-    /// Uploads the plan and allocates the target and [`READBACK_RING`] readback buffers.
+    /// Uploads the plan and allocates the target ([`OFFSCREEN_FORMAT`]) and [`READBACK_RING`]
+    /// readback buffers.
     pub fn new(ctx: &GpuContext, plan: &SynthesisPlan) -> Result<OffscreenRenderer, RenderError> {
+        OffscreenRenderer::with_format(ctx, plan, OFFSCREEN_FORMAT)
+    }
+
+    /// [`OffscreenRenderer::new`] with a target of `Rgba8UnormSrgb` (the hardware encodes) or
+    /// `Rgba8Unorm` (the shader encodes, as for a window's format; see
+    /// [`super::shader_encodes_srgb`]). Both give the same sRGB bytes.
+    pub fn with_format(
+        ctx: &GpuContext,
+        plan: &SynthesisPlan,
+        format: wgpu::TextureFormat,
+    ) -> Result<OffscreenRenderer, RenderError> {
+        if !matches!(format, wgpu::TextureFormat::Rgba8UnormSrgb | wgpu::TextureFormat::Rgba8Unorm)
+        {
+            return Err(RenderError::UnsupportedFormat(format));
+        }
         let device = &ctx.device;
-        let face = FaceRenderer::new(device, &ctx.queue, plan, OFFSCREEN_FORMAT)?;
+        let face = FaceRenderer::new(device, &ctx.queue, plan, format)?;
         let (width, height) = plan.size();
         let target = device.create_texture(&wgpu::TextureDescriptor {
             label: Some("face offscreen target"),
@@ -82,7 +98,7 @@ impl OffscreenRenderer {
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: OFFSCREEN_FORMAT,
+            format,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT
                 | wgpu::TextureUsages::COPY_SRC
                 | wgpu::TextureUsages::COPY_DST,
@@ -228,6 +244,8 @@ impl OffscreenRenderer {
         let extent = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
+        // Copy-compatible with an `Rgba8Unorm` target too (formats that differ only in the sRGB
+        // suffix): the bytes, which are sRGB-coded either way, are copied as they are.
         encoder.copy_texture_to_texture(
             self.face.target_texture().as_image_copy(),
             self.target.as_image_copy(),
