@@ -54,6 +54,7 @@ fn diff(a: &RgbaImage, b: &RgbaImage) -> Diff {
     Diff { mean: sum as f64 / (4.0 * n), max, fraction_over: over as f64 / n, worst }
 }
 
+#[allow(clippy::expect_used, reason = "a test helper: a failure is the test's failure")]
 fn assert_matches_cpu(ctx: &GpuContext, width: u32, height: u32) {
     let plan = test_plan(width, height);
     let mut gpu = OffscreenRenderer::new(ctx, &plan).expect("renderer");
