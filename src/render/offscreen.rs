@@ -136,7 +136,7 @@ impl OffscreenRenderer {
 
     /// Renders one frame at intensity `phi` and reads it back.
     pub fn render_to_image(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
-        let in_flight = self.submit(0, 0, phi);
+        let in_flight = self.submit(0, 0, phi)?;
         self.read_back(in_flight)
     }
 
@@ -185,30 +185,38 @@ impl OffscreenRenderer {
                 });
                 Ok::<(), RenderError>(())
             };
-            for (frame, &phi) in phis.iter().enumerate() {
-                if in_flight.len() == self.ring.len() {
-                    read_oldest(self, &mut in_flight)?;
+            let mut run = |this: &mut Self, in_flight: &mut VecDeque<InFlight>| {
+                for (frame, &phi) in phis.iter().enumerate() {
+                    if in_flight.len() == this.ring.len() {
+                        read_oldest(this, in_flight)?;
+                        waiting += 1;
+                    }
+                    while let Ok(result) = rx.try_recv() {
+                        accept(result, &mut waiting, &mut next);
+                    }
+                    while waiting > max_waiting {
+                        let Ok(result) = rx.recv() else { break };
+                        accept(result, &mut waiting, &mut next);
+                    }
+                    let slot = frame % this.ring.len();
+                    in_flight.push_back(this.submit(frame, slot, phi)?);
+                }
+                while !in_flight.is_empty() {
+                    read_oldest(this, in_flight)?;
                     waiting += 1;
                 }
-                while let Ok(result) = rx.try_recv() {
-                    accept(result, &mut waiting, &mut next);
-                }
-                while waiting > max_waiting {
+                while waiting > 0 {
                     let Ok(result) = rx.recv() else { break };
                     accept(result, &mut waiting, &mut next);
                 }
-                let slot = frame % self.ring.len();
-                in_flight.push_back(self.submit(frame, slot, phi));
+                Ok(())
+            };
+            let result = run(self, &mut in_flight);
+            if result.is_err() {
+                // Leave every readback buffer unmapped, so the renderer stays usable.
+                self.abandon(in_flight);
             }
-            while !in_flight.is_empty() {
-                read_oldest(self, &mut in_flight)?;
-                waiting += 1;
-            }
-            while waiting > 0 {
-                let Ok(result) = rx.recv() else { break };
-                accept(result, &mut waiting, &mut next);
-            }
-            Ok(())
+            result
         })
     }
 
@@ -236,8 +244,12 @@ impl OffscreenRenderer {
     /// Records and submits frame `frame` into readback slot `slot`: B copied into the target
     /// (the background where no triangle is drawn, as `texture::cpu::render` starts from B), the
     /// face drawn over it, the target copied into the slot's buffer; then asks for the mapping.
-    fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> InFlight {
+    fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> Result<InFlight, RenderError> {
         let (device, queue) = (&self.ctx.device, &self.ctx.queue);
+        // Validation and out-of-memory errors of the frame become a `RenderError` rather than
+        // wgpu's uncaptured-error panic.
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         // Ordered before the submission below, after every earlier one: each frame sees its φ.
         self.face.set_phi(queue, phi);
         let (width, height) = self.size();
@@ -281,12 +293,32 @@ impl OffscreenRenderer {
             extent,
         );
         let submission = queue.submit([encoder.finish()]);
+        if let Some(error) = pollster::block_on(oom.pop()) {
+            drop(scope);
+            return Err(RenderError::Wgpu(error));
+        }
+        if let Some(error) = pollster::block_on(scope.pop()) {
+            return Err(RenderError::Wgpu(error));
+        }
         let (tx, mapped) = mpsc::channel();
         buffer.map_async(wgpu::MapMode::Read, .., move |result| {
             // The receiver waits in `read_back`; if it is gone the frame was abandoned.
             let _ = tx.send(result);
         });
-        InFlight { frame, slot, submission, mapped }
+        Ok(InFlight { frame, slot, submission, mapped })
+    }
+
+    /// Waits for frames whose results are no longer wanted and unmaps their buffers.
+    fn abandon(&mut self, in_flight: VecDeque<InFlight>) {
+        for f in in_flight {
+            let _ = self
+                .ctx
+                .device
+                .poll(wgpu::PollType::Wait { submission_index: Some(f.submission), timeout: None });
+            if matches!(f.mapped.recv(), Ok(Ok(()))) {
+                self.ring[f.slot].unmap();
+            }
+        }
     }
 
     /// Waits for a submitted frame and copies it out of its buffer.
