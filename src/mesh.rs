@@ -34,11 +34,16 @@ pub const NUM_BORDER: usize = 8;
 /// mouth is often annotated with coincident upper and lower inner-lip points, which a
 /// triangulation cannot keep apart, yet the mouth must be able to open.
 pub const MIN_INNER_LIP_GAP: f32 = 0.5;
+/// How far inside the opposite edge [`FaceMesh::unfold`] puts a vertex, pixels.
+pub const UNFOLD_MARGIN: f32 = 0.25;
 /// Smallest signed triangle area (pixels²) that counts as not degenerate.
 pub const MIN_AREA: f32 = 1e-4;
-/// Ring anchors closer than this (pixels) to the image edge are dropped: the border anchors
-/// already hold the edge there.
+/// Anchors are kept at least this far (pixels) inside the image edge, so that the thin triangles
+/// between a ring pushed against the edge and the border anchors are not degenerate.
 const RING_EDGE_CLEARANCE: f32 = 2.0;
+/// Ring anchors closer than this (pixels) to their neighbour are dropped (where the ring is
+/// pushed against an image edge).
+const RING_MIN_SPACING: f32 = 2.0;
 
 /// A mesh problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -119,6 +124,8 @@ pub struct FaceMesh {
     /// Triangles as vertex indices, each with positive signed area (x right, y down) on
     /// [`FaceMesh::vertices`].
     pub triangles: Vec<[u32; 3]>,
+    /// The constraint edges (feature contours and the ring), each as `[low, high]` indices.
+    pub constraints: Vec<[u32; 2]>,
     /// Forehead and ring anchors in the target's eye frame (see [`EyeFrame`]), in vertex order;
     /// [`FaceMesh::vertices_for`] places them on other faces.
     pub anchors: Vec<Vec2>,
@@ -260,25 +267,23 @@ impl FaceMesh {
         let (points, frame) = prepared(landmarks)?;
         let n = points.len();
         let template = anchor_template(&points, &frame);
-        let inside = |p: Vec2| {
-            p.x >= -0.5 + RING_EDGE_CLEARANCE
-                && p.y >= -0.5 + RING_EDGE_CLEARANCE
-                && p.x <= width as f32 - 0.5 - RING_EDGE_CLEARANCE
-                && p.y <= height as f32 - 0.5 - RING_EDGE_CLEARANCE
-        };
-        // Forehead anchors are kept (clamped into the image); ring anchors off the image are
-        // dropped, the border taking their place.
+        // Anchors are clamped into the image; a ring anchor that lands within
+        // RING_MIN_SPACING of the previous one (both pushed against the same edge) is dropped.
         let mut anchors = Vec::with_capacity(template.len());
         let mut positions = points.clone();
         for (k, &q) in template.iter().enumerate() {
-            let p = frame.image_from_frame(q);
-            if k < NUM_FOREHEAD {
-                anchors.push(q);
-                positions.push(clamp_inside(p, width, height));
-            } else if inside(p) {
+            let p = clamp_inside(frame.image_from_frame(q), width, height);
+            let crowded = k > NUM_FOREHEAD
+                && positions.last().is_some_and(|last| last.distance(p) < RING_MIN_SPACING);
+            if !crowded {
                 anchors.push(q);
                 positions.push(p);
             }
+        }
+        let first_ring = n + NUM_FOREHEAD;
+        if positions.len() > first_ring + 2 && positions[first_ring].distance(positions[positions.len() - 1]) < RING_MIN_SPACING {
+            positions.pop();
+            anchors.pop();
         }
         let num_ring = anchors.len() - NUM_FOREHEAD;
         positions.extend(border_anchors(width, height));
@@ -296,10 +301,12 @@ impl FaceMesh {
             }
             handles.push(h);
         }
+        let mut constraints = Vec::new();
         let mut constrain = |contour: &'static str, from: usize, to: usize| {
             let (a, b) = (handles[from], handles[to]);
             if cdt.can_add_constraint(a, b) {
                 cdt.add_constraint(a, b);
+                constraints.push([from.min(to) as u32, from.max(to) as u32]);
                 Ok(())
             } else {
                 Err(MeshError::CrossingContour { contour, from, to })
@@ -327,7 +334,7 @@ impl FaceMesh {
                 if signed_area(&positions, [a, b, c]) < 0.0 { [a, c, b] } else { [a, b, c] }
             })
             .collect();
-        let mesh = FaceMesh { num_landmarks: n, vertices: positions, mask, triangles, anchors };
+        let mesh = FaceMesh { num_landmarks: n, vertices: positions, mask, triangles, constraints, anchors };
         mesh.check(&mesh.vertices, "target face")?;
         Ok(mesh)
     }
@@ -397,6 +404,91 @@ impl FaceMesh {
             }
         }
         Ok(())
+    }
+
+    /// Repairs triangles that fold or degenerate in any of `shapes` by flipping their
+    /// non-constraint edges, where the flipped pair is positive in the target and in every shape.
+    /// Returns the number of flips; folds it could not repair remain (see [`FaceMesh::check`]).
+    pub fn repair_folds(&mut self, shapes: &[&[Vec2]]) -> usize {
+        let constraints: std::collections::HashSet<[u32; 2]> = self.constraints.iter().copied().collect();
+        let good = |tri: [u32; 3], mesh: &FaceMesh| {
+            signed_area(&mesh.vertices, tri) >= MIN_AREA && shapes.iter().all(|s| signed_area(s, tri) >= MIN_AREA)
+        };
+        let mut flips = 0;
+        // Each pass flips what it can; the bound only guards against flips that undo each other.
+        for _ in 0..8 {
+            let mut flipped_any = false;
+            for t in 0..self.triangles.len() {
+                let tri = self.triangles[t];
+                if good(tri, self) {
+                    continue;
+                }
+                for k in 0..3 {
+                    let (a, b, c) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+                    if constraints.contains(&[a.min(b), a.max(b)]) {
+                        continue;
+                    }
+                    // The neighbour across edge a-b holds it as b → a.
+                    let Some((t2, d)) = self.triangles.iter().enumerate().find_map(|(i, o)| {
+                        (0..3).find(|&j| o[j] == b && o[(j + 1) % 3] == a).map(|j| (i, o[(j + 2) % 3]))
+                    }) else {
+                        continue;
+                    };
+                    let (n1, n2) = ([a, d, c], [d, b, c]);
+                    if good(n1, self) && good(n2, self) {
+                        self.triangles[t] = n1;
+                        self.triangles[t2] = n2;
+                        flips += 1;
+                        flipped_any = true;
+                        break;
+                    }
+                }
+            }
+            if !flipped_any {
+                break;
+            }
+        }
+        flips
+    }
+
+    /// Repairs the folds of a sample's vertex positions that edge flips could not (typically a
+    /// landmark annotated across a contour, such as an inner-lip corner outside the outer lip):
+    /// the vertex of a folded triangle nearest its opposite edge is moved back across that edge
+    /// to [`UNFOLD_MARGIN`] pixels inside it. Returns the number of moves; any fold left after a
+    /// few passes stays for [`FaceMesh::check`] to report. Only the correspondence of that
+    /// sample changes (where a texture is read), never an output position.
+    pub fn unfold(&self, positions: &mut [Vec2]) -> usize {
+        let mut moves = 0;
+        for _ in 0..8 {
+            let mut moved = false;
+            for &tri in &self.triangles {
+                if signed_area(positions, tri) >= MIN_AREA {
+                    continue;
+                }
+                // The vertex with the smallest signed height over its opposite edge.
+                let (k, height) = (0..3)
+                    .map(|k| {
+                        let (p, a, b) = (positions[tri[k] as usize], positions[tri[(k + 1) % 3] as usize], positions[tri[(k + 2) % 3] as usize]);
+                        let len = a.distance(b).max(1e-6);
+                        (k, (b - a).perp_dot(p - a) / len)
+                    })
+                    .fold((0, f32::MAX), |best, c| if c.1.abs() < best.1.abs() { c } else { best });
+                let (i, a, b) = (tri[k] as usize, positions[tri[(k + 1) % 3] as usize], positions[tri[(k + 2) % 3] as usize]);
+                let edge = b - a;
+                if edge.length() < 1e-6 {
+                    continue;
+                }
+                // Inward normal of edge a→b for a positive triangle (a, b, p): perp_dot(b − a, p − a) > 0.
+                let normal = Vec2::new(-edge.y, edge.x) / edge.length();
+                positions[i] += normal * (UNFOLD_MARGIN - height);
+                moves += 1;
+                moved = true;
+            }
+            if !moved {
+                break;
+            }
+        }
+        moves
     }
 
     /// The largest t in [0, 1] such that the lerp `p0 + t·(p1 − p0)` keeps every triangle

@@ -259,7 +259,7 @@ pub fn build_with_sample(
         let what = what.to_string();
         move |source| PlanError::Mesh { what: what.clone(), source }
     };
-    let mesh = FaceMesh::build(&target.landmarks, w, h).map_err(mesh_err("target face"))?;
+    let mut mesh = FaceMesh::build(&target.landmarks, w, h).map_err(mesh_err("target face"))?;
     let mut warnings = Vec::new();
 
     // S(φ) of every vertex: the mesh's own target vertices (inner lips separated) moved by the
@@ -274,54 +274,66 @@ pub fn build_with_sample(
     };
     let pos0 = moved(&shapes.s0);
     let mut pos1 = moved(&shapes.s1);
+
+    let warp_only = options.method == Method::Warp;
+    let what = format!("sample '{}'", sample.id);
+    let sample_positions = if warp_only {
+        None
+    } else {
+        let a_pos = mesh
+            .vertices_for(&sample.neutral_landmarks, sample.neutral.width(), sample.neutral.height())
+            .map_err(mesh_err(&format!("{what} neutral")))?;
+        let e_pos = mesh
+            .vertices_for(&sample.expression_landmarks, sample.expression.width(), sample.expression.height())
+            .map_err(mesh_err(&format!("{what} {e}")))?;
+        Some((a_pos, e_pos))
+    };
+
+    // The triangulation is Delaunay on the target's neutral face; another shape (the target's
+    // expression, the sample's faces) may fold a thin triangle. Flip such edges where that makes
+    // every shape positive, and report it.
+    let mut shapes_to_keep: Vec<&[Vec2]> = vec![&pos0, &pos1];
+    if let Some((a, e2)) = &sample_positions {
+        shapes_to_keep.extend([a.as_slice(), e2.as_slice()]);
+    }
+    let flips = mesh.repair_folds(&shapes_to_keep);
+    if flips > 0 {
+        log::info!("flipped {flips} mesh edges so that no triangle folds in the target's or sample's shapes");
+    }
     mesh.check(&pos0, "synthesized shape at φ = 0").map_err(mesh_err("target face"))?;
     let mut extent = 1.0;
     if mesh.check(&pos1, "synthesized shape at φ = 1").is_err() {
         extent = mesh.fold_free_extent(&pos0, &pos1) * FOLD_BACKOFF;
         pos1 = pos0.iter().zip(&pos1).map(|(&a, &b)| a + (b - a) * extent).collect();
         mesh.check(&pos1, "synthesized shape at φ = 1").map_err(mesh_err("target face"))?;
-        let msg = format!(
-            "the {e} shape would fold the mesh at full intensity; kept {:.0} % of it",
-            extent * 100.0
-        );
+        let msg = format!("the {e} shape would fold the mesh at full intensity; kept {:.0} % of it", extent * 100.0);
         log::warn!("{msg}");
         warnings.push(msg);
     }
 
-    let warp_only = options.method == Method::Warp;
-    let (a_img, a_pos, e_img, e_pos, texture) = if warp_only {
-        // R = 1 everywhere: a clamp of [1, 1] makes the ratio exactly 1 in both renderers.
-        let one = RgbaImage::from_pixel(1, 1, image::Rgba([255, 255, 255, 255]));
-        let zeros = vec![Vec2::ZERO; mesh.num_vertices()];
-        let texture = TextureOptions { ratio_min: 1.0, ratio_max: 1.0, ..options.texture };
-        (one.clone(), zeros.clone(), one, zeros, texture)
-    } else {
-        let what = format!("sample '{}'", sample.id);
-        let a_pos = mesh
-            .vertices_for(
-                &sample.neutral_landmarks,
-                sample.neutral.width(),
-                sample.neutral.height(),
-            )
-            .map_err(mesh_err(&format!("{what} neutral")))?;
-        mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
-        let e_pos = mesh
-            .vertices_for(
-                &sample.expression_landmarks,
-                sample.expression.width(),
-                sample.expression.height(),
-            )
-            .map_err(mesh_err(&format!("{what} {e}")))?;
-        mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
-        let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
-        let sigma = options.sigma * scale;
-        (
-            gaussian_blur(&sample.neutral, sigma),
-            a_pos,
-            gaussian_blur(&sample.expression, sigma),
-            e_pos,
-            options.texture,
-        )
+    let (a_img, a_pos, e_img, e_pos, texture) = match sample_positions {
+        None => {
+            // R = 1 everywhere: a clamp of [1, 1] makes the ratio exactly 1 in both renderers.
+            let one = RgbaImage::from_pixel(1, 1, image::Rgba([255, 255, 255, 255]));
+            let zeros = vec![Vec2::ZERO; mesh.num_vertices()];
+            let texture = TextureOptions { ratio_min: 1.0, ratio_max: 1.0, ..options.texture };
+            (one.clone(), zeros.clone(), one, zeros, texture)
+        }
+        Some((mut a_pos, mut e_pos)) => {
+            for (pos, name) in [(&mut a_pos, "neutral"), (&mut e_pos, e.name())] {
+                let moves = mesh.unfold(pos);
+                if moves > 0 {
+                    let msg = format!("{what} {name}: moved {moves} landmark(s) that folded the mesh back inside their contour");
+                    log::warn!("{msg}");
+                    warnings.push(msg);
+                }
+            }
+            mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
+            mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
+            let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
+            let sigma = options.sigma * scale;
+            (gaussian_blur(&sample.neutral, sigma), a_pos, gaussian_blur(&sample.expression, sigma), e_pos, options.texture)
+        }
     };
     let plan = SynthesisPlan {
         target_pos: mesh.vertices.clone(),

@@ -124,6 +124,7 @@ pub fn test_plan(width: u32, height: u32) -> SynthesisPlan {
     }
     SynthesisPlan {
         mesh: FaceMesh {
+            constraints: Vec::new(),
             num_landmarks: 0,
             vertices: target_pos.clone(),
             mask,
