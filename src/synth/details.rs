@@ -9,7 +9,7 @@
 use glam::Vec2;
 
 use super::face::{EYE_Y, Geometry, MID_X};
-use super::prims::{Line, bezier, smoothstep, spline};
+use super::prims::{Line, bezier, exp_neg, smoothstep, spline};
 use crate::expression::Expression;
 
 /// A relief bump of height `amp` px: a Gaussian around a point or around a segment (a ridge).
@@ -42,7 +42,7 @@ impl Bump {
         if d2 > 9.0 * s2 {
             return Vec2::ZERO;
         }
-        let h = self.amp * (-0.5 * d2 / s2).exp();
+        let h = self.amp * exp_neg(-0.5 * d2 / s2);
         -h * r / s2
     }
 }
@@ -64,7 +64,7 @@ impl Tone {
     pub fn factor(&self, q: Vec2) -> f32 {
         let d2 = (q - self.c).length_squared();
         let s2 = self.sigma * self.sigma;
-        if d2 > 9.0 * s2 { 1.0 } else { 1.0 + self.gain * (-0.5 * d2 / s2).exp() }
+        if d2 > 9.0 * s2 { 1.0 } else { 1.0 + self.gain * exp_neg(-0.5 * d2 / s2) }
     }
 }
 
@@ -97,7 +97,7 @@ impl Wrinkle {
             return 1.0;
         }
         let ends = smoothstep(0.0, 0.22, t) * smoothstep(1.0, 0.78, t);
-        1.0 - self.depth * ends * (-x * x).exp()
+        1.0 - self.depth * ends * exp_neg(-x * x)
     }
 }
 

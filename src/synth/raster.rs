@@ -15,7 +15,9 @@ use glam::{Vec2, Vec3};
 use super::Subject;
 use super::details::{Details, details};
 use super::face::{Appearance, EYE_Y, Geometry, MID_X};
-use super::prims::{Line, Poly, coverage, sd_ellipse, smoothstep, spline, value_noise};
+use super::prims::{
+    Line, Poly, SdGrid, coverage, exp_neg, sd_ellipse, smoothstep, spline, value_noise,
+};
 use crate::expression::Expression;
 
 /// Spacing of the displacement grid in canonical pixels.
@@ -50,7 +52,7 @@ impl WarpGrid {
                 for (p, d) in at.iter().zip(disp) {
                     let d2 = p.distance_squared(q);
                     if d2 < 16.0 * WARP_SIGMA * WARP_SIGMA {
-                        let k = (-d2 * inv).exp();
+                        let k = exp_neg(-d2 * inv);
                         num += *d * k;
                         den += k;
                     }
@@ -93,10 +95,15 @@ fn hairline_curve(look: &Appearance, g: &Geometry, x: f32) -> (f32, f32) {
     let hw = g.hw();
     let span = (g.jaw_top_y() - 18.0) - look.hairline_y;
     let u = ((x - MID_X) / (1.02 * hw)).abs().min(1.2);
-    let y = look.hairline_y + span * u.powf(2.6);
-    let slope = span * 2.6 * u.powf(1.6) / (1.02 * hw);
+    // u^2.5 and its derivative, without powf (this runs for every pixel above the jaw).
+    let su = u.sqrt();
+    let y = look.hairline_y + span * u * u * su;
+    let slope = span * 2.5 * u * su / (1.02 * hw);
     (y, slope)
 }
+
+/// How far below the jaw its shadow on the neck reaches (8 px decay: 1 % left at 40 px).
+const JAW_SHADOW_REACH: f32 = 40.0;
 
 /// One eye, drawn from its six landmarks.
 struct Eye {
@@ -124,6 +131,8 @@ pub(crate) struct Scene<'a> {
     s: &'a Subject,
     warp: Option<WarpGrid>,
     jaw: Poly,
+    /// The jaw's distance on a coarse grid (reach of the under-chin shadow).
+    jaw_grid: SdGrid,
     /// Forehead: upper half-ellipse closing the face above the jaw's top.
     fore_c: Vec2,
     fore_axes: Vec2,
@@ -177,7 +186,7 @@ impl<'a> Scene<'a> {
             _ => None,
         };
         let jaw_top = g.jaw_top_y();
-        let mut jaw_pts = spline(&p[0..17], 3);
+        let mut jaw_pts = spline(&p[0..17], 2);
         jaw_pts.push(Vec2::new(p[16].x, jaw_top - 8.0));
         jaw_pts.push(Vec2::new(p[0].x, jaw_top - 8.0));
         let look = &s.look;
@@ -240,6 +249,7 @@ impl<'a> Scene<'a> {
         Scene {
             s,
             warp,
+            jaw_grid: SdGrid::new(&Poly::new(jaw_pts.clone()), JAW_SHADOW_REACH, 4.0),
             jaw: Poly::new(jaw_pts),
             fore_c,
             fore_axes,
@@ -272,11 +282,16 @@ impl<'a> Scene<'a> {
 
     /// Linear-light colour at canonical point `q` for a pixel footprint of `aa` canonical px.
     pub fn pixel(&self, q: Vec2, aa: f32) -> Vec3 {
-        let mut col = self.background(q);
-        col = self.hair_back(q, aa, col);
-        col = self.neck(q, aa, col);
-        col = self.ears(q, aa, col);
-        let sd = self.face_sd(q);
+        let sd = self.face_sd(q, aa);
+        // Fully inside the face, the layers behind it are hidden: skip them.
+        let mut col = if sd > -aa {
+            let mut col = self.background(q);
+            col = self.hair_back(q, aa, col);
+            col = self.neck(q, aa, col);
+            self.ears(q, aa, col)
+        } else {
+            Vec3::ZERO
+        };
         if sd < aa {
             let cov = coverage(sd, aa);
             col = col.lerp(self.skin(q, aa), cov);
@@ -297,8 +312,8 @@ impl<'a> Scene<'a> {
         let st = value_noise(Vec2::new(q.x * 0.45, q.y * 0.06), look.noise_seed ^ 0x51);
         let fine = value_noise(Vec2::new(q.x * 1.3, q.y * 0.15), look.noise_seed ^ 0x52);
         let u = (q - self.skull_c) / (self.skull_axes * 1.1);
-        let lit =
-            (0.55 + 0.45 * (-(u.x * self.light.x + u.y * self.light.y) * 1.2).tanh()).max(0.2);
+        let x = -(u.x * self.light.x + u.y * self.light.y) * 1.2;
+        let lit = (0.55 + 0.45 * x / (1.0 + x.abs())).max(0.2);
         look.hair * (0.65 + 0.35 * st + 0.25 * fine) * lit
     }
 
@@ -332,8 +347,8 @@ impl<'a> Scene<'a> {
         let mut c = look.skin * (0.62 + 0.1 * smoothstep(g.chin_y(), 256.0, q.y));
         // Shadow under the jaw, following the (expression) chin.
         if q.y > self.jaw_top + 30.0 {
-            let dj = self.jaw.sd(q).max(0.0);
-            c *= 1.0 - 0.6 * (-dj / 8.0).exp();
+            let dj = self.jaw_grid.at(q).unwrap_or(JAW_SHADOW_REACH).max(0.0);
+            c *= 1.0 - 0.6 * exp_neg(-dj / 8.0);
         }
         // Clothes below a rounded neckline.
         let u = (q.x - MID_X) / (0.3 * g.fw);
@@ -363,6 +378,9 @@ impl<'a> Scene<'a> {
             return col;
         }
         let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
+        if sk > 2.0 * aa + 2.0 {
+            return col;
+        }
         let (yh, slope) = hairline_curve(&self.s.look, &self.s.geo, q.x);
         let line = (q.y - yh) / (1.0 + slope * slope).sqrt();
         let sd = sk.max(line);
@@ -373,10 +391,14 @@ impl<'a> Scene<'a> {
         col.lerp(self.hair_colour(q), coverage(sd + jag, aa.max(1.2)))
     }
 
-    fn face_sd(&self, q: Vec2) -> f32 {
+    /// Signed distance to the face outline; exact within a few pixels of the edge (where
+    /// coverage needs it), interpolated further away (where only the sign matters).
+    fn face_sd(&self, q: Vec2, aa: f32) -> f32 {
         let mut sd = sd_ellipse(q, self.fore_c, self.fore_axes).max(q.y - self.jaw_top);
-        if self.jaw.near(q, 4.0) {
-            sd = sd.min(self.jaw.sd(q));
+        if let Some(approx) = self.jaw_grid.at(q) {
+            let band = SdGrid::SLACK * self.jaw_grid.step() + aa;
+            let jaw = if approx.abs() > band { approx } else { self.jaw.sd(q) };
+            sd = sd.min(jaw);
         }
         sd
     }
@@ -391,7 +413,7 @@ impl<'a> Scene<'a> {
         // Blush on the cheeks (neutral positions: it moves with the skin).
         for c in [s.neutral[41].lerp(s.neutral[31], 0.5), s.neutral[46].lerp(s.neutral[35], 0.5)] {
             let d2 = (src - c).length_squared();
-            let gk = (-d2 / (2.0 * 13.0 * 13.0)).exp();
+            let gk = exp_neg(-d2 / (2.0 * 13.0 * 13.0));
             a *= Vec3::ONE - Vec3::new(0.0, 0.3, 0.25) * (look.blush * gk);
         }
         // Marks, sorted by y: only those within reach.
@@ -480,7 +502,7 @@ impl<'a> Scene<'a> {
             let (d_up, t_up) = e.upper.dist(q);
             if sd < aa {
                 let lid = 0.5 + 0.5 * smoothstep(0.0, 3.5, d_up);
-                let car = (-(q - e.inner_corner).length_squared() / 6.0).exp();
+                let car = exp_neg(-(q - e.inner_corner).length_squared() / 6.0);
                 let sclera =
                     Vec3::new(0.78, 0.74, 0.70).lerp(Vec3::new(0.7, 0.35, 0.32), car) * lid;
                 let di = q.distance(e.iris_c);
@@ -534,7 +556,7 @@ impl<'a> Scene<'a> {
             } else {
                 let cx = (q.x - MID_X) / (0.35 * self.mouth_w);
                 let cy = (q.y - (y_lo + 0.45 * self.lip_ll)) / (0.3 * self.lip_ll);
-                look.lip * (1.0 + 0.28 * (-(cx * cx) - cy * cy).exp())
+                look.lip * (1.0 + 0.28 * exp_neg(-(cx * cx) - cy * cy))
             };
             c = c.lerp(lip * shade * grain, coverage(sdo, aa.max(0.9)));
         }
@@ -548,7 +570,7 @@ impl<'a> Scene<'a> {
                 let rel = (x / self.teeth_hw).clamp(-1.0, 1.0);
                 let tw = 0.085 * self.s.geo.mw;
                 let gap_d = ((x / tw).round() - x / tw).abs() * tw;
-                let gaps = 1.0 - 0.45 * (-(gap_d * gap_d) / 0.3).exp();
+                let gaps = 1.0 - 0.45 * exp_neg(-(gap_d * gap_d) / 0.3);
                 let tooth = Vec3::new(0.62, 0.58, 0.5) * (1.0 - 0.7 * rel * rel) * gaps;
                 let up = coverage(q.y - self.teeth_up_y, aa) * edge;
                 inside = inside.lerp(tooth, up);
@@ -560,7 +582,7 @@ impl<'a> Scene<'a> {
         // The dark line where the lips meet (or the rim of an open mouth).
         if self.inner_up.near(q, 3.0) || self.inner_lo.near(q, 3.0) {
             let d = self.inner_up.dist(q).0.min(self.inner_lo.dist(q).0);
-            c *= 1.0 - 0.6 * (-(d * d) / 0.8).exp();
+            c *= 1.0 - 0.6 * exp_neg(-(d * d) / 0.8);
         }
         c
     }
