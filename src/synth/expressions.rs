@@ -143,7 +143,7 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
             brow_mid_up: 0.5,
             lid_upper_up: -1.3 * r.e * r.e,
             lid_lower_up: 0.5,
-            corner: (-1.0 * r.m * r.m, -(3.5 * r.m.powi(3) / r.w.sqrt() + 1.2 * r.a)),
+            corner: (-(r.m * r.m), -(3.5 * r.m.powi(3) / r.w.sqrt() + 1.2 * r.a)),
             upper_outer_up: 0.4,
             lower_outer_up: 0.6,
             upper_inner_up: 0.6,
@@ -181,7 +181,6 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
                 tip_up: 1.0,
                 jaw_drop: 1.0,
                 cheek_out: 0.5,
-                ..Motion::default()
             }
         }
         Expression::Fear => {
@@ -272,20 +271,20 @@ pub(crate) fn displacement(
         let up = mo.corner.1 * wy + centre_up * (1.0 - wy);
         img(q, (out, up))
     };
-    for i in 48..=54 {
-        d[i] = lip(i, mo.upper_outer_up);
+    for (di, i) in d[48..55].iter_mut().zip(48..) {
+        *di = lip(i, mo.upper_outer_up);
     }
-    for i in 55..=59 {
-        d[i] = lip(i, mo.lower_outer_up);
+    for (di, i) in d[55..60].iter_mut().zip(55..) {
+        *di = lip(i, mo.lower_outer_up);
     }
     for i in [60, 64] {
         d[i] = img(p[i], mo.corner);
     }
-    for i in 61..=63 {
-        d[i] = lip(i, mo.upper_inner_up);
+    for (di, i) in d[61..64].iter_mut().zip(61..) {
+        *di = lip(i, mo.upper_inner_up);
     }
-    for i in 65..=67 {
-        d[i] = lip(i, mo.lower_inner_up);
+    for (di, i) in d[65..68].iter_mut().zip(65..) {
+        *di = lip(i, mo.lower_inner_up);
     }
     // Corners are exact: the profile above gives t slightly below 1 for the inner corners.
     d[48] = img(p[48], mo.corner);

@@ -297,6 +297,8 @@ fn rasterize(
 }
 
 #[cfg(test)]
+// Tests may panic on failure; STYLE.md: `allow-unwrap-in-tests`.
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::landmarks::ibug68;
@@ -319,7 +321,9 @@ mod tests {
         let e = Some((Expression::Happy, 0.7));
         assert_eq!(a.render(e, 96).as_raw(), b.render(e, 96).as_raw());
         // Index 3 does not depend on having drawn 0..3 first, nor on the seed of others.
-        let _ = (0..3).map(|i| subject(SEED, i)).count();
+        for i in 0..3 {
+            let _ = subject(SEED, i);
+        }
         assert_eq!(subject(SEED, 3).landmarks(e), a.landmarks(e));
         assert_ne!(subject(SEED, 4).landmarks(None), a.landmarks(None));
         assert_ne!(subject(SEED + 1, 3).landmarks(None), a.landmarks(None));
