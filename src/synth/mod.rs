@@ -355,6 +355,10 @@ mod tests {
                     s.id
                 );
             }
+            // The forehead (0.6 face heights above the brows) fits too.
+            let brow = (17..27).map(|k| s.neutral[k].y).fold(f32::MAX, f32::min);
+            let top = brow - 0.6 * (s.neutral[8].y - brow);
+            assert!(top >= 0.0, "{} forehead top {top}", s.id);
             let w = s.neutral[16].x - s.neutral[0].x;
             assert!((125.0..=165.0).contains(&w), "{} face width {w}", s.id);
             assert!((200.0..=230.0).contains(&s.neutral[8].y), "{} chin {}", s.id, s.neutral[8].y);
@@ -546,6 +550,11 @@ mod tests {
         assert_eq!(s.render(None, 1).width(), 1);
         let pose = Pose { canvas: (0, 5), ..Pose::default() };
         assert_eq!(s.render_posed(None, &pose).0.height(), 5);
+        for (scale, rotation) in [(0.0, 0.0), (f32::NAN, f32::NAN), (1e6, 1.0)] {
+            let pose = Pose { scale, rotation, canvas: (8, 8), ..Pose::default() };
+            let (img, _) = s.render_posed(Some((Expression::Fear, 0.5)), &pose);
+            assert_eq!(img.len(), 8 * 8 * 4);
+        }
     }
 
     /// Writes /tmp/synth_sheet.png (6 subjects × neutral + six expressions) and a 512² face.

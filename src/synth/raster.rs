@@ -89,6 +89,11 @@ impl WarpGrid {
     }
 }
 
+/// A contour without its end points (shared with the neighbouring contour); empty if short.
+fn interior(pts: &[Vec2]) -> &[Vec2] {
+    pts.get(1..pts.len().saturating_sub(1)).unwrap_or(&[])
+}
+
 /// The hairline's row at column `x` and its slope magnitude: high at the midline, curving down
 /// to the temples.
 fn hairline_curve(look: &Appearance, g: &Geometry, x: f32) -> (f32, f32) {
@@ -204,7 +209,7 @@ impl<'a> Scene<'a> {
             let upper = spline(&[p[idx[0]], p[idx[1]], p[idx[2]], p[idx[3]]], 5);
             let lower = spline(&[p[idx[3]], p[idx[4]], p[idx[5]], p[idx[0]]], 5);
             let mut poly = upper.clone();
-            poly.extend_from_slice(&lower[1..lower.len().saturating_sub(1)]);
+            poly.extend_from_slice(interior(&lower));
             let iris_r = 0.205 * g.ew;
             Eye {
                 poly: Poly::new(poly),
@@ -234,11 +239,11 @@ impl<'a> Scene<'a> {
         lower_ctrl.push(p[48]);
         let outer_lo = spline(&lower_ctrl, 3);
         let mut outer = outer_up;
-        outer.extend_from_slice(&outer_lo[1..outer_lo.len().saturating_sub(1)]);
+        outer.extend_from_slice(interior(&outer_lo));
         let inner_up = spline(&p[60..65], 3);
         let inner_lo = spline(&[p[64], p[65], p[66], p[67], p[60]], 3);
         let mut inner = inner_up.clone();
-        inner.extend_from_slice(&inner_lo[1..inner_lo.len().saturating_sub(1)]);
+        inner.extend_from_slice(interior(&inner_lo));
 
         let nw_now = p[35].x - p[31].x;
         let nostril = |a: usize, b: usize| {
@@ -449,7 +454,8 @@ impl<'a> Scene<'a> {
         let n = Vec3::new(-gx, -gy, 1.0).normalize_or_zero();
         let l = self.light;
         let diffuse = n.dot(l).max(0.0) / l.z.max(0.2);
-        let mut s = (look.ambient + (1.0 - look.ambient) * diffuse).clamp(0.0, 1.3);
+        // 1.1: exposure, so that a face turned slightly from the light is not darker than its albedo.
+        let mut s = (1.1 * (look.ambient + (1.0 - look.ambient) * diffuse)).clamp(0.0, 1.4);
         for t in &self.det.tones {
             s *= t.factor(q);
         }
