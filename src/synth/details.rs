@@ -33,6 +33,11 @@ impl Bump {
     /// Gradient of the height at `q` (zero beyond 3σ).
     #[inline]
     pub fn grad(&self, q: Vec2) -> Vec2 {
+        let reach = 3.0 * self.sigma;
+        let (lo, hi) = (self.a.min(self.b) - reach, self.a.max(self.b) + reach);
+        if q.x < lo.x || q.y < lo.y || q.x > hi.x || q.y > hi.y {
+            return Vec2::ZERO;
+        }
         let e = self.b - self.a;
         let l2 = e.length_squared();
         let t = if l2 < 1e-9 { 0.0 } else { ((q - self.a).dot(e) / l2).clamp(0.0, 1.0) };

@@ -51,7 +51,8 @@ impl WarpGrid {
                 let mut den = WARP_ZERO_WEIGHT;
                 for (p, d) in at.iter().zip(disp) {
                     let d2 = p.distance_squared(q);
-                    if d2 < 16.0 * WARP_SIGMA * WARP_SIGMA {
+                    // Beyond 3σ a kernel weighs < 1.1 %, a quarter of the zero term.
+                    if d2 < 9.0 * WARP_SIGMA * WARP_SIGMA {
                         let k = exp_neg(-d2 * inv);
                         num += *d * k;
                         den += k;
@@ -288,10 +289,11 @@ impl<'a> Scene<'a> {
     /// Linear-light colour at canonical point `q` for a pixel footprint of `aa` canonical px.
     pub fn pixel(&self, q: Vec2, aa: f32) -> Vec3 {
         let sd = self.face_sd(q, aa);
+        let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
         // Fully inside the face, the layers behind it are hidden: skip them.
         let mut col = if sd > -aa {
             let mut col = self.background(q);
-            col = self.hair_back(q, aa, col);
+            col = self.hair_back(q, aa, sk, col);
             col = self.neck(q, aa, col);
             self.ears(q, aa, col)
         } else {
@@ -301,7 +303,7 @@ impl<'a> Scene<'a> {
             let cov = coverage(sd, aa);
             col = col.lerp(self.skin(q, aa), cov);
         }
-        self.hair_front(q, aa, col)
+        self.hair_front(q, aa, sk, col)
     }
 
     fn background(&self, q: Vec2) -> Vec3 {
@@ -322,9 +324,8 @@ impl<'a> Scene<'a> {
         look.hair * (0.65 + 0.35 * st + 0.25 * fine) * lit
     }
 
-    fn hair_back(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
+    fn hair_back(&self, q: Vec2, aa: f32, sk: f32, col: Vec3) -> Vec3 {
         let look = &self.s.look;
-        let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
         let side_w = self.skull_axes.x - 1.0;
         let bottom = self.skull_c.y + look.hair_length;
         let sides = ((q.x - MID_X).abs() - side_w).max(q.y - bottom).max(self.skull_c.y - q.y);
@@ -369,6 +370,9 @@ impl<'a> Scene<'a> {
         let dx = (q.x - MID_X).abs();
         let c = Vec2::new(g.hw() + 1.5, self.jaw_top + 6.0);
         let u = Vec2::new(dx, q.y);
+        if (u - c).abs().max_element() > 14.0 + aa {
+            return col;
+        }
         let sd = sd_ellipse(u, c, Vec2::new(6.5, 13.0));
         if sd > aa {
             return col;
@@ -378,11 +382,10 @@ impl<'a> Scene<'a> {
         col.lerp(skin, coverage(sd, aa))
     }
 
-    fn hair_front(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
+    fn hair_front(&self, q: Vec2, aa: f32, sk: f32, col: Vec3) -> Vec3 {
         if q.y > self.jaw_top {
             return col;
         }
-        let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
         if sk > 2.0 * aa + 2.0 {
             return col;
         }
@@ -399,7 +402,10 @@ impl<'a> Scene<'a> {
     /// Signed distance to the face outline; exact within a few pixels of the edge (where
     /// coverage needs it), interpolated further away (where only the sign matters).
     fn face_sd(&self, q: Vec2, aa: f32) -> f32 {
-        let mut sd = sd_ellipse(q, self.fore_c, self.fore_axes).max(q.y - self.jaw_top);
+        // Below the jaw's top the forehead's half-ellipse only matters within `aa` of its base.
+        let below = q.y - self.jaw_top;
+        let mut sd =
+            if below > aa { below } else { sd_ellipse(q, self.fore_c, self.fore_axes).max(below) };
         if let Some(approx) = self.jaw_grid.at(q) {
             let band = SdGrid::SLACK * self.jaw_grid.step() + aa;
             let jaw = if approx.abs() > band { approx } else { self.jaw.sd(q) };
