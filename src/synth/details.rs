@@ -351,3 +351,67 @@ pub(crate) fn details(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::expressions::displacement;
+    use super::super::face::{ExprNoise, NUM_Z, neutral_landmarks};
+    use super::*;
+
+    fn detail_for(z: [f32; NUM_Z], e: Expression) -> Details {
+        let g = Geometry::from_z(z);
+        let n = neutral_landmarks(&g);
+        let quiet = ExprNoise { gain: 1.0, jitter: [Vec2::ZERO; 68] };
+        let d = displacement(&g, &n, e, &quiet);
+        let mut p = n;
+        for (q, di) in p.iter_mut().zip(d) {
+            *q += di;
+        }
+        details(&g, &n, &p, Some((e, 1.0)))
+    }
+
+    /// Wrinkles are a smooth function of the shape: a tiny change of shape changes no count and
+    /// barely any depth or position, so shape-nearest faces wrinkle alike.
+    #[test]
+    fn wrinkles_are_smooth_in_shape() {
+        let z = [
+            0.4, -0.3, 0.8, 0.1, -0.5, 0.2, 0.0, 0.6, -0.2, 0.3, 0.1, -0.4, 0.5, 0.0, -0.1, 0.2,
+            0.3,
+        ];
+        let mut z2 = z;
+        z2[1] += 0.01;
+        for e in Expression::ALL {
+            let (a, b) = (detail_for(z, e), detail_for(z2, e));
+            assert_eq!(a.wrinkles.len(), b.wrinkles.len(), "{e}");
+            for (wa, wb) in a.wrinkles.iter().zip(&b.wrinkles) {
+                // 0.01 s.d. of face length moves depth by well under 1 % and paths by < 0.1 px.
+                assert!((wa.depth - wb.depth).abs() < 0.005, "{e}: {} vs {}", wa.depth, wb.depth);
+                let pa = wa.line.dist(Vec2::new(128.0, 100.0)).0;
+                let pb = wb.line.dist(Vec2::new(128.0, 100.0)).0;
+                assert!((pa - pb).abs() < 0.1, "{e}: {pa} vs {pb}");
+            }
+        }
+    }
+
+    /// Older-looking shapes (longer, squarer faces, thinner lips) fold deeper when smiling.
+    #[test]
+    fn smile_folds_deepen_with_age() {
+        let young = detail_for(
+            [
+                0.0, -2.0, -2.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 2.0,
+                -2.0,
+            ],
+            Expression::Happy,
+        );
+        let old = detail_for(
+            [
+                0.0, 2.0, 2.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -2.0, -2.0,
+                2.0,
+            ],
+            Expression::Happy,
+        );
+        let deepest = |d: &Details| d.wrinkles.iter().map(|w| w.depth).fold(0.0, f32::max);
+        assert!(deepest(&old) > deepest(&young) + 0.1, "{} vs {}", deepest(&old), deepest(&young));
+        assert!(old.wrinkles.len() == young.wrinkles.len());
+    }
+}

@@ -46,7 +46,7 @@
 //! # Determinism
 //!
 //! Subject `i` of seed `s` comes from a ChaCha8 stream keyed by `(s, i)` only, so it does not
-//! depend on other subjects. Rendering evaulates each pixel independently (rayon over rows), with
+//! depend on other subjects. Rendering evaluates each pixel independently (rayon over rows), with
 //! no hash-map iteration, so the bytes do not depend on thread count or order.
 
 mod details;
@@ -581,6 +581,17 @@ mod tests {
         for e in Expression::ALL {
             s.render(Some((e, 1.0)), 512).save(format!("/tmp/synth_512_{e}.png")).unwrap();
         }
+        // A posed raw image with its landmarks dotted in red.
+        let pose =
+            Pose { rotation: 0.25, scale: 1.3, offset: Vec2::new(15.0, 5.0), canvas: (400, 360) };
+        let (mut img, shape) = s.render_posed(Some((Expression::Surprise, 0.8)), &pose);
+        for p in &shape.points {
+            let (x, y) = (p.x.round() as u32, p.y.round() as u32);
+            if x < img.width() && y < img.height() {
+                img.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
+            }
+        }
+        img.save("/tmp/synth_posed.png").unwrap();
     }
 
     /// Times the built-in dataset: 80 subjects × 7 images at 256². Run in release:
