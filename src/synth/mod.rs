@@ -215,6 +215,9 @@ impl Subject {
 
     /// [`Subject::landmarks`] mapped to a `size` × `size` image: p' = (p + 0.5) · size/256 − 0.5.
     pub fn landmarks_at(&self, expression: Option<(Expression, f32)>, size: u32) -> Shape {
+        if size == CANONICAL_SIZE {
+            return self.landmarks(expression);
+        }
         let k = size as f32 / CANONICAL_SIZE as f32;
         self.landmarks(expression).map(|p| (p + 0.5) * k - 0.5)
     }
@@ -377,9 +380,11 @@ mod tests {
 
     #[test]
     fn ibug_semantics() {
-        for i in 0..10 {
+        for i in 0..BUILTIN_SUBJECTS {
             let s = subject(BUILTIN_SEED, i);
-            for expr in [None, Some((Expression::Surprise, 1.0)), Some((Expression::Happy, 1.0))] {
+            let mut exprs = vec![None];
+            exprs.extend(Expression::ALL.iter().map(|&e| Some((e, 1.0))));
+            for expr in exprs {
                 let p = s.landmarks(expr).points;
                 // Jaw: left ear to right ear through the chin, 8 lowest.
                 assert!(p[0].x < p[8].x && p[8].x < p[16].x);
