@@ -30,6 +30,12 @@ impl Bump {
         Self { a: c, b: c, sigma, amp }
     }
 
+    /// Bounds of the support (3σ).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        let reach = 3.0 * self.sigma;
+        (self.a.min(self.b) - reach, self.a.max(self.b) + reach)
+    }
+
     /// Gradient of the height at `q` (zero beyond 3σ).
     #[inline]
     pub fn grad(&self, q: Vec2) -> Vec2 {
@@ -64,6 +70,11 @@ pub(crate) struct Tone {
 }
 
 impl Tone {
+    /// Bounds of the support (3σ).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        (self.c - 3.0 * self.sigma, self.c + 3.0 * self.sigma)
+    }
+
     /// The factor at `q`.
     #[inline]
     pub fn factor(&self, q: Vec2) -> f32 {
@@ -90,6 +101,12 @@ impl Wrinkle {
         Self { line: Line::new(pts), width, depth: depth.clamp(0.0, 0.9) }
     }
 
+    /// Bounds of the support (3 widths).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        let (lo, hi) = self.line.bounds();
+        (lo - 3.0 * self.width, hi + 3.0 * self.width)
+    }
+
     /// The factor at `q`.
     #[inline]
     pub fn factor(&self, q: Vec2) -> f32 {
@@ -103,6 +120,60 @@ impl Wrinkle {
         }
         let ends = smoothstep(0.0, 0.22, t) * smoothstep(1.0, 0.78, t);
         1.0 - self.depth * ends * exp_neg(-x * x)
+    }
+}
+
+/// Side of the tiles that index the detail, canonical pixels.
+const TILE: f32 = 16.0;
+/// Tiles per side of the canonical frame.
+const TILES: usize = 16;
+
+/// For each 16 × 16 tile of the canonical frame, the detail whose support meets it, so a pixel
+/// visits a handful of items instead of all of them.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct TileIndex {
+    /// Per tile: `(bumps, tones, wrinkles)` index lists.
+    lists: Vec<[Vec<u16>; 3]>,
+}
+
+impl TileIndex {
+    /// Indexes `det`.
+    pub fn new(det: &Details) -> Self {
+        let mut lists = vec![[Vec::new(), Vec::new(), Vec::new()]; TILES * TILES];
+        let mut add = |kind: usize, k: usize, (lo, hi): (Vec2, Vec2)| {
+            let t0 = (lo / TILE).floor().max(Vec2::ZERO);
+            let t1 = (hi / TILE).floor().min(Vec2::splat((TILES - 1) as f32));
+            if t1.x < t0.x || t1.y < t0.y {
+                return;
+            }
+            for ty in t0.y as usize..=t1.y as usize {
+                for tx in t0.x as usize..=t1.x as usize {
+                    if let Some(l) = lists.get_mut(ty * TILES + tx) {
+                        l[kind].push(k as u16);
+                    }
+                }
+            }
+        };
+        for (k, b) in det.bumps.iter().enumerate() {
+            add(0, k, b.bounds());
+        }
+        for (k, t) in det.tones.iter().enumerate() {
+            add(1, k, t.bounds());
+        }
+        for (k, w) in det.wrinkles.iter().enumerate() {
+            add(2, k, w.bounds());
+        }
+        Self { lists }
+    }
+
+    /// The lists of the tile holding `q` (empty outside the frame).
+    #[inline]
+    pub fn at(&self, q: Vec2) -> Option<&[Vec<u16>; 3]> {
+        let t = q / TILE;
+        if !(t.x >= 0.0 && t.y >= 0.0 && t.x < TILES as f32 && t.y < TILES as f32) {
+            return None;
+        }
+        self.lists.get(t.y as usize * TILES + t.x as usize)
     }
 }
 

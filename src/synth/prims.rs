@@ -214,6 +214,11 @@ impl Line {
             && q.y <= self.hi.y + margin
     }
 
+    /// Axis-aligned bounds `(min, max)`.
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        (self.lo, self.hi)
+    }
+
     /// Distance to the polyline and the normalized arc position of the closest point.
     pub fn dist(&self, q: Vec2) -> (f32, f32) {
         let mut best = f32::MAX;

@@ -13,7 +13,7 @@
 use glam::{Vec2, Vec3};
 
 use super::Subject;
-use super::details::{Details, details};
+use super::details::{Details, TileIndex, details};
 use super::face::{Appearance, EYE_Y, Geometry, MID_X};
 use super::prims::{
     Line, Poly, SdGrid, coverage, exp_neg, sd_ellipse, smoothstep, spline, value_noise,
@@ -162,6 +162,7 @@ pub(crate) struct Scene<'a> {
     teeth_lo_y: f32,
     teeth_hw: f32,
     det: Details,
+    tiles: TileIndex,
     light: Vec3,
 }
 
@@ -252,6 +253,7 @@ impl<'a> Scene<'a> {
         };
         let mouth_n = EYE_Y + g.my;
         let chin_drop = p[8].y - n[8].y;
+        let det = details(g, n, &p, expr);
         Scene {
             s,
             warp,
@@ -276,7 +278,8 @@ impl<'a> Scene<'a> {
             teeth_up_y: mouth_n + 3.6,
             teeth_lo_y: mouth_n + 3.0 + chin_drop.max(0.0),
             teeth_hw: 0.36 * g.mw,
-            det: details(g, n, &p, expr),
+            tiles: TileIndex::new(&det),
+            det,
             light: look.light,
         }
     }
@@ -452,7 +455,9 @@ impl<'a> Scene<'a> {
         // Slopes of the ellipsoid height field z = c·sqrt(1 − |u|²), c = 0.8·a_x.
         let mut gx = -0.8 * u.x / nz;
         let mut gy = -0.8 * (self.head_axes.x / self.head_axes.y) * u.y / nz;
-        for b in &self.det.bumps {
+        let lists = self.tiles.at(q);
+        let bumps = lists.map_or(&[][..], |l| &l[0][..]);
+        for b in bumps.iter().filter_map(|&k| self.det.bumps.get(k as usize)) {
             let g = b.grad(q);
             gx += g.x;
             gy += g.y;
@@ -462,7 +467,8 @@ impl<'a> Scene<'a> {
         let diffuse = n.dot(l).max(0.0) / l.z.max(0.2);
         // 1.1: exposure, so that a face turned slightly from the light is not darker than its albedo.
         let mut s = (1.1 * (look.ambient + (1.0 - look.ambient) * diffuse)).clamp(0.0, 1.4);
-        for t in &self.det.tones {
+        let tones = lists.map_or(&[][..], |l| &l[1][..]);
+        for t in tones.iter().filter_map(|&k| self.det.tones.get(k as usize)) {
             s *= t.factor(q);
         }
         let warm = (1.0 - s).max(0.0);
@@ -470,7 +476,12 @@ impl<'a> Scene<'a> {
     }
 
     fn wrinkles(&self, q: Vec2) -> f32 {
-        self.det.wrinkles.iter().map(|w| w.factor(q)).product()
+        let Some(lists) = self.tiles.at(q) else { return 1.0 };
+        lists[2]
+            .iter()
+            .filter_map(|&k| self.det.wrinkles.get(k as usize))
+            .map(|w| w.factor(q))
+            .product()
     }
 
     fn skin(&self, q: Vec2, aa: f32) -> Vec3 {
