@@ -101,25 +101,30 @@ impl Wrinkle {
         Self { line: Line::new(pts), width, depth: depth.clamp(0.0, 0.9) }
     }
 
-    /// Bounds of the support (3 widths).
+    /// Bounds of the support (3 widths, plus room for the prefilter of renders down to 64²).
     pub fn bounds(&self) -> (Vec2, Vec2) {
         let (lo, hi) = self.line.bounds();
-        (lo - 3.0 * self.width, hi + 3.0 * self.width)
+        let reach = 3.0 * self.width + 2.0;
+        (lo - reach, hi + reach)
     }
 
-    /// The factor at `q`.
+    /// The factor at `q` for a pixel footprint `aa`. The crease is prefiltered for the pixel:
+    /// its Gaussian widens to `√(w² + (0.4·aa)²)` and its depth falls by the same ratio, so a
+    /// small render shows a fainter, wider line instead of aliasing it away.
     #[inline]
-    pub fn factor(&self, q: Vec2) -> f32 {
-        if self.depth <= 0.0 || !self.line.near(q, 3.0 * self.width) {
+    pub fn factor(&self, q: Vec2, aa: f32) -> f32 {
+        let blur = 0.4 * aa;
+        let w = (self.width * self.width + blur * blur).sqrt();
+        if self.depth <= 0.0 || !self.line.near(q, 3.0 * w) {
             return 1.0;
         }
         let (d, t) = self.line.dist(q);
-        let x = d / self.width;
+        let x = d / w;
         if x > 3.0 {
             return 1.0;
         }
         let ends = smoothstep(0.0, 0.22, t) * smoothstep(1.0, 0.78, t);
-        1.0 - self.depth * ends * exp_neg(-x * x)
+        1.0 - self.depth * (self.width / w) * ends * exp_neg(-x * x)
     }
 }
 
@@ -343,7 +348,7 @@ pub(crate) fn details(
     let forehead = surprise + fear;
     if forehead > 0.0 {
         let spread = (surprise * 0.34 + fear * 0.2) / forehead * g.fw;
-        let depth = surprise * (0.13 + 0.22 * a) + fear * (0.1 + 0.2 * a);
+        let depth = surprise * (0.13 + 0.22 * a) + fear * (0.12 + 0.2 * a);
         let spacing = 0.24 * g.bh + 0.03 * g.chin_d;
         let brow_mid = [p[19], p[24]];
         let centre_y = 0.5 * (p[21].y + p[22].y);
@@ -462,6 +467,26 @@ mod tests {
                 assert!((pa - pb).abs() < 0.1, "{e}: {pa} vs {pb}");
             }
         }
+    }
+
+    /// Every expression adds creases deeper than the permanent ones, scaled by φ.
+    #[test]
+    fn expressions_add_creases() {
+        let z = [0.0; NUM_Z];
+        let g = Geometry::from_z(z);
+        let n = neutral_landmarks(&g);
+        let rest = details(&g, &n, &n, None);
+        let deepest = |d: &Details| d.wrinkles.iter().map(|w| w.depth).fold(0.0, f32::max);
+        for e in Expression::ALL {
+            let full = detail_for(z, e);
+            assert!(full.wrinkles.len() > rest.wrinkles.len(), "{e}");
+            // Total crease depth: each expression adds at least a couple of clear lines.
+            let total = |d: &Details| d.wrinkles.iter().map(|w| w.depth).sum::<f32>();
+            assert!(total(&full) > total(&rest) + 0.3, "{e}: {} vs {}", total(&full), total(&rest));
+        }
+        // At φ = 0 an expression's detail is the neutral one.
+        let zero = details(&g, &n, &n, Some((Expression::Happy, 0.0)));
+        assert_eq!(deepest(&zero), deepest(&rest));
     }
 
     /// Older-looking shapes (longer, squarer faces, thinner lips) fold deeper when smiling.

@@ -475,12 +475,12 @@ impl<'a> Scene<'a> {
         Vec3::new(s * (1.0 + 0.12 * warm), s, s * (1.0 - 0.08 * warm))
     }
 
-    fn wrinkles(&self, q: Vec2) -> f32 {
+    fn wrinkles(&self, q: Vec2, aa: f32) -> f32 {
         let Some(lists) = self.tiles.at(q) else { return 1.0 };
         lists[2]
             .iter()
             .filter_map(|&k| self.det.wrinkles.get(k as usize))
-            .map(|w| w.factor(q))
+            .map(|w| w.factor(q, aa))
             .product()
     }
 
@@ -490,7 +490,7 @@ impl<'a> Scene<'a> {
             None => q,
         };
         let shade = self.shade(q);
-        let mut c = self.albedo(src, aa) * shade * self.wrinkles(q);
+        let mut c = self.albedo(src, aa) * shade * self.wrinkles(q, aa);
         c = self.draw_brows(q, aa, c, shade);
         c = self.draw_eyes(q, aa, c, shade);
         c = self.draw_nostrils(q, aa, c);
