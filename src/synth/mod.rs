@@ -10,8 +10,10 @@
 //! Landmarks live in a 256 × 256 frame ([`CANONICAL_SIZE`], the paper's §3 normalization) with the
 //! neutral eye centres (means of points 36–41 and 42–47) exactly on [`CANONICAL_LEFT_EYE`] and
 //! [`CANONICAL_RIGHT_EYE`]; pixel centres follow DESIGN.md (pixel `(i, j)` has centre `(i, j)`).
-//! Faces are about 130–160 px wide with the chin near `y = 205–225`, so the face, a forehead of
-//! about 0.6 face heights above the brows and most of a fifth-of-a-face margin fit in the frame.
+//! Faces are 130–160 px wide with the chin at `y ≈ 205–220`. The jaw, brows and a forehead of 0.6
+//! face heights (brows to chin) above the brows fit in the frame for every subject (tested); a
+//! fifth-of-a-face margin fits at the sides and below, but not above that forehead line, where
+//! the frame ends about 3–15 px higher.
 //! [`Subject::landmarks_at`] and [`Subject::render`] scale to any size; [`Subject::render_posed`]
 //! adds an in-plane similarity ([`Pose`]) for "raw" images.
 //!
@@ -34,8 +36,9 @@
 //! ears and neck from the neutral geometry (they never change with expression); on the face,
 //! the neutral skin texture with its moles and freckles is sampled through the inverse of a
 //! smooth displacement field interpolated (normalized Gaussian RBF, zero at the frame border)
-//! from the 68 landmark displacements, so marks move with the skin ([`Subject::marks`] reports
-//! where). Shading (head ellipsoid plus relief, Lambert under the subject's light), tone patches
+//! from the 68 landmark displacements plus fixed anchors on the hairline and at the ears (the scalp
+//! holds still, so the forehead stretches when the brows rise), so marks move with the skin
+//! ([`Subject::marks`] reports where). Shading (head ellipsoid plus relief, Lambert under the subject's light), tone patches
 //! and wrinkles are evaluated in the expression geometry and multiply the albedo in linear
 //! light, as the ratio images of the paper (eq. 4) assume. Wrinkle depth, count and placement
 //! are smooth functions of the shape (through an "age" derived from it), never independent
@@ -47,7 +50,10 @@
 //!
 //! Subject `i` of seed `s` comes from a ChaCha8 stream keyed by `(s, i)` only, so it does not
 //! depend on other subjects. Rendering evaluates each pixel independently (rayon over rows), with
-//! no hash-map iteration, so the bytes do not depend on thread count or order.
+//! no hash-map iteration, so the bytes do not depend on thread count or order. Per-pixel maths
+//! is plain arithmetic (including `exp`); the few libm calls made while drawing a subject
+//! (`powf`, `sin`, `cos`, `ln`) are correctly rounded on common platforms but not guaranteed to
+//! be, so bit-identical output is promised per platform.
 
 mod details;
 mod expressions;
