@@ -52,8 +52,8 @@
 //! depend on other subjects. Rendering evaluates each pixel independently (rayon over rows), with
 //! no hash-map iteration, so the bytes do not depend on thread count or order. Per-pixel maths
 //! is plain arithmetic (including `exp`); the few libm calls made while drawing a subject
-//! (`powf`, `sin`, `cos`, `ln`) are correctly rounded on common platforms but not guaranteed to
-//! be, so bit-identical output is promised per platform.
+//! (`powf`, `sin`, `cos`, `ln`) may differ in the last bit between libm implementations, so
+//! bit-identical output is promised per platform.
 
 mod details;
 mod expressions;
