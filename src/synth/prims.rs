@@ -365,8 +365,9 @@ fn srgb_lut() -> &'static [u8] {
 pub(crate) fn encode(c: Vec3) -> [u8; 3] {
     let lut = srgb_lut();
     let f = |v: f32| {
-        let i = (v.clamp(0.0, 1.0) * (LUT_SIZE - 1) as f32 + 0.5) as usize;
-        lut.get(i).copied().unwrap_or(255)
+        // Via i32: the saturating f32 → usize cast is several times dearer on x86-64.
+        let i = (v.clamp(0.0, 1.0) * (LUT_SIZE - 1) as f32 + 0.5) as i32;
+        lut.get(i.max(0) as usize).copied().unwrap_or(255)
     };
     [f(c.x), f(c.y), f(c.z)]
 }
