@@ -592,6 +592,15 @@ mod tests {
         for e in Expression::ALL {
             s.render(Some((e, 1.0)), 512).save(format!("/tmp/synth_512_{e}.png")).unwrap();
         }
+        // The paper's figure 5: φ = 0, 0.2, …, 1 for happy and surprise.
+        let mut seq = RgbaImage::new(sz * 6, sz * 2);
+        for (r, e) in [Expression::Happy, Expression::Surprise].into_iter().enumerate() {
+            for k in 0..6 {
+                let img = s.render(Some((e, k as f32 / 5.0)), sz);
+                image::imageops::overlay(&mut seq, &img, (k * sz) as i64, (r as u32 * sz) as i64);
+            }
+        }
+        seq.save("/tmp/synth_seq.png").unwrap();
         // A posed raw image with its landmarks dotted in red.
         let pose =
             Pose { rotation: 0.25, scale: 1.3, offset: Vec2::new(15.0, 5.0), canvas: (400, 360) };
