@@ -9,7 +9,7 @@
 use glam::Vec2;
 
 use super::face::{EYE_Y, Geometry, MID_X};
-use super::prims::{Line, bezier, smoothstep, spline};
+use super::prims::{Line, bezier, exp_neg, smoothstep, spline};
 use crate::expression::Expression;
 
 /// A relief bump of height `amp` px: a Gaussian around a point or around a segment (a ridge).
@@ -30,9 +30,20 @@ impl Bump {
         Self { a: c, b: c, sigma, amp }
     }
 
+    /// Bounds of the support (3σ).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        let reach = 3.0 * self.sigma;
+        (self.a.min(self.b) - reach, self.a.max(self.b) + reach)
+    }
+
     /// Gradient of the height at `q` (zero beyond 3σ).
     #[inline]
     pub fn grad(&self, q: Vec2) -> Vec2 {
+        let reach = 3.0 * self.sigma;
+        let (lo, hi) = (self.a.min(self.b) - reach, self.a.max(self.b) + reach);
+        if q.x < lo.x || q.y < lo.y || q.x > hi.x || q.y > hi.y {
+            return Vec2::ZERO;
+        }
         let e = self.b - self.a;
         let l2 = e.length_squared();
         let t = if l2 < 1e-9 { 0.0 } else { ((q - self.a).dot(e) / l2).clamp(0.0, 1.0) };
@@ -42,7 +53,7 @@ impl Bump {
         if d2 > 9.0 * s2 {
             return Vec2::ZERO;
         }
-        let h = self.amp * (-0.5 * d2 / s2).exp();
+        let h = self.amp * exp_neg(-0.5 * d2 / s2);
         -h * r / s2
     }
 }
@@ -59,12 +70,17 @@ pub(crate) struct Tone {
 }
 
 impl Tone {
+    /// Bounds of the support (3σ).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        (self.c - 3.0 * self.sigma, self.c + 3.0 * self.sigma)
+    }
+
     /// The factor at `q`.
     #[inline]
     pub fn factor(&self, q: Vec2) -> f32 {
         let d2 = (q - self.c).length_squared();
         let s2 = self.sigma * self.sigma;
-        if d2 > 9.0 * s2 { 1.0 } else { 1.0 + self.gain * (-0.5 * d2 / s2).exp() }
+        if d2 > 9.0 * s2 { 1.0 } else { 1.0 + self.gain * exp_neg(-0.5 * d2 / s2) }
     }
 }
 
@@ -85,19 +101,84 @@ impl Wrinkle {
         Self { line: Line::new(pts), width, depth: depth.clamp(0.0, 0.9) }
     }
 
-    /// The factor at `q`.
+    /// Bounds of the support (3 widths, plus room for the prefilter of renders down to 64²).
+    pub fn bounds(&self) -> (Vec2, Vec2) {
+        let (lo, hi) = self.line.bounds();
+        let reach = 3.0 * self.width + 2.0;
+        (lo - reach, hi + reach)
+    }
+
+    /// The factor at `q` for a pixel footprint `aa`. The crease is prefiltered for the pixel:
+    /// its Gaussian widens to `√(w² + (0.4·aa)²)` and its depth falls by the same ratio, so a
+    /// small render shows a fainter, wider line instead of aliasing it away.
     #[inline]
-    pub fn factor(&self, q: Vec2) -> f32 {
-        if self.depth <= 0.0 || !self.line.near(q, 3.0 * self.width) {
+    pub fn factor(&self, q: Vec2, aa: f32) -> f32 {
+        let blur = 0.4 * aa;
+        let w = (self.width * self.width + blur * blur).sqrt();
+        if self.depth <= 0.0 || !self.line.near(q, 3.0 * w) {
             return 1.0;
         }
         let (d, t) = self.line.dist(q);
-        let x = d / self.width;
+        let x = d / w;
         if x > 3.0 {
             return 1.0;
         }
         let ends = smoothstep(0.0, 0.22, t) * smoothstep(1.0, 0.78, t);
-        1.0 - self.depth * ends * (-x * x).exp()
+        1.0 - self.depth * (self.width / w) * ends * exp_neg(-x * x)
+    }
+}
+
+/// Side of the tiles that index the detail, canonical pixels.
+const TILE: f32 = 16.0;
+/// Tiles per side of the canonical frame.
+const TILES: usize = 16;
+
+/// For each 16 × 16 tile of the canonical frame, the detail whose support meets it, so a pixel
+/// visits a handful of items instead of all of them.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct TileIndex {
+    /// Per tile: `(bumps, tones, wrinkles)` index lists.
+    lists: Vec<[Vec<u16>; 3]>,
+}
+
+impl TileIndex {
+    /// Indexes `det`.
+    pub fn new(det: &Details) -> Self {
+        let mut lists = vec![[Vec::new(), Vec::new(), Vec::new()]; TILES * TILES];
+        let mut add = |kind: usize, k: usize, (lo, hi): (Vec2, Vec2)| {
+            let t0 = (lo / TILE).floor().max(Vec2::ZERO);
+            let t1 = (hi / TILE).floor().min(Vec2::splat((TILES - 1) as f32));
+            if t1.x < t0.x || t1.y < t0.y {
+                return;
+            }
+            for ty in t0.y as usize..=t1.y as usize {
+                for tx in t0.x as usize..=t1.x as usize {
+                    if let Some(l) = lists.get_mut(ty * TILES + tx) {
+                        l[kind].push(k as u16);
+                    }
+                }
+            }
+        };
+        for (k, b) in det.bumps.iter().enumerate() {
+            add(0, k, b.bounds());
+        }
+        for (k, t) in det.tones.iter().enumerate() {
+            add(1, k, t.bounds());
+        }
+        for (k, w) in det.wrinkles.iter().enumerate() {
+            add(2, k, w.bounds());
+        }
+        Self { lists }
+    }
+
+    /// The lists of the tile holding `q` (empty outside the frame).
+    #[inline]
+    pub fn at(&self, q: Vec2) -> Option<&[Vec<u16>; 3]> {
+        let t = q / TILE;
+        if !(t.x >= 0.0 && t.y >= 0.0 && t.x < TILES as f32 && t.y < TILES as f32) {
+            return None;
+        }
+        self.lists.get(t.y as usize * TILES + t.x as usize)
     }
 }
 
@@ -267,7 +348,7 @@ pub(crate) fn details(
     let forehead = surprise + fear;
     if forehead > 0.0 {
         let spread = (surprise * 0.34 + fear * 0.2) / forehead * g.fw;
-        let depth = surprise * (0.13 + 0.22 * a) + fear * (0.1 + 0.2 * a);
+        let depth = surprise * (0.13 + 0.22 * a) + fear * (0.12 + 0.2 * a);
         let spacing = 0.24 * g.bh + 0.03 * g.chin_d;
         let brow_mid = [p[19], p[24]];
         let centre_y = 0.5 * (p[21].y + p[22].y);
@@ -345,4 +426,88 @@ pub(crate) fn details(
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::expressions::displacement;
+    use super::super::face::{ExprNoise, NUM_Z, neutral_landmarks};
+    use super::*;
+
+    fn detail_for(z: [f32; NUM_Z], e: Expression) -> Details {
+        let g = Geometry::from_z(z);
+        let n = neutral_landmarks(&g);
+        let quiet = ExprNoise { gain: 1.0, jitter: [Vec2::ZERO; 68] };
+        let d = displacement(&g, &n, e, &quiet);
+        let mut p = n;
+        for (q, di) in p.iter_mut().zip(d) {
+            *q += di;
+        }
+        details(&g, &n, &p, Some((e, 1.0)))
+    }
+
+    /// Wrinkles are a smooth function of the shape: a tiny change of shape changes no count and
+    /// barely any depth or position, so shape-nearest faces wrinkle alike.
+    #[test]
+    fn wrinkles_are_smooth_in_shape() {
+        let z = [
+            0.4, -0.3, 0.8, 0.1, -0.5, 0.2, 0.0, 0.6, -0.2, 0.3, 0.1, -0.4, 0.5, 0.0, -0.1, 0.2,
+            0.3,
+        ];
+        let mut z2 = z;
+        z2[1] += 0.01;
+        for e in Expression::ALL {
+            let (a, b) = (detail_for(z, e), detail_for(z2, e));
+            assert_eq!(a.wrinkles.len(), b.wrinkles.len(), "{e}");
+            for (wa, wb) in a.wrinkles.iter().zip(&b.wrinkles) {
+                // 0.01 s.d. of face length moves depth by well under 1 % and paths by < 0.1 px.
+                assert!((wa.depth - wb.depth).abs() < 0.005, "{e}: {} vs {}", wa.depth, wb.depth);
+                let pa = wa.line.dist(Vec2::new(128.0, 100.0)).0;
+                let pb = wb.line.dist(Vec2::new(128.0, 100.0)).0;
+                assert!((pa - pb).abs() < 0.1, "{e}: {pa} vs {pb}");
+            }
+        }
+    }
+
+    /// Every expression adds creases deeper than the permanent ones, scaled by φ.
+    #[test]
+    fn expressions_add_creases() {
+        let z = [0.0; NUM_Z];
+        let g = Geometry::from_z(z);
+        let n = neutral_landmarks(&g);
+        let rest = details(&g, &n, &n, None);
+        let deepest = |d: &Details| d.wrinkles.iter().map(|w| w.depth).fold(0.0, f32::max);
+        for e in Expression::ALL {
+            let full = detail_for(z, e);
+            assert!(full.wrinkles.len() > rest.wrinkles.len(), "{e}");
+            // Total crease depth: each expression adds at least a couple of clear lines.
+            let total = |d: &Details| d.wrinkles.iter().map(|w| w.depth).sum::<f32>();
+            assert!(total(&full) > total(&rest) + 0.3, "{e}: {} vs {}", total(&full), total(&rest));
+        }
+        // At φ = 0 an expression's detail is the neutral one.
+        let zero = details(&g, &n, &n, Some((Expression::Happy, 0.0)));
+        assert_eq!(deepest(&zero), deepest(&rest));
+    }
+
+    /// Older-looking shapes (longer, squarer faces, thinner lips) fold deeper when smiling.
+    #[test]
+    fn smile_folds_deepen_with_age() {
+        let young = detail_for(
+            [
+                0.0, -2.0, -2.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 2.0,
+                -2.0,
+            ],
+            Expression::Happy,
+        );
+        let old = detail_for(
+            [
+                0.0, 2.0, 2.0, 0.0, 0.0, -2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -2.0, -2.0,
+                2.0,
+            ],
+            Expression::Happy,
+        );
+        let deepest = |d: &Details| d.wrinkles.iter().map(|w| w.depth).fold(0.0, f32::max);
+        assert!(deepest(&old) > deepest(&young) + 0.1, "{} vs {}", deepest(&old), deepest(&young));
+        assert!(old.wrinkles.len() == young.wrinkles.len());
+    }
 }

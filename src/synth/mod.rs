@@ -10,8 +10,10 @@
 //! Landmarks live in a 256 × 256 frame ([`CANONICAL_SIZE`], the paper's §3 normalization) with the
 //! neutral eye centres (means of points 36–41 and 42–47) exactly on [`CANONICAL_LEFT_EYE`] and
 //! [`CANONICAL_RIGHT_EYE`]; pixel centres follow DESIGN.md (pixel `(i, j)` has centre `(i, j)`).
-//! Faces are about 130–160 px wide with the chin near `y = 205–225`, so the face, a forehead of
-//! about 0.6 face heights above the brows and most of a fifth-of-a-face margin fit in the frame.
+//! Faces are 130–160 px wide with the chin at `y ≈ 205–220`. The jaw, brows and a forehead of 0.6
+//! face heights (brows to chin) above the brows fit in the frame for every subject (tested); a
+//! fifth-of-a-face margin fits at the sides and below, but not above that forehead line, where
+//! the frame ends about 3–15 px higher.
 //! [`Subject::landmarks_at`] and [`Subject::render`] scale to any size; [`Subject::render_posed`]
 //! adds an in-plane similarity ([`Pose`]) for "raw" images.
 //!
@@ -34,8 +36,9 @@
 //! ears and neck from the neutral geometry (they never change with expression); on the face,
 //! the neutral skin texture with its moles and freckles is sampled through the inverse of a
 //! smooth displacement field interpolated (normalized Gaussian RBF, zero at the frame border)
-//! from the 68 landmark displacements, so marks move with the skin ([`Subject::marks`] reports
-//! where). Shading (head ellipsoid plus relief, Lambert under the subject's light), tone patches
+//! from the 68 landmark displacements plus fixed anchors on the hairline and at the ears (the scalp
+//! holds still, so the forehead stretches when the brows rise), so marks move with the skin
+//! ([`Subject::marks`] reports where). Shading (head ellipsoid plus relief, Lambert under the subject's light), tone patches
 //! and wrinkles are evaluated in the expression geometry and multiply the albedo in linear
 //! light, as the ratio images of the paper (eq. 4) assume. Wrinkle depth, count and placement
 //! are smooth functions of the shape (through an "age" derived from it), never independent
@@ -46,8 +49,11 @@
 //! # Determinism
 //!
 //! Subject `i` of seed `s` comes from a ChaCha8 stream keyed by `(s, i)` only, so it does not
-//! depend on other subjects. Rendering evaulates each pixel independently (rayon over rows), with
-//! no hash-map iteration, so the bytes do not depend on thread count or order.
+//! depend on other subjects. Rendering evaluates each pixel independently (rayon over rows), with
+//! no hash-map iteration, so the bytes do not depend on thread count or order. Per-pixel maths
+//! is plain arithmetic (including `exp`); the few libm calls made while drawing a subject
+//! (`powf`, `sin`, `cos`, `ln`) may differ in the last bit between libm implementations, so
+//! bit-identical output is promised per platform.
 
 mod details;
 mod expressions;
@@ -215,6 +221,9 @@ impl Subject {
 
     /// [`Subject::landmarks`] mapped to a `size` × `size` image: p' = (p + 0.5) · size/256 − 0.5.
     pub fn landmarks_at(&self, expression: Option<(Expression, f32)>, size: u32) -> Shape {
+        if size == CANONICAL_SIZE {
+            return self.landmarks(expression);
+        }
         let k = size as f32 / CANONICAL_SIZE as f32;
         self.landmarks(expression).map(|p| (p + 0.5) * k - 0.5)
     }
@@ -297,6 +306,8 @@ fn rasterize(
 }
 
 #[cfg(test)]
+// Tests may panic on failure; STYLE.md: `allow-unwrap-in-tests`.
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use crate::landmarks::ibug68;
@@ -319,7 +330,9 @@ mod tests {
         let e = Some((Expression::Happy, 0.7));
         assert_eq!(a.render(e, 96).as_raw(), b.render(e, 96).as_raw());
         // Index 3 does not depend on having drawn 0..3 first, nor on the seed of others.
-        let _ = (0..3).map(|i| subject(SEED, i)).count();
+        for i in 0..3 {
+            let _ = subject(SEED, i);
+        }
         assert_eq!(subject(SEED, 3).landmarks(e), a.landmarks(e));
         assert_ne!(subject(SEED, 4).landmarks(None), a.landmarks(None));
         assert_ne!(subject(SEED + 1, 3).landmarks(None), a.landmarks(None));
@@ -351,6 +364,10 @@ mod tests {
                     s.id
                 );
             }
+            // The forehead (0.6 face heights above the brows) fits too.
+            let brow = (17..27).map(|k| s.neutral[k].y).fold(f32::MAX, f32::min);
+            let top = brow - 0.6 * (s.neutral[8].y - brow);
+            assert!(top >= 0.0, "{} forehead top {top}", s.id);
             let w = s.neutral[16].x - s.neutral[0].x;
             assert!((125.0..=165.0).contains(&w), "{} face width {w}", s.id);
             assert!((200.0..=230.0).contains(&s.neutral[8].y), "{} chin {}", s.id, s.neutral[8].y);
@@ -369,9 +386,11 @@ mod tests {
 
     #[test]
     fn ibug_semantics() {
-        for i in 0..10 {
+        for i in 0..BUILTIN_SUBJECTS {
             let s = subject(BUILTIN_SEED, i);
-            for expr in [None, Some((Expression::Surprise, 1.0)), Some((Expression::Happy, 1.0))] {
+            let mut exprs = vec![None];
+            exprs.extend(Expression::ALL.iter().map(|&e| Some((e, 1.0))));
+            for expr in exprs {
                 let p = s.landmarks(expr).points;
                 // Jaw: left ear to right ear through the chin, 8 lowest.
                 assert!(p[0].x < p[8].x && p[8].x < p[16].x);
@@ -542,6 +561,11 @@ mod tests {
         assert_eq!(s.render(None, 1).width(), 1);
         let pose = Pose { canvas: (0, 5), ..Pose::default() };
         assert_eq!(s.render_posed(None, &pose).0.height(), 5);
+        for (scale, rotation) in [(0.0, 0.0), (f32::NAN, f32::NAN), (1e6, 1.0)] {
+            let pose = Pose { scale, rotation, canvas: (8, 8), ..Pose::default() };
+            let (img, _) = s.render_posed(Some((Expression::Fear, 0.5)), &pose);
+            assert_eq!(img.len(), 8 * 8 * 4);
+        }
     }
 
     /// Writes /tmp/synth_sheet.png (6 subjects × neutral + six expressions) and a 512² face.
@@ -568,6 +592,26 @@ mod tests {
         for e in Expression::ALL {
             s.render(Some((e, 1.0)), 512).save(format!("/tmp/synth_512_{e}.png")).unwrap();
         }
+        // The paper's figure 5: φ = 0, 0.2, …, 1 for happy and surprise.
+        let mut seq = RgbaImage::new(sz * 6, sz * 2);
+        for (r, e) in [Expression::Happy, Expression::Surprise].into_iter().enumerate() {
+            for k in 0..6 {
+                let img = s.render(Some((e, k as f32 / 5.0)), sz);
+                image::imageops::overlay(&mut seq, &img, (k * sz) as i64, (r as u32 * sz) as i64);
+            }
+        }
+        seq.save("/tmp/synth_seq.png").unwrap();
+        // A posed raw image with its landmarks dotted in red.
+        let pose =
+            Pose { rotation: 0.25, scale: 1.3, offset: Vec2::new(15.0, 5.0), canvas: (400, 360) };
+        let (mut img, shape) = s.render_posed(Some((Expression::Surprise, 0.8)), &pose);
+        for p in &shape.points {
+            let (x, y) = (p.x.round() as u32, p.y.round() as u32);
+            if x < img.width() && y < img.height() {
+                img.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
+            }
+        }
+        img.save("/tmp/synth_posed.png").unwrap();
     }
 
     /// Times the built-in dataset: 80 subjects × 7 images at 256². Run in release:

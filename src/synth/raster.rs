@@ -13,9 +13,11 @@
 use glam::{Vec2, Vec3};
 
 use super::Subject;
-use super::details::{Details, details};
+use super::details::{Details, TileIndex, details};
 use super::face::{Appearance, EYE_Y, Geometry, MID_X};
-use super::prims::{Line, Poly, coverage, sd_ellipse, smoothstep, spline, value_noise};
+use super::prims::{
+    Line, Poly, SdGrid, coverage, exp_neg, sd_ellipse, smoothstep, spline, value_noise,
+};
 use crate::expression::Expression;
 
 /// Spacing of the displacement grid in canonical pixels.
@@ -49,8 +51,9 @@ impl WarpGrid {
                 let mut den = WARP_ZERO_WEIGHT;
                 for (p, d) in at.iter().zip(disp) {
                     let d2 = p.distance_squared(q);
-                    if d2 < 16.0 * WARP_SIGMA * WARP_SIGMA {
-                        let k = (-d2 * inv).exp();
+                    // Beyond 3σ a kernel weighs < 1.1 %, a quarter of the zero term.
+                    if d2 < 9.0 * WARP_SIGMA * WARP_SIGMA {
+                        let k = exp_neg(-d2 * inv);
                         num += *d * k;
                         den += k;
                     }
@@ -87,16 +90,26 @@ impl WarpGrid {
     }
 }
 
+/// A contour without its end points (shared with the neighbouring contour); empty if short.
+fn interior(pts: &[Vec2]) -> &[Vec2] {
+    pts.get(1..pts.len().saturating_sub(1)).unwrap_or(&[])
+}
+
 /// The hairline's row at column `x` and its slope magnitude: high at the midline, curving down
 /// to the temples.
 fn hairline_curve(look: &Appearance, g: &Geometry, x: f32) -> (f32, f32) {
     let hw = g.hw();
     let span = (g.jaw_top_y() - 18.0) - look.hairline_y;
     let u = ((x - MID_X) / (1.02 * hw)).abs().min(1.2);
-    let y = look.hairline_y + span * u.powf(2.6);
-    let slope = span * 2.6 * u.powf(1.6) / (1.02 * hw);
+    // u^2.5 and its derivative, without powf (this runs for every pixel above the jaw).
+    let su = u.sqrt();
+    let y = look.hairline_y + span * u * u * su;
+    let slope = span * 2.5 * u * su / (1.02 * hw);
     (y, slope)
 }
+
+/// How far below the jaw its shadow on the neck reaches (8 px decay: 1 % left at 40 px).
+const JAW_SHADOW_REACH: f32 = 40.0;
 
 /// One eye, drawn from its six landmarks.
 struct Eye {
@@ -124,6 +137,8 @@ pub(crate) struct Scene<'a> {
     s: &'a Subject,
     warp: Option<WarpGrid>,
     jaw: Poly,
+    /// The jaw's distance on a coarse grid (reach of the under-chin shadow).
+    jaw_grid: SdGrid,
     /// Forehead: upper half-ellipse closing the face above the jaw's top.
     fore_c: Vec2,
     fore_axes: Vec2,
@@ -147,6 +162,7 @@ pub(crate) struct Scene<'a> {
     teeth_lo_y: f32,
     teeth_hw: f32,
     det: Details,
+    tiles: TileIndex,
     light: Vec3,
 }
 
@@ -177,7 +193,7 @@ impl<'a> Scene<'a> {
             _ => None,
         };
         let jaw_top = g.jaw_top_y();
-        let mut jaw_pts = spline(&p[0..17], 3);
+        let mut jaw_pts = spline(&p[0..17], 2);
         jaw_pts.push(Vec2::new(p[16].x, jaw_top - 8.0));
         jaw_pts.push(Vec2::new(p[0].x, jaw_top - 8.0));
         let look = &s.look;
@@ -195,7 +211,7 @@ impl<'a> Scene<'a> {
             let upper = spline(&[p[idx[0]], p[idx[1]], p[idx[2]], p[idx[3]]], 5);
             let lower = spline(&[p[idx[3]], p[idx[4]], p[idx[5]], p[idx[0]]], 5);
             let mut poly = upper.clone();
-            poly.extend_from_slice(&lower[1..lower.len().saturating_sub(1)]);
+            poly.extend_from_slice(interior(&lower));
             let iris_r = 0.205 * g.ew;
             Eye {
                 poly: Poly::new(poly),
@@ -225,11 +241,11 @@ impl<'a> Scene<'a> {
         lower_ctrl.push(p[48]);
         let outer_lo = spline(&lower_ctrl, 3);
         let mut outer = outer_up;
-        outer.extend_from_slice(&outer_lo[1..outer_lo.len().saturating_sub(1)]);
+        outer.extend_from_slice(interior(&outer_lo));
         let inner_up = spline(&p[60..65], 3);
         let inner_lo = spline(&[p[64], p[65], p[66], p[67], p[60]], 3);
         let mut inner = inner_up.clone();
-        inner.extend_from_slice(&inner_lo[1..inner_lo.len().saturating_sub(1)]);
+        inner.extend_from_slice(interior(&inner_lo));
 
         let nw_now = p[35].x - p[31].x;
         let nostril = |a: usize, b: usize| {
@@ -237,9 +253,11 @@ impl<'a> Scene<'a> {
         };
         let mouth_n = EYE_Y + g.my;
         let chin_drop = p[8].y - n[8].y;
+        let det = details(g, n, &p, expr);
         Scene {
             s,
             warp,
+            jaw_grid: SdGrid::new(&Poly::new(jaw_pts.clone()), JAW_SHADOW_REACH, 4.0),
             jaw: Poly::new(jaw_pts),
             fore_c,
             fore_axes,
@@ -260,7 +278,8 @@ impl<'a> Scene<'a> {
             teeth_up_y: mouth_n + 3.6,
             teeth_lo_y: mouth_n + 3.0 + chin_drop.max(0.0),
             teeth_hw: 0.36 * g.mw,
-            det: details(g, n, &p, expr),
+            tiles: TileIndex::new(&det),
+            det,
             light: look.light,
         }
     }
@@ -272,16 +291,22 @@ impl<'a> Scene<'a> {
 
     /// Linear-light colour at canonical point `q` for a pixel footprint of `aa` canonical px.
     pub fn pixel(&self, q: Vec2, aa: f32) -> Vec3 {
-        let mut col = self.background(q);
-        col = self.hair_back(q, aa, col);
-        col = self.neck(q, aa, col);
-        col = self.ears(q, aa, col);
-        let sd = self.face_sd(q);
+        let sd = self.face_sd(q, aa);
+        let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
+        // Fully inside the face, the layers behind it are hidden: skip them.
+        let mut col = if sd > -aa {
+            let mut col = self.background(q);
+            col = self.hair_back(q, aa, sk, col);
+            col = self.neck(q, aa, col);
+            self.ears(q, aa, col)
+        } else {
+            Vec3::ZERO
+        };
         if sd < aa {
             let cov = coverage(sd, aa);
             col = col.lerp(self.skin(q, aa), cov);
         }
-        self.hair_front(q, aa, col)
+        self.hair_front(q, aa, sk, col)
     }
 
     fn background(&self, q: Vec2) -> Vec3 {
@@ -297,14 +322,13 @@ impl<'a> Scene<'a> {
         let st = value_noise(Vec2::new(q.x * 0.45, q.y * 0.06), look.noise_seed ^ 0x51);
         let fine = value_noise(Vec2::new(q.x * 1.3, q.y * 0.15), look.noise_seed ^ 0x52);
         let u = (q - self.skull_c) / (self.skull_axes * 1.1);
-        let lit =
-            (0.55 + 0.45 * (-(u.x * self.light.x + u.y * self.light.y) * 1.2).tanh()).max(0.2);
+        let x = -(u.x * self.light.x + u.y * self.light.y) * 1.2;
+        let lit = (0.55 + 0.45 * x / (1.0 + x.abs())).max(0.2);
         look.hair * (0.65 + 0.35 * st + 0.25 * fine) * lit
     }
 
-    fn hair_back(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
+    fn hair_back(&self, q: Vec2, aa: f32, sk: f32, col: Vec3) -> Vec3 {
         let look = &self.s.look;
-        let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
         let side_w = self.skull_axes.x - 1.0;
         let bottom = self.skull_c.y + look.hair_length;
         let sides = ((q.x - MID_X).abs() - side_w).max(q.y - bottom).max(self.skull_c.y - q.y);
@@ -332,8 +356,8 @@ impl<'a> Scene<'a> {
         let mut c = look.skin * (0.62 + 0.1 * smoothstep(g.chin_y(), 256.0, q.y));
         // Shadow under the jaw, following the (expression) chin.
         if q.y > self.jaw_top + 30.0 {
-            let dj = self.jaw.sd(q).max(0.0);
-            c *= 1.0 - 0.6 * (-dj / 8.0).exp();
+            let dj = self.jaw_grid.at(q).unwrap_or(JAW_SHADOW_REACH).max(0.0);
+            c *= 1.0 - 0.6 * exp_neg(-dj / 8.0);
         }
         // Clothes below a rounded neckline.
         let u = (q.x - MID_X) / (0.3 * g.fw);
@@ -349,6 +373,9 @@ impl<'a> Scene<'a> {
         let dx = (q.x - MID_X).abs();
         let c = Vec2::new(g.hw() + 1.5, self.jaw_top + 6.0);
         let u = Vec2::new(dx, q.y);
+        if (u - c).abs().max_element() > 14.0 + aa {
+            return col;
+        }
         let sd = sd_ellipse(u, c, Vec2::new(6.5, 13.0));
         if sd > aa {
             return col;
@@ -358,11 +385,13 @@ impl<'a> Scene<'a> {
         col.lerp(skin, coverage(sd, aa))
     }
 
-    fn hair_front(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
+    fn hair_front(&self, q: Vec2, aa: f32, sk: f32, col: Vec3) -> Vec3 {
         if q.y > self.jaw_top {
             return col;
         }
-        let sk = sd_ellipse(q, self.skull_c, self.skull_axes);
+        if sk > 2.0 * aa + 2.0 {
+            return col;
+        }
         let (yh, slope) = hairline_curve(&self.s.look, &self.s.geo, q.x);
         let line = (q.y - yh) / (1.0 + slope * slope).sqrt();
         let sd = sk.max(line);
@@ -373,10 +402,17 @@ impl<'a> Scene<'a> {
         col.lerp(self.hair_colour(q), coverage(sd + jag, aa.max(1.2)))
     }
 
-    fn face_sd(&self, q: Vec2) -> f32 {
-        let mut sd = sd_ellipse(q, self.fore_c, self.fore_axes).max(q.y - self.jaw_top);
-        if self.jaw.near(q, 4.0) {
-            sd = sd.min(self.jaw.sd(q));
+    /// Signed distance to the face outline; exact within a few pixels of the edge (where
+    /// coverage needs it), interpolated further away (where only the sign matters).
+    fn face_sd(&self, q: Vec2, aa: f32) -> f32 {
+        // Below the jaw's top the forehead's half-ellipse only matters within `aa` of its base.
+        let below = q.y - self.jaw_top;
+        let mut sd =
+            if below > aa { below } else { sd_ellipse(q, self.fore_c, self.fore_axes).max(below) };
+        if let Some(approx) = self.jaw_grid.at(q) {
+            let band = SdGrid::SLACK * self.jaw_grid.step() + aa;
+            let jaw = if approx.abs() > band { approx } else { self.jaw.sd(q) };
+            sd = sd.min(jaw);
         }
         sd
     }
@@ -391,7 +427,7 @@ impl<'a> Scene<'a> {
         // Blush on the cheeks (neutral positions: it moves with the skin).
         for c in [s.neutral[41].lerp(s.neutral[31], 0.5), s.neutral[46].lerp(s.neutral[35], 0.5)] {
             let d2 = (src - c).length_squared();
-            let gk = (-d2 / (2.0 * 13.0 * 13.0)).exp();
+            let gk = exp_neg(-d2 / (2.0 * 13.0 * 13.0));
             a *= Vec3::ONE - Vec3::new(0.0, 0.3, 0.25) * (look.blush * gk);
         }
         // Marks, sorted by y: only those within reach.
@@ -419,7 +455,9 @@ impl<'a> Scene<'a> {
         // Slopes of the ellipsoid height field z = c·sqrt(1 − |u|²), c = 0.8·a_x.
         let mut gx = -0.8 * u.x / nz;
         let mut gy = -0.8 * (self.head_axes.x / self.head_axes.y) * u.y / nz;
-        for b in &self.det.bumps {
+        let lists = self.tiles.at(q);
+        let bumps = lists.map_or(&[][..], |l| &l[0][..]);
+        for b in bumps.iter().filter_map(|&k| self.det.bumps.get(k as usize)) {
             let g = b.grad(q);
             gx += g.x;
             gy += g.y;
@@ -427,16 +465,23 @@ impl<'a> Scene<'a> {
         let n = Vec3::new(-gx, -gy, 1.0).normalize_or_zero();
         let l = self.light;
         let diffuse = n.dot(l).max(0.0) / l.z.max(0.2);
-        let mut s = (look.ambient + (1.0 - look.ambient) * diffuse).clamp(0.0, 1.3);
-        for t in &self.det.tones {
+        // 1.1: exposure, so that a face turned slightly from the light is not darker than its albedo.
+        let mut s = (1.1 * (look.ambient + (1.0 - look.ambient) * diffuse)).clamp(0.0, 1.4);
+        let tones = lists.map_or(&[][..], |l| &l[1][..]);
+        for t in tones.iter().filter_map(|&k| self.det.tones.get(k as usize)) {
             s *= t.factor(q);
         }
         let warm = (1.0 - s).max(0.0);
         Vec3::new(s * (1.0 + 0.12 * warm), s, s * (1.0 - 0.08 * warm))
     }
 
-    fn wrinkles(&self, q: Vec2) -> f32 {
-        self.det.wrinkles.iter().map(|w| w.factor(q)).product()
+    fn wrinkles(&self, q: Vec2, aa: f32) -> f32 {
+        let Some(lists) = self.tiles.at(q) else { return 1.0 };
+        lists[2]
+            .iter()
+            .filter_map(|&k| self.det.wrinkles.get(k as usize))
+            .map(|w| w.factor(q, aa))
+            .product()
     }
 
     fn skin(&self, q: Vec2, aa: f32) -> Vec3 {
@@ -445,7 +490,7 @@ impl<'a> Scene<'a> {
             None => q,
         };
         let shade = self.shade(q);
-        let mut c = self.albedo(src, aa) * shade * self.wrinkles(q);
+        let mut c = self.albedo(src, aa) * shade * self.wrinkles(q, aa);
         c = self.draw_brows(q, aa, c, shade);
         c = self.draw_eyes(q, aa, c, shade);
         c = self.draw_nostrils(q, aa, c);
@@ -480,7 +525,7 @@ impl<'a> Scene<'a> {
             let (d_up, t_up) = e.upper.dist(q);
             if sd < aa {
                 let lid = 0.5 + 0.5 * smoothstep(0.0, 3.5, d_up);
-                let car = (-(q - e.inner_corner).length_squared() / 6.0).exp();
+                let car = exp_neg(-(q - e.inner_corner).length_squared() / 6.0);
                 let sclera =
                     Vec3::new(0.78, 0.74, 0.70).lerp(Vec3::new(0.7, 0.35, 0.32), car) * lid;
                 let di = q.distance(e.iris_c);
@@ -534,7 +579,7 @@ impl<'a> Scene<'a> {
             } else {
                 let cx = (q.x - MID_X) / (0.35 * self.mouth_w);
                 let cy = (q.y - (y_lo + 0.45 * self.lip_ll)) / (0.3 * self.lip_ll);
-                look.lip * (1.0 + 0.28 * (-(cx * cx) - cy * cy).exp())
+                look.lip * (1.0 + 0.28 * exp_neg(-(cx * cx) - cy * cy))
             };
             c = c.lerp(lip * shade * grain, coverage(sdo, aa.max(0.9)));
         }
@@ -548,7 +593,7 @@ impl<'a> Scene<'a> {
                 let rel = (x / self.teeth_hw).clamp(-1.0, 1.0);
                 let tw = 0.085 * self.s.geo.mw;
                 let gap_d = ((x / tw).round() - x / tw).abs() * tw;
-                let gaps = 1.0 - 0.45 * (-(gap_d * gap_d) / 0.3).exp();
+                let gaps = 1.0 - 0.45 * exp_neg(-(gap_d * gap_d) / 0.3);
                 let tooth = Vec3::new(0.62, 0.58, 0.5) * (1.0 - 0.7 * rel * rel) * gaps;
                 let up = coverage(q.y - self.teeth_up_y, aa) * edge;
                 inside = inside.lerp(tooth, up);
@@ -560,7 +605,7 @@ impl<'a> Scene<'a> {
         // The dark line where the lips meet (or the rim of an open mouth).
         if self.inner_up.near(q, 3.0) || self.inner_lo.near(q, 3.0) {
             let d = self.inner_up.dist(q).0.min(self.inner_lo.dist(q).0);
-            c *= 1.0 - 0.6 * (-(d * d) / 0.8).exp();
+            c *= 1.0 - 0.6 * exp_neg(-(d * d) / 0.8);
         }
         c
     }
