@@ -29,7 +29,7 @@ pub enum Command {
     ///
     /// With no options but --out it writes the paper's figure 5: happy and surprise at
     /// φ = 0, 0.2, … 1 for a built-in face outside the training set, with sheets and GIFs.
-    Export(ExportArgs),
+    Export(Box<ExportArgs>),
 }
 
 /// Where the training data comes from.

@@ -1,6 +1,6 @@
 //! `facefuse export`: targets × expressions → sequences on disk.
 
-use std::path::PathBuf;
+use std::path::Path;
 
 use anyhow::{Context as _, Result, bail};
 use facefuse::dataset::Dataset;
@@ -21,8 +21,8 @@ struct NamedTarget {
 }
 
 fn read_face(
-    image: &PathBuf,
-    landmarks_path: &PathBuf,
+    image: &Path,
+    landmarks_path: &Path,
     origin: landmarks::pts::Origin,
 ) -> Result<(RgbaImage, Shape)> {
     let img = io::read_image(image)?;

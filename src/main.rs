@@ -22,7 +22,7 @@ fn main() -> ExitCode {
         cli::Command::Synth(args) => synth(args),
         cli::Command::Train(args) => train(args),
         cli::Command::Inspect(args) => inspect(args),
-        cli::Command::Export(args) => export_cmd::run(args),
+        cli::Command::Export(args) => export_cmd::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

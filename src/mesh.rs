@@ -281,7 +281,9 @@ impl FaceMesh {
             }
         }
         let first_ring = n + NUM_FOREHEAD;
-        if positions.len() > first_ring + 2 && positions[first_ring].distance(positions[positions.len() - 1]) < RING_MIN_SPACING {
+        if positions.len() > first_ring + 2
+            && positions[first_ring].distance(positions[positions.len() - 1]) < RING_MIN_SPACING
+        {
             positions.pop();
             anchors.pop();
         }
@@ -334,7 +336,14 @@ impl FaceMesh {
                 if signed_area(&positions, [a, b, c]) < 0.0 { [a, c, b] } else { [a, b, c] }
             })
             .collect();
-        let mesh = FaceMesh { num_landmarks: n, vertices: positions, mask, triangles, constraints, anchors };
+        let mesh = FaceMesh {
+            num_landmarks: n,
+            vertices: positions,
+            mask,
+            triangles,
+            constraints,
+            anchors,
+        };
         mesh.check(&mesh.vertices, "target face")?;
         Ok(mesh)
     }
@@ -410,9 +419,11 @@ impl FaceMesh {
     /// non-constraint edges, where the flipped pair is positive in the target and in every shape.
     /// Returns the number of flips; folds it could not repair remain (see [`FaceMesh::check`]).
     pub fn repair_folds(&mut self, shapes: &[&[Vec2]]) -> usize {
-        let constraints: std::collections::HashSet<[u32; 2]> = self.constraints.iter().copied().collect();
+        let constraints: std::collections::HashSet<[u32; 2]> =
+            self.constraints.iter().copied().collect();
         let good = |tri: [u32; 3], mesh: &FaceMesh| {
-            signed_area(&mesh.vertices, tri) >= MIN_AREA && shapes.iter().all(|s| signed_area(s, tri) >= MIN_AREA)
+            signed_area(&mesh.vertices, tri) >= MIN_AREA
+                && shapes.iter().all(|s| signed_area(s, tri) >= MIN_AREA)
         };
         let mut flips = 0;
         // Each pass flips what it can; the bound only guards against flips that undo each other.
@@ -430,7 +441,9 @@ impl FaceMesh {
                     }
                     // The neighbour across edge a-b holds it as b → a.
                     let Some((t2, d)) = self.triangles.iter().enumerate().find_map(|(i, o)| {
-                        (0..3).find(|&j| o[j] == b && o[(j + 1) % 3] == a).map(|j| (i, o[(j + 2) % 3]))
+                        (0..3)
+                            .find(|&j| o[j] == b && o[(j + 1) % 3] == a)
+                            .map(|j| (i, o[(j + 2) % 3]))
                     }) else {
                         continue;
                     };
@@ -468,12 +481,20 @@ impl FaceMesh {
                 // The vertex with the smallest signed height over its opposite edge.
                 let (k, height) = (0..3)
                     .map(|k| {
-                        let (p, a, b) = (positions[tri[k] as usize], positions[tri[(k + 1) % 3] as usize], positions[tri[(k + 2) % 3] as usize]);
+                        let (p, a, b) = (
+                            positions[tri[k] as usize],
+                            positions[tri[(k + 1) % 3] as usize],
+                            positions[tri[(k + 2) % 3] as usize],
+                        );
                         let len = a.distance(b).max(1e-6);
                         (k, (b - a).perp_dot(p - a) / len)
                     })
                     .fold((0, f32::MAX), |best, c| if c.1.abs() < best.1.abs() { c } else { best });
-                let (i, a, b) = (tri[k] as usize, positions[tri[(k + 1) % 3] as usize], positions[tri[(k + 2) % 3] as usize]);
+                let (i, a, b) = (
+                    tri[k] as usize,
+                    positions[tri[(k + 1) % 3] as usize],
+                    positions[tri[(k + 2) % 3] as usize],
+                );
                 let edge = b - a;
                 if edge.length() < 1e-6 {
                     continue;

@@ -1,5 +1,7 @@
 //! The dataset loader: every kind of bad entry gives an error that names the subject and the file.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
+
 use std::path::Path;
 
 use facefuse::dataset::Dataset;
@@ -12,12 +14,8 @@ fn face_shape(shift: f32) -> Shape {
     let mut points: Vec<Vec2> = (0..68)
         .map(|i| Vec2::new(8.0 + (i % 17) as f32 * 3.0, 30.0 + (i / 17) as f32 * 5.0))
         .collect();
-    for i in 36..42 {
-        points[i] = Vec2::new(20.0 + shift, 20.0);
-    }
-    for i in 42..48 {
-        points[i] = Vec2::new(40.0 + shift, 20.0);
-    }
+    points[36..42].fill(Vec2::new(20.0 + shift, 20.0));
+    points[42..48].fill(Vec2::new(40.0 + shift, 20.0));
     Shape::new(points)
 }
 

@@ -1,5 +1,7 @@
 //! The CPU synthesis path end to end on synthetic faces: the properties DESIGN.md promises.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
+
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::landmarks::ibug68;
@@ -16,6 +18,8 @@ use std::sync::LazyLock;
 /// One 8-bit step: the CPU reference rounds once, so φ = 0 may differ from the input only by
 /// the rounding of a bilinear sample that lands a hair off a texel centre.
 const ONE_STEP: i32 = 1;
+/// See `a_sample_at_half_light_halves_the_face`.
+const TWO_STEPS: i32 = 2;
 
 static DATASET: LazyLock<Dataset> = LazyLock::new(Dataset::builtin);
 static MODEL: LazyLock<Model> =
@@ -64,7 +68,11 @@ fn phi_zero_is_the_input_for_every_method() {
     for method in Method::ALL {
         for e in [Expression::Happy, Expression::Surprise, Expression::Anger] {
             let out = cpu::render(&plan_for(&target, method, e), 0.0);
-            assert!(max_diff(&out, &target.image) <= ONE_STEP, "{method} {e}: {}", max_diff(&out, &target.image));
+            assert!(
+                max_diff(&out, &target.image) <= ONE_STEP,
+                "{method} {e}: {}",
+                max_diff(&out, &target.image)
+            );
         }
     }
 }
@@ -107,7 +115,9 @@ fn an_unchanged_sample_gives_the_pure_warp() {
     sample.expression_landmarks = sample.neutral_landmarks.clone();
     let options = PlanOptions::new(Method::Fusion, e);
     let (fusion, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
-    let (warp, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e)).unwrap();
+    let (warp, _) =
+        plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
+            .unwrap();
     for phi in [0.5, 1.0] {
         let d = max_diff(&cpu::render(&fusion, phi), &cpu::render(&warp, phi));
         assert!(d <= ONE_STEP, "φ = {phi}: {d}");
@@ -130,14 +140,17 @@ fn a_sample_at_half_light_halves_the_face() {
     sample.expression_landmarks = sample.neutral_landmarks.clone();
     let mut options = PlanOptions::new(Method::Fusion, e);
     options.texture.epsilon = 1e-6; // so that R = a'/a
+    options.sigma = 0.0; // no second rounding of A' through the prefilter
     let (fusion, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
-    let (warp, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e)).unwrap();
+    let (warp, _) =
+        plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
+            .unwrap();
     // Inside the landmark hull the mask is 1 (all three vertices are landmarks).
     let jaw: Vec<Vec2> = fusion.pos1[ibug68::JAW].to_vec();
     for phi in [0.25f32, 0.5, 1.0] {
         let got = cpu::render(&fusion, phi);
         let warped = cpu::render(&warp, phi);
-        let (mut n, mut worst) = (0, 0.0f32);
+        let (mut n, mut worst) = (0, 0i32);
         for (x, y, px) in got.enumerate_pixels() {
             let p = Vec2::new(x as f32, y as f32);
             // Interior of the face: below the brows, above the jaw line.
@@ -146,16 +159,15 @@ fn a_sample_at_half_light_halves_the_face() {
             }
             let w = warped.get_pixel(x, y);
             for c in 0..3 {
-                let expected = decode(w[c]) * (1.0 - 0.5 * phi);
-                // Tolerance: 8-bit quantization of A' (half a code of a dark value is ~2 % of
-                // it) and of the output.
-                let err = (decode(px[c]) - expected).abs() / expected.max(0.02);
-                worst = worst.max(err);
+                let expected = facefuse::texture::color::encode(decode(w[c]) * (1.0 - 0.5 * phi));
+                worst = worst.max((px[c] as i32 - expected as i32).abs());
             }
             n += 1;
         }
         assert!(n > 2000, "{n} pixels checked");
-        assert!(worst < 0.06, "φ = {phi}: worst relative error {worst}");
+        // Two codes: A' is A halved and rounded to 8 bits (up to half a code of error in R,
+        // several percent for the darkest skin), and the warped reference is rounded once more.
+        assert!(worst <= TWO_STEPS, "φ = {phi}: worst difference {worst} codes");
     }
 }
 
@@ -165,7 +177,13 @@ fn ring_mean(img: &RgbaImage, c: Vec2, r0: f32, r1: f32) -> f32 {
     for y in (c.y - r1).floor() as i32..=(c.y + r1).ceil() as i32 {
         for x in (c.x - r1).floor() as i32..=(c.x + r1).ceil() as i32 {
             let d = Vec2::new(x as f32, y as f32).distance(c);
-            if d >= r0 && d <= r1 && x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
+            if d >= r0
+                && d <= r1
+                && x >= 0
+                && y >= 0
+                && (x as u32) < img.width()
+                && (y as u32) < img.height()
+            {
                 let p = img.get_pixel(x as u32, y as u32);
                 sum += (decode(p[0]) + decode(p[1]) + decode(p[2])) / 3.0;
                 n += 1;
@@ -205,8 +223,12 @@ fn the_targets_moles_survive_fusion_and_eri() {
         let plan = plan_for(&target, method, Expression::Happy);
         let out = cpu::render(&plan, 1.0);
         let c = moved(&plan, mole.centre);
-        let after = ring_mean(&out, c, 0.0, mole.radius * 0.5) / ring_mean(&out, c, mole.radius * 2.0, mole.radius * 3.0);
-        assert!(after < 0.8 && (after - before).abs() < 0.15, "{method}: contrast {before} → {after}");
+        let after = ring_mean(&out, c, 0.0, mole.radius * 0.5)
+            / ring_mean(&out, c, mole.radius * 2.0, mole.radius * 3.0);
+        assert!(
+            after < 0.8 && (after - before).abs() < 0.15,
+            "{method}: contrast {before} → {after}"
+        );
     }
 }
 
@@ -229,13 +251,23 @@ fn dark_sample_regions_do_not_blotch() {
     options.texture.epsilon = 1e-6;
     let (no_eps, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
     let (good, bad) = (cpu::render(&with_eps, 1.0), cpu::render(&no_eps, 1.0));
-    let (_, warp_plan) = (0, plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e)).unwrap().0);
+    let (_, warp_plan) = (
+        0,
+        plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
+            .unwrap()
+            .0,
+    );
     let warped = cpu::render(&warp_plan, 1.0);
     // Sample the patch's centre as it maps into the output: the centre of the face, a little low.
     let centre = Vec2::new(128.0, 155.0);
     let lum = |img: &RgbaImage| ring_mean(img, centre, 0.0, 4.0);
     assert!(lum(&good) / lum(&warped) > 0.85, "with ε: {} vs {}", lum(&good), lum(&warped));
-    assert!(lum(&bad) / lum(&warped) < 0.5, "without ε the patch should blotch: {} vs {}", lum(&bad), lum(&warped));
+    assert!(
+        lum(&bad) / lum(&warped) < 0.5,
+        "without ε the patch should blotch: {} vs {}",
+        lum(&bad),
+        lum(&warped)
+    );
 }
 
 #[test]
@@ -260,7 +292,11 @@ fn mesh_vertices_are_the_landmarks_and_respect_the_contours() {
             pairs.push((idx[idx.len() - 1], idx[0]));
         }
         for (a, b) in pairs {
-            assert!(edges.contains(&(a.min(b), a.max(b))), "{} edge {a}-{b} is not a mesh edge", contour.name);
+            assert!(
+                edges.contains(&(a.min(b), a.max(b))),
+                "{} edge {a}-{b} is not a mesh edge",
+                contour.name
+            );
         }
     }
     // Every triangle is positive on the target, and a swapped pair of landmarks folds the mesh.
@@ -278,9 +314,11 @@ fn fusion_picks_samples_by_shape_eri_does_not() {
     let mut eri = std::collections::BTreeSet::new();
     for i in 0..6 {
         let (_, target) = new_face(i);
-        let (_, info) = plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e)).unwrap();
+        let (_, info) =
+            plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e)).unwrap();
         fusion.insert(info.sample.unwrap());
-        let (_, info) = plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Eri, e)).unwrap();
+        let (_, info) =
+            plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Eri, e)).unwrap();
         eri.insert(info.sample.unwrap());
     }
     assert!(fusion.len() >= 4, "fusion samples: {fusion:?}");
@@ -291,9 +329,15 @@ fn fusion_picks_samples_by_shape_eri_does_not() {
 fn a_training_subject_is_never_its_own_sample() {
     for id in ["s000", "s001", "s002"] {
         let s = DATASET.subject(id).unwrap();
-        let target = Target { id: Some(id.into()), image: s.neutral.load_image().unwrap(), landmarks: s.neutral.landmarks.clone() };
+        let target = Target {
+            id: Some(id.into()),
+            image: s.neutral.load_image().unwrap(),
+            landmarks: s.neutral.landmarks.clone(),
+        };
         for method in [Method::Fusion, Method::Eri] {
-            let (_, info) = plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(method, Expression::Fear)).unwrap();
+            let (_, info) =
+                plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(method, Expression::Fear))
+                    .unwrap();
             assert_ne!(info.sample.as_deref(), Some(id));
         }
     }

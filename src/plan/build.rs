@@ -281,10 +281,18 @@ pub fn build_with_sample(
         None
     } else {
         let a_pos = mesh
-            .vertices_for(&sample.neutral_landmarks, sample.neutral.width(), sample.neutral.height())
+            .vertices_for(
+                &sample.neutral_landmarks,
+                sample.neutral.width(),
+                sample.neutral.height(),
+            )
             .map_err(mesh_err(&format!("{what} neutral")))?;
         let e_pos = mesh
-            .vertices_for(&sample.expression_landmarks, sample.expression.width(), sample.expression.height())
+            .vertices_for(
+                &sample.expression_landmarks,
+                sample.expression.width(),
+                sample.expression.height(),
+            )
             .map_err(mesh_err(&format!("{what} {e}")))?;
         Some((a_pos, e_pos))
     };
@@ -298,7 +306,9 @@ pub fn build_with_sample(
     }
     let flips = mesh.repair_folds(&shapes_to_keep);
     if flips > 0 {
-        log::info!("flipped {flips} mesh edges so that no triangle folds in the target's or sample's shapes");
+        log::info!(
+            "flipped {flips} mesh edges so that no triangle folds in the target's or sample's shapes"
+        );
     }
     mesh.check(&pos0, "synthesized shape at φ = 0").map_err(mesh_err("target face"))?;
     let mut extent = 1.0;
@@ -306,7 +316,10 @@ pub fn build_with_sample(
         extent = mesh.fold_free_extent(&pos0, &pos1) * FOLD_BACKOFF;
         pos1 = pos0.iter().zip(&pos1).map(|(&a, &b)| a + (b - a) * extent).collect();
         mesh.check(&pos1, "synthesized shape at φ = 1").map_err(mesh_err("target face"))?;
-        let msg = format!("the {e} shape would fold the mesh at full intensity; kept {:.0} % of it", extent * 100.0);
+        let msg = format!(
+            "the {e} shape would fold the mesh at full intensity; kept {:.0} % of it",
+            extent * 100.0
+        );
         log::warn!("{msg}");
         warnings.push(msg);
     }
@@ -323,16 +336,25 @@ pub fn build_with_sample(
             for (pos, name) in [(&mut a_pos, "neutral"), (&mut e_pos, e.name())] {
                 let moves = mesh.unfold(pos);
                 if moves > 0 {
-                    let msg = format!("{what} {name}: moved {moves} landmark(s) that folded the mesh back inside their contour");
+                    let msg = format!(
+                        "{what} {name}: moved {moves} landmark(s) that folded the mesh back inside their contour"
+                    );
                     log::warn!("{msg}");
                     warnings.push(msg);
                 }
             }
             mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
             mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
-            let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
+            let scale =
+                face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
             let sigma = options.sigma * scale;
-            (gaussian_blur(&sample.neutral, sigma), a_pos, gaussian_blur(&sample.expression, sigma), e_pos, options.texture)
+            (
+                gaussian_blur(&sample.neutral, sigma),
+                a_pos,
+                gaussian_blur(&sample.expression, sigma),
+                e_pos,
+                options.texture,
+            )
         }
     };
     let plan = SynthesisPlan {

@@ -293,8 +293,31 @@ pub(crate) fn displacement(
     for (di, j) in d.iter_mut().zip(noise.jitter.iter()) {
         *di = *di * noise.gain + *j;
     }
+    // An inner-lip corner stays inside the outer lip: a strong smile lifts the outer corner more
+    // than its neighbours, which could carry the inner corner across the outer contour.
+    for (inner, corner, upper, lower) in [(60, 48, 49, 59), (64, 54, 53, 55)] {
+        for other in [upper, lower] {
+            let (a, b) = (p[corner] + d[corner], p[other] + d[other]);
+            let q = p[inner] + d[inner];
+            let edge = b - a;
+            let len = edge.length().max(1e-3);
+            // Unit normal towards the mouth's middle (where the neutral inner corner lies).
+            let mut n = Vec2::new(-edge.y, edge.x) / len;
+            let mid = (p[51] + p[57]) * 0.5 + (d[51] + d[57]) * 0.5;
+            if n.dot(mid - a) < 0.0 {
+                n = -n;
+            }
+            let depth = n.dot(q - a);
+            if depth < INNER_CORNER_DEPTH {
+                d[inner] += n * (INNER_CORNER_DEPTH - depth);
+            }
+        }
+    }
     d
 }
+
+/// How far (pixels) an inner-lip corner stays inside the outer lip's corner segments.
+const INNER_CORNER_DEPTH: f32 = 0.5;
 
 #[cfg(test)]
 mod tests {

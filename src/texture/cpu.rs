@@ -78,7 +78,7 @@ pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
             let idx = t.map(|i| i as usize);
             let v = idx.map(|i| pos[i]);
             let area2 = (v[1] - v[0]).perp_dot(v[2] - v[0]);
-            if !(area2.abs() > 1e-12) {
+            if area2.is_nan() || area2.abs() <= 1e-12 {
                 return None;
             }
             let ys = v.map(|p| p.y);

@@ -12,7 +12,7 @@ use super::color::{decode, encode};
 /// Blurs an sRGB image by a Gaussian of standard deviation `sigma` pixels, in linear light
 /// (separable, kernel truncated at 3σ, edges clamped). `sigma` ≤ 0.05 returns a copy.
 pub fn gaussian_blur(image: &RgbaImage, sigma: f32) -> RgbaImage {
-    if !(sigma > 0.05) || image.width() == 0 || image.height() == 0 {
+    if sigma.is_nan() || sigma <= 0.05 || image.width() == 0 || image.height() == 0 {
         return image.clone();
     }
     let radius = (3.0 * sigma).ceil() as i64;
