@@ -78,6 +78,15 @@ pub struct ExportArgs {
     /// The target's 68 landmarks (.pts or .json).
     #[arg(long, value_name = "PTS", requires = "target")]
     pub target_landmarks: Option<PathBuf>,
+    /// Targets in batch: a folder of neutral face images, each beside a landmark file of the same
+    /// name (face.png + face.pts or face.json), or a text file listing "IMAGE LANDMARKS" per line
+    /// (paths relative to the list's folder; # starts a comment). One device renders them all.
+    #[arg(long, value_name = "DIR|LIST", conflicts_with_all = ["subject", "target"])]
+    pub targets: Option<PathBuf>,
+    /// Renderer: auto (the GPU, or the CPU reference with a warning when no adapter exists), gpu
+    /// (fail without an adapter), cpu (the reference renderer).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: facefuse::render::Backend,
     /// Expressions, comma-separated, or "all" (default: happy,surprise, as the paper's figure 5).
     #[arg(long, value_delimiter = ',', default_value = "happy,surprise")]
     pub expression: Vec<String>,

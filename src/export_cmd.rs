@@ -1,6 +1,6 @@
 //! `facefuse export`: targets × expressions → sequences on disk.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use facefuse::dataset::Dataset;
@@ -8,8 +8,9 @@ use facefuse::expression::Expression;
 use facefuse::landmarks::{self, Shape};
 use facefuse::model::{Model, ResidualRule};
 use facefuse::plan::{self, PlanOptions, Sample, Target, TextureOptions};
+use facefuse::render::{FrameRenderer, GpuContext};
 use facefuse::shape::asm::ModeChoice;
-use facefuse::{export, io, synth, texture};
+use facefuse::{export, io, synth};
 use image::RgbaImage;
 
 use crate::cli::ExportArgs;
@@ -35,7 +36,96 @@ fn read_face(
     Ok((img, shape))
 }
 
+/// Image extensions a batch folder is searched for.
+const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+
+/// The (image, landmarks) pairs of `--targets`: a folder or a list file.
+fn batch(path: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
+    if path.is_dir() {
+        let mut images: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("reading targets folder {}", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+            })
+            .collect();
+        images.sort();
+        if images.is_empty() {
+            bail!("targets folder {} holds no PNG or JPEG images", path.display());
+        }
+        return images
+            .into_iter()
+            .map(|img| {
+                let pts = ["pts", "json"]
+                    .iter()
+                    .map(|e| img.with_extension(e))
+                    .find(|p| p.is_file())
+                    .with_context(|| {
+                        format!(
+                            "target {} has no landmark file beside it ({} or .json)",
+                            img.display(),
+                            img.with_extension("pts").display()
+                        )
+                    })?;
+                Ok((img, pts))
+            })
+            .collect();
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading targets list {}", path.display()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut pairs = Vec::new();
+    for (no, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> =
+            line.split(|c: char| c.is_whitespace() || c == ',').filter(|f| !f.is_empty()).collect();
+        let [img, pts] = fields[..] else {
+            bail!(
+                "targets list {}:{}: expected 'IMAGE LANDMARKS', found '{line}'",
+                path.display(),
+                no + 1
+            );
+        };
+        pairs.push((base.join(img), base.join(pts)));
+    }
+    if pairs.is_empty() {
+        bail!("targets list {} names no targets", path.display());
+    }
+    Ok(pairs)
+}
+
+/// A file stem that names a target in output files, made unique within a batch.
+fn unique_name(stem: &str, taken: &mut std::collections::BTreeSet<String>) -> String {
+    let mut name = stem.to_string();
+    let mut k = 2;
+    while !taken.insert(name.clone()) {
+        name = format!("{stem}-{k}");
+        k += 1;
+    }
+    name
+}
+
 fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
+    if let Some(list) = &args.targets {
+        let mut taken = std::collections::BTreeSet::new();
+        return batch(list)?
+            .into_iter()
+            .map(|(img, pts)| {
+                let (image, landmarks) = read_face(&img, &pts, args.landmarks_origin)?;
+                let stem =
+                    img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
+                Ok(NamedTarget {
+                    name: unique_name(&stem, &mut taken),
+                    target: Target { id: None, image, landmarks },
+                })
+            })
+            .collect();
+    }
     if let (Some(img), Some(pts)) = (&args.target, &args.target_landmarks) {
         let (image, landmarks) = read_face(img, pts, args.landmarks_origin)?;
         let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
@@ -129,6 +219,11 @@ pub fn run(args: ExportArgs) -> Result<()> {
         None => export::phis(args.frames as usize),
     };
     let staged = io::StagedDir::new(&args.out, args.force)?;
+    let gpu = GpuContext::for_backend(args.backend)?;
+    match &gpu {
+        Some(ctx) => log::info!("rendering on {} ({:?})", ctx.info.name, ctx.info.backend),
+        None => log::info!("rendering on the CPU reference renderer"),
+    }
     let outputs = export::SequenceOutputs { sheet: args.sheet, gif: args.gif };
     let total = (targets.len() * expressions.len() * phis.len()) as u64;
     let bar = crate::progress_bar(total, "rendering");
@@ -170,15 +265,38 @@ pub fn run(args: ExportArgs) -> Result<()> {
                 io::write_atomic(&path, text.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
-            let mut frames = Vec::with_capacity(phis.len());
-            for &phi in &phis {
-                let frame = texture::cpu::render(&plan, phi);
-                let path = staged.path().join(export::frame_name(&stem, phi));
-                io::write_png(&path, &frame)
-                    .with_context(|| format!("writing {}", path.display()))?;
-                frames.push(frame);
-                written += 1;
-                bar.inc(1);
+            let keep = (outputs.sheet || outputs.gif) && phis.len() > 1;
+            let mut frames = Vec::with_capacity(if keep { phis.len() } else { 0 });
+            let mut failure: Option<anyhow::Error> = None;
+            let mut renderer = FrameRenderer::with_context(gpu.as_ref(), &plan)?;
+            // PNG encoding runs on the rayon pool while the next frames render; files are
+            // written in order as they come.
+            renderer.render_sequence(
+                &phis,
+                |_, frame| (io::encode_png(&frame), keep.then_some(frame)),
+                |i, (png, frame)| {
+                    if failure.is_some() {
+                        return;
+                    }
+                    let path = staged.path().join(export::frame_name(&stem, phis[i]));
+                    let result = png.and_then(|bytes| io::write_atomic(&path, &bytes));
+                    match result {
+                        Ok(()) => {
+                            written += 1;
+                            bar.inc(1);
+                            frames.extend(frame);
+                        }
+                        Err(e) => {
+                            failure = Some(
+                                anyhow::Error::new(e)
+                                    .context(format!("writing {}", path.display())),
+                            )
+                        }
+                    }
+                },
+            )?;
+            if let Some(e) = failure {
+                return Err(e);
             }
             written += export::write_extras(staged.path(), &stem, &frames, outputs)?.len();
         }

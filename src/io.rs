@@ -12,8 +12,21 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     };
     let mut tmp = tempfile::Builder::new().prefix(".facefuse-").suffix(".tmp").tempfile_in(dir)?;
     tmp.write_all(bytes)?;
+    set_mode(tmp.as_file(), 0o644)?;
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+/// Temporary files are created private (0600); outputs get the usual mode of a new file.
+#[cfg(unix)]
+fn set_mode(file: &std::fs::File, mode: u32) -> std::io::Result<()> {
+    use std::os::unix::fs::PermissionsExt as _;
+    file.set_permissions(std::fs::Permissions::from_mode(mode))
+}
+
+#[cfg(not(unix))]
+fn set_mode(_file: &std::fs::File, _mode: u32) -> std::io::Result<()> {
     Ok(())
 }
 
@@ -187,6 +200,13 @@ impl StagedDir {
     pub fn commit(self) -> Result<PathBuf, OutputError> {
         let io = |source| OutputError::Io { path: self.target.clone(), source };
         let staged = self.tmp.keep();
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt as _;
+            // The staging folder was created private (0700); a finished output is a normal folder.
+            std::fs::set_permissions(&staged, std::fs::Permissions::from_mode(0o755))
+                .map_err(io)?;
+        }
         let result = (|| {
             if self.target.exists() {
                 let parent = staged.parent().unwrap_or(Path::new("."));

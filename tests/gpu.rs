@@ -238,3 +238,56 @@ fn bad_plans_are_errors_not_panics() {
     let err = OffscreenRenderer::new(&ctx, &plan).expect_err("empty image");
     assert!(err.to_string().contains("sample expression image is 0×4"), "{err}");
 }
+
+/// Every method on real synthetic faces: a 256² canonical face, and a face posed on a 301×219
+/// canvas (rows padded to 256 bytes on readback, a target that is not square).
+#[test]
+#[allow(clippy::expect_used, clippy::unwrap_used, reason = "test")]
+fn every_method_matches_the_cpu_on_real_faces() {
+    use facefuse::expression::Expression;
+    use facefuse::plan::{self, Method, PlanOptions, Target};
+    use facefuse::synth;
+    let Some(ctx) = context_for_tests() else { return };
+    let dataset = facefuse::dataset::Dataset::builtin();
+    let model =
+        facefuse::model::Model::train(&dataset.training_subjects(), &Default::default()).unwrap();
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 2);
+    let square = Target {
+        id: None,
+        image: person.render(None, 256),
+        landmarks: person.landmarks_at(None, 256),
+    };
+    let pose = synth::Pose {
+        rotation: 0.1,
+        scale: 0.8,
+        offset: glam::Vec2::new(6.0, -4.0),
+        canvas: (301, 219),
+    };
+    let (image, landmarks) = person.render_posed(None, &pose);
+    let odd = Target { id: None, image, landmarks };
+    for target in [&square, &odd] {
+        for method in Method::ALL {
+            let (plan, _) = plan::build(
+                &model,
+                &dataset,
+                target,
+                &PlanOptions::new(method, Expression::Surprise),
+            )
+            .unwrap();
+            let mut gpu = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
+            for phi in [0.0, 0.6, 1.0] {
+                let g = gpu.render_to_image(phi).expect("gpu frame");
+                let c = cpu::render(&plan, phi);
+                let d = diff(&g, &c);
+                let size = target.image.dimensions();
+                assert!(d.mean <= MAX_MEAN_DIFF, "{method} {size:?} φ={phi}: mean {}", d.mean);
+                assert!(
+                    d.fraction_over <= MAX_DIFF_FRACTION,
+                    "{method} {size:?} φ={phi}: {} over, worst {:?}",
+                    d.fraction_over,
+                    d.worst
+                );
+            }
+        }
+    }
+}

@@ -114,8 +114,17 @@ impl<'a> FrameRenderer<'a> {
         backend: Backend,
         plan: &'a SynthesisPlan,
     ) -> Result<FrameRenderer<'a>, RenderError> {
-        Ok(match GpuContext::for_backend(backend)? {
-            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::new(&ctx, plan)?)),
+        FrameRenderer::with_context(GpuContext::for_backend(backend)?.as_ref(), plan)
+    }
+
+    /// The renderer for `plan` on an existing device (`None`: the CPU reference), so that many
+    /// plans of one run share one device.
+    pub fn with_context(
+        context: Option<&GpuContext>,
+        plan: &'a SynthesisPlan,
+    ) -> Result<FrameRenderer<'a>, RenderError> {
+        Ok(match context {
+            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::new(ctx, plan)?)),
             None => FrameRenderer::Cpu(plan),
         })
     }

@@ -1,0 +1,356 @@
+//! The `facefuse` binary end to end: files, counts, sizes, exit codes and messages.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The command that writes `assets_synthetic/` (README, "Synthetic data").
+const ASSETS_ARGS: [&str; 7] =
+    ["synth", "--subjects", "8", "--intensities", "0.5", "--intensity-subjects", "2"];
+
+fn facefuse(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_facefuse")).args(args).output().expect("run facefuse")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn files(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> =
+        walk(dir).into_iter().map(|p| p.strip_prefix(dir).unwrap().display().to_string()).collect();
+    names.sort();
+    names
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() { out.extend(walk(&p)) } else { out.push(p) }
+    }
+    out
+}
+
+#[test]
+fn assets_synthetic_regenerates_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("assets");
+    let mut args = ASSETS_ARGS.to_vec();
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = facefuse(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let committed = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets_synthetic");
+    let names = files(&committed);
+    assert_eq!(names, files(&out));
+    assert_eq!(names.len(), 2 * 68 + 1); // 68 images with their .pts files, and the manifest
+    for name in names {
+        assert!(
+            std::fs::read(committed.join(&name)).unwrap()
+                == std::fs::read(out.join(&name)).unwrap(),
+            "{name} differs"
+        );
+    }
+}
+
+#[test]
+fn synth_refuses_a_non_empty_folder_and_replaces_it_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ds");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("mine.txt"), "keep").unwrap();
+    let o =
+        facefuse(&["synth", "--subjects", "3", "--size", "128", "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("exists and is not empty (pass --force to replace it)"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_to_string(out.join("mine.txt")).unwrap(), "keep");
+
+    let sheet = dir.path().join("sheet.png");
+    let o = facefuse(&[
+        "synth",
+        "--subjects",
+        "3",
+        "--size",
+        "128",
+        "--force",
+        "--out",
+        out.to_str().unwrap(),
+        "--sheet",
+        sheet.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join("mine.txt").exists());
+    assert_eq!(files(&out).len(), 1 + 3 * 7 * 2);
+    // 7 columns and 3 rows of 128-pixel cells with 4-pixel gaps.
+    assert_eq!(image::image_dimensions(&sheet).unwrap(), (7 * 128 + 8 * 4, 3 * 128 + 4 * 4));
+    assert_eq!(image::image_dimensions(out.join("s002/fear.png")).unwrap(), (128, 128));
+    // Only the dataset folder and the sheet: no staging folder left behind.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+}
+
+#[test]
+fn the_default_export_is_figure_5() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fig5");
+    let o = facefuse(&["export", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        String::from_utf8_lossy(&o.stdout).trim(),
+        format!("wrote 16 files to {}", out.display())
+    );
+    let mut expected = Vec::new();
+    for e in ["happy", "surprise"] {
+        expected.push(format!("s080_{e}_fusion.gif"));
+        for phi in ["0.000", "0.200", "0.400", "0.600", "0.800", "1.000"] {
+            expected.push(format!("s080_{e}_fusion_phi{phi}.png"));
+        }
+        expected.push(format!("s080_{e}_fusion_sheet.png"));
+    }
+    expected.sort();
+    assert_eq!(files(&out), expected);
+    assert_eq!(
+        image::image_dimensions(out.join("s080_happy_fusion_phi0.400.png")).unwrap(),
+        (256, 256)
+    );
+    assert_eq!(
+        image::image_dimensions(out.join("s080_surprise_fusion_sheet.png")).unwrap(),
+        (6 * 256 + 7 * 4, 256 + 2 * 4)
+    );
+    use image::AnimationDecoder as _;
+    let gif = std::fs::File::open(out.join("s080_happy_fusion.gif")).unwrap();
+    let frames = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif))
+        .unwrap()
+        .into_frames()
+        .collect_frames()
+        .unwrap();
+    assert_eq!(frames.len(), 10); // 6 forward, 4 back
+    assert_eq!(frames[0].buffer().dimensions(), (256, 256));
+    // φ = 0 is the input face (the built-in s080, outside the training set), within one code.
+    let person =
+        facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, facefuse::synth::BUILTIN_SUBJECTS);
+    let input = person.render(None, 256);
+    let first = image::open(out.join("s080_happy_fusion_phi0.000.png")).unwrap().into_rgba8();
+    let worst =
+        first.as_raw().iter().zip(input.as_raw()).map(|(a, b)| a.abs_diff(*b)).max().unwrap();
+    assert!(worst <= 1, "φ = 0 differs from the input by {worst}");
+}
+
+#[test]
+fn export_errors_are_clear_and_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o_str = out.to_str().unwrap();
+
+    let o = facefuse(&["export", "--out", o_str, "--phi", "1.5"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("φ = 1.5 is outside [0, 1]"), "{}", stderr(&o));
+
+    let o = facefuse(&["export", "--out", o_str, "--expression", "joy"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("unknown expression 'joy'"), "{}", stderr(&o));
+
+    let o = facefuse(&["export", "--out", o_str, "--method", "magic"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("invalid value 'magic' for '--method <METHOD>'"), "{}", stderr(&o));
+
+    let o = facefuse(&["export", "--out", o_str, "--subject", "nobody"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("subject 'nobody' is not in"), "{}", stderr(&o));
+
+    // A target whose landmark file is malformed: the message names the file and line.
+    let img = dir.path().join("face.png");
+    let pts = dir.path().join("face.pts");
+    let person = facefuse::synth::subject(1, 0);
+    person.render(None, 256).save(&img).unwrap();
+    std::fs::write(&pts, "version: 1\nn_points: 68\n{\n1 2\n}\n").unwrap();
+    let o = facefuse(&[
+        "export",
+        "--out",
+        o_str,
+        "--target",
+        img.to_str().unwrap(),
+        "--target-landmarks",
+        pts.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains(&format!(
+            "landmarks {}: line 0: n_points is 68 but the file has 1 points",
+            pts.display()
+        )),
+        "{}",
+        stderr(&o)
+    );
+
+    // An output inside a file cannot be created.
+    let blocker = dir.path().join("file");
+    std::fs::write(&blocker, "x").unwrap();
+    let o = facefuse(&["export", "--out", blocker.join("sub").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("cannot write output"), "{}", stderr(&o));
+
+    // Nothing was written by any of the failures above: no output, no staging folder.
+    let mut left: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["face.png", "face.pts", "file"]);
+
+    // A non-empty output folder is refused.
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("mine"), "keep").unwrap();
+    let o = facefuse(&["export", "--out", o_str, "--phi", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("exists and is not empty"));
+    assert_eq!(files(&out), ["mine"]);
+}
+
+#[test]
+fn a_batch_gives_the_frames_of_single_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let faces = dir.path().join("faces");
+    std::fs::create_dir(&faces).unwrap();
+    for (i, name) in ["anna", "ben"].iter().enumerate() {
+        let person = facefuse::synth::subject(42, i);
+        person.render(None, 256).save(faces.join(format!("{name}.png"))).unwrap();
+        let pts = facefuse::landmarks::pts::format(
+            &person.landmarks_at(None, 256),
+            facefuse::landmarks::pts::Origin::OneBased,
+        );
+        std::fs::write(faces.join(format!("{name}.pts")), pts).unwrap();
+    }
+    let batch = dir.path().join("batch");
+    let o = facefuse(&[
+        "export",
+        "--targets",
+        faces.to_str().unwrap(),
+        "--expression",
+        "fear",
+        "--frames",
+        "3",
+        "--out",
+        batch.to_str().unwrap(),
+        "--sheet",
+        "false",
+        "--gif",
+        "false",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        files(&batch),
+        [
+            "anna_fear_fusion_phi0.000.png",
+            "anna_fear_fusion_phi0.500.png",
+            "anna_fear_fusion_phi1.000.png",
+            "ben_fear_fusion_phi0.000.png",
+            "ben_fear_fusion_phi0.500.png",
+            "ben_fear_fusion_phi1.000.png",
+        ]
+    );
+    let single = dir.path().join("single");
+    let o = facefuse(&[
+        "export",
+        "--target",
+        faces.join("ben.png").to_str().unwrap(),
+        "--target-landmarks",
+        faces.join("ben.pts").to_str().unwrap(),
+        "--expression",
+        "fear",
+        "--frames",
+        "3",
+        "--out",
+        single.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for phi in ["0.000", "0.500", "1.000"] {
+        let name = format!("ben_fear_fusion_phi{phi}.png");
+        let a = image::open(batch.join(&name)).unwrap().into_rgba8();
+        let b = image::open(single.join(&name)).unwrap().into_rgba8();
+        assert!(a == b, "{name} differs between batch and single run");
+    }
+}
+
+#[test]
+fn train_inspect_and_dump_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model.json");
+    let o = facefuse(&["train", "--out", model.to_str().unwrap(), "--modes", "12"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = facefuse(&["train", "--out", model.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("exists (pass --force to replace it)"));
+
+    let o = facefuse(&["inspect", model.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["num_points"], 68);
+    assert_eq!(v["num_modes"], 12);
+    assert_eq!(v["explained_variance_ratio"].as_array().unwrap().len(), 20);
+    assert_eq!(v["mean_shape"].as_array().unwrap().len(), 68);
+    let norm: f64 = v["mean_shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|p| p.as_array().unwrap().iter().map(|x| x.as_f64().unwrap().powi(2)))
+        .sum();
+    assert!((norm - 1.0).abs() < 1e-9, "mean shape norm² {norm}");
+    assert_eq!(v["expressions"].as_array().unwrap().len(), 6);
+
+    let out = dir.path().join("mesh");
+    let o = facefuse(&[
+        "export",
+        "--model",
+        model.to_str().unwrap(),
+        "--expression",
+        "anger",
+        "--phi",
+        "1",
+        "--dump-mesh",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(files(&out), ["s080_anger_fusion_mesh.json", "s080_anger_fusion_phi1.000.png"]);
+    let mesh: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("s080_anger_fusion_mesh.json")).unwrap())
+            .unwrap();
+    let n = mesh["shapes"]["s0"]["vertices"].as_array().unwrap().len();
+    assert!(n > 68 + 6 + 8, "{n} vertices");
+    for shape in ["s1", "target_neutral", "sample_neutral", "sample_expression"] {
+        assert_eq!(mesh["shapes"][shape]["vertices"].as_array().unwrap().len(), n, "{shape}");
+    }
+    assert!(
+        mesh["triangles"].as_array().unwrap().iter().all(|t| t
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|i| (i.as_u64().unwrap() as usize) < n))
+    );
+}
+
+#[test]
+fn inspect_reads_landmarks_and_datasets() {
+    let o = facefuse(&[
+        "inspect",
+        concat!(env!("CARGO_MANIFEST_DIR"), "/assets_synthetic/s000/neutral.pts"),
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["num_points"], 68);
+    let iod = v["inter_ocular"].as_f64().unwrap();
+    assert!((iod - 64.0).abs() < 1e-3, "{iod}");
+    let o =
+        facefuse(&["inspect", concat!(env!("CARGO_MANIFEST_DIR"), "/assets_synthetic"), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((v["num_subjects"].as_u64(), v["num_images"].as_u64()), (Some(8), Some(68)));
+    let o = facefuse(&["inspect", "/no/such/file.pts"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).starts_with("error: cannot read landmarks /no/such/file.pts: "));
+}
