@@ -85,9 +85,14 @@ fn srgb_from_linear(c: vec3<f32>) -> vec3<f32> {
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     // No mip levels: sample level 0 explicitly (also legal in non-uniform control flow).
     let b4 = textureSampleLevel(t_target, s_linear, in.uv_b, 0.0);
+    let b = b4.rgb;
+    // Outside the face mask R = 1 and out = b: skip the two sample reads (most of a photo's
+    // pixels). Same result as the full expression with m = 0; src/texture/cpu.rs does the same.
+    if in.mask <= 0.0 {
+        return vec4<f32>(select(b, srgb_from_linear(b), u.encode_srgb != 0u), b4.a);
+    }
     let a = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0).rgb;
     let a2 = textureSampleLevel(t_expression, s_linear, in.uv_a2, 0.0).rgb;
-    let b = b4.rgb;
 
     // R = clamp((a' + ε) / (a + ε), r_min, r_max), per channel.
     let eps = vec3<f32>(u.epsilon);

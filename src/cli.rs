@@ -30,6 +30,28 @@ pub enum Command {
     /// With no options but --out it writes the paper's figure 5: happy and surprise at
     /// φ = 0, 0.2, … 1 for a built-in face outside the training set, with sheets and GIFs.
     Export(Box<ExportArgs>),
+    /// Measure training, rendering (GPU and CPU reference), export throughput and batches.
+    Bench(BenchArgs),
+}
+
+/// `facefuse bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Image sizes (square) to measure, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "256,512,1024")]
+    pub sizes: Vec<u32>,
+    /// Timed runs per figure (the median is reported).
+    #[arg(long, default_value_t = 15)]
+    pub repeats: usize,
+    /// Frames of the export-throughput sequence.
+    #[arg(long, default_value_t = 48)]
+    pub frames: usize,
+    /// Renderer: auto, gpu or cpu (cpu measures the reference only).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: facefuse::render::Backend,
 }
 
 /// Where the training data comes from.

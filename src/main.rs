@@ -1,5 +1,6 @@
 //! The `facefuse` command line tool.
 
+mod bench_cmd;
 mod cli;
 mod export_cmd;
 
@@ -24,6 +25,7 @@ fn main() -> ExitCode {
         cli::Command::Train(args) => train(args),
         cli::Command::Inspect(args) => inspect(args),
         cli::Command::Export(args) => export_cmd::run(*args),
+        cli::Command::Bench(args) => bench_cmd::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,0 +1,145 @@
+//! `facefuse bench`: the speed figures of the README, measured on this machine.
+
+use std::time::Instant;
+
+use anyhow::{Context as _, Result};
+use facefuse::dataset::Dataset;
+use facefuse::expression::Expression;
+use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::{self, Method, PlanOptions, SynthesisPlan, Target};
+use facefuse::render::{GpuContext, OffscreenRenderer};
+use facefuse::{export, io, synth, texture};
+use serde_json::json;
+
+use crate::cli::BenchArgs;
+
+/// Median of `n` timed runs of `f`, milliseconds.
+fn median_ms(n: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
+    f()?; // warm-up: caches, lazy tables, pipeline compilation
+    let mut times = Vec::with_capacity(n);
+    for _ in 0..n {
+        let t = Instant::now();
+        f()?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[times.len() / 2])
+}
+
+/// The default face (s080) at `size`² pixels.
+fn target(size: u32, index: usize) -> Target {
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + index);
+    Target { id: None, image: person.render(None, size), landmarks: person.landmarks_at(None, size) }
+}
+
+fn plan_at(model: &Model, dataset: &Dataset, size: u32, index: usize) -> Result<SynthesisPlan> {
+    Ok(plan::build(model, dataset, &target(size, index), &PlanOptions::new(Method::Fusion, Expression::Happy))?.0)
+}
+
+/// Runs the benchmarks and prints a table (or JSON).
+pub fn run(args: BenchArgs) -> Result<()> {
+    let n = args.repeats.max(1);
+    let dataset = Dataset::builtin();
+    let subjects = dataset.training_subjects();
+    let train_ms = median_ms(n, || {
+        Model::train(&subjects, &TrainOptions::default())?;
+        Ok(())
+    })?;
+    let model = Model::train(&subjects, &TrainOptions::default())?;
+    let gpu = GpuContext::for_backend(args.backend)?;
+    let adapter = gpu.as_ref().map(|g| format!("{} ({:?})", g.info.name, g.info.backend));
+
+    let mut sizes = Vec::new();
+    for &size in &args.sizes {
+        let plan = plan_at(&model, &dataset, size, 0)?;
+        let mut phi = 0.0f32;
+        let cpu_ms = median_ms(n, || {
+            phi = (phi + 0.37) % 1.0;
+            std::hint::black_box(texture::cpu::render(&plan, phi));
+            Ok(())
+        })?;
+        let mut row = json!({ "size": size, "cpu_ms": cpu_ms });
+        if let Some(ctx) = &gpu {
+            let mut r = OffscreenRenderer::new(ctx, &plan)?;
+            let gpu_ms = median_ms(n, || {
+                phi = (phi + 0.37) % 1.0;
+                std::hint::black_box(r.render_to_image(phi)?);
+                Ok(())
+            })?;
+            // Export throughput: a sequence of frames rendered, PNG-encoded on the pool and
+            // written to disk, as `facefuse export` does.
+            let dir = tempfile::tempdir()?;
+            let phis = export::phis(args.frames);
+            let t = Instant::now();
+            let mut failure = None;
+            r.render_png_sequence(&phis, |i, bytes| {
+                if let Err(e) = io::write_atomic(&dir.path().join(format!("{i}.png")), &bytes) {
+                    failure = Some(e);
+                }
+            })?;
+            if let Some(e) = failure {
+                return Err(e).context("writing benchmark frames");
+            }
+            let export_fps = phis.len() as f64 / t.elapsed().as_secs_f64();
+            row["gpu_ms"] = json!(gpu_ms);
+            row["gpu_fps"] = json!(1e3 / gpu_ms);
+            row["cpu_over_gpu"] = json!(cpu_ms / gpu_ms);
+            row["export_fps_with_png"] = json!(export_fps);
+        }
+        sizes.push(row);
+    }
+
+    // Batches: plan building and six frames per target, one device for the whole batch.
+    let mut batches = Vec::new();
+    for &count in &[1usize, 4, 8] {
+        let t = Instant::now();
+        for i in 0..count {
+            let plan = plan_at(&model, &dataset, 256, i)?;
+            let mut r = facefuse::render::FrameRenderer::with_context(gpu.as_ref(), &plan)?;
+            for phi in export::phis(6) {
+                std::hint::black_box(r.render(phi)?);
+            }
+        }
+        let ms = t.elapsed().as_secs_f64() * 1e3;
+        batches.push(json!({ "targets": count, "total_ms": ms, "ms_per_target": ms / count as f64 }));
+    }
+
+    // The README's main job, timed from process start to exit.
+    let exe = std::env::current_exe()?;
+    let figure5_ms = median_ms(3, || {
+        let dir = tempfile::tempdir()?;
+        let status = std::process::Command::new(&exe)
+            .args(["export", "--out"])
+            .arg(dir.path().join("fig5"))
+            .stdout(std::process::Stdio::null())
+            .status()?;
+        anyhow::ensure!(status.success(), "the figure-5 export failed");
+        Ok(())
+    })?;
+
+    let report = json!({
+        "adapter": adapter,
+        "repeats": n,
+        "train_ms": train_ms,
+        "sizes": sizes,
+        "batches": batches,
+        "figure5_export_ms": figure5_ms,
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    println!("adapter: {}", adapter.as_deref().unwrap_or("none (CPU reference only)"));
+    println!("train (560 shapes × 68 points): {train_ms:.2} ms");
+    println!("figure-5 export, process start to exit: {figure5_ms:.0} ms");
+    println!("{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}", "size", "cpu ms", "gpu ms", "gpu fps", "cpu/gpu", "export fps");
+    for r in &sizes {
+        let f = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
+        println!("{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}", r["size"], f("cpu_ms"), f("gpu_ms"), f("gpu_fps"), f("cpu_over_gpu"), f("export_fps_with_png"));
+    }
+    for b in &batches {
+        println!("batch of {}: {:.0} ms ({:.0} ms per target, plan + 6 frames)", b["targets"], b["total_ms"].as_f64().unwrap_or(0.0), b["ms_per_target"].as_f64().unwrap_or(0.0));
+    }
+    Ok(())
+}
+
