@@ -29,11 +29,21 @@ fn median_ms(n: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 /// The default face (s080) at `size`² pixels.
 fn target(size: u32, index: usize) -> Target {
     let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + index);
-    Target { id: None, image: person.render(None, size), landmarks: person.landmarks_at(None, size) }
+    Target {
+        id: None,
+        image: person.render(None, size),
+        landmarks: person.landmarks_at(None, size),
+    }
 }
 
 fn plan_at(model: &Model, dataset: &Dataset, size: u32, index: usize) -> Result<SynthesisPlan> {
-    Ok(plan::build(model, dataset, &target(size, index), &PlanOptions::new(Method::Fusion, Expression::Happy))?.0)
+    Ok(plan::build(
+        model,
+        dataset,
+        &target(size, index),
+        &PlanOptions::new(Method::Fusion, Expression::Happy),
+    )?
+    .0)
 }
 
 /// Runs the benchmarks and prints a table (or JSON).
@@ -101,7 +111,8 @@ pub fn run(args: BenchArgs) -> Result<()> {
             }
         }
         let ms = t.elapsed().as_secs_f64() * 1e3;
-        batches.push(json!({ "targets": count, "total_ms": ms, "ms_per_target": ms / count as f64 }));
+        batches
+            .push(json!({ "targets": count, "total_ms": ms, "ms_per_target": ms / count as f64 }));
     }
 
     // The README's main job, timed from process start to exit.
@@ -132,14 +143,29 @@ pub fn run(args: BenchArgs) -> Result<()> {
     println!("adapter: {}", adapter.as_deref().unwrap_or("none (CPU reference only)"));
     println!("train (560 shapes × 68 points): {train_ms:.2} ms");
     println!("figure-5 export, process start to exit: {figure5_ms:.0} ms");
-    println!("{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}", "size", "cpu ms", "gpu ms", "gpu fps", "cpu/gpu", "export fps");
+    println!(
+        "{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}",
+        "size", "cpu ms", "gpu ms", "gpu fps", "cpu/gpu", "export fps"
+    );
     for r in &sizes {
         let f = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
-        println!("{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}", r["size"], f("cpu_ms"), f("gpu_ms"), f("gpu_fps"), f("cpu_over_gpu"), f("export_fps_with_png"));
+        println!(
+            "{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}",
+            r["size"],
+            f("cpu_ms"),
+            f("gpu_ms"),
+            f("gpu_fps"),
+            f("cpu_over_gpu"),
+            f("export_fps_with_png")
+        );
     }
     for b in &batches {
-        println!("batch of {}: {:.0} ms ({:.0} ms per target, plan + 6 frames)", b["targets"], b["total_ms"].as_f64().unwrap_or(0.0), b["ms_per_target"].as_f64().unwrap_or(0.0));
+        println!(
+            "batch of {}: {:.0} ms ({:.0} ms per target, plan + 6 frames)",
+            b["targets"],
+            b["total_ms"].as_f64().unwrap_or(0.0),
+            b["ms_per_target"].as_f64().unwrap_or(0.0)
+        );
     }
     Ok(())
 }
-

@@ -17,10 +17,15 @@ use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation as _};
 
 use crate::landmarks::{Shape, ibug68};
 
-/// Number of forehead anchors (above points 17, 19, 21, 22, 24, 26).
-pub const NUM_FOREHEAD: usize = 6;
+/// Number of forehead anchors: two rows above points 17, 19, 21, 22, 24, 26.
+pub const NUM_FOREHEAD: usize = FOREHEAD_ABOVE.len() * FOREHEAD_ROWS.len();
 /// Brow points the forehead anchors stand above.
-const FOREHEAD_ABOVE: [usize; NUM_FOREHEAD] = [17, 19, 21, 22, 24, 26];
+const FOREHEAD_ABOVE: [usize; 6] = [17, 19, 21, 22, 24, 26];
+/// Heights of the two rows of forehead anchors above the brows, as fractions of the brow-to-chin
+/// height. The lower row takes the stretch of raised brows in skin, so that the forehead above
+/// it, and the hairline, do not move between A and A': a single row at the top would smear the
+/// hairline of the sample and print a halo on the target's hair.
+const FOREHEAD_ROWS: [f32; 2] = [0.3, FOREHEAD_HEIGHT];
 /// How far the forehead reaches above the brows, as a fraction of the brow-to-chin height
 /// (DESIGN.md: "up to about 0.6 of the face's height above the brows").
 pub const FOREHEAD_HEIGHT: f32 = 0.6;
@@ -234,9 +239,10 @@ fn anchor_template(points: &[Vec2], frame: &EyeFrame) -> Vec<Vec2> {
     let brow_y =
         ibug68::LEFT_BROW.chain(ibug68::RIGHT_BROW).map(|i| local[i].y).sum::<f32>() / 10.0;
     let height = (local[8].y - brow_y).max(0.5);
-    let forehead: Vec<Vec2> = FOREHEAD_ABOVE
+    let forehead: Vec<Vec2> = FOREHEAD_ROWS
         .iter()
-        .map(|&i| Vec2::new(local[i].x, local[i].y - FOREHEAD_HEIGHT * height))
+        .flat_map(|&row| FOREHEAD_ABOVE.iter().map(move |&i| (row, i)))
+        .map(|(row, i)| Vec2::new(local[i].x, local[i].y - row * height))
         .collect();
     let all = || local.iter().chain(&forehead);
     let (lo, hi) = all().fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(lo, hi), &p| {
@@ -373,6 +379,50 @@ impl FaceMesh {
         points.extend(
             self.anchors.iter().map(|&q| clamp_inside(frame.image_from_frame(q), width, height)),
         );
+        points.extend(border_anchors(width, height));
+        Ok(points)
+    }
+
+    /// Vertex positions for an expression image of a face whose neutral vertices are `base`
+    /// (from [`FaceMesh::vertices_for`] on `base_landmarks`): its own landmarks, and the neutral's
+    /// forehead and ring anchors carried along by the similarity that aligns the points an
+    /// expression barely moves ([`ibug68::STABLE`]: nose bridge and eye corners). So the anchors
+    /// follow a head that moved between the two images, but not the expression itself — placing
+    /// them from the expression's own eye centres (which move as eyes widen or narrow) would
+    /// misregister hair and background between A and A' and show as a halo in the ratio.
+    pub fn vertices_following(
+        &self,
+        base: &[Vec2],
+        base_landmarks: &Shape,
+        landmarks: &Shape,
+        width: u32,
+        height: u32,
+    ) -> Result<Vec<Vec2>, MeshError> {
+        let (mut points, _) = prepared(landmarks)?;
+        ibug68::require(base_landmarks, "the face mesh")?;
+        let stable = |s: &Shape| {
+            let v: Vec<f64> = ibug68::STABLE
+                .iter()
+                .flat_map(|&i| [s.points[i].x as f64, s.points[i].y as f64])
+                .collect();
+            nalgebra::DVector::from_vec(v)
+        };
+        let t =
+            crate::shape::procrustes::align_similarity(&stable(base_landmarks), &stable(landmarks))
+                .map_err(|_| MeshError::NonFinite {
+                    shape: "expression landmarks".into(),
+                    index: 27,
+                })?;
+        let n = self.num_landmarks;
+        let anchors = base.get(n..n + self.anchors.len()).ok_or(MeshError::VertexCount {
+            shape: "neutral sample".into(),
+            got: base.len(),
+            expected: self.vertices.len(),
+        })?;
+        points.extend(anchors.iter().map(|p| {
+            let [x, y] = t.apply_point([p.x as f64, p.y as f64]);
+            clamp_inside(Vec2::new(x as f32, y as f32), width, height)
+        }));
         points.extend(border_anchors(width, height));
         Ok(points)
     }

@@ -17,10 +17,13 @@ use serde::{Deserialize, Serialize};
 use crate::expression::{
     Expression, ExpressionError, ExpressionModel, GlobalLinearModel, ParamLine, TwoStepModel,
 };
-use crate::landmarks::Shape;
+use crate::landmarks::{Shape, ibug68};
+use crate::shape::procrustes::{
+    GpaOptions, align_similarity, generalized_procrustes, normalize_onto,
+};
 use crate::shape::{
     Degeneracy, Fit, ModeChoice, PointDistributionModel, ShapeError, ShapeProblem, Similarity,
-    check_shape, shape_to_vector,
+    check_shape, shape_to_vector, vector_to_shape,
 };
 use crate::texture::select::{self, SelectError, SelectTarget, Selection, WeightedSelection};
 
@@ -357,9 +360,32 @@ pub struct Model {
     subjects: Vec<SubjectParams>,
 }
 
+/// An expression shape moved onto its neutral face by the similarity that best aligns the
+/// points an expression barely moves ([`ibug68::STABLE`]); shapes of another scheme are taken as
+/// they are (same head pose as the neutral image).
+fn expression_onto_neutral(
+    expression: &Shape,
+    neutral: &Shape,
+) -> Result<DVector<f64>, ShapeError> {
+    let v = shape_to_vector(expression);
+    if expression.num_points() != ibug68::NUM_POINTS || neutral.num_points() != ibug68::NUM_POINTS {
+        return Ok(v);
+    }
+    let stable = |s: &Shape| {
+        DVector::from_iterator(
+            2 * ibug68::STABLE.len(),
+            ibug68::STABLE.iter().flat_map(|&i| [s.points[i].x as f64, s.points[i].y as f64]),
+        )
+    };
+    let neutral_from_expression = align_similarity(&stable(expression), &stable(neutral))?;
+    Ok(neutral_from_expression.apply_vector(&v))
+}
+
 impl Model {
     /// Trains the model. The ASM is built from *every* shape, neutral and expressive (as the
-    /// paper's 517 images); each subject's shapes are fitted to it; then, for each expression
+    /// paper's 517 images): GPA over the neutral faces, each expression shape registered onto its
+    /// neutral (by [`ibug68::STABLE`] for 68-point faces; other schemes are taken as registered
+    /// already) and seen through the neutral's frame; each subject's shapes are fitted to it; then, for each expression
     /// that any subject has, the two-step (eq. 3) and global-linear (eq. 1) models are learnt
     /// from the subjects that have it (fewer than 3 is an error naming the expression).
     pub fn train(
@@ -369,7 +395,6 @@ impl Model {
         let first = subjects.first().ok_or(ModelError::NoSubjects)?;
         let expected = first.neutral.num_points();
         let mut seen = std::collections::BTreeSet::new();
-        let mut shapes = Vec::new();
         for (index, s) in subjects.iter().enumerate() {
             if s.id.is_empty() {
                 return Err(ModelError::EmptyId { index });
@@ -381,22 +406,41 @@ impl Model {
                 .chain(s.expressions.iter().map(|(e, sh)| (ImageKind::Expression(*e), sh)));
             for (image, shape) in images {
                 check_training_shape(&s.id, image, shape, expected)?;
-                shapes.push(shape_to_vector(shape));
             }
         }
-        let pdm = PointDistributionModel::build_from_vectors(&shapes, options.modes)?;
-        let params = |shape: &Shape| pdm.fit(shape).map(|f| f.params);
+        // GPA over the neutral faces fixes each person's frame. An expression shape is first put
+        // onto its neutral face by the points an expression barely moves (head motion between
+        // the two images goes, the expression stays), then seen through the neutral's frame —
+        // as the paper's images are normalized by the eye centres. Aligning it by its own
+        // Procrustes pose instead would scale and shift away much of what it does (a dropped
+        // jaw makes the shape larger and moves its centroid down), and that part could then
+        // never be synthesized.
+        let neutrals: Vec<DVector<f64>> =
+            subjects.iter().map(|s| shape_to_vector(&s.neutral)).collect();
+        let gpa = generalized_procrustes(&neutrals, &GpaOptions::default())?;
+        let mut aligned = Vec::new();
+        let mut frames = Vec::with_capacity(subjects.len());
+        for (s, neutral) in subjects.iter().zip(&neutrals) {
+            let (x, model_from_image) = normalize_onto(neutral, &gpa.mean)?;
+            aligned.push(x);
+            for shape in s.expressions.values() {
+                let onto_neutral = expression_onto_neutral(shape, &s.neutral)?;
+                aligned.push(model_from_image.apply_vector(&onto_neutral));
+            }
+            frames.push(model_from_image);
+        }
+        let pdm = PointDistributionModel::from_aligned(gpa.mean, &aligned, options.modes)?;
         let mut fitted = Vec::with_capacity(subjects.len());
-        for s in subjects {
+        for (s, model_from_image) in subjects.iter().zip(&frames) {
+            let neutral = pdm.fit(&s.neutral)?;
             let mut expressions = BTreeMap::new();
             for (e, shape) in &s.expressions {
-                expressions.insert(*e, params(shape)?);
+                let onto_neutral = expression_onto_neutral(shape, &s.neutral)?;
+                let params = pdm
+                    .fit_with_pose(&vector_to_shape(&onto_neutral), &model_from_image.inverse())?;
+                expressions.insert(*e, params);
             }
-            fitted.push(SubjectParams {
-                id: s.id.clone(),
-                neutral: params(&s.neutral)?,
-                expressions,
-            });
+            fitted.push(SubjectParams { id: s.id.clone(), neutral: neutral.params, expressions });
         }
         let mut expressions = BTreeMap::new();
         for e in Expression::ALL {
@@ -417,7 +461,7 @@ impl Model {
         log::info!(
             "trained on {} subjects ({} shapes): {} points, {} modes ({:.1} % of the variance)",
             subjects.len(),
-            shapes.len(),
+            aligned.len(),
             pdm.num_points(),
             pdm.num_modes(),
             100.0 * pdm.explained_variance_ratio(pdm.num_modes())
@@ -877,17 +921,20 @@ mod tests {
     }
 
     #[test]
-    fn training_is_invariant_to_the_pose_of_every_shape() {
+    fn training_is_invariant_to_the_pose_of_every_subject() {
         /// Landmarks are f32 pixels of about 100 px (relative rounding ~1e-7), amplified by the
         /// small spread of the parameters (~1e-2) and by Procrustes; 1e-5 is ample.
         const POSE_NOISE: f64 = 1e-5;
         let set = training_set(10, &[Expression::Happy], 42);
         let mut rng = Lcg(2024);
         let mut moved = set.clone();
+        // One pose per subject: its images are registered to each other (as eye-normalized
+        // images are); a 68-point face would also be re-registered by its stable points.
         for s in &mut moved {
-            s.neutral = random_similarity(&mut rng).apply_shape(&s.neutral);
+            let pose = random_similarity(&mut rng);
+            s.neutral = pose.apply_shape(&s.neutral);
             for shape in s.expressions.values_mut() {
-                *shape = random_similarity(&mut rng).apply_shape(shape);
+                *shape = pose.apply_shape(shape);
             }
         }
         let options = TrainOptions { modes: ModeChoice::Count(4) };

@@ -30,6 +30,10 @@ pub const OUTER_LIPS: Range<usize> = 48..60;
 /// Inner lip contour (closed).
 pub const INNER_LIPS: Range<usize> = 60..68;
 
+/// Points an expression barely moves: the nose bridge and the four eye corners. Aligning two
+/// images of one face by them removes head motion and keeps the expression.
+pub const STABLE: [usize; 8] = [27, 28, 29, 30, 36, 39, 42, 45];
+
 /// A named feature contour of the scheme.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Contour {

@@ -288,7 +288,9 @@ pub fn build_with_sample(
             )
             .map_err(mesh_err(&format!("{what} neutral")))?;
         let e_pos = mesh
-            .vertices_for(
+            .vertices_following(
+                &a_pos,
+                &sample.neutral_landmarks,
                 &sample.expression_landmarks,
                 sample.expression.width(),
                 sample.expression.height(),

@@ -247,6 +247,17 @@ impl PointDistributionModel {
         Ok(Fit { params: params.iter().copied().collect(), pose: model_from_image.inverse() })
     }
 
+    /// Parameters c = Pᵀ(pose⁻¹(shape) − x̄) of a shape seen through a given pose
+    /// (`image_from_model`) instead of its own: how the model describes an expression shape in
+    /// the frame of the same person's neutral face.
+    pub fn fit_with_pose(&self, shape: &Shape, pose: &Similarity) -> Result<Vec<f64>, ShapeError> {
+        let v = shape_to_vector(shape);
+        check_vector(&v, Some(self.num_points())).map_err(ShapeError::Invalid)?;
+        let model = pose.inverse().apply_vector(&v);
+        let params = self.modes.tr_mul(&(model - &self.mean));
+        Ok(params.iter().copied().collect())
+    }
+
     /// The model-space shape x̄ + P·c.
     pub fn reconstruct(&self, params: &[f64]) -> Result<DVector<f64>, ShapeError> {
         if params.len() != self.num_modes() {
