@@ -11,7 +11,7 @@ pub enum Backend {
     Auto,
     /// The GPU; no adapter is an error.
     Gpu,
-    /// The CPU reference renderer ([`crate::texture::cpu`]), no wgpu at all.
+    /// The CPU reference renderer (texture::cpu), no wgpu at all.
     Cpu,
 }
 
