@@ -30,6 +30,8 @@ pub enum Command {
     /// With no options but --out it writes the paper's figure 5: happy and surprise at
     /// φ = 0, 0.2, … 1 for a built-in face outside the training set, with sheets and GIFs.
     Export(Box<ExportArgs>),
+    /// Cross-validate every method against the ground truth and write a report folder.
+    Eval(Box<facefuse::eval::EvalArgs>),
 }
 
 /// Where the training data comes from.

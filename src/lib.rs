@@ -8,7 +8,9 @@
 
 #![warn(missing_docs)]
 
+pub mod aam;
 pub mod dataset;
+pub mod eval;
 pub mod export;
 pub mod expression;
 pub mod io;

@@ -41,11 +41,15 @@ pub enum Method {
     Linear,
     /// The two-step shape with no ratio (R = 1): isolates the texture.
     Warp,
+    /// Abboud et al. 2004: appearance model (ASM + texture PCA), linear expression model in
+    /// parameter space (eq. 1); see [`crate::aam`].
+    Aam,
 }
 
 impl Method {
     /// All methods, in the order of the docs.
-    pub const ALL: [Method; 4] = [Method::Fusion, Method::Eri, Method::Linear, Method::Warp];
+    pub const ALL: [Method; 5] =
+        [Method::Fusion, Method::Eri, Method::Linear, Method::Warp, Method::Aam];
 
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
@@ -54,6 +58,7 @@ impl Method {
             Method::Eri => "eri",
             Method::Linear => "linear",
             Method::Warp => "warp",
+            Method::Aam => "aam",
         }
     }
 }
@@ -167,6 +172,9 @@ pub enum PlanError {
     /// A sample image could not be loaded.
     #[error(transparent)]
     Image(#[from] crate::io::ImageError),
+    /// The appearance model of `aam` cannot be trained or used.
+    #[error(transparent)]
+    Aam(#[from] crate::aam::AamError),
 }
 
 /// Of the shape fraction extent kept when S(1) folds a triangle, back off this much further so
@@ -182,6 +190,9 @@ pub fn build(
     options: &PlanOptions,
 ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
     let e = options.expression;
+    if options.method == Method::Aam {
+        return crate::aam::build_plan_from_dataset(model, dataset, target, options);
+    }
     let fit = model.fit(&target.landmarks)?;
     let select = SelectTarget { id: target.id.as_deref(), params: &fit.params };
     let (sample_id, distance) = match options.method {
@@ -189,7 +200,7 @@ pub fn build(
             let s = model.select_sample(e, &select)?;
             (s.id, Some(s.distance))
         }
-        Method::Eri => {
+        Method::Eri | Method::Aam => {
             (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None)
         }
     };

@@ -1,0 +1,234 @@
+//! Error measures: landmark RMSE, PSNR and SSIM in a region, and the contrast of skin marks.
+
+use glam::Vec2;
+use image::RgbaImage;
+
+use crate::landmarks::Shape;
+use crate::synth::Mark;
+use crate::texture::color::decode;
+
+/// Landmark RMSE in pixels: √(mean over points of the squared distance); `None` when the point
+/// counts differ. A shift of every point by d gives ‖d‖.
+pub fn landmark_rmse(a: &Shape, b: &Shape) -> Option<f64> {
+    if a.num_points() != b.num_points() || a.points.is_empty() {
+        return None;
+    }
+    let sum: f64 = a.points.iter().zip(&b.points).map(|(p, q)| p.distance_squared(*q) as f64).sum();
+    Some((sum / a.num_points() as f64).sqrt())
+}
+
+/// PSNR in dB of `a` against `b` over the pixels where `region` is true (all if `None`), on the
+/// 8-bit sRGB codes of R, G and B (peak 255), as image codecs report it. Identical images give
+/// `f64::INFINITY` (written as `null` in report.json); an empty region gives NaN.
+pub fn psnr(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
+    let mut sum = 0.0f64;
+    let mut n = 0usize;
+    for (i, (p, q)) in a.pixels().zip(b.pixels()).enumerate() {
+        if region.is_some_and(|r| !r.get(i).copied().unwrap_or(false)) {
+            continue;
+        }
+        for k in 0..3 {
+            let d = p[k] as f64 - q[k] as f64;
+            sum += d * d;
+        }
+        n += 3;
+    }
+    if n == 0 {
+        return f64::NAN;
+    }
+    let mse = sum / n as f64;
+    if mse == 0.0 { f64::INFINITY } else { 10.0 * (255.0f64 * 255.0 / mse).log10() }
+}
+
+/// Luma of the 8-bit codes, Rec. 601 (0.299 R + 0.587 G + 0.114 B), as Wang et al. apply SSIM to.
+fn luma(image: &RgbaImage) -> Vec<f32> {
+    image
+        .pixels()
+        .map(|p| 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32)
+        .collect()
+}
+
+/// SSIM window: Wang et al. 2004, an 11×11 Gaussian of σ = 1.5.
+const SSIM_RADIUS: i64 = 5;
+/// Its σ.
+const SSIM_SIGMA: f32 = 1.5;
+
+/// Separable Gaussian blur of a w×h plane, edges clamped.
+fn blur(src: &[f32], w: usize, h: usize, kernel: &[f32]) -> Vec<f32> {
+    let r = (kernel.len() / 2) as i64;
+    let mut tmp = vec![0.0; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 0.0;
+            for (k, kw) in kernel.iter().enumerate() {
+                let xx = (x as i64 + k as i64 - r).clamp(0, w as i64 - 1) as usize;
+                acc += kw * src[y * w + xx];
+            }
+            tmp[y * w + x] = acc;
+        }
+    }
+    let mut out = vec![0.0; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = 0.0;
+            for (k, kw) in kernel.iter().enumerate() {
+                let yy = (y as i64 + k as i64 - r).clamp(0, h as i64 - 1) as usize;
+                acc += kw * tmp[yy * w + x];
+            }
+            out[y * w + x] = acc;
+        }
+    }
+    out
+}
+
+/// Mean SSIM (Wang, Bovik, Sheikh, Simoncelli 2004) of `a` against `b` on luma, with an 11×11
+/// Gaussian window (σ = 1.5), K1 = 0.01, K2 = 0.03, L = 255, averaged over the pixels where
+/// `region` is true (all if `None`). Identical images give exactly 1; an empty region gives NaN.
+pub fn ssim(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
+    let (w, h) = (a.width() as usize, a.height() as usize);
+    if (w, h) != (b.width() as usize, b.height() as usize) || w == 0 || h == 0 {
+        return f64::NAN;
+    }
+    let kernel: Vec<f32> = (-SSIM_RADIUS..=SSIM_RADIUS)
+        .map(|i| (-((i * i) as f32) / (2.0 * SSIM_SIGMA * SSIM_SIGMA)).exp())
+        .collect();
+    let total: f32 = kernel.iter().sum();
+    let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
+    let (x, y) = (luma(a), luma(b));
+    let xx: Vec<f32> = x.iter().map(|v| v * v).collect();
+    let yy: Vec<f32> = y.iter().map(|v| v * v).collect();
+    let xy: Vec<f32> = x.iter().zip(&y).map(|(p, q)| p * q).collect();
+    let (mx, my) = (blur(&x, w, h, &kernel), blur(&y, w, h, &kernel));
+    let (sxx, syy, sxy) =
+        (blur(&xx, w, h, &kernel), blur(&yy, w, h, &kernel), blur(&xy, w, h, &kernel));
+    let c1 = (0.01f64 * 255.0).powi(2);
+    let c2 = (0.03f64 * 255.0).powi(2);
+    let identical = x == y;
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for i in 0..w * h {
+        if region.is_some_and(|r| !r.get(i).copied().unwrap_or(false)) {
+            continue;
+        }
+        if identical {
+            sum += 1.0;
+            n += 1;
+            continue;
+        }
+        let (mx, my) = (mx[i] as f64, my[i] as f64);
+        let vx = (sxx[i] as f64 - mx * mx).max(0.0);
+        let vy = (syy[i] as f64 - my * my).max(0.0);
+        let cxy = sxy[i] as f64 - mx * my;
+        sum +=
+            ((2.0 * mx * my + c1) * (2.0 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2));
+        n += 1;
+    }
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
+/// Linear-light luminance (Rec. 709 weights) of a pixel.
+fn luminance(image: &RgbaImage, x: u32, y: u32) -> f32 {
+    let p = image.get_pixel(x, y);
+    0.2126 * decode(p[0]) + 0.7152 * decode(p[1]) + 0.0722 * decode(p[2])
+}
+
+/// Contrast of a skin mark in an image: 1 − L_disk / L_ring, L the mean linear luminance of the
+/// pixels within the mark's radius (at least the nearest pixel) and of the ring of skin from
+/// r + 2 to r + 4 pixels around it. A dark mole on light skin gives about 0.3–0.6; no mark, 0.
+/// `centre` and `radius` are in the image's pixels. `None` when either set is empty.
+pub fn mark_contrast(image: &RgbaImage, centre: Vec2, radius: f32) -> Option<f64> {
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    let r_in = radius.max(0.5);
+    let (r0, r1) = (radius + 2.0, radius + 4.0);
+    let (mut disk, mut nd, mut ring, mut nr) = (0.0f64, 0usize, 0.0f64, 0usize);
+    let reach = r1.ceil() as i64 + 1;
+    let (cx, cy) = (centre.x.round() as i64, centre.y.round() as i64);
+    for y in (cy - reach).max(0)..=(cy + reach).min(h - 1) {
+        for x in (cx - reach).max(0)..=(cx + reach).min(w - 1) {
+            let d = Vec2::new(x as f32, y as f32).distance(centre);
+            let l = luminance(image, x as u32, y as u32) as f64;
+            if d <= r_in {
+                disk += l;
+                nd += 1;
+            } else if d >= r0 && d <= r1 {
+                ring += l;
+                nr += 1;
+            }
+        }
+    }
+    if nd == 0 {
+        // A sub-pixel mark between pixel centres: use the nearest pixel.
+        if cx >= 0 && cy >= 0 && cx < w && cy < h {
+            disk = luminance(image, cx as u32, cy as u32) as f64;
+            nd = 1;
+        }
+    }
+    if nd == 0 || nr == 0 {
+        return None;
+    }
+    let ring = ring / nr as f64;
+    Some(if ring > 0.0 { 1.0 - (disk / nd as f64) / ring } else { 0.0 })
+}
+
+/// A mark of the generator (canonical 256-frame pixels) in a `size`² image.
+pub fn mark_in_image(mark: &Mark, size: u32) -> (Vec2, f32) {
+    let k = size as f32 / crate::synth::CANONICAL_SIZE as f32;
+    ((mark.centre + 0.5) * k - 0.5, mark.radius * k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn noise(w: u32, h: u32, seed: u32) -> RgbaImage {
+        RgbaImage::from_fn(w, h, |x, y| {
+            let v =
+                (x.wrapping_mul(73) ^ y.wrapping_mul(151) ^ seed).wrapping_mul(2_654_435_761) >> 24;
+            image::Rgba([v as u8, (v as u8).wrapping_add(40), 200, 255])
+        })
+    }
+
+    #[test]
+    fn an_image_against_itself_is_perfect() {
+        let a = noise(40, 30, 1);
+        assert_eq!(psnr(&a, &a, None), f64::INFINITY);
+        assert_eq!(ssim(&a, &a, None), 1.0);
+    }
+
+    #[test]
+    fn psnr_of_a_known_error() {
+        let a = RgbaImage::from_pixel(8, 8, image::Rgba([100, 100, 100, 255]));
+        let b = RgbaImage::from_pixel(8, 8, image::Rgba([110, 100, 100, 255]));
+        // MSE = 100 / 3 over the three channels.
+        let expected = 10.0 * (255.0f64 * 255.0 * 3.0 / 100.0).log10();
+        assert!((psnr(&a, &b, None) - expected).abs() < 1e-9);
+    }
+
+    #[test]
+    fn ssim_drops_for_a_different_image_and_respects_the_region() {
+        let (a, b) = (noise(40, 30, 1), noise(40, 30, 2));
+        let s = ssim(&a, &b, None);
+        assert!(s < 0.5, "unrelated noise should have low SSIM, got {s}");
+        let empty = vec![false; 40 * 30];
+        assert!(ssim(&a, &b, Some(&empty)).is_nan());
+    }
+
+    #[test]
+    fn a_known_shift_gives_its_rmse() {
+        let a = Shape::new((0..68).map(|i| Vec2::new(i as f32, 2.0 * i as f32)).collect());
+        let b = a.map(|p| p + Vec2::new(3.0, 4.0));
+        assert!((landmark_rmse(&a, &b).unwrap() - 5.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_dark_disk_has_contrast_and_plain_skin_has_none() {
+        let mut img = RgbaImage::from_pixel(32, 32, image::Rgba([200, 160, 140, 255]));
+        assert!(mark_contrast(&img, Vec2::new(16.0, 16.0), 2.0).unwrap().abs() < 1e-9);
+        for y in 14..=18 {
+            for x in 14..=18 {
+                img.put_pixel(x, y, image::Rgba([90, 60, 50, 255]));
+            }
+        }
+        assert!(mark_contrast(&img, Vec2::new(16.0, 16.0), 2.0).unwrap() > 0.5);
+    }
+}

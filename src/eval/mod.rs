@@ -1,0 +1,1011 @@
+//! `facefuse eval`: cross-validation over subjects of the methods of [`crate::plan`] against the
+//! generator's ground truth.
+//!
+//! Subjects are dealt into K folds (subject i → fold i mod K). For each fold the shape model and
+//! the appearance model ([`crate::aam`]) are trained on the other folds only, and every
+//! held-out subject is synthesized, in every expression, at φ ∈ [`PHIS`], by every method; a
+//! held-out subject is therefore never in training and never a sample (the report lists the
+//! folds and every chosen sample, and the tests check both).
+//!
+//! - **Shape**: landmark RMSE of S(φ) against the true landmarks (pixels and % of the
+//!   inter-ocular distance), two-step (eq. 3) vs global linear (eq. 1).
+//! - **Texture**: PSNR and SSIM ([`metrics`]) in the face region (the true expression geometry's
+//!   face mask at full weight), per method.
+//! - **Identity**: the contrast of each of the subject's marks (moles, freckles) against the skin
+//!   around it, in the output (at the mark's neutral position carried by the plan's own warp, so
+//!   that a shape error does not count as a lost mark) and in the ground truth (at its true
+//!   position); retention = Σ output contrast / Σ true contrast.
+//! - **Batch diversity** (paper fig. 4): for the first few subjects, the log-luminance change
+//!   ln(out) − ln(neutral) at φ = 1 in a common shape-free frame (the mean neutral shape of the
+//!   dataset, a coordinate system for the measure only); the mean pairwise RMS difference between
+//!   targets, per method and for the ground truth.
+//! - **Ablations** at φ = 1: the k nearest samples blended (the plan has one sample, so the
+//!   blend is at the image level: k plans rendered and their outputs averaged in the log domain,
+//!   weighted by [`crate::model::Model::select_samples`]), and the prefilter σ.
+//!
+//! Frames are rendered by the CPU reference renderer ([`crate::texture::cpu`]), the golden
+//! reference of the GPU one: deterministic, and parallel over subjects on the rayon pool.
+//! Ground truth comes from the dataset's images where it has them (φ = 1, and the intermediate
+//! intensities a dataset stores) and from the generator for synthetic subjects; a measure with no
+//! ground truth is skipped with a note in the report, and an error is returned when nothing at
+//! all can be measured.
+
+pub mod metrics;
+mod report;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+
+use glam::Vec2;
+use image::RgbaImage;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::aam::{AamError, AamOptions, AppearanceModel, ShapeFreeFrame};
+use crate::dataset::{Dataset, DatasetError, ImageSource, Subject};
+use crate::expression::Expression;
+use crate::landmarks::{Shape, ibug68};
+use crate::mesh::FaceMesh;
+use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, TrainOptions};
+use crate::plan::{self, Method, PlanError, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
+use crate::texture::color::{decode, encode};
+use crate::texture::prefilter::gaussian_blur;
+use crate::texture::select::SelectTarget;
+
+pub use report::{Aggregate, Report, ShapeAggregate, write_report};
+
+/// The intensities evaluated (the paper's figure 5 without φ = 0, where every method but `aam`
+/// returns the input photo).
+pub const PHIS: [f32; 5] = [0.2, 0.4, 0.6, 0.8, 1.0];
+/// Default number of folds.
+pub const DEFAULT_FOLDS: usize = 5;
+/// The methods evaluated, in report order.
+pub const METHODS: [Method; 5] =
+    [Method::Fusion, Method::Eri, Method::Aam, Method::Linear, Method::Warp];
+/// A mark counts for identity when its true contrast is at least this (fainter freckles are
+/// below the noise of the measure: skin texture gives contrasts of about ±0.01).
+pub const MIN_MARK_CONTRAST: f64 = 0.03;
+/// Offset of the log luminance of the diversity measure, linear light (keeps dark pupils from
+/// dominating).
+const LOG_OFFSET: f32 = 0.01;
+/// Side of the diversity measure's shape-free frame.
+const DIVERSITY_FRAME: u32 = 64;
+
+/// `facefuse eval`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct EvalArgs {
+    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces.
+    #[arg(long, value_name = "DIR")]
+    pub dataset: Option<PathBuf>,
+    /// Number of cross-validation folds over subjects (at least 2).
+    #[arg(long, value_name = "K", default_value_t = DEFAULT_FOLDS)]
+    pub folds: usize,
+    /// Evaluate the first N subjects only (default: all).
+    #[arg(long, value_name = "N")]
+    pub subjects: Option<usize>,
+    /// Image side of the built-in dataset, pixels (ignored with --dataset).
+    #[arg(long, value_name = "PX", default_value_t = crate::synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=1024))]
+    pub size: u32,
+    /// Report folder (must be absent or empty unless --force).
+    #[arg(long, value_name = "REPORT_DIR")]
+    pub out: PathBuf,
+    /// Replace a non-empty report folder.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// What to evaluate beyond the folds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalOptions {
+    /// Number of folds.
+    pub folds: usize,
+    /// k of the sample-blending ablation (1 is the paper's nearest sample).
+    pub ks: Vec<usize>,
+    /// σ of the prefilter ablation, target pixels.
+    pub sigmas: Vec<f32>,
+    /// Number of subjects (the first ones) in the batch-diversity measure.
+    pub diversity_targets: usize,
+    /// Appearance model options.
+    pub aam: AamOptions,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            folds: DEFAULT_FOLDS,
+            ks: vec![1, 3, 5],
+            sigmas: vec![0.0, plan::DEFAULT_SIGMA, 3.0, 6.0],
+            diversity_targets: 8,
+            aam: AamOptions::default(),
+        }
+    }
+}
+
+/// An evaluation that cannot run.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// Fewer than 2 folds, or more folds than subjects.
+    #[error("cannot make {folds} folds of {subjects} subjects (need 2 ≤ folds ≤ subjects)")]
+    Folds {
+        /// Folds asked for.
+        folds: usize,
+        /// Subjects available.
+        subjects: usize,
+    },
+    /// No subject has any ground truth to measure against.
+    #[error(
+        "nothing can be measured on {dataset}: no subject has an expression image or generator ground truth"
+    )]
+    NothingToMeasure {
+        /// The dataset.
+        dataset: String,
+    },
+    /// Training a fold's shape model failed.
+    #[error("fold {fold}: {source}")]
+    Model {
+        /// The fold.
+        fold: usize,
+        /// The problem.
+        source: ModelError,
+    },
+    /// Training a fold's appearance model failed.
+    #[error("fold {fold}: {source}")]
+    Aam {
+        /// The fold.
+        fold: usize,
+        /// The problem.
+        source: AamError,
+    },
+    /// A plan could not be built.
+    #[error("{subject} {expression} {method}: {source}")]
+    Plan {
+        /// The target.
+        subject: String,
+        /// The expression.
+        expression: Expression,
+        /// The method.
+        method: Method,
+        /// The problem.
+        source: PlanError,
+    },
+    /// The measure frame or a face mesh cannot be built.
+    #[error("subject {subject}: {problem}")]
+    Subject {
+        /// The subject.
+        subject: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// An image could not be loaded.
+    #[error(transparent)]
+    Image(#[from] crate::io::ImageError),
+    /// The dataset could not be loaded.
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    /// The report folder cannot be written.
+    #[error(transparent)]
+    Output(#[from] crate::io::OutputError),
+    /// A report file cannot be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// report.json cannot be serialized.
+    #[error(transparent)]
+    Json(#[from] serde_json::Error),
+}
+
+/// One fold: who is held out and who trains.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Fold {
+    /// Fold index.
+    pub index: usize,
+    /// Held-out subject ids.
+    pub held_out: Vec<String>,
+    /// Training subject ids.
+    pub training: Vec<String>,
+}
+
+/// Deals subjects into `k` folds, subject i into fold i mod k.
+pub fn make_folds(ids: &[String], k: usize) -> Result<Vec<Fold>, EvalError> {
+    if k < 2 || k > ids.len() {
+        return Err(EvalError::Folds { folds: k, subjects: ids.len() });
+    }
+    Ok((0..k)
+        .map(|f| Fold {
+            index: f,
+            held_out: ids
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % k == f)
+                .map(|(_, s)| s.clone())
+                .collect(),
+            training: ids
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i % k != f)
+                .map(|(_, s)| s.clone())
+                .collect(),
+        })
+        .collect())
+}
+
+/// One texture measurement: a target, expression, φ and method.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TextureRecord {
+    /// Target id.
+    pub subject: String,
+    /// Its fold.
+    pub fold: usize,
+    /// Expression.
+    pub expression: Expression,
+    /// Intensity.
+    pub phi: f32,
+    /// Method name (or an ablation's name, such as `fusion-k3`, `fusion-sigma3`).
+    pub method: String,
+    /// PSNR, dB, in the face region (`null`: identical, infinite).
+    #[serde(serialize_with = "report::finite_or_null")]
+    pub psnr: f64,
+    /// SSIM in the face region.
+    pub ssim: f64,
+    /// Mean contrast of the visible marks in the output (`null`: no mark or no ground truth).
+    pub mark_contrast: Option<f64>,
+    /// Mean contrast of the same marks in the ground truth.
+    pub mark_contrast_truth: Option<f64>,
+    /// Number of visible marks.
+    pub num_marks: usize,
+}
+
+/// One shape measurement.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ShapeRecord {
+    /// Target id.
+    pub subject: String,
+    /// Its fold.
+    pub fold: usize,
+    /// Expression.
+    pub expression: Expression,
+    /// Intensity.
+    pub phi: f32,
+    /// `two-step` or `global-linear`.
+    pub model: ExpressionMethod,
+    /// Landmark RMSE, pixels.
+    pub rmse_px: f64,
+    /// The same in % of the target's inter-ocular distance.
+    pub rmse_iod_percent: f64,
+}
+
+/// The samples chosen for a target (the held-out subject never appears here).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SampleRecord {
+    /// Target id.
+    pub subject: String,
+    /// Its fold.
+    pub fold: usize,
+    /// Expression.
+    pub expression: Expression,
+    /// Eq. (5) nearest sample (fusion, linear).
+    pub fusion: String,
+    /// The fixed sample of eri.
+    pub eri: String,
+    /// The k nearest of the largest k ablation.
+    pub nearest: Vec<String>,
+}
+
+/// Pictures kept for the figures.
+#[derive(Clone, Debug, Default)]
+pub struct Figures {
+    /// Figure-3 style: rows = ground truth then each method, columns = neutral then the six
+    /// expressions at φ = 1, for the first subject.
+    pub fig3: Vec<Vec<RgbaImage>>,
+    /// Figure-4 style: rows = the first four subjects, columns = neutral, ground truth, then each
+    /// method, happy at φ = 1.
+    pub fig4: Vec<Vec<RgbaImage>>,
+    /// Figure-5 style sequences for the first subject: (expression, rows = ground truth then
+    /// each method, columns φ = 0, 0.2, … 1).
+    pub fig5: Vec<(Expression, Vec<Vec<RgbaImage>>)>,
+}
+
+/// Everything measured, before aggregation.
+#[derive(Clone, Debug, Default)]
+pub struct Measurements {
+    /// Texture and identity.
+    pub texture: Vec<TextureRecord>,
+    /// Shape.
+    pub shape: Vec<ShapeRecord>,
+    /// Samples chosen.
+    pub samples: Vec<SampleRecord>,
+    /// Batch diversity: (expression, method or "truth") → mean pairwise RMS, targets.
+    pub diversity: Vec<(Expression, String, f64, usize)>,
+    /// What could not be measured, and why.
+    pub notes: Vec<String>,
+}
+
+/// The images of one subject, loaded (or rendered) once.
+struct Faces {
+    neutral: RgbaImage,
+    peaks: BTreeMap<Expression, RgbaImage>,
+}
+
+/// What a fold's workers share.
+struct FoldCtx<'a> {
+    fold: usize,
+    dataset: &'a Dataset,
+    faces: &'a [Faces],
+    index: &'a HashMap<String, usize>,
+    model: Model,
+    aam: AppearanceModel,
+    blurred: &'a Mutex<HashMap<(usize, Option<Expression>, u32), Arc<RgbaImage>>>,
+    options: &'a EvalOptions,
+}
+
+/// Runs the evaluation; `progress(done, total)` is called as (subject, expression) pairs finish.
+pub fn evaluate(
+    dataset: &Dataset,
+    options: &EvalOptions,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<(Measurements, Figures, Vec<Fold>), EvalError> {
+    let ids: Vec<String> = dataset.subjects.iter().map(|s| s.id.clone()).collect();
+    let folds = make_folds(&ids, options.folds)?;
+    let any_truth =
+        dataset.subjects.iter().any(|s| s.synthetic.is_some() || !s.expressions.is_empty());
+    if !any_truth {
+        return Err(EvalError::NothingToMeasure { dataset: dataset.name.clone() });
+    }
+    let index: HashMap<String, usize> =
+        ids.iter().cloned().enumerate().map(|(i, s)| (s, i)).collect();
+    let faces: Vec<Faces> = dataset
+        .subjects
+        .par_iter()
+        .map(|s| -> Result<Faces, EvalError> {
+            Ok(Faces {
+                neutral: s.neutral.load_image()?,
+                peaks: s
+                    .expressions
+                    .iter()
+                    .map(|(e, f)| Ok((*e, f.load_image()?)))
+                    .collect::<Result<_, EvalError>>()?,
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let diversity_frame = diversity_frame(dataset)?;
+    let blurred = Mutex::new(HashMap::new());
+    let total = (dataset.subjects.iter().map(|s| s.expressions.len().max(1)).sum::<usize>()) as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let mut all = Measurements::default();
+    let mut figures = Figures::default();
+    let mut deltas: BTreeMap<(Expression, String), Vec<(usize, Vec<f32>)>> = BTreeMap::new();
+    let mut kept: BTreeMap<(usize, String, Expression, u32), RgbaImage> = BTreeMap::new();
+    let mut notes = std::collections::BTreeSet::new();
+    for fold in &folds {
+        let training: Vec<_> = dataset
+            .training_subjects()
+            .into_iter()
+            .filter(|s| fold.training.contains(&s.id))
+            .collect();
+        let model = Model::train(&training, &TrainOptions::default())
+            .map_err(|source| EvalError::Model { fold: fold.index, source })?;
+        let aam_subjects: Vec<crate::aam::TrainingSubject<'_>> = fold
+            .training
+            .iter()
+            .filter_map(|id| {
+                let i = index[id];
+                let s = &dataset.subjects[i];
+                Some(crate::aam::TrainingSubject {
+                    id,
+                    neutral: crate::aam::TrainingFace {
+                        image: &faces[i].neutral,
+                        landmarks: &s.neutral.landmarks,
+                    },
+                    expressions: s
+                        .expressions
+                        .iter()
+                        .filter_map(|(e, f)| {
+                            Some((
+                                *e,
+                                crate::aam::TrainingFace {
+                                    image: faces[i].peaks.get(e)?,
+                                    landmarks: &f.landmarks,
+                                },
+                            ))
+                        })
+                        .collect(),
+                })
+            })
+            .collect();
+        let aam = AppearanceModel::train(&model, &aam_subjects, &options.aam)
+            .map_err(|source| EvalError::Aam { fold: fold.index, source })?;
+        let ctx = FoldCtx {
+            fold: fold.index,
+            dataset,
+            faces: &faces,
+            index: &index,
+            model,
+            aam,
+            blurred: &blurred,
+            options,
+        };
+        let results: Vec<SubjectResult> = fold
+            .held_out
+            .par_iter()
+            .map(|id| {
+                evaluate_subject(&ctx, index[id], &diversity_frame, &|| {
+                    let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                    progress(d, total);
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        for r in results {
+            all.texture.extend(r.texture);
+            all.shape.extend(r.shape);
+            all.samples.extend(r.samples);
+            notes.extend(r.notes);
+            for ((e, m), d) in r.deltas {
+                deltas.entry((e, m)).or_default().push((r.subject, d));
+            }
+            kept.extend(r.kept);
+        }
+        // Samples are training subjects: drop their blurred copies before the next fold's set.
+        if let Ok(mut b) = blurred.lock() {
+            b.clear();
+        }
+    }
+    let weights = diversity_frame.weights();
+    for ((e, m), list) in &deltas {
+        let mut sum = 0.0;
+        let mut pairs = 0usize;
+        for a in 0..list.len() {
+            for b in a + 1..list.len() {
+                let (mut s, mut n) = (0.0f64, 0usize);
+                for ((x, y), w) in list[a].1.iter().zip(&list[b].1).zip(weights) {
+                    if *w >= FULL_WEIGHT {
+                        s += ((x - y) as f64).powi(2);
+                        n += 1;
+                    }
+                }
+                if n > 0 {
+                    sum += (s / n as f64).sqrt();
+                    pairs += 1;
+                }
+            }
+        }
+        if pairs > 0 {
+            all.diversity.push((*e, m.clone(), sum / pairs as f64, list.len()));
+        }
+    }
+    all.notes = notes.into_iter().collect();
+    figures_from(&kept, dataset, &mut figures);
+    Ok((all, figures, folds))
+}
+
+/// The face weight at which a pixel counts as face for the measures.
+const FULL_WEIGHT: f32 = 0.999;
+
+/// A common shape-free frame for the diversity measure: the mean neutral landmarks.
+fn diversity_frame(dataset: &Dataset) -> Result<ShapeFreeFrame, EvalError> {
+    let n = dataset.num_points();
+    let mut mean = vec![Vec2::ZERO; n];
+    for s in &dataset.subjects {
+        for (m, p) in mean.iter_mut().zip(&s.neutral.landmarks.points) {
+            *m += *p / dataset.num_subjects() as f32;
+        }
+    }
+    ShapeFreeFrame::new(&Shape::new(mean), DIVERSITY_FRAME)
+        .map_err(|e| EvalError::Subject { subject: "(mean shape)".into(), problem: e.to_string() })
+}
+
+struct SubjectResult {
+    subject: usize,
+    texture: Vec<TextureRecord>,
+    shape: Vec<ShapeRecord>,
+    samples: Vec<SampleRecord>,
+    notes: Vec<String>,
+    deltas: Vec<((Expression, String), Vec<f32>)>,
+    kept: Vec<((usize, String, Expression, u32), RgbaImage)>,
+}
+
+/// Ground truth of a subject at (e, φ): image (when there is one) and landmarks.
+fn ground_truth(
+    subject: &Subject,
+    faces: &Faces,
+    e: Expression,
+    phi: f32,
+) -> Result<Option<(Option<RgbaImage>, Shape)>, EvalError> {
+    if phi >= 1.0
+        && let (Some(img), Some(face)) = (faces.peaks.get(&e), subject.expressions.get(&e))
+    {
+        return Ok(Some((Some(img.clone()), face.landmarks.clone())));
+    }
+    if let Some(list) = subject.intensities.get(&e)
+        && let Some((_, face)) = list.iter().find(|(p, _)| (p - phi).abs() < 1e-3)
+    {
+        return Ok(Some((Some(face.load_image()?), face.landmarks.clone())));
+    }
+    if let Some(person) = &subject.synthetic {
+        let size = match &subject.neutral.image {
+            ImageSource::Synthetic { size, .. } => *size,
+            ImageSource::File { .. } => faces.neutral.width(),
+        };
+        return Ok(Some((
+            Some(person.render(Some((e, phi)), size)),
+            person.landmarks_at(Some((e, phi)), size),
+        )));
+    }
+    Ok(None)
+}
+
+/// The face region of a subject's true geometry `truth` (its neutral mesh moved).
+fn face_region(neutral: &Shape, truth: &Shape, w: u32, h: u32) -> Result<Vec<bool>, String> {
+    let mesh = FaceMesh::build(neutral, w, h).map_err(|e| e.to_string())?;
+    let moved: Vec<Vec2> = mesh.vertices[..mesh.num_landmarks]
+        .iter()
+        .zip(truth.points.iter().zip(&neutral.points))
+        .map(|(&v, (&p, &t))| v + (p - t))
+        .collect();
+    let pos = mesh.with_landmarks(&moved);
+    let mut region = vec![false; (w * h) as usize];
+    let feather = plan::DEFAULT_FEATHER;
+    crate::aam::rasterize(&mesh.triangles, &pos, w, h, |i, t, l| {
+        let [a, b, c] = mesh.triangles[t].map(|v| mesh.mask[v as usize]);
+        region[i] = (a * l[0] + b * l[1] + c * l[2]) / feather >= FULL_WEIGHT;
+    });
+    Ok(region)
+}
+
+/// Where the plan's warp takes a point of the target's neutral image at intensity φ.
+fn carry(plan: &SynthesisPlan, p: Vec2, phi: f32) -> Option<Vec2> {
+    let pos = plan.positions(phi);
+    for tri in &plan.mesh.triangles {
+        let [a, b, c] = tri.map(|i| plan.target_pos[i as usize]);
+        let area2 = (b - a).perp_dot(c - a);
+        if area2.abs() < 1e-9 {
+            continue;
+        }
+        let l1 = (p - a).perp_dot(c - a) / area2;
+        let l2 = (b - a).perp_dot(p - a) / area2;
+        let l0 = 1.0 - l1 - l2;
+        if l0 >= -1e-5 && l1 >= -1e-5 && l2 >= -1e-5 {
+            let [a, b, c] = tri.map(|i| pos[i as usize]);
+            return Some(a * l0 + b * l1 + c * l2);
+        }
+    }
+    None
+}
+
+/// Mean mark contrast in `out` (marks carried by `plan`) and in `truth` (true positions), over
+/// the marks visible in the truth.
+fn identity(
+    subject: &Subject,
+    size: u32,
+    e: Expression,
+    phi: f32,
+    out: &RgbaImage,
+    truth: &RgbaImage,
+    plan: &SynthesisPlan,
+) -> (Option<f64>, Option<f64>, usize) {
+    let Some(person) = &subject.synthetic else { return (None, None, 0) };
+    let (mut so, mut st, mut n) = (0.0, 0.0, 0usize);
+    for (m0, m1) in person.marks(None).iter().zip(person.marks(Some((e, phi)))) {
+        let (c1, r1) = metrics::mark_in_image(&m1, size);
+        let Some(ct) = metrics::mark_contrast(truth, c1, r1) else { continue };
+        if ct < MIN_MARK_CONTRAST {
+            continue;
+        }
+        let (c0, r0) = metrics::mark_in_image(m0, size);
+        let Some(at) = carry(plan, c0, phi) else { continue };
+        let Some(co) = metrics::mark_contrast(out, at, r0) else { continue };
+        so += co;
+        st += ct;
+        n += 1;
+    }
+    if n == 0 { (None, None, 0) } else { (Some(so / n as f64), Some(st / n as f64), n) }
+}
+
+/// ln(L + offset) of an image warped into the diversity frame.
+fn log_luminance(frame: &ShapeFreeFrame, image: &RgbaImage, landmarks: &Shape) -> Option<Vec<f32>> {
+    let t = frame.warp_from(image, landmarks).ok()?;
+    Some(
+        t.chunks_exact(3)
+            .map(|c| (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2] + LOG_OFFSET).ln())
+            .collect(),
+    )
+}
+
+impl FoldCtx<'_> {
+    /// A training subject's neutral and `e` images prefiltered by σ, as a plan sample.
+    fn sample(&self, id: &str, e: Expression, sigma: f32) -> Result<Sample, PlanError> {
+        let missing =
+            |problem: &str| PlanError::Sample { id: id.to_string(), problem: problem.into() };
+        let &i = self.index.get(id).ok_or_else(|| missing("not in the dataset"))?;
+        let s = &self.dataset.subjects[i];
+        let face =
+            s.expressions.get(&e).ok_or_else(|| missing("has no image of the expression"))?;
+        let key = |x: Option<Expression>| (i, x, (sigma * 100.0).round() as u32);
+        let get = |x: Option<Expression>, img: &RgbaImage| -> Arc<RgbaImage> {
+            if let Ok(cache) = self.blurred.lock()
+                && let Some(b) = cache.get(&key(x))
+            {
+                return b.clone();
+            }
+            let b = Arc::new(gaussian_blur(img, sigma));
+            if let Ok(mut cache) = self.blurred.lock() {
+                cache.insert(key(x), b.clone());
+            }
+            b
+        };
+        let peak =
+            self.faces[i].peaks.get(&e).ok_or_else(|| missing("has no image of the expression"))?;
+        Ok(Sample {
+            id: id.to_string(),
+            neutral: (*get(None, &self.faces[i].neutral)).clone(),
+            neutral_landmarks: s.neutral.landmarks.clone(),
+            expression: (*get(Some(e), peak)).clone(),
+            expression_landmarks: face.landmarks.clone(),
+        })
+    }
+
+    /// The plan of a method with sample `sample_id` (ignored by aam) and prefilter σ.
+    fn plan(
+        &self,
+        target: &Target,
+        e: Expression,
+        method: Method,
+        sample_id: &str,
+        sigma: f32,
+    ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+        let options = PlanOptions::new(method, e);
+        if method == Method::Aam {
+            return crate::aam::build_plan(&self.model, &self.aam, target, &options);
+        }
+        // σ is scaled by the sample-to-target face size, as plan::build does; the blur happens
+        // here (cached per sample) and the plan gets σ = 0.
+        let scale = self
+            .index
+            .get(sample_id)
+            .and_then(|&i| ibug68::inter_ocular(&self.dataset.subjects[i].neutral.landmarks).ok())
+            .unwrap_or(1.0)
+            / ibug68::inter_ocular(&target.landmarks).unwrap_or(1.0).max(1e-3);
+        let sample = self.sample(sample_id, e, sigma * scale)?;
+        plan::build_with_sample(
+            Some(&self.model),
+            target,
+            &sample,
+            &PlanOptions { sigma: 0.0, ..options },
+        )
+    }
+}
+
+fn evaluate_subject(
+    ctx: &FoldCtx<'_>,
+    si: usize,
+    diversity_frame: &ShapeFreeFrame,
+    tick: &(dyn Fn() + Sync),
+) -> Result<SubjectResult, EvalError> {
+    let subject = &ctx.dataset.subjects[si];
+    let faces = &ctx.faces[si];
+    let (w, h) = faces.neutral.dimensions();
+    let mut r = SubjectResult {
+        subject: si,
+        texture: Vec::new(),
+        shape: Vec::new(),
+        samples: Vec::new(),
+        notes: Vec::new(),
+        deltas: Vec::new(),
+        kept: Vec::new(),
+    };
+    let target = Target {
+        id: Some(subject.id.clone()),
+        image: faces.neutral.clone(),
+        landmarks: subject.neutral.landmarks.clone(),
+    };
+    let iod = ibug68::inter_ocular(&target.landmarks).unwrap_or(1.0) as f64;
+    let fit = ctx
+        .model
+        .fit(&target.landmarks)
+        .map_err(|source| EvalError::Model { fold: ctx.fold, source })?;
+    let diversity = si < ctx.options.diversity_targets;
+    let neutral_log = if diversity {
+        log_luminance(diversity_frame, &faces.neutral, &target.landmarks)
+    } else {
+        None
+    };
+    let keep_all = si == 0;
+    let keep_happy = si < 4;
+    if keep_all || keep_happy {
+        r.kept.push(((si, "neutral".into(), Expression::Happy, 0), faces.neutral.clone()));
+    }
+    let zeros = vec![0.0; ctx.model.shape_model().num_modes()];
+    let size = w;
+    let plan_err = |method: Method, e: Expression| {
+        let subject = subject.id.clone();
+        move |source| EvalError::Plan { subject: subject.clone(), expression: e, method, source }
+    };
+    for e in ctx.model.expressions() {
+        let select = SelectTarget { id: Some(&subject.id), params: &fit.params };
+        let nearest = ctx
+            .model
+            .select_sample(e, &select)
+            .map_err(|source| EvalError::Model { fold: ctx.fold, source })?;
+        let eri = ctx
+            .model
+            .select_sample(e, &SelectTarget { id: Some(&subject.id), params: &zeros })
+            .map_err(|source| EvalError::Model { fold: ctx.fold, source })?;
+        let kmax = ctx.options.ks.iter().copied().max().unwrap_or(1).max(1);
+        let knn = ctx
+            .model
+            .select_samples(e, &select, kmax)
+            .map_err(|source| EvalError::Model { fold: ctx.fold, source })?;
+        r.samples.push(SampleRecord {
+            subject: subject.id.clone(),
+            fold: ctx.fold,
+            expression: e,
+            fusion: nearest.id.clone(),
+            eri: eri.id.clone(),
+            nearest: knn.iter().map(|s| s.selection.id.clone()).collect(),
+        });
+        // Shape.
+        for model in [ExpressionMethod::TwoStep, ExpressionMethod::GlobalLinear] {
+            let pair = ctx
+                .model
+                .shape_pair(&target.landmarks, e, model, ResidualRule::Keep)
+                .map_err(|source| EvalError::Model { fold: ctx.fold, source })?;
+            for &phi in &PHIS {
+                let truth = match &subject.synthetic {
+                    Some(p) => Some(p.landmarks_at(Some((e, phi)), size)),
+                    None => ground_truth(subject, faces, e, phi)?.map(|t| t.1),
+                };
+                let Some(truth) = truth else {
+                    r.notes.push(format!("no ground-truth landmarks at φ = {phi} for some subjects: shape not measured there"));
+                    continue;
+                };
+                if let Some(rmse) = metrics::landmark_rmse(&pair.at(phi), &truth) {
+                    r.shape.push(ShapeRecord {
+                        subject: subject.id.clone(),
+                        fold: ctx.fold,
+                        expression: e,
+                        phi,
+                        model,
+                        rmse_px: rmse,
+                        rmse_iod_percent: 100.0 * rmse / iod,
+                    });
+                }
+            }
+        }
+        // Ground truth per φ.
+        let mut truths = Vec::new();
+        for &phi in &PHIS {
+            match ground_truth(subject, faces, e, phi)? {
+                Some((Some(img), lm)) => {
+                    let region = face_region(&target.landmarks, &lm, w, h)
+                        .map_err(|problem| EvalError::Subject { subject: subject.id.clone(), problem })?;
+                    truths.push((phi, img, lm, region));
+                }
+                _ => r.notes.push(format!(
+                    "no ground-truth image at φ = {phi} for some subjects (not synthetic, not in the dataset): texture not measured there"
+                )),
+            }
+        }
+        if subject.synthetic.is_none() {
+            r.notes.push("identity (marks) is measured on synthetic subjects only: these have no known marks".into());
+        }
+        let measure = |name: &str,
+                       phi: f32,
+                       out: &RgbaImage,
+                       plan: &SynthesisPlan,
+                       truth: &(f32, RgbaImage, Shape, Vec<bool>)| {
+            let (mc, mt, n) = identity(subject, size, e, phi, out, &truth.1, plan);
+            TextureRecord {
+                subject: subject.id.clone(),
+                fold: ctx.fold,
+                expression: e,
+                phi,
+                method: name.to_string(),
+                psnr: metrics::psnr(out, &truth.1, Some(&truth.3)),
+                ssim: metrics::ssim(out, &truth.1, Some(&truth.3)),
+                mark_contrast: mc,
+                mark_contrast_truth: mt,
+                num_marks: n,
+            }
+        };
+        let mut peak_fusion: Option<(SynthesisPlan, RgbaImage)> = None;
+        for method in METHODS {
+            let sample = if method == Method::Eri { &eri.id } else { &nearest.id };
+            let (plan, info) = ctx
+                .plan(&target, e, method, sample, plan::DEFAULT_SIGMA)
+                .map_err(plan_err(method, e))?;
+            let mut phis: Vec<f32> = truths.iter().map(|t| t.0).collect();
+            if keep_all && (e == Expression::Happy || e == Expression::Surprise) {
+                phis.insert(0, 0.0);
+            }
+            let outs: Vec<RgbaImage> =
+                phis.par_iter().map(|&phi| crate::texture::cpu::render(&plan, phi)).collect();
+            for (phi, out) in phis.iter().zip(&outs) {
+                let key = (si, method.name().to_string(), e, (phi * 100.0).round() as u32);
+                if keep_all || (keep_happy && e == Expression::Happy && *phi >= 1.0) {
+                    r.kept.push((key, out.clone()));
+                }
+                let Some(truth) = truths.iter().find(|t| t.0 == *phi) else { continue };
+                r.texture.push(measure(method.name(), *phi, out, &plan, truth));
+                if *phi >= 1.0 {
+                    if diversity
+                        && let Some(n0) = &neutral_log
+                        && let Some(d) =
+                            log_luminance(diversity_frame, out, &info.shapes.at(info.extent))
+                    {
+                        r.deltas.push((
+                            (e, method.name().to_string()),
+                            n0.iter().zip(&d).map(|(a, b)| b - a).collect(),
+                        ));
+                    }
+                    if method == Method::Fusion {
+                        peak_fusion = Some((plan.clone(), out.clone()));
+                    }
+                }
+            }
+        }
+        // Truth images for figures and diversity.
+        for t in &truths {
+            if keep_all || (keep_happy && e == Expression::Happy && t.0 >= 1.0) {
+                r.kept.push(((si, "truth".into(), e, (t.0 * 100.0).round() as u32), t.1.clone()));
+            }
+            if t.0 >= 1.0
+                && let Some(n0) = &neutral_log
+                && let Some(d) = log_luminance(diversity_frame, &t.1, &t.2)
+            {
+                r.deltas
+                    .push(((e, "truth".into()), n0.iter().zip(&d).map(|(a, b)| b - a).collect()));
+            }
+        }
+        // Ablations at φ = 1.
+        if let (Some(truth), Some((fusion_plan, fusion_out))) =
+            (truths.iter().find(|t| t.0 >= 1.0), &peak_fusion)
+        {
+            for &k in &ctx.options.ks {
+                if k <= 1 {
+                    r.texture.push(TextureRecord {
+                        method: "fusion-k1".into(),
+                        ..measure("fusion", 1.0, fusion_out, fusion_plan, truth)
+                    });
+                    continue;
+                }
+                let picks: Vec<_> = knn.iter().take(k).collect();
+                let mut outs = Vec::new();
+                for (n, p) in picks.iter().enumerate() {
+                    if n == 0 {
+                        outs.push((fusion_out.clone(), p.weight));
+                        continue;
+                    }
+                    let (plan, _) = ctx
+                        .plan(&target, e, Method::Fusion, &p.selection.id, plan::DEFAULT_SIGMA)
+                        .map_err(plan_err(Method::Fusion, e))?;
+                    outs.push((crate::texture::cpu::render(&plan, 1.0), p.weight));
+                }
+                let blended = log_blend(&outs);
+                r.texture.push(measure(&format!("fusion-k{k}"), 1.0, &blended, fusion_plan, truth));
+            }
+            for &sigma in &ctx.options.sigmas {
+                let name = format!("fusion-sigma{sigma}");
+                if (sigma - plan::DEFAULT_SIGMA).abs() < 1e-6 {
+                    r.texture.push(TextureRecord {
+                        method: name,
+                        ..measure("fusion", 1.0, fusion_out, fusion_plan, truth)
+                    });
+                    continue;
+                }
+                let (plan, _) = ctx
+                    .plan(&target, e, Method::Fusion, &nearest.id, sigma)
+                    .map_err(plan_err(Method::Fusion, e))?;
+                let out = crate::texture::cpu::render(&plan, 1.0);
+                r.texture.push(measure(&name, 1.0, &out, &plan, truth));
+            }
+        }
+        tick();
+    }
+    if ctx.model.expressions().is_empty() {
+        tick();
+    }
+    Ok(r)
+}
+
+/// Weighted geometric mean of images in linear light: exp(Σ wᵢ ln(outᵢ)), the log-domain blend
+/// of ratios (every output is B·Rᵢ, so this is B·Π Rᵢ^wᵢ).
+fn log_blend(images: &[(RgbaImage, f64)]) -> RgbaImage {
+    let Some((first, _)) = images.first() else { return RgbaImage::new(0, 0) };
+    let total: f64 = images.iter().map(|i| i.1).sum::<f64>().max(1e-12);
+    let mut out = first.clone();
+    for (i, px) in out.pixels_mut().enumerate() {
+        for k in 0..3 {
+            let mut acc = 0.0f32;
+            for (img, wt) in images {
+                let v = decode(img.as_raw()[4 * i + k]).max(1e-4);
+                acc += (*wt / total) as f32 * v.ln();
+            }
+            px[k] = encode(acc.exp());
+        }
+    }
+    out
+}
+
+fn figures_from(
+    kept: &BTreeMap<(usize, String, Expression, u32), RgbaImage>,
+    dataset: &Dataset,
+    figures: &mut Figures,
+) {
+    let rows: Vec<String> = std::iter::once("truth".to_string())
+        .chain(METHODS.iter().map(|m| m.name().to_string()))
+        .collect();
+    let get =
+        |s: usize, m: &str, e: Expression, p: u32| kept.get(&(s, m.to_string(), e, p)).cloned();
+    let neutral = |s: usize| get(s, "neutral", Expression::Happy, 0);
+    if let Some(n0) = neutral(0) {
+        figures.fig3 = rows
+            .iter()
+            .map(|m| {
+                std::iter::once(n0.clone())
+                    .chain(Expression::ALL.iter().filter_map(|&e| get(0, m, e, 100)))
+                    .collect()
+            })
+            .collect();
+        for e in [Expression::Happy, Expression::Surprise] {
+            let seq: Vec<Vec<RgbaImage>> = rows
+                .iter()
+                .map(|m| {
+                    std::iter::once(if m == "truth" { Some(n0.clone()) } else { get(0, m, e, 0) })
+                        .chain(PHIS.iter().map(|&p| get(0, m, e, (p * 100.0).round() as u32)))
+                        .flatten()
+                        .collect()
+                })
+                .collect();
+            figures.fig5.push((e, seq));
+        }
+    }
+    figures.fig4 = (0..dataset.num_subjects().min(4))
+        .filter_map(|s| {
+            let mut row = vec![neutral(s)?];
+            row.extend(rows.iter().filter_map(|m| get(s, m, Expression::Happy, 100)));
+            Some(row)
+        })
+        .collect();
+}
+
+/// `facefuse eval` from its arguments: loads the dataset, evaluates with a progress bar on
+/// stderr, writes the report folder atomically, and returns a summary for the terminal.
+pub fn command(args: &EvalArgs) -> Result<String, EvalError> {
+    let staged = crate::io::StagedDir::new(&args.out, args.force)?;
+    let mut dataset = match &args.dataset {
+        Some(dir) => Dataset::load(dir)?,
+        None => Dataset::synthetic(
+            crate::synth::BUILTIN_SEED,
+            crate::synth::BUILTIN_SUBJECTS,
+            args.size,
+            &[],
+        ),
+    };
+    if let Some(n) = args.subjects {
+        dataset.subjects.truncate(n);
+    }
+    let options = EvalOptions { folds: args.folds, ..EvalOptions::default() };
+    let start = std::time::Instant::now();
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "evaluating [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    let (measurements, figures, folds) = evaluate(&dataset, &options, &|done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    })?;
+    bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    let report = Report::new(&dataset, &options, folds, measurements, seconds);
+    write_report(&report, &figures, staged.path())?;
+    let out = staged.commit()?;
+    Ok(format!("{}\nwrote {} in {seconds:.1} s", report.summary(), out.display()))
+}
