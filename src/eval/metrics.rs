@@ -84,7 +84,35 @@ fn blur(src: &[f32], w: usize, h: usize, kernel: &[f32]) -> Vec<f32> {
 /// Mean SSIM (Wang, Bovik, Sheikh, Simoncelli 2004) of `a` against `b` on luma, with an 11×11
 /// Gaussian window (σ = 1.5), K1 = 0.01, K2 = 0.03, L = 255, averaged over the pixels where
 /// `region` is true (all if `None`). Identical images give exactly 1; an empty region gives NaN.
+/// Only the region's bounding box, grown by the window's radius, is filtered: the window never
+/// reaches further, so the value is that of the whole image.
 pub fn ssim(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
+    let (w, h) = (a.width(), a.height());
+    if (w, h) != b.dimensions() || w == 0 || h == 0 {
+        return f64::NAN;
+    }
+    let Some(region) = region else { return ssim_full(a, b, None) };
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (i, _) in region.iter().enumerate().filter(|(_, r)| **r) {
+        let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
+        (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+    }
+    if x0 > x1 || y0 > y1 {
+        return f64::NAN;
+    }
+    let r = SSIM_RADIUS as u32;
+    let (x0, y0) = (x0.saturating_sub(r), y0.saturating_sub(r));
+    let (x1, y1) = ((x1 + r).min(w - 1), (y1 + r).min(h - 1));
+    let (cw, ch) = (x1 - x0 + 1, y1 - y0 + 1);
+    let crop = |img: &RgbaImage| image::imageops::crop_imm(img, x0, y0, cw, ch).to_image();
+    let sub: Vec<bool> = (0..ch)
+        .flat_map(|y| (0..cw).map(move |x| (x, y)))
+        .map(|(x, y)| region[((y + y0) * w + x + x0) as usize])
+        .collect();
+    ssim_full(&crop(a), &crop(b), Some(&sub))
+}
+
+fn ssim_full(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
     let (w, h) = (a.width() as usize, a.height() as usize);
     if (w, h) != (b.width() as usize, b.height() as usize) || w == 0 || h == 0 {
         return f64::NAN;

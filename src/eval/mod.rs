@@ -49,11 +49,12 @@ use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
 use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, TrainOptions};
 use crate::plan::{self, Method, PlanError, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
+use crate::synth::Mark;
 use crate::texture::color::{decode, encode};
 use crate::texture::prefilter::gaussian_blur;
 use crate::texture::select::SelectTarget;
 
-pub use report::{Aggregate, Report, ShapeAggregate, write_report};
+pub use report::{Aggregate, Diversity, RawRecords, Report, ShapeAggregate, write_report};
 
 /// The intensities evaluated (the paper's figure 5 without φ = 0, where every method but `aam`
 /// returns the input photo).
@@ -498,6 +499,9 @@ fn diversity_frame(dataset: &Dataset) -> Result<ShapeFreeFrame, EvalError> {
         .map_err(|e| EvalError::Subject { subject: "(mean shape)".into(), problem: e.to_string() })
 }
 
+/// Ground truth at one φ: φ, image, landmarks, face region, marks (neutral, at φ).
+type Truth = (f32, RgbaImage, Shape, Vec<bool>, Option<(Vec<Mark>, Vec<Mark>)>);
+
 struct SubjectResult {
     subject: usize,
     texture: Vec<TextureRecord>,
@@ -579,18 +583,17 @@ fn carry(plan: &SynthesisPlan, p: Vec2, phi: f32) -> Option<Vec2> {
 /// Mean mark contrast in `out` (marks carried by `plan`) and in `truth` (true positions), over
 /// the marks visible in the truth.
 fn identity(
-    subject: &Subject,
+    marks: Option<&(Vec<Mark>, Vec<Mark>)>,
     size: u32,
-    e: Expression,
     phi: f32,
     out: &RgbaImage,
     truth: &RgbaImage,
     plan: &SynthesisPlan,
 ) -> (Option<f64>, Option<f64>, usize) {
-    let Some(person) = &subject.synthetic else { return (None, None, 0) };
+    let Some((neutral, moved)) = marks else { return (None, None, 0) };
     let (mut so, mut st, mut n) = (0.0, 0.0, 0usize);
-    for (m0, m1) in person.marks(None).iter().zip(person.marks(Some((e, phi)))) {
-        let (c1, r1) = metrics::mark_in_image(&m1, size);
+    for (m0, m1) in neutral.iter().zip(moved) {
+        let (c1, r1) = metrics::mark_in_image(m1, size);
         let Some(ct) = metrics::mark_contrast(truth, c1, r1) else { continue };
         if ct < MIN_MARK_CONTRAST {
             continue;
@@ -782,7 +785,11 @@ fn evaluate_subject(
                 Some((Some(img), lm)) => {
                     let region = face_region(&target.landmarks, &lm, w, h)
                         .map_err(|problem| EvalError::Subject { subject: subject.id.clone(), problem })?;
-                    truths.push((phi, img, lm, region));
+                    let marks = subject
+                        .synthetic
+                        .as_ref()
+                        .map(|p| (p.marks(None), p.marks(Some((e, phi)))));
+                    truths.push((phi, img, lm, region, marks));
                 }
                 _ => r.notes.push(format!(
                     "no ground-truth image at φ = {phi} for some subjects (not synthetic, not in the dataset): texture not measured there"
@@ -792,25 +799,22 @@ fn evaluate_subject(
         if subject.synthetic.is_none() {
             r.notes.push("identity (marks) is measured on synthetic subjects only: these have no known marks".into());
         }
-        let measure = |name: &str,
-                       phi: f32,
-                       out: &RgbaImage,
-                       plan: &SynthesisPlan,
-                       truth: &(f32, RgbaImage, Shape, Vec<bool>)| {
-            let (mc, mt, n) = identity(subject, size, e, phi, out, &truth.1, plan);
-            TextureRecord {
-                subject: subject.id.clone(),
-                fold: ctx.fold,
-                expression: e,
-                phi,
-                method: name.to_string(),
-                psnr: metrics::psnr(out, &truth.1, Some(&truth.3)),
-                ssim: metrics::ssim(out, &truth.1, Some(&truth.3)),
-                mark_contrast: mc,
-                mark_contrast_truth: mt,
-                num_marks: n,
-            }
-        };
+        let measure =
+            |name: &str, phi: f32, out: &RgbaImage, plan: &SynthesisPlan, truth: &Truth| {
+                let (mc, mt, n) = identity(truth.4.as_ref(), size, phi, out, &truth.1, plan);
+                TextureRecord {
+                    subject: subject.id.clone(),
+                    fold: ctx.fold,
+                    expression: e,
+                    phi,
+                    method: name.to_string(),
+                    psnr: metrics::psnr(out, &truth.1, Some(&truth.3)),
+                    ssim: metrics::ssim(out, &truth.1, Some(&truth.3)),
+                    mark_contrast: mc,
+                    mark_contrast_truth: mt,
+                    num_marks: n,
+                }
+            };
         let mut peak_fusion: Option<(SynthesisPlan, RgbaImage)> = None;
         for method in METHODS {
             let sample = if method == Method::Eri { &eri.id } else { &nearest.id };
@@ -864,28 +868,30 @@ fn evaluate_subject(
         if let (Some(truth), Some((fusion_plan, fusion_out))) =
             (truths.iter().find(|t| t.0 >= 1.0), &peak_fusion)
         {
+            // Each of the k nearest is rendered once; every k blends a prefix of them.
+            let mut outs: Vec<(RgbaImage, f64)> = Vec::new();
+            for (n, p) in knn.iter().enumerate() {
+                if n == 0 {
+                    outs.push((fusion_out.clone(), p.weight));
+                    continue;
+                }
+                let (plan, _) = ctx
+                    .plan(&target, e, Method::Fusion, &p.selection.id, plan::DEFAULT_SIGMA)
+                    .map_err(plan_err(Method::Fusion, e))?;
+                outs.push((crate::texture::cpu::render(&plan, 1.0), p.weight));
+            }
             for &k in &ctx.options.ks {
+                let name = format!("fusion-k{k}");
                 if k <= 1 {
                     r.texture.push(TextureRecord {
-                        method: "fusion-k1".into(),
+                        method: name,
                         ..measure("fusion", 1.0, fusion_out, fusion_plan, truth)
                     });
                     continue;
                 }
-                let picks: Vec<_> = knn.iter().take(k).collect();
-                let mut outs = Vec::new();
-                for (n, p) in picks.iter().enumerate() {
-                    if n == 0 {
-                        outs.push((fusion_out.clone(), p.weight));
-                        continue;
-                    }
-                    let (plan, _) = ctx
-                        .plan(&target, e, Method::Fusion, &p.selection.id, plan::DEFAULT_SIGMA)
-                        .map_err(plan_err(Method::Fusion, e))?;
-                    outs.push((crate::texture::cpu::render(&plan, 1.0), p.weight));
-                }
-                let blended = log_blend(&outs);
-                r.texture.push(measure(&format!("fusion-k{k}"), 1.0, &blended, fusion_plan, truth));
+                // Weights renormalized over the first k (k_nearest normalizes over all kmax).
+                let blended = log_blend(&outs[..k.min(outs.len())]);
+                r.texture.push(measure(&name, 1.0, &blended, fusion_plan, truth));
             }
             for &sigma in &ctx.options.sigmas {
                 let name = format!("fusion-sigma{sigma}");
