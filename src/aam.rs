@@ -262,9 +262,7 @@ impl ShapeFreeFrame {
                 let bottom = f(xi, yi + 1) * (1.0 - fx) + f(xi + 1, yi + 1) * fx;
                 top * (1.0 - fy) + bottom * fy
             };
-            for k in 0..3 {
-                rgb[i][k] = bilinear(&|x, y| texel(x, y, k));
-            }
+            rgb[i] = std::array::from_fn(|k| bilinear(&|x, y| texel(x, y, k)));
             weight[i] = bilinear(&weight_at);
         });
         Ok((rgb, weight))

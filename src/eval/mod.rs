@@ -332,6 +332,11 @@ struct Faces {
     peaks: BTreeMap<Expression, RgbaImage>,
 }
 
+/// Prefiltered sample images by (subject index, expression or neutral, σ in 1/100 px).
+type BlurCache = Mutex<HashMap<(usize, Option<Expression>, u32), Arc<RgbaImage>>>;
+/// ln-luminance changes per (expression, method): (subject index, texels).
+type Deltas = BTreeMap<(Expression, String), Vec<(usize, Vec<f32>)>>;
+
 /// What a fold's workers share.
 struct FoldCtx<'a> {
     fold: usize,
@@ -340,7 +345,7 @@ struct FoldCtx<'a> {
     index: &'a HashMap<String, usize>,
     model: Model,
     aam: AppearanceModel,
-    blurred: &'a Mutex<HashMap<(usize, Option<Expression>, u32), Arc<RgbaImage>>>,
+    blurred: &'a BlurCache,
     options: &'a EvalOptions,
 }
 
@@ -379,7 +384,7 @@ pub fn evaluate(
     let done = std::sync::atomic::AtomicU64::new(0);
     let mut all = Measurements::default();
     let mut figures = Figures::default();
-    let mut deltas: BTreeMap<(Expression, String), Vec<(usize, Vec<f32>)>> = BTreeMap::new();
+    let mut deltas: Deltas = BTreeMap::new();
     let mut kept: BTreeMap<(usize, String, Expression, u32), RgbaImage> = BTreeMap::new();
     let mut notes = std::collections::BTreeSet::new();
     for fold in &folds {
@@ -394,7 +399,7 @@ pub fn evaluate(
             .training
             .iter()
             .filter_map(|id| {
-                let i = index[id];
+                let i = *index.get(id)?;
                 let s = &dataset.subjects[i];
                 Some(crate::aam::TrainingSubject {
                     id,
