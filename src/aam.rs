@@ -372,16 +372,21 @@ impl AppearanceModel {
         );
         let frame = ShapeFreeFrame::new(&mean_shape, options.frame_size)?;
         // Column j of X: face j; which subject and expression it is.
-        let mut columns = Vec::new();
-        let mut index: Vec<(usize, Option<Expression>)> = Vec::new();
+        let mut jobs = Vec::new();
         for (s, subject) in subjects.iter().enumerate() {
             let faces = std::iter::once((None, subject.neutral))
                 .chain(subject.expressions.iter().map(|(e, f)| (Some(*e), *f)));
             for (e, face) in faces {
-                columns.push(frame.warp_from(face.image, face.landmarks)?);
-                index.push((s, e));
+                jobs.push((s, e, face));
             }
         }
+        let columns: Vec<Vec<f32>> = {
+            use rayon::prelude::*;
+            jobs.par_iter()
+                .map(|(_, _, face)| frame.warp_from(face.image, face.landmarks))
+                .collect::<Result<_, _>>()?
+        };
+        let index: Vec<(usize, Option<Expression>)> = jobs.iter().map(|j| (j.0, j.1)).collect();
         const MIN_FACES: usize = 2;
         if columns.len() < MIN_FACES {
             return Err(AamError::TooFewFaces { got: columns.len(), need: MIN_FACES });
@@ -412,19 +417,22 @@ impl AppearanceModel {
             acc += v;
             kept.push(i);
         }
-        let mut modes = DMatrix::<f32>::zeros(d, kept.len());
-        let mut eigenvalues = Vec::with_capacity(kept.len());
+        // Modes U = X·V (one product for all), each column then scaled to unit length.
+        let mut v = DMatrix::<f32>::zeros(n, kept.len());
         for (k, &i) in kept.iter().enumerate() {
-            let v = eig.eigenvectors.column(i).map(|a| a as f32);
-            let mut u = &x * v;
+            v.set_column(k, &eig.eigenvectors.column(i).map(|a| a as f32));
+        }
+        let mut modes = &x * v;
+        for mut u in modes.column_iter_mut() {
             let norm = u.norm();
             if norm > 0.0 {
                 u /= norm;
             }
-            modes.set_column(k, &u);
-            eigenvalues.push(eig.eigenvalues[i] / (n.max(2) - 1) as f64);
         }
-        let params: Vec<DVector<f32>> = x.column_iter().map(|c| modes.tr_mul(&c)).collect();
+        let eigenvalues: Vec<f64> =
+            kept.iter().map(|&i| eig.eigenvalues[i] / (n.max(2) - 1) as f64).collect();
+        let all_params = modes.tr_mul(&x);
+        let params: Vec<DVector<f32>> = all_params.column_iter().map(|c| c.into_owned()).collect();
         let mut displacement = BTreeMap::new();
         for e in Expression::ALL {
             let mut sum = DVector::<f32>::zeros(kept.len());
