@@ -23,7 +23,9 @@ fn main() -> ExitCode {
         cli::Command::Train(args) => train(args),
         cli::Command::Inspect(args) => inspect(args),
         cli::Command::Export(args) => export_cmd::run(*args),
-        cli::Command::Eval(args) => facefuse::eval::command(&args).map(|s| println!("{s}")).map_err(Into::into),
+        cli::Command::Eval(args) => {
+            facefuse::eval::command(&args).map(|s| println!("{s}")).map_err(Into::into)
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -47,9 +47,9 @@ pub enum Method {
 }
 
 impl Method {
-    /// All methods, in the order of the docs.
-    pub const ALL: [Method; 5] =
-        [Method::Fusion, Method::Eri, Method::Linear, Method::Warp, Method::Aam];
+    /// The methods whose φ = 0 frame is the input photo, in the order of the docs. [`Method::Aam`]
+    /// is left out: its every frame is the appearance model's reconstruction (see [`crate::aam`]).
+    pub const ALL: [Method; 4] = [Method::Fusion, Method::Eri, Method::Linear, Method::Warp];
 
     /// The name used on the command line and in files.
     pub fn name(self) -> &'static str {
