@@ -32,6 +32,8 @@ pub enum Command {
     Export(Box<ExportArgs>),
     /// Measure training, rendering (GPU and CPU reference), export throughput and batches.
     Bench(BenchArgs),
+    /// Cross-validate every method against the ground truth and write a report folder.
+    Eval(Box<facefuse::eval::EvalArgs>),
 }
 
 /// `facefuse bench`.
