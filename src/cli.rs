@@ -11,9 +11,9 @@ use facefuse::synth;
 #[derive(Debug, Parser)]
 #[command(name = "facefuse", version, about, long_about = None)]
 pub struct Cli {
-    /// What to do.
+    /// What to do. None: open the viewer where a display exists.
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 /// The subcommands.
@@ -30,6 +30,10 @@ pub enum Command {
     /// With no options but --out it writes the paper's figure 5: happy and surprise at
     /// φ = 0, 0.2, … 1 for a built-in face outside the training set, with sheets and GIFs.
     Export(Box<ExportArgs>),
+    /// Open the viewer: the face under a φ slider, methods, samples, overlays, export.
+    View(Box<facefuse::viewer::ViewArgs>),
+    /// The expression slider demo: one face in all six expressions, one slider.
+    Demo(Box<facefuse::viewer::DemoArgs>),
 }
 
 /// Where the training data comes from.

@@ -21,3 +21,4 @@ pub mod shape;
 pub mod sheet;
 pub mod synth;
 pub mod texture;
+pub mod viewer;

@@ -12,17 +12,33 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::shape::asm::ModeChoice;
-use facefuse::{io, landmarks, sheet};
+use facefuse::{io, landmarks, sheet, viewer};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = cli::Cli::parse();
     let result = match cli.command {
-        cli::Command::Synth(args) => synth(args),
-        cli::Command::Train(args) => train(args),
-        cli::Command::Inspect(args) => inspect(args),
-        cli::Command::Export(args) => export_cmd::run(*args),
+        Some(cli::Command::Synth(args)) => synth(args),
+        Some(cli::Command::Train(args)) => train(args),
+        Some(cli::Command::Inspect(args)) => inspect(args),
+        Some(cli::Command::Export(args)) => export_cmd::run(*args),
+        Some(cli::Command::View(args)) => view(&args, viewer::Mode::View),
+        Some(cli::Command::Demo(args)) => view(&args.view, viewer::Mode::Demo),
+        None if viewer::has_display() => {
+            use clap::FromArgMatches as _;
+            // `facefuse` alone: the viewer with its defaults.
+            let matches = <viewer::ViewArgs as clap::Args>::augment_args(clap::Command::new("view"))
+                .get_matches_from(["view"]);
+            match viewer::ViewArgs::from_arg_matches(&matches) {
+                Ok(args) => view(&args, viewer::Mode::View),
+                Err(e) => Err(e.into()),
+            }
+        }
+        None => {
+            eprintln!("{}", viewer::headless_hint());
+            return ExitCode::from(2);
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -31,6 +47,14 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn view(args: &viewer::ViewArgs, mode: viewer::Mode) -> Result<()> {
+    let report = viewer::run(args, mode)?;
+    if let Some((mean, p95, n)) = report.frame_time {
+        println!("frame time: mean {mean:.2} ms, p95 {p95:.2} ms over {n} frames");
+    }
+    Ok(())
 }
 
 /// The error and its causes on one line, leaving out a cause that the message above already quotes.

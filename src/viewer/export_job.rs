@@ -1,0 +1,135 @@
+//! Export of the current sequence from the viewer, on a background thread so the window stays
+//! live: frames (PNG), a contact sheet and a GIF, into a folder staged with [`io::StagedDir`]
+//! (nothing appears until all is written). The files are those of `facefuse export`.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+use crate::export::{self, SequenceOutputs};
+use crate::io;
+use crate::plan::SynthesisPlan;
+use crate::render::{FrameRenderer, GpuContext, OffscreenRenderer};
+
+/// A running or finished export.
+#[derive(Debug)]
+pub struct ExportJob {
+    /// Frames rendered so far.
+    done: Arc<AtomicUsize>,
+    /// Frames in the sequence.
+    total: usize,
+    /// The outcome once the thread is done: the folder written, or what went wrong.
+    result: Arc<Mutex<Option<Result<PathBuf, String>>>>,
+}
+
+impl ExportJob {
+    /// Starts exporting `num_frames` frames of `plan` (φ = i / (n − 1)) named `stem` into `out`
+    /// (absent or empty, or any folder with `force`). With a `gpu` context the frames come from
+    /// the same wgpu pipeline as the window; without one, from the CPU reference renderer.
+    pub fn start(
+        plan: Arc<SynthesisPlan>,
+        gpu: Option<GpuContext>,
+        stem: String,
+        num_frames: usize,
+        out: PathBuf,
+        force: bool,
+        repaint: egui::Context,
+    ) -> ExportJob {
+        let done = Arc::new(AtomicUsize::new(0));
+        let result = Arc::new(Mutex::new(None));
+        let job = ExportJob { done: done.clone(), total: num_frames, result: result.clone() };
+        std::thread::spawn(move || {
+            let outcome = write_sequence(&plan, gpu, &stem, num_frames, &out, force, &|| {
+                done.fetch_add(1, Ordering::Relaxed);
+                repaint.request_repaint();
+            });
+            if let Ok(mut slot) = result.lock() {
+                *slot = Some(outcome);
+            }
+            repaint.request_repaint();
+        });
+        job
+    }
+
+    /// Progress in [0, 1].
+    pub fn progress(&self) -> f32 {
+        self.done.load(Ordering::Relaxed) as f32 / self.total.max(1) as f32
+    }
+
+    /// The outcome, once finished.
+    pub fn result(&self) -> Option<Result<PathBuf, String>> {
+        self.result.lock().ok().and_then(|r| r.clone())
+    }
+}
+
+fn write_sequence(
+    plan: &SynthesisPlan,
+    gpu: Option<GpuContext>,
+    stem: &str,
+    num_frames: usize,
+    out: &Path,
+    force: bool,
+    tick: &(dyn Fn() + Sync),
+) -> Result<PathBuf, String> {
+    let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
+    let phis = export::phis(num_frames);
+    let mut renderer = match gpu.map(|ctx| OffscreenRenderer::new(&ctx, plan)) {
+        Some(Ok(r)) => FrameRenderer::Gpu(Box::new(r)),
+        Some(Err(e)) => {
+            log::warn!("export on the GPU failed ({e}); using the CPU reference renderer");
+            FrameRenderer::Cpu(plan)
+        }
+        None => FrameRenderer::Cpu(plan),
+    };
+    let mut frames = Vec::with_capacity(phis.len());
+    let mut first_error = None;
+    renderer
+        .render_sequence(
+            &phis,
+            |i, frame| {
+                let path = staged.path().join(export::frame_name(stem, phis[i]));
+                let written = io::write_png(&path, &frame)
+                    .map_err(|e| format!("writing {}: {e}", path.display()));
+                tick();
+                (frame, written)
+            },
+            |_, (frame, written)| {
+                if let Err(e) = written {
+                    first_error.get_or_insert(e);
+                }
+                frames.push(frame);
+            },
+        )
+        .map_err(|e| e.to_string())?;
+    if let Some(e) = first_error {
+        return Err(e);
+    }
+    export::write_extras(staged.path(), stem, &frames, SequenceOutputs { sheet: true, gif: true })
+        .map_err(|e| format!("writing the sheet and GIF: {e}"))?;
+    staged.commit().map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writes_frames_sheet_and_gif_on_the_cpu() {
+        let plan = crate::render::testing::test_plan(32, 24);
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("seq");
+        let count = AtomicUsize::new(0);
+        let written = write_sequence(&plan, None, "t", 3, &out, false, &|| {
+            count.fetch_add(1, Ordering::Relaxed);
+        })
+        .unwrap();
+        assert_eq!(written, out);
+        assert_eq!(count.load(Ordering::Relaxed), 3);
+        for name in ["t_phi0.000.png", "t_phi0.500.png", "t_phi1.000.png", "t_sheet.png", "t.gif"] {
+            assert!(out.join(name).is_file(), "{name} missing");
+        }
+        // A second export into the now non-empty folder is refused, not overwritten.
+        let again = write_sequence(&plan, None, "t", 3, &out, false, &|| {});
+        assert!(again.unwrap_err().contains("not empty"));
+    }
+}
