@@ -26,11 +26,10 @@ fn main() -> ExitCode {
         Some(cli::Command::View(args)) => view(&args, viewer::Mode::View),
         Some(cli::Command::Demo(args)) => view(&args.view, viewer::Mode::Demo),
         None if viewer::has_display() => {
-            use clap::FromArgMatches as _;
             // `facefuse` alone: the viewer with its defaults.
             let matches = <viewer::ViewArgs as clap::Args>::augment_args(clap::Command::new("view"))
                 .get_matches_from(["view"]);
-            match viewer::ViewArgs::from_arg_matches(&matches) {
+            match <viewer::ViewArgs as clap::FromArgMatches>::from_arg_matches(&matches) {
                 Ok(args) => view(&args, viewer::Mode::View),
                 Err(e) => Err(e.into()),
             }

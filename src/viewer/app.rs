@@ -13,10 +13,10 @@ use std::time::Instant;
 use egui::{Color32, RichText, Vec2};
 use egui_wgpu::RenderState;
 
+use super::Session;
 use super::export_job::ExportJob;
 use super::gpu::{self, Slot};
 use super::overlay::{self, Overlays, ScreenFromImage};
-use super::Session;
 use crate::expression::Expression;
 use crate::landmarks::{self, pts::Origin};
 use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
@@ -199,6 +199,8 @@ pub struct Viewer {
     pub stats: FrameStats,
     auto_exit: AutoExit,
     frames: u64,
+    show_timings: bool,
+    face_rects: Vec<egui::Rect>,
     outcome: Arc<Mutex<Outcome>>,
 }
 
@@ -228,6 +230,8 @@ impl Viewer {
             stats: FrameStats::default(),
             auto_exit: AutoExit::default(),
             frames: 0,
+            show_timings: true,
+            face_rects: Vec::new(),
             outcome,
         }
     }
@@ -237,6 +241,18 @@ impl Viewer {
     pub fn set_auto_exit(&mut self, auto_exit: AutoExit) -> Arc<Mutex<Outcome>> {
         self.auto_exit = auto_exit;
         self.outcome.clone()
+    }
+
+    /// Shows or hides the frame-time and plan-time readouts (hidden for snapshot tests: they
+    /// change from run to run).
+    pub fn show_timings(&mut self, show: bool) {
+        self.show_timings = show;
+    }
+
+    /// The rectangles (points) the faces were drawn in last frame: the main face first, then the
+    /// comparison; in the demo, the six cells in [`Expression::ALL`] order.
+    pub fn face_rects(&self) -> &[egui::Rect] {
+        &self.face_rects
     }
 
     /// The message line, if any (errors from bad files, plan failures, export results).
@@ -580,6 +596,17 @@ impl Viewer {
     }
 
     fn start_export(&mut self, ctx: &egui::Context, force: bool) {
+        let out = PathBuf::from(self.export_dir.trim());
+        self.export_to(ctx, out, self.export_frames.max(2), force);
+    }
+
+    /// Starts exporting the main face's sequence (`num_frames` frames, a sheet and a GIF) into
+    /// `out` on a background thread, as the Export button does; progress shows in the panel
+    /// and the outcome in the message line.
+    pub fn export_to(&mut self, ctx: &egui::Context, out: PathBuf, num_frames: usize, force: bool) {
+        if self.export.is_some() {
+            return;
+        }
         let Some(main) = &self.main else { return };
         let k = &main.key;
         let stem =
@@ -590,12 +617,11 @@ impl Viewer {
             rs.queue.clone(),
             rs.adapter.get_info(),
         ));
-        let out = PathBuf::from(self.export_dir.trim());
         self.export = Some(ExportJob::start(
             main.plan.clone(),
             gpu,
             stem,
-            self.export_frames.max(2),
+            num_frames.max(2),
             out,
             force,
             ctx.clone(),
@@ -688,7 +714,9 @@ impl Viewer {
                             for other in Method::ALL {
                                 ui.selectable_value(&mut m, other, other.name());
                             }
-                        });
+                        })
+                        .response
+                        .on_hover_text("the method shown beside the first, at the same φ");
                     if on {
                         self.state.compare = Some(m);
                     }
@@ -718,7 +746,9 @@ impl Viewer {
                         s.id.as_str(),
                     );
                 }
-            });
+            })
+            .response
+            .on_hover_text("target face: the new built-in face, an opened one, or a subject");
         if choice != self.state.target {
             self.state.target = choice;
             self.state.sample = SampleChoice::Auto;
@@ -764,7 +794,10 @@ impl Viewer {
                     } else if main.key.method == Method::Eri {
                         ui.label("fixed sample (eri)");
                     }
-                    ui.label(RichText::new(format!("plan {:.0} ms", main.build_ms)).small().weak());
+                    if self.show_timings {
+                        let text = format!("plan {:.0} ms", main.build_ms);
+                        ui.label(RichText::new(text).small().weak());
+                    }
                 });
             });
         }
@@ -793,7 +826,9 @@ impl Viewer {
                         );
                     }
                 }
-            });
+            })
+            .response
+            .on_hover_text("sample: the nearest by shape (paper eq. 5), or any subject");
         self.state.sample = choice;
     }
 
@@ -830,11 +865,10 @@ impl Viewer {
     fn timeline(&mut self, ui: &mut egui::Ui) {
         ui.add_space(4.0);
         ui.horizontal(|ui| {
-            let icon = if self.state.playing { "⏸" } else { "▶" };
+            let icon = if self.state.playing { "Pause" } else { "Play" };
             if ui
                 .add(
-                    egui::Button::new(RichText::new(icon).size(16.0))
-                        .min_size(Vec2::new(34.0, 26.0)),
+                    egui::Button::new(RichText::new(icon).strong()).min_size(Vec2::new(60.0, 26.0)),
                 )
                 .on_hover_text("play / pause (space)")
                 .clicked()
@@ -842,13 +876,25 @@ impl Viewer {
                 self.state.playing = !self.state.playing;
             }
             ui.label("φ");
-            let readout =
-                format!("{:.1} ms/frame · ui {:.1} ms", self.stats.interval_ms, self.stats.ui_ms);
+            let readout = if self.show_timings {
+                format!("{:.1} ms/frame · ui {:.1} ms", self.stats.interval_ms, self.stats.ui_ms)
+            } else {
+                String::new()
+            };
             let readout_width = 190.0;
             ui.spacing_mut().slider_width = (ui.available_width() - readout_width - 70.0).max(80.0);
-            let slider =
-                ui.add(egui::Slider::new(&mut self.state.phi, 0.0..=1.0).fixed_decimals(2));
-            if slider.dragged() {
+            let slider = ui
+                .add(egui::Slider::new(&mut self.state.phi, 0.0..=1.0).show_value(false))
+                .on_hover_text("expression intensity φ");
+            let value = ui
+                .add(
+                    egui::DragValue::new(&mut self.state.phi)
+                        .range(0.0..=1.0)
+                        .speed(0.005)
+                        .fixed_decimals(2),
+                )
+                .on_hover_text("φ");
+            if slider.dragged() || value.dragged() {
                 self.state.playing = false;
             }
             ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
@@ -867,7 +913,7 @@ impl Viewer {
                     ui.visuals().weak_text_color()
                 };
                 ui.label(RichText::new(&m.text).color(colour));
-                if ui.small_button("✕").clicked() {
+                if ui.small_button("×").clicked() {
                     self.message = None;
                 }
             });
@@ -884,10 +930,11 @@ impl Viewer {
                     })
                 })
                 .collect();
-            grid(ui, &cells, 3, phi);
+            self.face_rects = grid(ui, &cells, 3, phi);
             return;
         }
         let Some(main) = &self.main else {
+            self.face_rects.clear();
             ui.centered_and_justified(|ui| ui.label("building the first plan…"));
             return;
         };
@@ -905,8 +952,8 @@ impl Viewer {
                 c.plan.size(),
             ));
         }
-        let rects = grid(ui, &cells, cells.len(), phi);
-        if let Some(&rect) = rects.first() {
+        self.face_rects = grid(ui, &cells, cells.len(), phi);
+        if let Some(&rect) = self.face_rects.first() {
             self.paint_overlays(ui, rect);
         }
     }

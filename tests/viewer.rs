@@ -1,0 +1,412 @@
+//! The viewer (`src/viewer/`): egui_kittest harness tests drawn by egui-wgpu on lavapipe, with
+//! state set through the app (not timed input), and an end-to-end run of the real binary under
+//! Xvfb.
+//!
+//! Without an adapter (or without Xvfb, for the end-to-end test) the tests skip loudly, unless
+//! `FACEFUSE_REQUIRE_GPU=1`, where they fail. Snapshots: `UPDATE_SNAPSHOTS=1` refreshes
+//! tests/snapshots/viewer_default.png.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+
+use egui_kittest::kittest::Queryable as _;
+use egui_kittest::{Harness, SnapshotOptions};
+use facefuse::expression::Expression;
+use facefuse::plan::Method;
+use facefuse::render::{REQUIRE_GPU_ENV, context_for_tests};
+use facefuse::viewer::{Session, TargetKey, ViewState, Viewer};
+use image::{GenericImageView as _, RgbaImage};
+
+/// Harness window size, points (= pixels: pixels_per_point 1). Big enough for the side panel
+/// and a face of about 400 pixels.
+const WINDOW: [f32; 2] = [760.0, 520.0];
+/// The snapshot's window: small, so that the committed PNG stays small.
+const SNAPSHOT_WINDOW: [f32; 2] = [640.0, 420.0];
+
+fn required() -> bool {
+    std::env::var(REQUIRE_GPU_ENV).is_ok_and(|v| v == "1")
+}
+
+/// A render state on the harness's preferred adapter (lavapipe where present), or `None` with a
+/// loud message (a failure when the GPU is required).
+fn render_state() -> Option<egui_wgpu::RenderState> {
+    // `create_render_state` panics without an adapter: ask facefuse's own probe first, which
+    // skips or fails as the environment asks.
+    context_for_tests()?;
+    Some(egui_kittest::wgpu::create_render_state(
+        egui_kittest::wgpu::default_wgpu_setup(),
+        egui_wgpu::RendererOptions::PREDICTABLE,
+    ))
+}
+
+fn harness_with(state: ViewState, size: [f32; 2]) -> Option<Harness<'static, Viewer>> {
+    let rs = render_state()?;
+    let mut viewer = Viewer::new(rs.clone(), Session::builtin().unwrap(), state);
+    viewer.show_timings(false);
+    let harness = Harness::builder()
+        .with_size(size)
+        .with_pixels_per_point(1.0)
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer);
+    Some(harness)
+}
+
+fn harness() -> Option<Harness<'static, Viewer>> {
+    harness_with(ViewState::default(), WINDOW)
+}
+
+fn frame(h: &mut Harness<'_, Viewer>) -> RgbaImage {
+    h.run();
+    h.render().expect("render")
+}
+
+/// The face rectangle in whole pixels, shrunk by a pixel against edge rounding.
+fn face_box(h: &Harness<'_, Viewer>, i: usize) -> (u32, u32, u32, u32) {
+    let r = h.state().face_rects()[i];
+    (r.min.x as u32 + 1, r.min.y as u32 + 1, r.max.x as u32 - 1, r.max.y as u32 - 1)
+}
+
+fn differs(a: &RgbaImage, b: &RgbaImage, x: u32, y: u32, tol: u8) -> bool {
+    let (p, q) = (a.get_pixel(x, y), b.get_pixel(x, y));
+    (0..3).any(|k| p[k].abs_diff(q[k]) > tol)
+}
+
+/// Pixels of `a` and `b` that differ by more than `tol` in the box.
+fn count_diff(
+    a: &RgbaImage,
+    b: &RgbaImage,
+    (x0, y0, x1, y1): (u32, u32, u32, u32),
+    tol: u8,
+) -> usize {
+    (y0..y1)
+        .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+        .filter(|&(x, y)| differs(a, b, x, y, tol))
+        .count()
+}
+
+/// Two renders of the same scene on lavapipe agree to the byte; 2 levels leave room for a
+/// driver that dithers or rounds differently between frames.
+const SAME: u8 = 2;
+
+#[test]
+fn moving_phi_changes_the_face_and_only_the_face() {
+    let Some(mut h) = harness() else { return };
+    h.state_mut().state.phi = 0.0;
+    let at0 = frame(&mut h);
+    h.state_mut().state.phi = 1.0;
+    let at1 = frame(&mut h);
+    let face = face_box(&h, 0);
+    let (plan, info) = h.state().main_plan().unwrap();
+    let (w, hgt) = plan.size();
+    let scale = (face.2 - face.0 + 2) as f32 / w as f32;
+
+    // The face moves: a smile changes thousands of pixels.
+    let changed = count_diff(&at0, &at1, face, SAME);
+    assert!(changed > 2_000, "only {changed} face pixels changed between φ = 0 and 1");
+
+    // Outside the ring nothing changes. The ring encloses the landmarks with a margin of about a
+    // fifth of the face and the forehead up to 0.6 of its height above the brows (DESIGN.md
+    // "Mesh"); this box is wider still, so any change outside it is a bug.
+    let (lo0, hi0) = info.shapes.at(0.0).bounds().unwrap();
+    let (lo1, hi1) = info.shapes.at(1.0).bounds().unwrap();
+    let (lo, hi) = (lo0.min(lo1), hi0.max(hi1));
+    let size = hi - lo;
+    let (bx0, bx1) = (lo.x - 0.4 * size.x, hi.x + 0.4 * size.x);
+    let (by0, by1) = (lo.y - 1.0 * size.y, hi.y + 0.4 * size.y);
+    let mut outside = 0;
+    let mut checked = 0;
+    for y in face.1..face.3 {
+        for x in face.0..face.2 {
+            let ix = (x - face.0 + 1) as f32 / scale - 0.5;
+            let iy = (y - face.1 + 1) as f32 / scale - 0.5;
+            if ix < bx0 || ix > bx1 || iy < by0 || iy > by1 {
+                checked += 1;
+                outside += usize::from(differs(&at0, &at1, x, y, SAME));
+            }
+        }
+    }
+    assert!(checked > 1_000, "the test box left only {checked} pixels outside ({w}×{hgt})");
+    assert_eq!(outside, 0, "{outside} of {checked} pixels far outside the face changed");
+
+    // The controls do not move with φ (the side panel, left of the face area).
+    let panel = (0, 0, 280, WINDOW[1] as u32 - 60);
+    assert_eq!(count_diff(&at0, &at1, panel, SAME), 0, "the side panel changed with φ");
+}
+
+#[test]
+fn changing_the_expression_changes_the_sample_images() {
+    let Some(mut h) = harness() else { return };
+    let before = frame(&mut h);
+    let (plan, info) = h.state().main_plan().unwrap();
+    let (happy_a2, happy_info) = (plan.sample_expression.clone(), info.clone());
+    assert_eq!(happy_info.expression, Expression::Happy);
+    assert!(happy_info.sample.is_some() && happy_info.distance.is_some());
+
+    h.state_mut().state.expression = Expression::Surprise;
+    let after = frame(&mut h);
+    let (plan, info) = h.state().main_plan().unwrap();
+    assert_eq!(info.expression, Expression::Surprise);
+    // Paper eq. (5) picks the sample by *neutral* shape, so the subject may stay; its expression
+    // image A' (and with it the ratio image) must be the surprise one.
+    assert_ne!(plan.sample_expression, happy_a2, "A' did not change with the expression");
+    assert_ne!(info.shapes.at(1.0).points, happy_info.shapes.at(1.0).points);
+    let nearest = info.distance.unwrap();
+    assert!(count_diff(&before, &after, face_box(&h, 0), SAME) > 2_000);
+
+    // Picking another subject as the sample rebuilds with its images and its own d_i.
+    let other = h
+        .state()
+        .main_plan()
+        .map(|(_, i)| i.sample.clone().unwrap())
+        .map(|id| if id == "s000" { "s001" } else { "s000" })
+        .unwrap();
+    h.state_mut().state.sample = facefuse::viewer::SampleChoice::Subject(other.to_string());
+    let _ = frame(&mut h);
+    let (_, picked) = h.state().main_plan().unwrap();
+    assert_eq!(picked.sample.as_deref(), Some(other));
+    assert!(
+        picked.distance.unwrap() >= nearest,
+        "the nearest sample is not nearest"
+    );
+}
+
+#[test]
+fn the_method_switch_changes_the_output() {
+    let Some(mut h) = harness() else { return };
+    let fusion = frame(&mut h);
+    let face = face_box(&h, 0);
+    for method in [Method::Warp, Method::Eri, Method::Linear] {
+        h.state_mut().state.method = method;
+        let other = frame(&mut h);
+        assert_eq!(h.state().main_plan().unwrap().1.method, method);
+        let changed = count_diff(&fusion, &other, face, SAME);
+        assert!(changed > 300, "{method} differs from fusion in only {changed} pixels");
+    }
+    // warp has no ratio image, so no sample.
+    h.state_mut().state.method = Method::Warp;
+    let _ = frame(&mut h);
+    assert_eq!(h.state().main_plan().unwrap().1.sample, None);
+}
+
+#[test]
+fn side_by_side_and_demo_draw_every_face() {
+    let Some(mut h) = harness() else { return };
+    h.state_mut().state.compare = Some(Method::Eri);
+    let img = frame(&mut h);
+    assert_eq!(h.state().face_rects().len(), 2);
+    assert_eq!(h.state().compare_plan().unwrap().1.method, Method::Eri);
+    let (a, b) = (face_box(&h, 0), face_box(&h, 1));
+    assert!(a.2 <= b.0, "the two faces overlap");
+    // Same φ, different method: the two faces differ, the backgrounds agree.
+    let left =
+        img.view(a.0, a.1, (a.2 - a.0).min(b.2 - b.0), (a.3 - a.1).min(b.3 - b.1)).to_image();
+    let right = img.view(b.0, b.1, left.width(), left.height()).to_image();
+    let all = (0, 0, left.width(), left.height());
+    assert!(count_diff(&left, &right, all, 8) > 300, "fusion and eri look the same");
+
+    h.state_mut().state.compare = None;
+    h.state_mut().state.demo = true;
+    h.state_mut().state.phi = 0.0;
+    let neutral = frame(&mut h);
+    assert_eq!(h.state().face_rects().len(), 6);
+    h.state_mut().state.phi = 1.0;
+    let full = frame(&mut h);
+    // One slider drives all six.
+    for i in 0..6 {
+        let changed = count_diff(&neutral, &full, face_box(&h, i), SAME);
+        assert!(changed > 100, "demo cell {i} did not move with φ ({changed} pixels)");
+    }
+}
+
+/// A dropped file, as eframe hands them to egui.
+#[derive(Debug)]
+struct Dropped(PathBuf);
+
+impl egui::DroppedFile for Dropped {
+    fn path(&self) -> &Path {
+        &self.0
+    }
+    fn bytes(&self) -> Result<Vec<u8>, String> {
+        std::fs::read(&self.0).map_err(|e| e.to_string())
+    }
+}
+
+#[test]
+fn a_bad_file_shows_an_error_and_keeps_the_face() {
+    let Some(mut h) = harness() else { return };
+    let before = frame(&mut h);
+    let dir = tempfile::tempdir().unwrap();
+    let bad_image = dir.path().join("broken.png");
+    std::fs::write(&bad_image, b"this is not a PNG").unwrap();
+    let pts = dir.path().join("broken.pts");
+    std::fs::write(&pts, "version: 1\nn_points: 2\n{\n1 1\n2 2\n}\n").unwrap();
+
+    // Dropped together, as a user would drop them.
+    h.input_mut().dropped_files =
+        vec![Arc::new(Dropped(bad_image.clone())), Arc::new(Dropped(pts.clone()))];
+    let after = frame(&mut h);
+    let message = h.state().message().cloned().expect("a message");
+    assert!(message.error, "not shown as an error: {}", message.text);
+    assert!(message.text.contains("broken.png"), "{}", message.text);
+    assert!(h.query_by_label_contains("broken.png").is_some(), "no error label in the window");
+    assert_eq!(h.state().state.target, TargetKey::NewFace);
+    assert_eq!(count_diff(&before, &after, face_box(&h, 0), SAME), 0, "the face changed");
+
+    // A readable image whose landmarks are too few: the landmark problem is named.
+    let good_image = dir.path().join("face.png");
+    RgbaImage::from_pixel(64, 64, image::Rgba([200, 150, 120, 255])).save(&good_image).unwrap();
+    h.state_mut().open_target(&good_image, &pts);
+    let _ = frame(&mut h);
+    assert!(h.query_by_label_contains("68").is_some(), "{:?}", h.state().message());
+    assert_eq!(h.state().state.target, TargetKey::NewFace);
+}
+
+#[test]
+fn exporting_writes_the_sequence_in_the_background() {
+    let Some(mut h) = harness() else { return };
+    let _ = frame(&mut h);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("seq");
+    let ctx = h.ctx.clone();
+    h.state_mut().export_to(&ctx, out.clone(), 4, false);
+    assert!(h.state().export_job().is_some());
+    for _ in 0..600 {
+        h.step();
+        if h.state().export_job().is_none() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let message = h.state().message().cloned().expect("an outcome");
+    assert!(!message.error, "{}", message.text);
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names.len(), 6, "{names:?}"); // 4 frames, sheet, gif
+    assert!(names.iter().any(|n| n.ends_with("_phi1.000.png")), "{names:?}");
+    let first = image::open(out.join("s080_happy_fusion_phi0.000.png")).unwrap();
+    assert_eq!(first.width(), 256);
+}
+
+#[test]
+fn snapshot_of_the_default_view() {
+    let Some(mut h) = harness_with(ViewState::default(), SNAPSHOT_WINDOW) else { return };
+    h.run();
+    // lavapipe against lavapipe is exact; other LLVM versions round text and filtering edges
+    // slightly differently, hence a colour threshold and a few hundred pixels of slack (of
+    // 269 000).
+    let options = SnapshotOptions::new().threshold(2.0).max_failed_pixels(400);
+    h.snapshot_options("viewer_default", &options);
+}
+
+/// A display for the end-to-end test: `Xvfb :N` started here, stopped on drop.
+struct Xvfb {
+    child: std::process::Child,
+    display: String,
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn start_xvfb() -> Option<Xvfb> {
+    let found = Command::new("sh")
+        .args(["-c", "command -v Xvfb"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !found {
+        let why = "Xvfb is not installed (Debian: apt-get install xvfb)";
+        assert!(!required(), "{REQUIRE_GPU_ENV}=1 but {why}");
+        eprintln!("\n*** SKIPPING END-TO-END VIEWER TEST: {why}.\n");
+        return None;
+    }
+    // A display number of our own, so parallel runs do not collide.
+    let n = 100 + std::process::id() % 800;
+    let display = format!(":{n}");
+    let child = Command::new("Xvfb")
+        .args([display.as_str(), "-screen", "0", "1400x900x24", "-nolisten", "tcp"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .ok()?;
+    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
+    for _ in 0..100 {
+        if socket.exists() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    Some(Xvfb { child, display })
+}
+
+/// Whether a pixel looks like the synthetic faces' skin: warm (r > g > b), neither dark nor
+/// white.
+fn skin(p: &image::Rgba<u8>) -> bool {
+    let [r, g, b, _] = p.0;
+    r > 110 && r < 250 && r > g + 15 && g > b && g > 50
+}
+
+#[test]
+fn the_binary_opens_the_viewer_and_screenshots_the_face() {
+    if context_for_tests().is_none() {
+        return;
+    }
+    let Some(x) = start_xvfb() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("out.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["view", "--exit-after-frames", "30", "--screenshot"])
+        .arg(&shot)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "facefuse view failed:\n{stderr}");
+    let img = image::open(&shot).unwrap().to_rgba8();
+    assert!(img.width() >= 720 && img.height() >= 480, "{:?}", img.dimensions());
+    // The face sits in the middle of the area right of the 290-point side panel.
+    let (cx, cy) = (290 + (img.width() - 290) / 2, img.height() / 2);
+    let region: Vec<&image::Rgba<u8>> = (cy - 80..cy + 80)
+        .flat_map(|y| (cx - 80..cx + 80).map(move |x| (x, y)))
+        .map(|(x, y)| img.get_pixel(x, y))
+        .collect();
+    let skin_share = region.iter().filter(|p| skin(p)).count() as f64 / region.len() as f64;
+    assert!(skin_share > 0.4, "only {:.0} % of the centre is skin-coloured", skin_share * 100.0);
+    let lum: Vec<f64> = region
+        .iter()
+        .map(|p| p[0] as f64 * 0.3 + p[1] as f64 * 0.59 + p[2] as f64 * 0.11)
+        .collect();
+    let mean = lum.iter().sum::<f64>() / lum.len() as f64;
+    let var = lum.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lum.len() as f64;
+    // A flat fill has variance 0; eyes, nose and mouth give hundreds.
+    assert!(var > 50.0, "the centre is nearly flat (variance {var:.1}): no face drawn");
+}
+
+#[test]
+fn without_a_display_the_bare_command_says_how_to_export() {
+    let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("facefuse export --out"), "{stderr}");
+    // And `view` itself fails with the same hint, non-zero.
+    let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .arg("view")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no display"));
+}
