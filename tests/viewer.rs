@@ -167,10 +167,7 @@ fn changing_the_expression_changes_the_sample_images() {
     let _ = frame(&mut h);
     let (_, picked) = h.state().main_plan().unwrap();
     assert_eq!(picked.sample.as_deref(), Some(other));
-    assert!(
-        picked.distance.unwrap() >= nearest,
-        "the nearest sample is not nearest"
-    );
+    assert!(picked.distance.unwrap() >= nearest, "the nearest sample is not nearest");
 }
 
 #[test]
@@ -238,6 +235,7 @@ impl egui::DroppedFile for Dropped {
 fn a_bad_file_shows_an_error_and_keeps_the_face() {
     let Some(mut h) = harness() else { return };
     let before = frame(&mut h);
+    let face = face_box(&h, 0);
     let dir = tempfile::tempdir().unwrap();
     let bad_image = dir.path().join("broken.png");
     std::fs::write(&bad_image, b"this is not a PNG").unwrap();
@@ -253,7 +251,8 @@ fn a_bad_file_shows_an_error_and_keeps_the_face() {
     assert!(message.text.contains("broken.png"), "{}", message.text);
     assert!(h.query_by_label_contains("broken.png").is_some(), "no error label in the window");
     assert_eq!(h.state().state.target, TargetKey::NewFace);
-    assert_eq!(count_diff(&before, &after, face_box(&h, 0), SAME), 0, "the face changed");
+    assert_eq!(face_box(&h, 0), face, "the face moved");
+    assert_eq!(count_diff(&before, &after, face, SAME), 0, "the face changed");
 
     // A readable image whose landmarks are too few: the landmark problem is named.
     let good_image = dir.path().join("face.png");

@@ -905,18 +905,26 @@ impl Viewer {
     }
 
     fn faces(&mut self, ui: &mut egui::Ui) {
+        // A fixed row, message or not, so that a message never moves the face.
+        let row = ui.allocate_ui_with_layout(
+            Vec2::new(ui.available_width(), 22.0),
+            egui::Layout::left_to_right(egui::Align::Center),
+            |ui| ui.set_min_size(Vec2::new(ui.available_width(), 22.0)),
+        );
+        let row = row.response.rect;
         if let Some(m) = self.message.clone() {
-            ui.horizontal(|ui| {
-                let colour = if m.error {
-                    Color32::from_rgb(255, 110, 100)
-                } else {
-                    ui.visuals().weak_text_color()
-                };
-                ui.label(RichText::new(&m.text).color(colour));
-                if ui.small_button("×").clicked() {
-                    self.message = None;
-                }
-            });
+            // A child that allocates nothing in `ui`: the row above is already reserved.
+            let layout = egui::Layout::left_to_right(egui::Align::Center);
+            let mut line = ui.new_child(egui::UiBuilder::new().max_rect(row).layout(layout));
+            let colour = if m.error {
+                Color32::from_rgb(255, 110, 100)
+            } else {
+                line.visuals().weak_text_color()
+            };
+            if line.small_button("×").on_hover_text("dismiss").clicked() {
+                self.message = None;
+            }
+            line.add(egui::Label::new(RichText::new(&m.text).color(colour)).truncate());
         }
         let phi = self.state.phi;
         if self.state.demo {
