@@ -409,3 +409,79 @@ fn without_a_display_the_bare_command_says_how_to_export() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no display"));
 }
+
+/// Frame times while φ moves, for the report (not a pass/fail check: speed targets live in
+/// benchmarks and reports). `cargo test --test viewer -- --ignored --nocapture measure`.
+///
+/// Per frame: `step` is the app's ui plus egui's layout and tessellation (CPU); `render` is
+/// egui-wgpu drawing the whole window with the face callbacks on the adapter, plus the readback
+/// of the window to the CPU that a test harness needs (a window presents instead).
+#[test]
+#[ignore = "a measurement, not a test"]
+fn measure_frame_times() {
+    {
+        // egui alone: a window of text, no face, for scale.
+        let Some(rs) = render_state() else { return };
+        let mut h = Harness::builder()
+            .with_size([1280.0, 800.0])
+            .with_pixels_per_point(1.0)
+            .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+            .build_ui(|ui| {
+                ui.label("egui alone");
+            });
+        h.run();
+        let t0 = std::time::Instant::now();
+        for _ in 0..20 {
+            h.step();
+            let _ = h.render().unwrap();
+        }
+        let ms = t0.elapsed().as_secs_f64() * 1e3 / 20.0;
+        eprintln!("egui alone, window 1280×800, step+render+readback: {ms:.2} ms");
+    }
+    for (demo, size) in [(false, 512), (true, 256), (true, 512)] {
+        let Some(rs) = render_state() else { return };
+        let mut session = Session::builtin().unwrap();
+        session.new_face_size = size;
+        let state = ViewState { demo, ..ViewState::default() };
+        let mut viewer = Viewer::new(rs.clone(), session, state);
+        viewer.show_timings(false);
+        let mut h = Harness::builder()
+            .with_size([1280.0, 800.0])
+            .with_pixels_per_point(1.0)
+            .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+            .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer);
+        let _ = frame(&mut h);
+        let (mut step, mut render) = (Vec::new(), Vec::new());
+        for i in 0..40 {
+            h.state_mut().state.phi = (i as f32 / 20.0 - 1.0).abs();
+            let t0 = std::time::Instant::now();
+            h.step();
+            let t1 = std::time::Instant::now();
+            let _ = h.render().unwrap();
+            step.push((t1 - t0).as_secs_f64() * 1e3);
+            render.push(t1.elapsed().as_secs_f64() * 1e3);
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        if !demo {
+            // The face alone, offscreen at its own size, for scale.
+            let ctx = context_for_tests().unwrap();
+            let plan = h.state().main_plan().unwrap().0.clone();
+            let mut off = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
+            let t0 = std::time::Instant::now();
+            for i in 0..20 {
+                let _ = off.render_to_image(i as f32 / 19.0).unwrap();
+            }
+            let ms = t0.elapsed().as_secs_f64() * 1e3 / 20.0;
+            eprintln!("offscreen {size}² face alone, render+readback: {ms:.2} ms");
+        }
+        let face = h.state().face_rects().first().copied().unwrap_or(egui::Rect::ZERO);
+        eprintln!(
+            "{} face {size}² (drawn {:.0}×{:.0} pt), window 1280×800: step {:.2} ms, render+readback {:.2} ms",
+            if demo { "demo, 6 faces," } else { "view, 1" },
+            face.width(),
+            face.height(),
+            mean(&step),
+            mean(&render)
+        );
+    }
+}

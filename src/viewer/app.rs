@@ -881,7 +881,7 @@ impl Viewer {
             } else {
                 String::new()
             };
-            let readout_width = 190.0;
+            let readout_width = 230.0;
             ui.spacing_mut().slider_width = (ui.available_width() - readout_width - 70.0).max(80.0);
             let slider = ui
                 .add(egui::Slider::new(&mut self.state.phi, 0.0..=1.0).show_value(false))
