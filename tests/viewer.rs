@@ -154,6 +154,12 @@ fn changing_the_expression_changes_the_sample_images() {
     assert_ne!(plan.sample_expression, happy_a2, "A' did not change with the expression");
     assert_ne!(info.shapes.at(1.0).points, happy_info.shapes.at(1.0).points);
     let nearest = info.distance.unwrap();
+    // Keys 1–6 pick the expression too.
+    h.key_press(egui::Key::Num1);
+    h.run();
+    assert_eq!(h.state().state.expression, Expression::Anger);
+    assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Anger);
+    h.state_mut().state.expression = Expression::Surprise;
     assert!(count_diff(&before, &after, face_box(&h, 0), SAME) > 2_000);
 
     // Picking another subject as the sample rebuilds with its images and its own d_i.
