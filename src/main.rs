@@ -25,15 +25,10 @@ fn main() -> ExitCode {
         Some(cli::Command::Export(args)) => export_cmd::run(*args),
         Some(cli::Command::View(args)) => view(&args, viewer::Mode::View),
         Some(cli::Command::Demo(args)) => view(&args.view, viewer::Mode::Demo),
-        None if viewer::has_display() => {
-            // `facefuse` alone: the viewer with its defaults.
-            let matches = <viewer::ViewArgs as clap::Args>::augment_args(clap::Command::new("view"))
-                .get_matches_from(["view"]);
-            match <viewer::ViewArgs as clap::FromArgMatches>::from_arg_matches(&matches) {
-                Ok(args) => view(&args, viewer::Mode::View),
-                Err(e) => Err(e.into()),
-            }
-        }
+        // `facefuse` alone: the viewer with its defaults.
+        None if viewer::has_display() => viewer::ViewArgs::defaults()
+            .map_err(anyhow::Error::from)
+            .and_then(|args| view(&args, viewer::Mode::View)),
         None => {
             eprintln!("{}", viewer::headless_hint());
             return ExitCode::from(2);

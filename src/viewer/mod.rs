@@ -75,6 +75,16 @@ pub struct ViewArgs {
     pub screenshot: Option<PathBuf>,
 }
 
+impl ViewArgs {
+    /// The options of a bare `facefuse view` (what `facefuse` with no subcommand opens).
+    pub fn defaults() -> Result<ViewArgs, clap::Error> {
+        use clap::{Args as _, FromArgMatches as _};
+        let matches =
+            ViewArgs::augment_args(clap::Command::new("view")).try_get_matches_from(["view"])?;
+        ViewArgs::from_arg_matches(&matches)
+    }
+}
+
 /// `facefuse demo`: one face in all six expressions at once, one slider.
 #[derive(Clone, Debug, clap::Args)]
 pub struct DemoArgs {
@@ -246,4 +256,18 @@ pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
         }
     }
     Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bare_view_defaults_to_the_built_in_face() {
+        let args = ViewArgs::defaults().unwrap();
+        assert_eq!(args.expression, Expression::Happy);
+        assert_eq!(args.method, Method::Fusion);
+        assert_eq!(args.face_size, crate::synth::CANONICAL_SIZE);
+        assert!(args.target.is_none() && args.exit_after_frames.is_none());
+    }
 }
