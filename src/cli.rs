@@ -11,9 +11,9 @@ use facefuse::synth;
 #[derive(Debug, Parser)]
 #[command(name = "facefuse", version, about, long_about = None)]
 pub struct Cli {
-    /// What to do.
+    /// What to do. None: open the viewer where a display exists.
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
 }
 
 /// The subcommands.
@@ -34,6 +34,10 @@ pub enum Command {
     Bench(BenchArgs),
     /// Cross-validate every method against the ground truth and write a report folder.
     Eval(Box<facefuse::eval::EvalArgs>),
+    /// Open the viewer: the face under a φ slider, methods, samples, overlays, export.
+    View(Box<facefuse::viewer::ViewArgs>),
+    /// The expression slider demo: one face in all six expressions, one slider.
+    Demo(Box<facefuse::viewer::DemoArgs>),
 }
 
 /// `facefuse bench`.

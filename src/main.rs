@@ -13,7 +13,7 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::shape::asm::ModeChoice;
-use facefuse::{io, landmarks, sheet};
+use facefuse::{io, landmarks, sheet, viewer};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> ExitCode {
@@ -21,13 +21,23 @@ fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = cli::Cli::parse();
     let result = match cli.command {
-        cli::Command::Synth(args) => synth(args),
-        cli::Command::Train(args) => train(args),
-        cli::Command::Inspect(args) => inspect(args),
-        cli::Command::Export(args) => export_cmd::run(*args),
-        cli::Command::Bench(args) => bench_cmd::run(args),
-        cli::Command::Eval(args) => {
+        Some(cli::Command::Synth(args)) => synth(args),
+        Some(cli::Command::Train(args)) => train(args),
+        Some(cli::Command::Inspect(args)) => inspect(args),
+        Some(cli::Command::Export(args)) => export_cmd::run(*args),
+        Some(cli::Command::Bench(args)) => bench_cmd::run(args),
+        Some(cli::Command::Eval(args)) => {
             facefuse::eval::command(&args).map(|s| println!("{s}")).map_err(Into::into)
+        }
+        Some(cli::Command::View(args)) => view(&args, viewer::Mode::View),
+        Some(cli::Command::Demo(args)) => view(&args.view, viewer::Mode::Demo),
+        // `facefuse` alone: the viewer with its defaults.
+        None if viewer::has_display() => viewer::ViewArgs::defaults()
+            .map_err(anyhow::Error::from)
+            .and_then(|args| view(&args, viewer::Mode::View)),
+        None => {
+            eprintln!("{}", viewer::headless_hint());
+            return ExitCode::from(2);
         }
     };
     match result {
@@ -57,6 +67,14 @@ fn quiet_mesa_runtime_dir() {
         // SAFETY: called first thing in main, before any thread exists.
         unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
     }
+}
+
+fn view(args: &viewer::ViewArgs, mode: viewer::Mode) -> Result<()> {
+    let report = viewer::run(args, mode)?;
+    if let Some((mean, p95, n)) = report.frame_time {
+        println!("frame time: mean {mean:.2} ms, p95 {p95:.2} ms over {n} frames");
+    }
+    Ok(())
 }
 
 /// The error and its causes on one line, leaving out a cause that the message above already quotes.
