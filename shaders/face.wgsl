@@ -86,9 +86,11 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     // No mip levels: sample level 0 explicitly (also legal in non-uniform control flow).
     let b4 = textureSampleLevel(t_target, s_linear, in.uv_b, 0.0);
     let b = b4.rgb;
+    // The face mask: m = clamp(1 − (1 − w) / feather, 0, 1) (plan::mask_weight).
+    let m = clamp(1.0 - (1.0 - in.mask) / u.feather, 0.0, 1.0);
     // Outside the face mask R = 1 and out = b: skip the two sample reads (most of a photo's
     // pixels). Same result as the full expression with m = 0; src/texture/cpu.rs does the same.
-    if in.mask <= 0.0 {
+    if m <= 0.0 {
         return vec4<f32>(select(b, srgb_from_linear(b), u.encode_srgb != 0u), b4.a);
     }
     let a = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0).rgb;
@@ -97,8 +99,7 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     // R = clamp((a' + ε) / (a + ε), r_min, r_max), per channel.
     let eps = vec3<f32>(u.epsilon);
     var r = clamp((a2 + eps) / (a + eps), vec3<f32>(u.ratio_min), vec3<f32>(u.ratio_max));
-    // R = mix(1, R, m), m = clamp(w / feather, 0, 1).
-    let m = clamp(in.mask / u.feather, 0.0, 1.0);
+    // R = mix(1, R, m).
     r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * m;
     // out = b · ((R − 1)·φ + 1).
     var rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));

@@ -128,7 +128,7 @@ pub struct ShapeFreeFrame {
     mesh: FaceMesh,
     /// Triangle index per texel (`u32::MAX`: none).
     triangle: Vec<u32>,
-    /// Face weight per texel, min(mask / feather, 1).
+    /// Face weight per texel ([`crate::plan::mask_weight`]).
     weight: Vec<f32>,
 }
 
@@ -155,11 +155,13 @@ impl ShapeFreeFrame {
         let n = (size * size) as usize;
         let mut triangle = vec![u32::MAX; n];
         let mut weight = vec![0.0; n];
-        let feather = crate::plan::DEFAULT_FEATHER;
         rasterize(&mesh.triangles, &mesh.vertices, size, size, |i, t, l| {
             triangle[i] = t as u32;
             let [a, b, c] = mesh.triangles[t].map(|v| mesh.mask[v as usize]);
-            weight[i] = ((a * l[0] + b * l[1] + c * l[2]) / feather).clamp(0.0, 1.0);
+            weight[i] = crate::plan::mask_weight(
+                a * l[0] + b * l[1] + c * l[2],
+                crate::plan::DEFAULT_FEATHER,
+            );
         });
         Ok(ShapeFreeFrame { size, mesh, triangle, weight })
     }

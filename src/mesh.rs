@@ -17,6 +17,10 @@ use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation as _};
 
 use crate::landmarks::{Shape, ibug68};
 
+/// Head motion between a sample's neutral and expression images below this fraction of the
+/// inter-ocular distance (about 3 px on a 256-pixel canonical face) is taken as none
+/// ([`FaceMesh::vertices_following`]).
+pub const HEAD_MOTION_FLOOR: f32 = 0.05;
 /// Number of forehead anchors: two rows above points 17, 19, 21, 22, 24, 26.
 pub const NUM_FOREHEAD: usize = FOREHEAD_ABOVE.len() * FOREHEAD_ROWS.len();
 /// Brow points the forehead anchors stand above.
@@ -419,10 +423,20 @@ impl FaceMesh {
             got: base.len(),
             expected: self.vertices.len(),
         })?;
-        points.extend(anchors.iter().map(|p| {
-            let [x, y] = t.apply_point([p.x as f64, p.y as f64]);
-            clamp_inside(Vec2::new(x as f32, y as f32), width, height)
-        }));
+        let moved: Vec<Vec2> = anchors
+            .iter()
+            .map(|p| {
+                let [x, y] = t.apply_point([p.x as f64, p.y as f64]);
+                Vec2::new(x as f32, y as f32)
+            })
+            .collect();
+        // A motion this small is the expression nudging the "stable" points (a cheek push lifts
+        // the eye corners), not the head: following it would misregister the sample's hairline
+        // between A and A' and print a halo on the target.
+        let floor = HEAD_MOTION_FLOOR * ibug68::inter_ocular(base_landmarks).unwrap_or(0.0);
+        let largest = moved.iter().zip(anchors).map(|(m, a)| m.distance(*a)).fold(0.0, f32::max);
+        let anchors_here = if largest < floor { anchors.to_vec() } else { moved };
+        points.extend(anchors_here.into_iter().map(|p| clamp_inside(p, width, height)));
         points.extend(border_anchors(width, height));
         Ok(points)
     }

@@ -557,10 +557,10 @@ fn face_region(neutral: &Shape, truth: &Shape, w: u32, h: u32) -> Result<Vec<boo
         .collect();
     let pos = mesh.with_landmarks(&moved);
     let mut region = vec![false; (w * h) as usize];
-    let feather = plan::DEFAULT_FEATHER;
     crate::aam::rasterize(&mesh.triangles, &pos, w, h, |i, t, l| {
         let [a, b, c] = mesh.triangles[t].map(|v| mesh.mask[v as usize]);
-        region[i] = (a * l[0] + b * l[1] + c * l[2]) / feather >= FULL_WEIGHT;
+        region[i] =
+            plan::mask_weight(a * l[0] + b * l[1] + c * l[2], plan::DEFAULT_FEATHER) >= FULL_WEIGHT;
     });
     Ok(region)
 }

@@ -22,9 +22,18 @@ pub const DEFAULT_RATIO_CLAMP: (f32, f32) = (0.2, 5.0);
 /// canonical face (64 px), enough to hide landmark jitter of a pixel or two while keeping
 /// wrinkles (2–4 px wide there).
 pub const DEFAULT_SIGMA: f32 = 1.5;
-/// Mask feather: the face mask m rises from 0 on the ring to 1 over this fraction of the way to
-/// the face's outline (m = min(w / feather, 1), w the interpolated vertex weight).
-pub const DEFAULT_FEATHER: f32 = 0.75;
+/// Mask feather: outside the face's outline (jaw, forehead) the mask m falls from 1 to 0 over
+/// this fraction of the way to the ring ([`mask_weight`]). A short fall keeps the ratio off the
+/// sample's hair, ears and background, whose edges do not line up with the target's (a long one
+/// printed the sample's hairline and ears faintly onto the target).
+pub const DEFAULT_FEATHER: f32 = 0.35;
+
+/// The face mask m from the interpolated vertex weight w (1 on the face, 0 on the ring):
+/// m = clamp(1 − (1 − w) / feather, 0, 1). Mirrors `fs_main` in face.wgsl.
+#[inline]
+pub fn mask_weight(w: f32, feather: f32) -> f32 {
+    (1.0 - (1.0 - w) / feather).clamp(0.0, 1.0)
+}
 
 /// The texture options of a plan: the constants of the ratio maths.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

@@ -12,8 +12,8 @@ use crate::plan::{SynthesisPlan, TextureOptions};
 /// Vertices per side of the grid.
 const GRID: usize = 5;
 
-/// Mask weights of the 3×3 inner vertices: some past the default feather (0.75), some below it,
-/// so m takes values inside (0, 1) as well as 1.
+/// Mask weights of the 3×3 inner vertices: some above 1 − the default feather (0.65), some below
+/// it, so m takes values inside (0, 1) as well as 0 and 1.
 const INNER_MASK: [f32; 9] = [1.0, 0.4, 0.9, 0.6, 1.0, 0.2, 0.75, 0.3, 1.0];
 
 /// Grid vertices over a `width`×`height` image, edge vertices on the image border (pixel-centre

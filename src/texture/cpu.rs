@@ -6,7 +6,8 @@
 //! - b = B at Σλ·p_B, a = G_σ*A at Σλ·p_A, a' = G_σ*A' at Σλ·p_A' — bilinear samples at texel
 //!   centres in linear light with clamp to edge, as a GPU samples an `Rgba8UnormSrgb` texture;
 //! - R = clamp((a' + ε) / (a + ε), r_min, r_max) per channel;
-//! - R = mix(1, R, m), m = min(w / feather, 1), w the interpolated vertex mask weight;
+//! - R = mix(1, R, m), m = clamp(1 − (1 − w) / feather, 0, 1), w the interpolated vertex mask
+//!   weight ([`crate::plan::mask_weight`]);
 //! - out = b · ((R − 1)·φ + 1), encoded to sRGB (paper eq. 4).
 //!
 //! Pixel centres are at integer coordinates (DESIGN.md), so the sample position for pixel (i, j)
@@ -49,7 +50,7 @@ pub fn modulate(b: Vec3, a: Vec3, a2: Vec3, w: f32, phi: f32, plan: &SynthesisPl
     let t = &plan.texture;
     let eps = Vec3::splat(t.epsilon);
     let r = ((a2 + eps) / (a + eps)).clamp(Vec3::splat(t.ratio_min), Vec3::splat(t.ratio_max));
-    let m = (w / t.feather).clamp(0.0, 1.0);
+    let m = crate::plan::mask_weight(w, t.feather);
     let r = Vec3::ONE + (r - Vec3::ONE) * m;
     b * ((r - Vec3::ONE) * phi + Vec3::ONE)
 }
@@ -118,7 +119,7 @@ pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
                     + mesh.mask[tri.idx[2]] * l[2];
                 let b4 = sample_linear(target, at(&plan.target_pos));
                 let b = Vec3::new(b4[0], b4[1], b4[2]);
-                let rgb = if weight <= 0.0 {
+                let rgb = if crate::plan::mask_weight(weight, plan.texture.feather) <= 0.0 {
                     b
                 } else {
                     let a4 = sample_linear(&plan.sample_neutral, at(&plan.sample_neutral_pos));
