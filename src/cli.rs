@@ -199,6 +199,10 @@ pub struct SynthArgs {
     /// Write the intermediate intensities for the first K subjects only (default: all).
     #[arg(long, value_name = "K")]
     pub intensity_subjects: Option<usize>,
+    /// Write raw variants instead: each subject in its own pose (rotation, scale, offset) on a
+    /// larger canvas, with "frame": "raw", so that loading normalizes them by the eye centres.
+    #[arg(long, conflicts_with = "size")]
+    pub raw: bool,
     /// Also write a contact sheet PNG: one row per subject, neutral then the six expressions.
     #[arg(long, value_name = "FILE")]
     pub sheet: Option<PathBuf>,

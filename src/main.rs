@@ -111,7 +111,11 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
         bail!("sheet {} exists (pass --force to replace it)", sheet.display());
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
-    let mut dataset = Dataset::synthetic(args.seed, args.subjects, args.size, &args.intensities);
+    let mut dataset = if args.raw {
+        Dataset::synthetic_posed(args.seed, args.subjects, &args.intensities)
+    } else {
+        Dataset::synthetic(args.seed, args.subjects, args.size, &args.intensities)
+    };
     if let Some(k) = args.intensity_subjects {
         for s in dataset.subjects.iter_mut().skip(k) {
             s.intensities.clear();

@@ -354,3 +354,31 @@ fn inspect_reads_landmarks_and_datasets() {
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).starts_with("error: cannot read landmarks /no/such/file.pts: "));
 }
+
+#[test]
+fn raw_synthetic_faces_are_normalized_on_load() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("raw");
+    let o = facefuse(&["synth", "--raw", "--subjects", "3", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(image::image_dimensions(out.join("s001/happy.png")).unwrap(), (480, 440));
+    let manifest: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(manifest["frame"], "raw");
+    let dataset = facefuse::dataset::Dataset::load(&out).unwrap();
+    use facefuse::dataset::normalize::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
+    for s in &dataset.subjects {
+        let (l, r) = facefuse::landmarks::ibug68::eye_centres(&s.neutral.landmarks).unwrap();
+        assert!(
+            l.distance(CANONICAL_LEFT_EYE) < 1e-2 && r.distance(CANONICAL_RIGHT_EYE) < 1e-2,
+            "{}: {l} {r}",
+            s.id
+        );
+        assert_eq!(s.neutral.load_image().unwrap().dimensions(), (CANONICAL_SIZE, CANONICAL_SIZE));
+    }
+    // The normalized faces are the canonical faces again: the neutral landmarks agree with the
+    // generator's to well under a pixel (f32 round trips through the pose and the .pts file).
+    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 2);
+    let rmse = dataset.subjects[2].neutral.landmarks.rmse(&person.landmarks(None)).unwrap();
+    assert!(rmse < 0.01, "{rmse}");
+}

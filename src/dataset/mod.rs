@@ -36,8 +36,10 @@ pub enum ImageSource {
         subject: Arc<synth::Subject>,
         /// `None` for neutral, or an expression and its intensity.
         expression: Option<(Expression, f32)>,
-        /// Image side in pixels.
+        /// Image side in pixels (of the canonical frame, before any pose).
         size: u32,
+        /// A raw variant's in-plane pose and canvas (`None`: the canonical frame).
+        pose: Option<synth::Pose>,
     },
 }
 
@@ -61,7 +63,10 @@ impl Face {
                     None => img,
                 })
             }
-            ImageSource::Synthetic { subject, expression, size } => {
+            ImageSource::Synthetic { subject, expression, pose: Some(pose), .. } => {
+                Ok(subject.render_posed(*expression, pose).0)
+            }
+            ImageSource::Synthetic { subject, expression, size, pose: None } => {
                 Ok(subject.render(*expression, *size))
             }
         }
@@ -90,6 +95,8 @@ pub struct Dataset {
     pub name: String,
     /// Landmark scheme.
     pub scheme: Scheme,
+    /// Whether the faces are in the canonical frame or posed (raw, before normalization).
+    pub frame: Frame,
     /// The subjects, in manifest order.
     pub subjects: Vec<Subject>,
 }
@@ -157,7 +164,12 @@ impl Dataset {
                 let person = Arc::new(synth::subject(seed, i));
                 let face = |expression: Option<(Expression, f32)>| Face {
                     landmarks: person.landmarks_at(expression, size),
-                    image: ImageSource::Synthetic { subject: person.clone(), expression, size },
+                    image: ImageSource::Synthetic {
+                        subject: person.clone(),
+                        expression,
+                        size,
+                        pose: None,
+                    },
                 };
                 Subject {
                     id: person.id().to_string(),
@@ -189,8 +201,32 @@ impl Dataset {
         Dataset {
             name: format!("synthetic (seed {seed}, {num_subjects} subjects)"),
             scheme: Scheme::Ibug68,
+            frame: Frame::Canonical,
             subjects,
         }
+    }
+
+    /// The raw variant of [`Dataset::synthetic`]: every subject photographed in its own
+    /// in-plane pose (rotation up to ±0.2 rad, scale 1.1–1.5, offset up to 20 px) on a 480×440
+    /// canvas, as a camera would, to exercise canonical-frame normalization. The pose is a pure
+    /// function of the seed and the subject's index; all images of a subject share it.
+    pub fn synthetic_posed(seed: u64, num_subjects: usize, intensities: &[f32]) -> Dataset {
+        let mut dataset =
+            Dataset::synthetic(seed, num_subjects, synth::CANONICAL_SIZE, intensities);
+        for (i, s) in dataset.subjects.iter_mut().enumerate() {
+            let pose = raw_pose(seed, i);
+            let faces = std::iter::once(&mut s.neutral)
+                .chain(s.expressions.values_mut())
+                .chain(s.intensities.values_mut().flat_map(|l| l.iter_mut().map(|(_, f)| f)));
+            for face in faces {
+                face.landmarks = face.landmarks.map(|p| pose.canvas_from_canonical(p));
+                if let ImageSource::Synthetic { pose: p, .. } = &mut face.image {
+                    *p = Some(pose);
+                }
+            }
+        }
+        dataset.frame = Frame::Raw;
+        dataset
     }
 
     /// Loads a dataset folder (or its `manifest.json`), validating every entry: the files exist
@@ -265,6 +301,21 @@ impl Dataset {
     }
 }
 
+/// The pose of subject `index` in [`Dataset::synthetic_posed`], drawn from a generator seeded by
+/// the seed and the index alone (so any subject alone is cheap).
+fn raw_pose(seed: u64, index: usize) -> synth::Pose {
+    use rand::{Rng as _, SeedableRng as _};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+        seed ^ (0x5EED_0F_0005E_u64 + index as u64).rotate_left(17),
+    );
+    synth::Pose {
+        rotation: rng.random_range(-0.2..=0.2),
+        scale: rng.random_range(1.1..=1.5),
+        offset: glam::Vec2::new(rng.random_range(-20.0..=20.0), rng.random_range(-20.0..=20.0)),
+        canvas: (480, 440),
+    }
+}
+
 struct Loader<'a> {
     root: &'a Path,
     manifest: &'a Manifest,
@@ -284,9 +335,11 @@ impl Loader<'_> {
             }
             subjects.push(self.subject(entry)?);
         }
+        // Raw faces are normalized on load: in memory the dataset is canonical.
         Ok(Dataset {
             name: self.root.display().to_string(),
             scheme: self.manifest.landmark_scheme,
+            frame: Frame::Canonical,
             subjects,
         })
     }
@@ -454,7 +507,7 @@ impl Dataset {
             version: manifest::VERSION,
             landmark_scheme: self.scheme,
             pts_origin: landmarks::pts::Origin::OneBased,
-            frame: Frame::Canonical,
+            frame: self.frame,
             subjects,
         };
         let path = dir.join("manifest.json");
