@@ -306,7 +306,7 @@ impl Dataset {
 fn raw_pose(seed: u64, index: usize) -> synth::Pose {
     use rand::{Rng as _, SeedableRng as _};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-        seed ^ (0x5EED_0F_0005E_u64 + index as u64).rotate_left(17),
+        seed ^ (0x05EE_D0F0_005E_u64 + index as u64).rotate_left(17),
     );
     synth::Pose {
         rotation: rng.random_range(-0.2..=0.2),
