@@ -116,6 +116,21 @@ impl OffscreenRenderer {
                 })
             })
             .collect();
+        // B goes into the target once: the triangles that show B unchanged are never drawn, and
+        // the others tile the same region (bounded by fixed anchors) at every φ, so each frame
+        // repaints exactly what it changes ([`FaceRenderer::paint_over_target`]).
+        let extent = face.target_texture().size();
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("B into the target"),
+        });
+        // Copy-compatible with an `Rgba8Unorm` target too (formats that differ only in the sRGB
+        // suffix): the bytes, which are sRGB-coded either way, are copied as they are.
+        encoder.copy_texture_to_texture(
+            face.target_texture().as_image_copy(),
+            target.as_image_copy(),
+            extent,
+        );
+        ctx.queue.submit([encoder.finish()]);
         Ok(OffscreenRenderer { ctx: ctx.clone(), face, target, target_view, rows, ring })
     }
 
@@ -241,9 +256,9 @@ impl OffscreenRenderer {
         first_error.map_or(Ok(()), Err)
     }
 
-    /// Records and submits frame `frame` into readback slot `slot`: B copied into the target
-    /// (the background where no triangle is drawn, as `texture::cpu::render` starts from B), the
-    /// face drawn over it, the target copied into the slot's buffer; then asks for the mapping.
+    /// Records and submits frame `frame` into readback slot `slot`: the changing triangles drawn
+    /// over the target (which holds B elsewhere, as `texture::cpu::render` starts from B), the
+    /// target copied into the slot's buffer; then asks for the mapping.
     fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> Result<InFlight, RenderError> {
         let (device, queue) = (&self.ctx.device, &self.ctx.queue);
         // Validation and out-of-memory errors of the frame become a `RenderError` rather than
@@ -256,13 +271,6 @@ impl OffscreenRenderer {
         let extent = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
-        // Copy-compatible with an `Rgba8Unorm` target too (formats that differ only in the sRGB
-        // suffix): the bytes, which are sRGB-coded either way, are copied as they are.
-        encoder.copy_texture_to_texture(
-            self.face.target_texture().as_image_copy(),
-            self.target.as_image_copy(),
-            extent,
-        );
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("face pass"),
@@ -277,7 +285,7 @@ impl OffscreenRenderer {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            self.face.paint(&mut pass);
+            self.face.paint_over_target(&mut pass);
         }
         let buffer = &self.ring[slot];
         encoder.copy_texture_to_buffer(
@@ -339,17 +347,10 @@ impl OffscreenRenderer {
     }
 }
 
-/// Encodes an image as PNG file bytes.
+/// Encodes an image as PNG file bytes ([`crate::io::encode_png`]: fast compression, adaptive
+/// filters).
 pub fn encode_png(image: &RgbaImage) -> Result<Vec<u8>, RenderError> {
-    use image::ImageEncoder as _;
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut bytes).write_image(
-        image.as_raw(),
-        image.width(),
-        image.height(),
-        image::ExtendedColorType::Rgba8,
-    )?;
-    Ok(bytes)
+    crate::io::encode_png(image).map_err(|e| RenderError::Png(image::ImageError::IoError(e)))
 }
 
 #[cfg(test)]

@@ -128,6 +128,8 @@ pub struct FaceRenderer {
     vertex_buffer: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
     num_indices: u32,
+    /// The leading indices whose triangles differ from B (see [`FaceRenderer::paint_over_target`]).
+    num_changing_indices: u32,
     uniforms: FaceUniforms,
     target_texture: wgpu::Texture,
     format: wgpu::TextureFormat,
@@ -218,7 +220,20 @@ impl FaceRenderer {
             contents: bytemuck::cast_slice(&vertices),
             usage: wgpu::BufferUsages::VERTEX,
         });
-        let indices: Vec<u32> = plan.mesh.triangles.iter().flatten().copied().collect();
+        // Triangles that change the picture first, then those that show B unchanged (every
+        // vertex a fixed anchor outside the mask: the photo around the face), so that a pass
+        // over a copy of B can draw only the first part ([`FaceRenderer::paint_over_target`]).
+        let unchanged = |t: &[u32; 3]| {
+            t.iter().all(|&i| {
+                let i = i as usize;
+                plan.mesh.mask[i] == 0.0
+                    && plan.pos0[i] == plan.target_pos[i]
+                    && plan.pos1[i] == plan.target_pos[i]
+            })
+        };
+        let (moving, still): (Vec<[u32; 3]>, Vec<[u32; 3]>) =
+            plan.mesh.triangles.iter().partition(|t| !unchanged(t));
+        let indices: Vec<u32> = moving.iter().chain(&still).flatten().copied().collect();
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face indices"),
             contents: bytemuck::cast_slice(&indices),
@@ -337,6 +352,7 @@ impl FaceRenderer {
             vertex_buffer,
             index_buffer,
             num_indices: indices.len() as u32,
+            num_changing_indices: 3 * moving.len() as u32,
             uniforms,
             target_texture,
             format,
@@ -358,11 +374,22 @@ impl FaceRenderer {
 
     /// Records the draw into `pass` (whose colour target has this renderer's format).
     pub fn paint(&self, pass: &mut wgpu::RenderPass<'_>) {
+        self.draw(pass, self.num_indices);
+    }
+
+    /// Records only the triangles whose pixels differ from B, for a target that already holds B
+    /// (the offscreen frame): the photo around the face is not drawn again. At 1024² that is
+    /// most of the frame's fragment work on a software rasterizer.
+    pub fn paint_over_target(&self, pass: &mut wgpu::RenderPass<'_>) {
+        self.draw(pass, self.num_changing_indices);
+    }
+
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, num_indices: u32) {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &self.bind_group, &[]);
         pass.set_vertex_buffer(0, self.vertex_buffer.slice(..));
         pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
-        pass.draw_indexed(0..self.num_indices, 0, 0..1);
+        pass.draw_indexed(0..num_indices, 0, 0..1);
     }
 
     /// φ as last set.
