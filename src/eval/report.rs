@@ -315,17 +315,7 @@ impl Report {
             s,
             "## Headline (all expressions, all φ)\n\n| method | PSNR dB | SSIM | identity % | n |\n|---|---|---|---|---|"
         );
-        for a in &self.headline {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {:.4} | {} | {} |",
-                a.method,
-                opt(a.psnr, 2),
-                a.ssim,
-                opt(a.identity_percent, 1),
-                a.n
-            );
-        }
+        aggregate_rows(&mut s, &self.headline);
         let _ = writeln!(
             s,
             "\n## Shape: landmark RMSE, two-step (eq. 3) vs global linear (eq. 1)\n\n| expression | two-step px | global-linear px | two-step % IOD | global-linear % IOD |\n|---|---|---|---|---|"
@@ -413,17 +403,7 @@ impl Report {
             s,
             "\n## Ablations (fusion, φ = 1, all expressions)\n\nk: the k eq.-(5)-nearest samples, each rendered with its own plan and the outputs averaged in the log domain with the `select_samples` weights (the plan holds one sample). σ: the prefilter of A and A'.\n\n| setting | PSNR dB | SSIM | identity % | n |\n|---|---|---|---|---|"
         );
-        for a in &self.ablations {
-            let _ = writeln!(
-                s,
-                "| {} | {} | {:.4} | {} | {} |",
-                a.method,
-                opt(a.psnr, 2),
-                a.ssim,
-                opt(a.identity_percent, 1),
-                a.n
-            );
-        }
+        aggregate_rows(&mut s, &self.ablations);
         if !self.notes.is_empty() {
             let _ = writeln!(s, "\n## Notes\n");
             for n in &self.notes {
@@ -441,6 +421,21 @@ impl Report {
             rows.join(", ")
         );
         s
+    }
+}
+
+/// One table row per aggregate: method, PSNR, SSIM, identity, count.
+fn aggregate_rows(s: &mut String, rows: &[Aggregate]) {
+    for a in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.4} | {} | {} |",
+            a.method,
+            opt(a.psnr, 2),
+            a.ssim,
+            opt(a.identity_percent, 1),
+            a.n
+        );
     }
 }
 

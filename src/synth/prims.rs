@@ -68,6 +68,12 @@ fn seg_t(q: Vec2, a: Vec2, b: Vec2) -> f32 {
     if l2 < 1e-12 { 0.0 } else { ((q - a).dot(e) / l2).clamp(0.0, 1.0) }
 }
 
+/// Whether `q` is within `margin` of the box `lo`–`hi`.
+#[inline]
+fn near_box(lo: Vec2, hi: Vec2, q: Vec2, margin: f32) -> bool {
+    q.x >= lo.x - margin && q.y >= lo.y - margin && q.x <= hi.x + margin && q.y <= hi.y + margin
+}
+
 /// A closed polygon with its bounds.
 #[derive(Clone, Debug)]
 pub(crate) struct Poly {
@@ -86,10 +92,7 @@ impl Poly {
     /// Whether `q` is within `margin` of the bounds.
     #[inline]
     pub fn near(&self, q: Vec2, margin: f32) -> bool {
-        q.x >= self.lo.x - margin
-            && q.y >= self.lo.y - margin
-            && q.x <= self.hi.x + margin
-            && q.y <= self.hi.y + margin
+        near_box(self.lo, self.hi, q, margin)
     }
 
     /// Signed distance, negative inside (even–odd rule), after Inigo Quilez's `sdPolygon`.
@@ -208,10 +211,7 @@ impl Line {
     /// Whether `q` is within `margin` of the bounds.
     #[inline]
     pub fn near(&self, q: Vec2, margin: f32) -> bool {
-        q.x >= self.lo.x - margin
-            && q.y >= self.lo.y - margin
-            && q.x <= self.hi.x + margin
-            && q.y <= self.hi.y + margin
+        near_box(self.lo, self.hi, q, margin)
     }
 
     /// Axis-aligned bounds `(min, max)`.
