@@ -55,27 +55,30 @@ const SSIM_SIGMA: f32 = 1.5;
 
 /// Separable Gaussian blur of a w×h plane, edges clamped.
 fn blur(src: &[f32], w: usize, h: usize, kernel: &[f32]) -> Vec<f32> {
-    let r = (kernel.len() / 2) as i64;
+    let r = kernel.len() / 2;
+    // Horizontal: clamped taps only near the row's ends.
     let mut tmp = vec![0.0; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for (k, kw) in kernel.iter().enumerate() {
-                let xx = (x as i64 + k as i64 - r).clamp(0, w as i64 - 1) as usize;
-                acc += kw * src[y * w + xx];
-            }
-            tmp[y * w + x] = acc;
+    for (row, out) in src.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
+        for (x, o) in out.iter_mut().enumerate() {
+            *o = if x >= r && x + r < w {
+                row[x - r..=x + r].iter().zip(kernel).map(|(v, k)| v * k).sum()
+            } else {
+                kernel
+                    .iter()
+                    .enumerate()
+                    .map(|(k, kw)| kw * row[(x + k).saturating_sub(r).min(w - 1)])
+                    .sum()
+            };
         }
     }
+    // Vertical, row by row (contiguous, vectorizable) instead of walking columns.
     let mut out = vec![0.0; w * h];
-    for y in 0..h {
-        for x in 0..w {
-            let mut acc = 0.0;
-            for (k, kw) in kernel.iter().enumerate() {
-                let yy = (y as i64 + k as i64 - r).clamp(0, h as i64 - 1) as usize;
-                acc += kw * tmp[yy * w + x];
+    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
+        for (k, kw) in kernel.iter().enumerate() {
+            let yy = (y + k).saturating_sub(r).min(h - 1);
+            for (d, v) in dst.iter_mut().zip(&tmp[yy * w..(yy + 1) * w]) {
+                *d += kw * v;
             }
-            out[y * w + x] = acc;
         }
     }
     out
