@@ -24,22 +24,51 @@ use crate::plan::SynthesisPlan;
 /// the byte), clamping to the edge.
 #[inline]
 pub fn sample_linear(image: &RgbaImage, p: Vec2) -> [f32; 4] {
+    let (rgb, alpha) = sample(image, p, true);
+    [rgb.x, rgb.y, rgb.z, alpha]
+}
+
+/// [`sample_linear`] without alpha: the colour of A and A', which is all the ratio reads.
+#[inline]
+pub fn sample_rgb(image: &RgbaImage, p: Vec2) -> Vec3 {
+    sample(image, p, false).0
+}
+
+/// Floor of a finite float as an integer, without a libm call (the baseline x86-64 target has no
+/// rounding instruction, and this sits in the inner loop).
+#[inline]
+fn floor_i32(v: f32) -> i32 {
+    let t = v as i32;
+    t - ((v < t as f32) as i32)
+}
+
+#[inline]
+fn sample(image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
     let (w, h) = (image.width() as i32, image.height() as i32);
-    let (x0, y0) = (p.x.floor(), p.y.floor());
-    let (fx, fy) = (p.x - x0, p.y - y0);
-    let (xi, yi) = (x0 as i32, y0 as i32);
+    let (xi, yi) = (floor_i32(p.x), floor_i32(p.y));
+    let (fx, fy) = (p.x - xi as f32, p.y - yi as f32);
     let raw = image.as_raw();
-    let texel = |x: i32, y: i32| -> [f32; 4] {
-        let (x, y) = (x.clamp(0, w - 1) as usize, y.clamp(0, h - 1) as usize);
-        let i = (y * w as usize + x) * 4;
-        [decode(raw[i]), decode(raw[i + 1]), decode(raw[i + 2]), raw[i + 3] as f32 / 255.0]
-    };
-    let (a, b, c, d) = (texel(xi, yi), texel(xi + 1, yi), texel(xi, yi + 1), texel(xi + 1, yi + 1));
-    std::array::from_fn(|k| {
-        let top = a[k] + (b[k] - a[k]) * fx;
-        let bottom = c[k] + (d[k] - c[k]) * fx;
+    let stride = w as usize * 4;
+    let (x0, x1) = (xi.clamp(0, w - 1) as usize * 4, (xi + 1).clamp(0, w - 1) as usize * 4);
+    let (r0, r1) =
+        (yi.clamp(0, h - 1) as usize * stride, (yi + 1).clamp(0, h - 1) as usize * stride);
+    let (a, b, c, d) = (r0 + x0, r0 + x1, r1 + x0, r1 + x1);
+    let lerp2 = |ta: f32, tb: f32, tc: f32, td: f32| {
+        let top = ta + (tb - ta) * fx;
+        let bottom = tc + (td - tc) * fx;
         top + (bottom - top) * fy
-    })
+    };
+    let channel = |k: usize| {
+        lerp2(decode(raw[a + k]), decode(raw[b + k]), decode(raw[c + k]), decode(raw[d + k]))
+    };
+    let rgb = Vec3::new(channel(0), channel(1), channel(2));
+    let alpha = if with_alpha {
+        let n = |i: usize| raw[i + 3] as f32 / 255.0;
+        lerp2(n(a), n(b), n(c), n(d))
+    } else {
+        1.0
+    };
+    (rgb, alpha)
 }
 
 /// The ratio modulation for one fragment: returns linear RGB of the output given the linear
@@ -122,17 +151,9 @@ pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
                 let rgb = if crate::plan::mask_weight(weight, plan.texture.feather) <= 0.0 {
                     b
                 } else {
-                    let a4 = sample_linear(&plan.sample_neutral, at(&plan.sample_neutral_pos));
-                    let e4 =
-                        sample_linear(&plan.sample_expression, at(&plan.sample_expression_pos));
-                    modulate(
-                        b,
-                        Vec3::new(a4[0], a4[1], a4[2]),
-                        Vec3::new(e4[0], e4[1], e4[2]),
-                        weight,
-                        phi,
-                        plan,
-                    )
+                    let a = sample_rgb(&plan.sample_neutral, at(&plan.sample_neutral_pos));
+                    let e = sample_rgb(&plan.sample_expression, at(&plan.sample_expression_pos));
+                    modulate(b, a, e, weight, phi, plan)
                 };
                 let px = &mut row[x * 4..x * 4 + 4];
                 px[0] = encode(rgb.x);
