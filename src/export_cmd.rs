@@ -5,13 +5,11 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context as _, Result, bail};
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
-use facefuse::landmarks::{self, Shape};
 use facefuse::model::{Model, ResidualRule};
 use facefuse::plan::{self, PlanOptions, Sample, Target, TextureOptions};
 use facefuse::render::{FrameRenderer, GpuContext};
 use facefuse::shape::asm::ModeChoice;
 use facefuse::{export, io, synth};
-use image::RgbaImage;
 
 use crate::cli::ExportArgs;
 
@@ -19,21 +17,6 @@ use crate::cli::ExportArgs;
 struct NamedTarget {
     name: String,
     target: Target,
-}
-
-fn read_face(
-    image: &Path,
-    landmarks_path: &Path,
-    origin: landmarks::pts::Origin,
-) -> Result<(RgbaImage, Shape)> {
-    let img = io::read_image(image)?;
-    let shape = landmarks::read(landmarks_path, origin)?;
-    landmarks::ibug68::require(&shape, "synthesis")
-        .with_context(|| format!("landmarks {}", landmarks_path.display()))?;
-    io::check_inside(&shape, img.width(), img.height()).map_err(|p| {
-        anyhow::anyhow!("landmarks {}: {p} {}", landmarks_path.display(), image.display())
-    })?;
-    Ok((img, shape))
 }
 
 /// Image extensions a batch folder is searched for.
@@ -116,7 +99,7 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
         return batch(list)?
             .into_iter()
             .map(|(img, pts)| {
-                let (image, landmarks) = read_face(&img, &pts, args.landmarks_origin)?;
+                let (image, landmarks) = io::read_face(&img, &pts, args.landmarks_origin)?;
                 let stem =
                     img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
                 Ok(NamedTarget {
@@ -127,7 +110,7 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
             .collect();
     }
     if let (Some(img), Some(pts)) = (&args.target, &args.target_landmarks) {
-        let (image, landmarks) = read_face(img, pts, args.landmarks_origin)?;
+        let (image, landmarks) = io::read_face(img, pts, args.landmarks_origin)?;
         let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
         return Ok(vec![NamedTarget { name, target: Target { id: None, image, landmarks } }]);
     }
@@ -193,8 +176,8 @@ fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
     ) else {
         return Ok(None);
     };
-    let (neutral, neutral_landmarks) = read_face(a, al, args.landmarks_origin)?;
-    let (expression, expression_landmarks) = read_face(b, bl, args.landmarks_origin)?;
+    let (neutral, neutral_landmarks) = io::read_face(a, al, args.landmarks_origin)?;
+    let (expression, expression_landmarks) = io::read_face(b, bl, args.landmarks_origin)?;
     let id = format!("{} ({e})", a.display());
     Ok(Some(Sample { id, neutral, neutral_landmarks, expression, expression_landmarks }))
 }

@@ -117,6 +117,41 @@ pub fn check_inside(
     Ok(())
 }
 
+/// A face given as files (an image and its landmarks) that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum FaceFileError {
+    /// The image cannot be read.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// The landmark file cannot be read.
+    #[error(transparent)]
+    Landmarks(#[from] crate::landmarks::LandmarkError),
+    /// The landmarks do not fit the image or the 68-point scheme.
+    #[error("landmarks {path}: {problem}")]
+    Invalid {
+        /// The landmark file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+}
+
+/// Reads a face for synthesis: the image and its 68 landmarks, every point inside the image.
+pub fn read_face(
+    image: &Path,
+    landmarks: &Path,
+    origin: crate::landmarks::pts::Origin,
+) -> Result<(image::RgbaImage, crate::landmarks::Shape), FaceFileError> {
+    let img = read_image(image)?;
+    let shape = crate::landmarks::read(landmarks, origin)?;
+    let invalid =
+        |problem: String| FaceFileError::Invalid { path: landmarks.to_path_buf(), problem };
+    crate::landmarks::ibug68::require(&shape, "synthesis").map_err(|e| invalid(e.to_string()))?;
+    check_inside(&shape, img.width(), img.height())
+        .map_err(|p| invalid(format!("{p} {}", image.display())))?;
+    Ok((img, shape))
+}
+
 /// Encodes an RGBA image as PNG and writes it atomically.
 pub fn write_png(path: &Path, image: &image::RgbaImage) -> std::io::Result<()> {
     write_atomic(path, &encode_png(image)?)

@@ -259,11 +259,18 @@ fn kind_of(path: &Path) -> Kind {
     if path.is_dir() {
         return Kind::Dataset;
     }
-    let format = std::fs::read(path)
+    /// Only the tag: the rest of the document is skipped, not built.
+    #[derive(serde::Deserialize)]
+    struct Tag {
+        format: Option<String>,
+    }
+    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+        return Kind::Landmarks;
+    }
+    let format = std::fs::File::open(path)
         .ok()
-        .filter(|_| path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")))
-        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
-        .and_then(|v| v.get("format").and_then(|f| f.as_str()).map(str::to_string));
+        .and_then(|f| serde_json::from_reader::<_, Tag>(std::io::BufReader::new(f)).ok())
+        .and_then(|t| t.format);
     match format.as_deref() {
         Some(facefuse::dataset::manifest::FORMAT) => Kind::Dataset,
         Some(facefuse::model::FORMAT) => Kind::Model,

@@ -18,6 +18,12 @@ use std::sync::LazyLock;
 /// One 8-bit step: the CPU reference rounds once, so φ = 0 may differ from the input only by
 /// the rounding of a bilinear sample that lands a hair off a texel centre.
 const ONE_STEP: i32 = 1;
+/// A mole "shows" when its centre is under 80 % of the surrounding skin's luminance (the
+/// generator's moles are 0.3–0.6 of it, so this is far from both).
+const MOLE_VISIBLE: f32 = 0.8;
+/// How much the mole-to-skin ratio may drift through synthesis: the ratio image darkens skin and
+/// mole alike, but the 1.5 px prefilter and the warp blur a 1–2 px mole by up to ~0.1.
+const MOLE_CONTRAST_DRIFT: f32 = 0.15;
 /// See `a_sample_at_half_light_halves_the_face`.
 const TWO_STEPS: i32 = 2;
 
@@ -96,14 +102,7 @@ fn outside_the_ring_the_photo_is_untouched() {
 }
 
 fn sample_of(id: &str, e: Expression) -> Sample {
-    let s = DATASET.subject(id).unwrap();
-    Sample {
-        id: id.into(),
-        neutral: s.neutral.load_image().unwrap(),
-        neutral_landmarks: s.neutral.landmarks.clone(),
-        expression: s.expressions[&e].load_image().unwrap(),
-        expression_landmarks: s.expressions[&e].landmarks.clone(),
-    }
+    Sample::from_dataset(&DATASET, id, e).unwrap()
 }
 
 #[test]
@@ -218,7 +217,7 @@ fn the_targets_moles_survive_fusion_and_eri() {
     let mole = person.marks(None).into_iter().find(|m| m.kind == synth::MarkKind::Mole).unwrap();
     let before = ring_mean(&target.image, mole.centre, 0.0, mole.radius * 0.5)
         / ring_mean(&target.image, mole.centre, mole.radius * 2.0, mole.radius * 3.0);
-    assert!(before < 0.8, "the mole is visible in the input: contrast {before}");
+    assert!(before < MOLE_VISIBLE, "the mole is visible in the input: contrast {before}");
     for method in [Method::Fusion, Method::Eri] {
         let plan = plan_for(&target, method, Expression::Happy);
         let out = cpu::render(&plan, 1.0);
@@ -226,7 +225,7 @@ fn the_targets_moles_survive_fusion_and_eri() {
         let after = ring_mean(&out, c, 0.0, mole.radius * 0.5)
             / ring_mean(&out, c, mole.radius * 2.0, mole.radius * 3.0);
         assert!(
-            after < 0.8 && (after - before).abs() < 0.15,
+            after < MOLE_VISIBLE && (after - before).abs() < MOLE_CONTRAST_DRIFT,
             "{method}: contrast {before} → {after}"
         );
     }

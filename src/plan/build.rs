@@ -207,7 +207,7 @@ pub fn build(
             (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None)
         }
     };
-    let sample = load_sample(dataset, &sample_id, e)?;
+    let sample = Sample::from_dataset(dataset, &sample_id, e)?;
     let (plan, mut info) = build_with_sample(Some(model), target, &sample, options)?;
     info.distance = distance;
     if options.method == Method::Warp {
@@ -231,23 +231,25 @@ fn eri_sample(
     Ok(model.select_sample(e, &SelectTarget { id: target, params: &zeros })?.id)
 }
 
-/// Loads the neutral and `e` images of a dataset subject.
-pub(crate) fn load_sample(dataset: &Dataset, id: &str, e: Expression) -> Result<Sample, PlanError> {
-    let subject = dataset.subject(id).ok_or_else(|| PlanError::Sample {
-        id: id.to_string(),
-        problem: format!("no such subject in {}", dataset.name),
-    })?;
-    let face = subject.expressions.get(&e).ok_or_else(|| PlanError::Sample {
-        id: id.to_string(),
-        problem: format!("has no {e} image"),
-    })?;
-    Ok(Sample {
-        id: id.to_string(),
-        neutral: subject.neutral.load_image()?,
-        neutral_landmarks: subject.neutral.landmarks.clone(),
-        expression: face.load_image()?,
-        expression_landmarks: face.landmarks.clone(),
-    })
+impl Sample {
+    /// The neutral and `e` images of a dataset subject.
+    pub fn from_dataset(dataset: &Dataset, id: &str, e: Expression) -> Result<Sample, PlanError> {
+        let subject = dataset.subject(id).ok_or_else(|| PlanError::Sample {
+            id: id.to_string(),
+            problem: format!("no such subject in {}", dataset.name),
+        })?;
+        let face = subject.expressions.get(&e).ok_or_else(|| PlanError::Sample {
+            id: id.to_string(),
+            problem: format!("has no {e} image"),
+        })?;
+        Ok(Sample {
+            id: id.to_string(),
+            neutral: subject.neutral.load_image()?,
+            neutral_landmarks: subject.neutral.landmarks.clone(),
+            expression: face.load_image()?,
+            expression_landmarks: face.landmarks.clone(),
+        })
+    }
 }
 
 /// Builds a plan with a given sample. The shape comes from `model` (fusion, linear, warp) or from

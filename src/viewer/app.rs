@@ -18,7 +18,7 @@ use super::export_job::ExportJob;
 use super::gpu::{self, Slot};
 use super::overlay::{self, Overlays, ScreenFromImage};
 use crate::expression::Expression;
-use crate::landmarks::{self, pts::Origin};
+use crate::landmarks::pts::Origin;
 use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
 use crate::render::GpuContext;
 use crate::{io, synth};
@@ -368,7 +368,8 @@ impl Viewer {
         let options = PlanOptions::new(key.method, key.expression);
         let (plan, info) = match &key.sample {
             SampleChoice::Subject(id) if key.method != Method::Warp => {
-                let sample = load_sample(&session, id, key.expression)?;
+                let sample = Sample::from_dataset(&session.dataset, id, key.expression)
+                    .map_err(|e| e.to_string())?;
                 let model = (key.method != Method::Eri).then_some(&session.model);
                 let (plan, mut info) = plan::build_with_sample(model, &target, &sample, &options)
                     .map_err(|e| e.to_string())?;
@@ -1096,29 +1097,9 @@ pub(crate) fn read_face(image: &Path, landmarks_path: &Path) -> Result<Target, S
     if image.as_os_str().is_empty() || landmarks_path.as_os_str().is_empty() {
         return Err("give both an image and its landmark file".into());
     }
-    let img = io::read_image(image).map_err(|e| e.to_string())?;
-    let shape = landmarks::read(landmarks_path, Origin::OneBased).map_err(|e| e.to_string())?;
-    landmarks::ibug68::require(&shape, "synthesis")
-        .map_err(|e| format!("landmarks {}: {e}", landmarks_path.display()))?;
-    io::check_inside(&shape, img.width(), img.height())
-        .map_err(|p| format!("landmarks {}: {p} {}", landmarks_path.display(), image.display()))?;
+    let (img, shape) =
+        io::read_face(image, landmarks_path, Origin::OneBased).map_err(|e| e.to_string())?;
     Ok(Target { id: None, image: img, landmarks: shape })
-}
-
-/// A dataset subject's neutral and `e` images as a sample.
-fn load_sample(session: &Session, id: &str, e: Expression) -> Result<Sample, String> {
-    let s = session
-        .dataset
-        .subject(id)
-        .ok_or_else(|| format!("sample '{id}' is not in the dataset"))?;
-    let face = s.expressions.get(&e).ok_or_else(|| format!("sample '{id}' has no {e} image"))?;
-    Ok(Sample {
-        id: id.to_string(),
-        neutral: s.neutral.load_image().map_err(|e| e.to_string())?,
-        neutral_landmarks: s.neutral.landmarks.clone(),
-        expression: face.load_image().map_err(|e| e.to_string())?,
-        expression_landmarks: face.landmarks.clone(),
-    })
 }
 
 /// Paper eq. (5) distance of a picked sample, d_i = ‖c_target − c_i‖.
