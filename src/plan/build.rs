@@ -196,23 +196,34 @@ pub fn build(
     if options.method == Method::Aam {
         return crate::aam::build_plan_from_dataset(model, dataset, target, options);
     }
+    if options.method == Method::Warp {
+        // No ratio image: no sample to choose or load.
+        let none = RgbaImage::new(1, 1);
+        let nobody = Sample {
+            id: String::new(),
+            neutral: none.clone(),
+            neutral_landmarks: Shape::default(),
+            expression: none,
+            expression_landmarks: Shape::default(),
+        };
+        let (plan, mut info) = build_with_sample(Some(model), target, &nobody, options)?;
+        info.sample = None;
+        return Ok((plan, info));
+    }
     let fit = model.fit(&target.landmarks)?;
     let select = SelectTarget { id: target.id.as_deref(), params: &fit.params };
     let (sample_id, distance) = match options.method {
+        Method::Eri | Method::Aam => {
+            (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None)
+        }
         Method::Fusion | Method::Linear | Method::Warp => {
             let s = model.select_sample(e, &select)?;
             (s.id, Some(s.distance))
-        }
-        Method::Eri | Method::Aam => {
-            (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None)
         }
     };
     let sample = Sample::from_dataset(dataset, &sample_id, e)?;
     let (plan, mut info) = build_with_sample(Some(model), target, &sample, options)?;
     info.distance = distance;
-    if options.method == Method::Warp {
-        info.sample = None;
-    }
     Ok((plan, info))
 }
 
