@@ -3,7 +3,7 @@
 //! All state a user can change lives in [`ViewState`] (public, so tests set it directly). Each
 //! frame [`Viewer::ui`] first reconciles the plans with the state — a plan is rebuilt only when
 //! its target, expression, method or sample changed ([`PlanKey`]) — then draws. φ is not part of
-//! any key: moving it changes the callback's uniform and nothing else.
+//! any key: moving it changes the face's uniform and redraws its changing triangles, nothing else.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -106,6 +106,8 @@ pub struct Built {
     pub info: PlanInfo,
     /// How long building and uploading took, milliseconds.
     pub build_ms: f64,
+    /// The egui texture the face is rendered into.
+    face: egui::TextureId,
     thumbnail: Option<egui::TextureHandle>,
     heat: Option<egui::TextureHandle>,
 }
@@ -380,7 +382,7 @@ impl Viewer {
             _ => plan::build(&session.model, &session.dataset, &target, &options)
                 .map_err(|e| e.to_string())?,
         };
-        gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
+        let face = gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
         let thumbnail = (slot == Slot::Main && info.sample.is_some())
             .then(|| texture(ctx, "sample", &plan.sample_expression));
         for w in &info.warnings {
@@ -391,6 +393,7 @@ impl Viewer {
             plan: Arc::new(plan),
             info,
             build_ms: start.elapsed().as_secs_f64() * 1e3,
+            face,
             thumbnail,
             heat: None,
         })
@@ -494,11 +497,23 @@ impl Viewer {
             ctx.request_repaint();
         }
 
-        egui::Panel::left("controls").resizable(false).exact_size(PANEL_WIDTH).show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
-        });
-        egui::Panel::bottom("timeline").show(ui, |ui| self.timeline(ui));
-        egui::CentralPanel::default().show(ui, |ui| self.faces(ui));
+        // The panels are not filled: the window's clear colour is their background
+        // ([`eframe::App::clear_color`]). On a software rasterizer every filled pixel costs, and
+        // the fills were more than half of each frame's fragments.
+        let style = ui.style().clone();
+        egui::Panel::left("controls")
+            .resizable(false)
+            .exact_size(PANEL_WIDTH)
+            .frame(egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT))
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+            });
+        egui::Panel::bottom("timeline")
+            .frame(egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT))
+            .show(ui, |ui| self.timeline(ui));
+        egui::CentralPanel::default()
+            .frame(egui::Frame::central_panel(&style).fill(egui::Color32::TRANSPARENT))
+            .show(ui, |ui| self.faces(ui));
 
         self.auto_exit(&ctx);
         let ui_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -929,13 +944,16 @@ impl Viewer {
         }
         let phi = self.state.phi;
         if self.state.demo {
-            let cells: Vec<(Slot, String, (u32, u32))> = self
+            let cells: Vec<Cell> = self
                 .demo
                 .iter()
                 .enumerate()
                 .filter_map(|(i, b)| {
-                    b.as_ref().map(|b| {
-                        (Slot::Demo(i), b.key.expression.name().to_string(), b.plan.size())
+                    b.as_ref().map(|b| Cell {
+                        slot: Slot::Demo(i),
+                        texture: b.face,
+                        title: b.key.expression.name().to_string(),
+                        size: b.plan.size(),
                     })
                 })
                 .collect();
@@ -953,13 +971,15 @@ impl Viewer {
             main.key.expression,
             main.key.method
         );
-        let mut cells = vec![(Slot::Main, title, main.plan.size())];
+        let mut cells =
+            vec![Cell { slot: Slot::Main, texture: main.face, title, size: main.plan.size() }];
         if let Some(c) = &self.compare {
-            cells.push((
-                Slot::Compare,
-                format!("{} · {}", c.key.expression, c.key.method),
-                c.plan.size(),
-            ));
+            cells.push(Cell {
+                slot: Slot::Compare,
+                texture: c.face,
+                title: format!("{} · {}", c.key.expression, c.key.method),
+                size: c.plan.size(),
+            });
         }
         self.face_rects = grid(ui, &cells, cells.len(), phi);
         if let Some(&rect) = self.face_rects.first() {
@@ -998,16 +1018,25 @@ impl eframe::App for Viewer {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         Viewer::ui(self, ui);
     }
+
+    /// The panels' background (they are drawn unfilled, see [`Viewer::ui`]).
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
 }
 
-/// Lays out faces of the given sizes in a grid of `columns`, each scaled to fit its cell with its
-/// aspect kept, a title above; paints each face's callback and returns the face rectangles.
-fn grid(
-    ui: &mut egui::Ui,
-    cells: &[(Slot, String, (u32, u32))],
-    columns: usize,
-    phi: f32,
-) -> Vec<egui::Rect> {
+/// One face of the window's grid.
+struct Cell {
+    slot: Slot,
+    texture: egui::TextureId,
+    title: String,
+    /// The target's size, pixels.
+    size: (u32, u32),
+}
+
+/// Lays out faces in a grid of `columns`, each scaled to fit its cell with its aspect kept, a
+/// title above; paints each face and returns the face rectangles.
+fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui::Rect> {
     let columns = columns.clamp(1, cells.len().max(1));
     let rows = cells.len().div_ceil(columns).max(1);
     let area = ui.available_rect_before_wrap();
@@ -1016,7 +1045,7 @@ fn grid(
     let cell_w = (area.width() - gap * (columns as f32 - 1.0)) / columns as f32;
     let cell_h = (area.height() - gap * (rows as f32 - 1.0)) / rows as f32;
     let mut rects = Vec::with_capacity(cells.len());
-    for (i, (slot, title, (w, h))) in cells.iter().enumerate() {
+    for (i, Cell { slot, texture, title, size: (w, h) }) in cells.iter().enumerate() {
         let (c, r) = (i % columns, i / columns);
         let min = area.min + egui::vec2(c as f32 * (cell_w + gap), r as f32 * (cell_h + gap));
         let avail = egui::vec2(cell_w, (cell_h - title_h).max(1.0));
@@ -1024,7 +1053,7 @@ fn grid(
         let size = egui::vec2(*w as f32 * scale, *h as f32 * scale);
         let face_min =
             min + egui::vec2((cell_w - size.x) / 2.0, title_h + (avail.y - size.y) / 2.0);
-        // Whole points: the callback's viewport then covers whole pixels at 1 point per pixel.
+        // Whole points: at 1 point per pixel the face texture then maps onto whole pixels.
         let face = egui::Rect::from_min_size(face_min.round(), size.round());
         ui.painter().text(
             egui::pos2(face.center().x, face.min.y - 4.0),
@@ -1033,7 +1062,7 @@ fn grid(
             egui::FontId::proportional(14.0),
             ui.visuals().text_color(),
         );
-        gpu::paint_face(ui.painter(), face, *slot, phi);
+        gpu::paint_face(ui.painter(), face, *slot, *texture, phi);
         rects.push(face);
     }
     ui.allocate_rect(area, egui::Sense::hover());

@@ -1,12 +1,19 @@
-//! The face drawn by the export's own wgpu pipeline inside egui: an egui-wgpu paint callback
-//! around [`FaceRenderer`] (egui_demo_app's custom3d_wgpu pattern).
+//! The face drawn by the export's own wgpu pipeline inside egui: each face is rendered into a
+//! texture of the target's size, registered with egui and shown as an image.
 //!
-//! Why a paint callback and not an offscreen texture registered with egui: the callback draws
-//! straight into egui's render pass, so a φ change costs one 4-byte uniform write and one draw —
-//! no extra render target, no copy, no second pass — and egui-wgpu sets the viewport to the
-//! callback's rectangle, so scaling to fit is free (the vertex shader maps the target's pixels
-//! onto whatever viewport it is given). [`FaceRenderer`] encodes sRGB itself on the window's
-//! non-sRGB formats, so the window shows what the export writes.
+//! Why a texture and not a paint callback that draws the mesh into egui's pass: egui repaints
+//! the whole window every frame, so a callback would run the face shader over every displayed
+//! pixel of the face every frame, φ moved or not. On a software rasterizer (lavapipe) that was
+//! 70 % of a 64 ms frame. Rendered offscreen the way the export renders (B copied in once, then
+//! only the triangles that change drawn over it, [`FaceRenderer::paint_over_target`]), a φ
+//! change costs one uniform write and the face region's triangles at the target's resolution,
+//! and a frame where φ did not move costs nothing but egui's textured quad. The offscreen pass
+//! is recorded in an egui-wgpu callback's `prepare`, so it lands in egui's own encoder before
+//! the frame's pass samples the texture.
+//!
+//! The texture is `Rgba8Unorm` holding sRGB bytes, as egui's own textures do:
+//! [`FaceRenderer`] encodes sRGB itself on non-sRGB targets, so the window shows what the export
+//! writes.
 
 use std::collections::HashMap;
 
@@ -15,8 +22,8 @@ use egui_wgpu::{CallbackResources, CallbackTrait, RenderState, ScreenDescriptor}
 use crate::plan::SynthesisPlan;
 use crate::render::{FaceRenderer, RenderError};
 
-/// Which face of the window a renderer draws: each has its own uniform buffer, so faces drawn
-/// in the same frame at different φ (or in different plans) never share one.
+/// Which face of the window a renderer draws: each has its own uniform buffer and texture, so
+/// faces drawn in the same frame at different φ (or in different plans) never share one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Slot {
     /// The main view.
@@ -28,49 +35,91 @@ pub enum Slot {
     Demo(usize),
 }
 
-/// The renderers of the window's faces, kept in egui-wgpu's callback resources.
-///
-/// Because the pipeline must outlive the egui render pass that draws it, it cannot live in the
-/// callback (dropped each frame) nor in the app (not reachable from `paint`); egui-wgpu's
-/// `callback_resources` type map is the place it offers for exactly this.
-#[derive(Default)]
-struct FaceSlots(HashMap<Slot, FaceRenderer>);
+/// The format of the face textures: what egui expects of a native texture (gamma-space bytes).
+const FACE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
-/// Uploads `plan` for `slot`, replacing what the slot drew. The only upload a face ever gets:
-/// later frames change φ alone.
+/// One face: its renderer, the texture it renders into, and egui's id for that texture.
+struct FaceView {
+    renderer: FaceRenderer,
+    view: wgpu::TextureView,
+    texture_id: egui::TextureId,
+    /// φ the texture holds (`None`: only B, nothing rendered yet).
+    drawn_phi: Option<f32>,
+}
+
+/// The faces of the window, kept in egui-wgpu's callback resources.
+///
+/// The renderers must be reachable from the callback's `prepare` (which gets only the
+/// resources) and outlive each frame's callbacks; egui-wgpu's `callback_resources` type map is
+/// the place it offers for exactly this.
+#[derive(Default)]
+struct FaceSlots(HashMap<Slot, FaceView>);
+
+/// Uploads `plan` for `slot`, replacing what the slot drew, and returns the egui texture that
+/// shows it. The only upload a face ever gets: later frames change φ alone.
 pub fn upload(
     render_state: &RenderState,
     slot: Slot,
     plan: &SynthesisPlan,
-) -> Result<(), RenderError> {
-    let renderer = FaceRenderer::new(
-        &render_state.device,
-        &render_state.queue,
-        plan,
-        render_state.target_format,
-    )?;
+) -> Result<egui::TextureId, RenderError> {
+    let (device, queue) = (&render_state.device, &render_state.queue);
+    let renderer = FaceRenderer::new(device, queue, plan, FACE_FORMAT)?;
+    let (width, height) = plan.size();
+    let size = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("viewer face"),
+        size,
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: FACE_FORMAT,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    // B, once: the pixels that no changing triangle covers. The formats differ only in
+    // sRGB-ness, so the bytes are copied as they are.
+    let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+        label: Some("viewer face background"),
+    });
+    encoder.copy_texture_to_texture(
+        renderer.target_texture().as_image_copy(),
+        texture.as_image_copy(),
+        size,
+    );
+    queue.submit([encoder.finish()]);
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+
     let mut egui_renderer = render_state.renderer.write();
+    let texture_id = egui_renderer.register_native_texture(device, &view, wgpu::FilterMode::Linear);
+    let face = FaceView { renderer, view, texture_id, drawn_phi: None };
     let resources = &mut egui_renderer.callback_resources;
     if resources.get::<FaceSlots>().is_none() {
         resources.insert(FaceSlots::default());
     }
-    if let Some(slots) = resources.get_mut::<FaceSlots>() {
-        slots.0.insert(slot, renderer);
+    let old = resources.get_mut::<FaceSlots>().and_then(|slots| slots.0.insert(slot, face));
+    if let Some(old) = old {
+        egui_renderer.free_texture(&old.texture_id);
     }
-    Ok(())
+    Ok(texture_id)
 }
 
-/// Frees the renderer of `slot` (a comparison or demo that is switched off).
+/// Frees the renderer and texture of `slot` (a comparison or demo that is switched off).
 pub fn release(render_state: &RenderState, slot: Slot) {
     let mut egui_renderer = render_state.renderer.write();
-    if let Some(slots) = egui_renderer.callback_resources.get_mut::<FaceSlots>() {
-        slots.0.remove(&slot);
+    let old = egui_renderer
+        .callback_resources
+        .get_mut::<FaceSlots>()
+        .and_then(|slots| slots.0.remove(&slot));
+    if let Some(old) = old {
+        egui_renderer.free_texture(&old.texture_id);
     }
 }
 
-/// The paint callback of one face at one φ.
+/// The callback that brings one face's texture to φ before the frame is drawn.
 pub struct FaceCallback {
-    /// Which renderer.
+    /// Which face.
     pub slot: Slot,
     /// Expression intensity φ in [0, 1].
     pub phi: f32,
@@ -82,31 +131,57 @@ impl CallbackTrait for FaceCallback {
         _device: &wgpu::Device,
         queue: &wgpu::Queue,
         _screen: &ScreenDescriptor,
-        _encoder: &mut wgpu::CommandEncoder,
+        encoder: &mut wgpu::CommandEncoder,
         resources: &mut CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
-        if let Some(renderer) =
-            resources.get_mut::<FaceSlots>().and_then(|s| s.0.get_mut(&self.slot))
-        {
-            // One uniform write, and only when φ moved.
-            renderer.prepare(queue, self.phi);
+        let Some(face) = resources.get_mut::<FaceSlots>().and_then(|s| s.0.get_mut(&self.slot))
+        else {
+            return Vec::new();
+        };
+        if face.drawn_phi.map(f32::to_bits) == Some(self.phi.to_bits()) {
+            return Vec::new();
         }
+        // φ moved: one uniform write, and the changing triangles drawn over B.
+        face.renderer.prepare(queue, self.phi);
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("viewer face pass"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &face.view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        face.renderer.paint_over_target(&mut pass);
+        drop(pass);
+        face.drawn_phi = Some(self.phi);
         Vec::new()
     }
 
     fn paint(
         &self,
         _info: egui::PaintCallbackInfo,
-        pass: &mut wgpu::RenderPass<'static>,
-        resources: &CallbackResources,
+        _pass: &mut wgpu::RenderPass<'static>,
+        _resources: &CallbackResources,
     ) {
-        if let Some(renderer) = resources.get::<FaceSlots>().and_then(|s| s.0.get(&self.slot)) {
-            renderer.paint(pass);
-        }
+        // Nothing: egui draws the face as the image that `paint_face` adds.
     }
 }
 
-/// Adds the paint callback of `slot` at `phi` over `rect` (points) to `painter`.
-pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, slot: Slot, phi: f32) {
+/// Shows the face of `slot` (egui texture `texture`, from [`upload`]) at `phi` over `rect`
+/// (points).
+pub fn paint_face(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    slot: Slot,
+    texture: egui::TextureId,
+    phi: f32,
+) {
     painter.add(egui_wgpu::Callback::new_paint_callback(rect, FaceCallback { slot, phi }));
+    let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+    painter.image(texture, rect, uv, egui::Color32::WHITE);
 }

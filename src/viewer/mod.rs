@@ -2,7 +2,7 @@
 //!
 //! `facefuse view` opens a window on the built-in synthetic faces (or a dataset, a model file,
 //! a face from files): the face large in the middle, drawn by the export's own wgpu pipeline
-//! through an egui-wgpu paint callback ([`gpu`]), controls grouped in a side panel, the φ slider
+//! into a texture that egui shows ([`gpu`]), controls grouped in a side panel, the φ slider
 //! with play/pause below. Dragging φ writes one uniform; a plan is rebuilt only when the target,
 //! expression, method or sample changes ([`app`]). `facefuse demo` shows one face in all six
 //! expressions, driven by one slider.
@@ -70,9 +70,30 @@ pub struct ViewArgs {
     /// Close the window after N frames (tests, measurements); prints the frame times.
     #[arg(long, value_name = "N")]
     pub exit_after_frames: Option<u64>,
+    /// The window's size in points, WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "1280x800", value_parser = parse_window_size)]
+    pub window_size: (u32, u32),
     /// With --exit-after-frames: save the window as PNG at that frame, then close.
     #[arg(long, value_name = "FILE", requires = "exit_after_frames")]
     pub screenshot: Option<PathBuf>,
+}
+
+/// The smallest window the controls fit in, points.
+pub const MIN_WINDOW: (u32, u32) = (720, 480);
+
+/// Parses `--window-size` (`1280x800`).
+fn parse_window_size(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("'{text}' is not a window size like 1280x800");
+    let (w, h) = text.split_once(['x', 'X', '×']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) =
+        (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    if w < MIN_WINDOW.0 || h < MIN_WINDOW.1 || w > 16_384 || h > 16_384 {
+        return Err(format!(
+            "window size {w}x{h} is outside {}x{} … 16384x16384",
+            MIN_WINDOW.0, MIN_WINDOW.1
+        ));
+    }
+    Ok((w, h))
 }
 
 impl ViewArgs {
@@ -218,9 +239,13 @@ pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
     let mut options = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title(if mode == Mode::Demo { "facefuse demo" } else { "facefuse" })
-            .with_inner_size([1280.0, 800.0])
-            .with_min_inner_size([720.0, 480.0])
+            .with_inner_size([args.window_size.0 as f32, args.window_size.1 as f32])
+            .with_min_inner_size([MIN_WINDOW.0 as f32, MIN_WINDOW.1 as f32])
             .with_drag_and_drop(true),
+        // No dithering: the window shows the face's bytes as the export writes them (egui
+        // dithers whatever it draws, images included), and on a software rasterizer the noise
+        // costs about a tenth of a frame.
+        dithering: false,
         ..Default::default()
     };
     if measuring {
@@ -269,5 +294,20 @@ mod tests {
         assert_eq!(args.method, Method::Fusion);
         assert_eq!(args.face_size, crate::synth::CANONICAL_SIZE);
         assert!(args.target.is_none() && args.exit_after_frames.is_none());
+        assert_eq!(args.window_size, (1280, 800));
+    }
+
+    #[test]
+    fn window_sizes_parse_and_bad_ones_say_why() {
+        assert_eq!(parse_window_size("960x640"), Ok((960, 640)));
+        assert_eq!(parse_window_size("1920×1080"), Ok((1920, 1080)));
+        assert_eq!(
+            parse_window_size("big"),
+            Err("'big' is not a window size like 1280x800".into())
+        );
+        assert_eq!(
+            parse_window_size("300x200"),
+            Err("window size 300x200 is outside 720x480 … 16384x16384".into())
+        );
     }
 }
