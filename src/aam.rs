@@ -36,7 +36,7 @@ use crate::plan::{
     Method, PlanError, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target, TextureOptions,
     build_with_sample,
 };
-use crate::texture::color::{decode, encode};
+use crate::texture::color::{self, decode, encode};
 use crate::texture::cpu::sample_linear;
 
 /// Side of the shape-free frame: the 256 canonical frame at 80/256 (inter-ocular 20 px), enough
@@ -183,7 +183,7 @@ impl ShapeFreeFrame {
 
     /// Warps a face (image + landmarks) into the frame: linear RGB per texel, row-major.
     pub fn warp_from(&self, image: &RgbaImage, landmarks: &Shape) -> Result<Vec<f32>, AamError> {
-        let mut pos = self.mesh.vertices_for(landmarks, image.width(), image.height())?;
+        let mut pos = self.mesh.vertices_for(landmarks)?;
         self.mesh.unfold(&mut pos);
         // Frame → image affine per triangle: q ↦ M q + t.
         let affines: Vec<Option<[Vec2; 3]>> = self
@@ -237,7 +237,7 @@ impl ShapeFreeFrame {
         width: u32,
         height: u32,
     ) -> Result<(Vec<[f32; 3]>, Vec<f32>), AamError> {
-        let mut pos = self.mesh.vertices_for(landmarks, width, height)?;
+        let mut pos = self.mesh.vertices_for(landmarks)?;
         self.mesh.unfold(&mut pos);
         let n = (width * height) as usize;
         let mut rgb = vec![[0.0; 3]; n];
@@ -549,8 +549,12 @@ pub fn build_plan(
 ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
     let e = options.expression;
     let (t0, t1) = aam.expression_textures(&target.image, &target.landmarks, e)?;
-    let b = paste(&aam.frame, &target.image, &t0, &target.landmarks)?;
-    let b1 = paste(&aam.frame, &target.image, &t1, &target.landmarks)?;
+    let mut b = paste(&aam.frame, &target.image, &t0, &target.landmarks)?;
+    let mut b1 = paste(&aam.frame, &target.image, &t1, &target.landmarks)?;
+    if color::is_grayscale(&target.image) {
+        // A grey photo gets a grey reconstruction (the appearance model is trained in colour).
+        (b, b1) = (color::to_grayscale(&b), color::to_grayscale(&b1));
+    }
     let pasted =
         Target { id: target.id.clone(), image: b.clone(), landmarks: target.landmarks.clone() };
     let sample = Sample {

@@ -5,9 +5,10 @@
 //! face past the ring.
 //!
 //! One triangle list serves every shape of a plan. Vertex order: the `N` landmarks, then
-//! [`NUM_FOREHEAD`] forehead anchors, then the ring, then [`NUM_BORDER`] border anchors. The
-//! anchors of a shape are placed by [`FaceMesh::vertices_for`] from that face's own eye frame and
-//! image borders, so the sample images A and A' get anchors that follow their faces.
+//! [`NUM_FOREHEAD`] forehead anchors, then the ring, then [`NUM_BORDER`] border anchors. A
+//! sample's anchors are the target's carried onto the sample's face by the similarity of their
+//! eye frames ([`FaceMesh::vertices_for`]), so A and A' get anchors that follow their faces
+//! whatever the two images' sizes and poses.
 //!
 //! The ring and the forehead anchors do not move with the expression, and the border anchors sit on
 //! the image edges, so outside the ring every output pixel is the input pixel.
@@ -135,9 +136,6 @@ pub struct FaceMesh {
     pub triangles: Vec<[u32; 3]>,
     /// The constraint edges (feature contours and the ring), each as `[low, high]` indices.
     pub constraints: Vec<[u32; 2]>,
-    /// Forehead and ring anchors in the target's eye frame (see [`EyeFrame`]), in vertex order;
-    /// [`FaceMesh::vertices_for`] places them on other faces.
-    pub anchors: Vec<Vec2>,
 }
 
 /// A face's eye frame: origin at the midpoint of the eye centres, x along the eye line, unit
@@ -279,14 +277,12 @@ impl FaceMesh {
         let template = anchor_template(&points, &frame);
         // Anchors are clamped into the image; a ring anchor that lands within
         // RING_MIN_SPACING of the previous one (both pushed against the same edge) is dropped.
-        let mut anchors = Vec::with_capacity(template.len());
         let mut positions = points.clone();
         for (k, &q) in template.iter().enumerate() {
             let p = clamp_inside(frame.image_from_frame(q), width, height);
             let crowded = k > NUM_FOREHEAD
                 && positions.last().is_some_and(|last| last.distance(p) < RING_MIN_SPACING);
             if !crowded {
-                anchors.push(q);
                 positions.push(p);
             }
         }
@@ -295,9 +291,8 @@ impl FaceMesh {
             && positions[first_ring].distance(positions[positions.len() - 1]) < RING_MIN_SPACING
         {
             positions.pop();
-            anchors.pop();
         }
-        let num_ring = anchors.len() - NUM_FOREHEAD;
+        let num_ring = positions.len() - first_ring;
         positions.extend(border_anchors(width, height));
         let mut mask = vec![1.0; n + NUM_FOREHEAD];
         mask.resize(positions.len(), 0.0);
@@ -346,14 +341,7 @@ impl FaceMesh {
                 if signed_area(&positions, [a, b, c]) < 0.0 { [a, c, b] } else { [a, b, c] }
             })
             .collect();
-        let mesh = FaceMesh {
-            num_landmarks: n,
-            vertices: positions,
-            mask,
-            triangles,
-            constraints,
-            anchors,
-        };
+        let mesh = FaceMesh { num_landmarks: n, vertices: positions, mask, triangles, constraints };
         mesh.check(&mesh.vertices, "target face")?;
         Ok(mesh)
     }
@@ -363,15 +351,16 @@ impl FaceMesh {
         self.vertices.len()
     }
 
-    /// Vertex positions for another face of this mesh: its landmarks (inner lips separated as
-    /// for the target), anchors placed from its own eye frame, and the borders of its own
-    /// `width`×`height` image.
-    pub fn vertices_for(
-        &self,
-        landmarks: &Shape,
-        width: u32,
-        height: u32,
-    ) -> Result<Vec<Vec2>, MeshError> {
+    /// Vertex positions for another face of this mesh (a sample): its own landmarks (inner lips
+    /// separated as for the target), and every anchor — forehead, ring and border — where the
+    /// similarity between the two faces' eye frames puts the target's anchor.
+    ///
+    /// So outside its landmarks the sample's mesh is the target's, turned, scaled and moved onto
+    /// the sample's face: whatever the two images' sizes and the faces' poses (a small upright
+    /// sample and a large tilted photo), the triangles between the face, the ring and the
+    /// borders keep their orientation and cannot fold. Anchors may land outside the sample's
+    /// image; its samplers clamp to the edge, and beyond the ring the ratio is not read (mask 0).
+    pub fn vertices_for(&self, landmarks: &Shape) -> Result<Vec<Vec2>, MeshError> {
         let (mut points, frame) = prepared(landmarks)?;
         if points.len() != self.num_landmarks {
             return Err(MeshError::VertexCount {
@@ -380,27 +369,27 @@ impl FaceMesh {
                 expected: self.num_landmarks,
             });
         }
+        let target = EyeFrame::of(&Shape::new(self.vertices[..self.num_landmarks].to_vec()))?;
         points.extend(
-            self.anchors.iter().map(|&q| clamp_inside(frame.image_from_frame(q), width, height)),
+            self.vertices[self.num_landmarks..]
+                .iter()
+                .map(|&p| frame.image_from_frame(target.frame_from_image(p))),
         );
-        points.extend(border_anchors(width, height));
         Ok(points)
     }
 
     /// Vertex positions for an expression image of a face whose neutral vertices are `base`
     /// (from [`FaceMesh::vertices_for`] on `base_landmarks`): its own landmarks, and the neutral's
-    /// forehead and ring anchors carried along by the similarity that aligns the points an
-    /// expression barely moves ([`ibug68::STABLE`]: nose bridge and eye corners). So the anchors
-    /// follow a head that moved between the two images, but not the expression itself — placing
-    /// them from the expression's own eye centres (which move as eyes widen or narrow) would
-    /// misregister hair and background between A and A' and show as a halo in the ratio.
+    /// anchors carried along by the similarity that aligns the points an expression barely moves
+    /// ([`ibug68::STABLE`]: nose bridge and eye corners). So the anchors follow a head that moved
+    /// between the two images, but not the expression itself — placing them from the
+    /// expression's own eye centres (which move as eyes widen or narrow) would misregister hair
+    /// and background between A and A' and show as a halo in the ratio.
     pub fn vertices_following(
         &self,
         base: &[Vec2],
         base_landmarks: &Shape,
         landmarks: &Shape,
-        width: u32,
-        height: u32,
     ) -> Result<Vec<Vec2>, MeshError> {
         let (mut points, _) = prepared(landmarks)?;
         ibug68::require(base_landmarks, "the face mesh")?;
@@ -418,11 +407,14 @@ impl FaceMesh {
                     index: 27,
                 })?;
         let n = self.num_landmarks;
-        let anchors = base.get(n..n + self.anchors.len()).ok_or(MeshError::VertexCount {
-            shape: "neutral sample".into(),
-            got: base.len(),
-            expected: self.vertices.len(),
-        })?;
+        if base.len() != self.vertices.len() {
+            return Err(MeshError::VertexCount {
+                shape: "neutral sample".into(),
+                got: base.len(),
+                expected: self.vertices.len(),
+            });
+        }
+        let anchors = &base[n..];
         let moved: Vec<Vec2> = anchors
             .iter()
             .map(|p| {
@@ -435,9 +427,7 @@ impl FaceMesh {
         // between A and A' and print a halo on the target.
         let floor = HEAD_MOTION_FLOOR * ibug68::inter_ocular(base_landmarks).unwrap_or(0.0);
         let largest = moved.iter().zip(anchors).map(|(m, a)| m.distance(*a)).fold(0.0, f32::max);
-        let anchors_here = if largest < floor { anchors.to_vec() } else { moved };
-        points.extend(anchors_here.into_iter().map(|p| clamp_inside(p, width, height)));
-        points.extend(border_anchors(width, height));
+        points.extend(if largest < floor { anchors.to_vec() } else { moved });
         Ok(points)
     }
 

@@ -13,6 +13,7 @@ use crate::landmarks::{Shape, ibug68};
 use crate::mesh::{FaceMesh, MeshError};
 use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, ShapePair};
 use crate::shape::procrustes::align_similarity;
+use crate::texture::color;
 use crate::texture::prefilter::gaussian_blur;
 use crate::texture::select::SelectTarget;
 
@@ -308,20 +309,10 @@ pub fn build_with_sample(
         None
     } else {
         let a_pos = mesh
-            .vertices_for(
-                &sample.neutral_landmarks,
-                sample.neutral.width(),
-                sample.neutral.height(),
-            )
+            .vertices_for(&sample.neutral_landmarks)
             .map_err(mesh_err(&format!("{what} neutral")))?;
         let e_pos = mesh
-            .vertices_following(
-                &a_pos,
-                &sample.neutral_landmarks,
-                &sample.expression_landmarks,
-                sample.expression.width(),
-                sample.expression.height(),
-            )
+            .vertices_following(&a_pos, &sample.neutral_landmarks, &sample.expression_landmarks)
             .map_err(mesh_err(&format!("{what} {e}")))?;
         Some((a_pos, e_pos))
     };
@@ -377,13 +368,15 @@ pub fn build_with_sample(
             let scale =
                 face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
             let sigma = options.sigma * scale;
-            (
-                gaussian_blur(&sample.neutral, sigma),
-                a_pos,
-                gaussian_blur(&sample.expression, sigma),
-                e_pos,
-                options.texture,
-            )
+            let (mut a_img, mut e_img) =
+                (gaussian_blur(&sample.neutral, sigma), gaussian_blur(&sample.expression, sigma));
+            if color::is_grayscale(&target.image) {
+                // A grey photo: the ratio of the samples' luminance, the same in every channel,
+                // so that the face stays grey (a colour ratio would tint it).
+                (a_img, e_img) = (color::to_grayscale(&a_img), color::to_grayscale(&e_img));
+                log::info!("the target is grey: the ratio image is taken in grey");
+            }
+            (a_img, a_pos, e_img, e_pos, options.texture)
         }
     };
     let plan = SynthesisPlan {

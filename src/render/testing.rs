@@ -129,7 +129,6 @@ pub fn test_plan(width: u32, height: u32) -> SynthesisPlan {
             vertices: target_pos.clone(),
             mask,
             triangles,
-            anchors: Vec::new(),
         },
         pos0: target_pos.clone(),
         pos1,

@@ -56,6 +56,25 @@ pub fn encode(v: f32) -> u8 {
     encode_search(v, start)
 }
 
+/// Whether every pixel of `image` is grey (R = G = B): a grayscale photo, whatever its file's
+/// colour type.
+pub fn is_grayscale(image: &image::RgbaImage) -> bool {
+    image.pixels().all(|p| p[0] == p[1] && p[1] == p[2])
+}
+
+/// `image` in grey: the luminance of each pixel (Rec. 709 weights, in linear light), alpha kept.
+/// A sample's ratio image is taken in grey for a grey target, so that the same ratio multiplies
+/// the three equal channels and the synthesized face stays grey.
+pub fn to_grayscale(image: &image::RgbaImage) -> image::RgbaImage {
+    let mut out = image.clone();
+    for p in out.pixels_mut() {
+        let y = 0.2126 * decode(p[0]) + 0.7152 * decode(p[1]) + 0.0722 * decode(p[2]);
+        let code = encode(y);
+        p.0 = [code, code, code, p[3]];
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -79,5 +98,21 @@ mod tests {
         assert_eq!(encode(7.0), 255);
         assert_eq!(encode(f32::NAN), 0);
         assert!((decode(128) - 0.215_860_5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn grey_is_luminance_in_linear_light() {
+        let img = image::RgbaImage::from_fn(3, 1, |x, _| match x {
+            0 => image::Rgba([255, 0, 0, 255]),
+            1 => image::Rgba([0, 255, 0, 7]),
+            _ => image::Rgba([90, 90, 90, 255]),
+        });
+        assert!(!is_grayscale(&img));
+        let grey = to_grayscale(&img);
+        assert!(is_grayscale(&grey));
+        // Pure red: 0.2126 linear is sRGB code 127; pure green: 0.7152 is 220. Grey stays.
+        assert_eq!(grey.get_pixel(0, 0).0, [127, 127, 127, 255]);
+        assert_eq!(grey.get_pixel(1, 0).0, [220, 220, 220, 7]);
+        assert_eq!(grey.get_pixel(2, 0).0, [90, 90, 90, 255]);
     }
 }
