@@ -74,9 +74,10 @@ fn reader(
 /// Reads an image (PNG, JPEG, GIF) as 8-bit sRGB RGBA, refusing images larger than
 /// [`MAX_IMAGE_SIDE`] or [`MAX_IMAGE_BYTES`] before decoding them.
 pub fn read_image(path: &Path) -> Result<image::RgbaImage, ImageError> {
-    let img = reader(path)?
-        .decode()
-        .map_err(|e| ImageError { path: path.to_path_buf(), problem: e.to_string() })?;
+    let img = reader(path)?.decode().map_err(|e| ImageError {
+        path: path.to_path_buf(),
+        problem: format!("cannot decode (truncated, or not an image): {e}"),
+    })?;
     Ok(img.into_rgba8())
 }
 
@@ -147,6 +148,7 @@ pub fn read_face(
     let invalid =
         |problem: String| FaceFileError::Invalid { path: landmarks.to_path_buf(), problem };
     crate::landmarks::ibug68::require(&shape, "synthesis").map_err(|e| invalid(e.to_string()))?;
+    crate::shape::check_shape(&shape, None).map_err(|p| invalid(format!("the face {p}")))?;
     check_inside(&shape, img.width(), img.height())
         .map_err(|p| invalid(format!("{p} {}", image.display())))?;
     Ok((img, shape))
@@ -312,7 +314,7 @@ mod tests {
         std::fs::write(&text, "hello").unwrap();
         assert_eq!(
             read_image(&text).unwrap_err().problem,
-            "Format error decoding Png: Invalid PNG signature."
+            "cannot decode (truncated, or not an image): Format error decoding Png: Invalid PNG signature."
         );
         // A valid PNG header that claims 20000×20000 pixels: refused from the header alone.
         let big = dir.path().join("bomb.png");
