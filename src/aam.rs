@@ -436,7 +436,7 @@ impl AppearanceModel {
         let all_params = modes.tr_mul(&x);
         let params: Vec<DVector<f32>> = all_params.column_iter().map(|c| c.into_owned()).collect();
         let mut displacement = BTreeMap::new();
-        for e in Expression::ALL {
+        for e in Expression::EVERY {
             let mut sum = DVector::<f32>::zeros(kept.len());
             let mut count = 0usize;
             for (s, _) in subjects.iter().enumerate() {

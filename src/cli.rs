@@ -21,6 +21,9 @@ pub struct Cli {
 pub enum Command {
     /// Generate a synthetic dataset (faces with ground-truth expressions) in the dataset layout.
     Synth(SynthArgs),
+    /// Import a dataset of photographs (the CK+ tree, or any dataset listed in a CSV or JSON
+    /// file) into the dataset layout, every face normalized into the canonical frame.
+    Import(ImportArgs),
     /// Train the shape model (ASM + expression models) and write it as JSON.
     Train(TrainArgs),
     /// Summarize a landmark file (.pts, .json), a dataset folder, or a model file.
@@ -63,8 +66,9 @@ pub struct BenchArgs {
 /// Where the training data comes from.
 #[derive(Debug, Args)]
 pub struct DatasetArgs {
-    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces
-    /// (80 subjects, generated in memory).
+    /// Dataset folder (or its manifest.json), or a CK+ tree (a folder holding
+    /// cohn-kanade-images/, read in place as `facefuse import ckplus` reads it). Default: the
+    /// built-in synthetic faces (80 subjects, generated in memory).
     #[arg(long, value_name = "DIR")]
     pub dataset: Option<PathBuf>,
 }
@@ -115,7 +119,9 @@ pub struct ExportArgs {
     /// (fail without an adapter), cpu (the reference renderer).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: facefuse::render::Backend,
-    /// Expressions, comma-separated, or "all" (default: happy,surprise, as the paper's figure 5).
+    /// Expressions, comma-separated (anger, disgust, fear, happy, sadness, surprise, contempt),
+    /// or "all": every expression the model has (default: happy,surprise, as the paper's
+    /// figure 5). Contempt needs a dataset with contempt faces, such as a CK+ import.
     #[arg(long, value_delimiter = ',', default_value = "happy,surprise")]
     pub expression: Vec<String>,
     /// Frames per sequence: φ = i / (N − 1), i = 0 … N − 1.
@@ -177,19 +183,34 @@ pub struct ExportArgs {
     pub force: bool,
 }
 
+/// The layout `facefuse synth` writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Layout {
+    /// facefuse's dataset layout (manifest.json beside images and .pts files).
+    Facefuse,
+    /// The CK+ distribution tree (cohn-kanade-images/, Landmarks/, Emotion/): posed 640×490 grey
+    /// sequences from neutral to peak, contempt included, with the awkward cases that
+    /// `facefuse import ckplus` must leave out.
+    Ckplus,
+}
+
 /// `facefuse synth`.
 #[derive(Debug, Args)]
 pub struct SynthArgs {
     /// Output folder (created; must be absent or empty unless --force).
     #[arg(long)]
     pub out: PathBuf,
-    /// Number of subjects (each gets a neutral face and the six expressions at φ = 1).
-    #[arg(long, default_value_t = synth::BUILTIN_SUBJECTS)]
-    pub subjects: usize,
+    /// Layout of the output.
+    #[arg(long, value_enum, default_value = "facefuse")]
+    pub layout: Layout,
+    /// Number of subjects (each gets a neutral face and the six expressions at φ = 1). Default
+    /// 80; with --layout ckplus 7, the fewest that hold every expression three times.
+    #[arg(long)]
+    pub subjects: Option<usize>,
     /// Generator seed; the same seed writes the same bytes. The default is the built-in dataset's.
     #[arg(long, default_value_t = synth::BUILTIN_SEED)]
     pub seed: u64,
-    /// Image side in pixels (the canonical 256 frame, scaled).
+    /// Image side in pixels (the canonical 256 frame, scaled). Not with --layout ckplus.
     #[arg(long, default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=4096))]
     pub size: u32,
     /// Intermediate intensities to write as ground truth, comma-separated, each in (0, 1),
@@ -201,7 +222,7 @@ pub struct SynthArgs {
     pub intensity_subjects: Option<usize>,
     /// Write raw variants instead: each subject in its own pose (rotation, scale, offset) on a
     /// larger canvas, with "frame": "raw", so that loading normalizes them by the eye centres.
-    #[arg(long, conflicts_with = "size")]
+    #[arg(long, conflicts_with_all = ["size", "layout"])]
     pub raw: bool,
     /// Also write a contact sheet PNG: one row per subject, neutral then the six expressions.
     #[arg(long, value_name = "FILE")]
@@ -209,6 +230,73 @@ pub struct SynthArgs {
     /// Replace a non-empty output folder (and an existing sheet file).
     #[arg(long)]
     pub force: bool,
+}
+
+/// `facefuse import`.
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// What to import.
+    #[command(subcommand)]
+    pub source: ImportSource,
+}
+
+/// The importers.
+#[derive(Debug, Subcommand)]
+pub enum ImportSource {
+    /// The Extended Cohn-Kanade dataset (CK+) from its distribution tree.
+    ///
+    /// ROOT holds cohn-kanade-images/Sxxx/yyy/*.png, Landmarks/Sxxx/yyy/*_landmarks.txt and
+    /// Emotion/Sxxx/yyy/*_emotion.txt. Each labelled sequence runs from the neutral face (its
+    /// first frame) to the peak (its last, φ = 1); the frames between become intensities
+    /// i / (n − 1). A subject's neutral face is the first frame of its first labelled sequence.
+    /// Contempt (label 2) is kept as a seventh expression. What cannot be used is left out and
+    /// listed with the reason. A CK+ tree can also be used in place: --dataset ROOT.
+    Ckplus(CkplusImportArgs),
+    /// Any dataset listed in a CSV file (header subject,expression,intensity,image,landmarks)
+    /// or a JSON array of such records; paths relative to the listing file.
+    ///
+    /// Intensity 0, or the expression "neutral", is the subject's neutral face; 1 (or empty) the
+    /// peak; between, an intermediate intensity. Landmarks are .pts or .json files with 68
+    /// iBUG points. A bad record stops the import with the file and row named.
+    List(ListImportArgs),
+}
+
+/// The output of `facefuse import`.
+#[derive(Debug, Args)]
+pub struct ImportOutput {
+    /// Output dataset folder (created; must be absent or empty unless --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    pub force: bool,
+    /// Print the report (counts and every skipped item) as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `facefuse import ckplus`.
+#[derive(Debug, Args)]
+pub struct CkplusImportArgs {
+    /// The CK+ root folder (the one holding cohn-kanade-images/).
+    pub root: PathBuf,
+    #[command(flatten)]
+    pub output: ImportOutput,
+    /// Origin of the landmark files' pixel coordinates: 0 (the default; CK+ documents none) or 1.
+    #[arg(long, value_enum, default_value = "0")]
+    pub landmarks_origin: Origin,
+}
+
+/// `facefuse import list`.
+#[derive(Debug, Args)]
+pub struct ListImportArgs {
+    /// The listing: a .csv or .json file.
+    pub listing: PathBuf,
+    #[command(flatten)]
+    pub output: ImportOutput,
+    /// Origin of .pts coordinates: 1 (iBUG, Matlab) or 0 (dlib). JSON landmarks are 0-based.
+    #[arg(long, value_enum, default_value = "1")]
+    pub landmarks_origin: Origin,
 }
 
 /// `facefuse inspect`.

@@ -150,11 +150,13 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
     }])
 }
 
-fn expressions(args: &ExportArgs) -> Result<Vec<Expression>> {
+/// The expressions of `--expression`; `None` for "all", which means every expression the model
+/// was trained on (the six basic ones, and contempt where the dataset has it).
+fn expressions(args: &ExportArgs) -> Result<Option<Vec<Expression>>> {
     let mut out = Vec::new();
     for name in &args.expression {
         if name.trim().eq_ignore_ascii_case("all") {
-            return Ok(Expression::ALL.to_vec());
+            return Ok(None);
         }
         let e: Expression = name.parse()?;
         if !out.contains(&e) {
@@ -164,7 +166,7 @@ fn expressions(args: &ExportArgs) -> Result<Vec<Expression>> {
     if out.is_empty() {
         bail!("no expression given");
     }
-    Ok(out)
+    Ok(Some(out))
 }
 
 fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
@@ -196,6 +198,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
         Some(path) => Model::load(path)?,
         None => crate::train_model(&dataset, ModeChoice::default())?,
     };
+    let expressions = expressions.unwrap_or_else(|| model.expressions());
     let targets = targets(&args, &dataset)?;
     let phis = match args.phi {
         Some(phi) => vec![phi],

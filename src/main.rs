@@ -13,7 +13,7 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::shape::asm::ModeChoice;
-use facefuse::{io, landmarks, sheet, viewer};
+use facefuse::{io, landmarks, sheet, synth, viewer};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> ExitCode {
@@ -22,6 +22,7 @@ fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     let result = match cli.command {
         Some(cli::Command::Synth(args)) => synth(args),
+        Some(cli::Command::Import(args)) => import(args),
         Some(cli::Command::Train(args)) => train(args),
         Some(cli::Command::Inspect(args)) => inspect(args),
         Some(cli::Command::Export(args)) => export_cmd::run(*args),
@@ -101,7 +102,11 @@ pub(crate) fn progress_bar(len: u64, what: &str) -> ProgressBar {
 }
 
 fn synth(args: cli::SynthArgs) -> Result<()> {
-    if args.subjects == 0 {
+    if args.layout == cli::Layout::Ckplus {
+        return synth_ckplus(&args);
+    }
+    let num_subjects = args.subjects.unwrap_or(synth::BUILTIN_SUBJECTS);
+    if num_subjects == 0 {
         bail!("--subjects must be at least 1");
     }
     if let Some(sheet) = &args.sheet
@@ -112,9 +117,9 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
     let mut dataset = if args.raw {
-        Dataset::synthetic_posed(args.seed, args.subjects, &args.intensities)
+        Dataset::synthetic_posed(args.seed, num_subjects, &args.intensities)
     } else {
-        Dataset::synthetic(args.seed, args.subjects, args.size, &args.intensities)
+        Dataset::synthetic(args.seed, num_subjects, args.size, &args.intensities)
     };
     if let Some(k) = args.intensity_subjects {
         for s in dataset.subjects.iter_mut().skip(k) {
@@ -134,6 +139,84 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
     if let Some(path) = &args.sheet {
         write_sheet(&dataset, path)?;
         println!("wrote contact sheet {}", path.display());
+    }
+    Ok(())
+}
+
+/// `synth --layout ckplus`: the CK+ distribution tree.
+fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
+    let num_subjects = args.subjects.unwrap_or(7);
+    if num_subjects == 0 {
+        bail!("--subjects must be at least 1");
+    }
+    if args.raw
+        || args.sheet.is_some()
+        || !args.intensities.is_empty()
+        || args.intensity_subjects.is_some()
+        || args.size != synth::CANONICAL_SIZE
+    {
+        bail!(
+            "--layout ckplus writes whole sequences of 640×490 posed frames: --raw, --size, \
+             --intensities, --intensity-subjects and --sheet do not apply"
+        );
+    }
+    let staged = io::StagedDir::new(&args.out, args.force)?;
+    let bar = progress_bar(synth::ckplus::num_frames(args.seed, num_subjects) as u64, "rendering");
+    let summary = synth::ckplus::write(staged.path(), args.seed, num_subjects, &|| bar.inc(1))
+        .context("writing the CK+ tree")?;
+    bar.finish_and_clear();
+    let out = staged.commit()?;
+    println!(
+        "wrote a CK+ tree of {} subjects, {} sequences, {} frames to {}",
+        summary.num_subjects,
+        summary.num_sequences,
+        summary.num_frames,
+        out.display()
+    );
+    let awkward: Vec<&str> =
+        synth::ckplus::AWKWARD.iter().take(num_subjects.min(5)).copied().collect();
+    println!("with {} awkward cases for the importer to leave out:", awkward.len());
+    for line in awkward {
+        println!("  {line}");
+    }
+    Ok(())
+}
+
+fn import(args: cli::ImportArgs) -> Result<()> {
+    use facefuse::dataset::import;
+    let (output, read): (&cli::ImportOutput, Box<dyn Fn() -> Result<import::Imported>>) =
+        match &args.source {
+            cli::ImportSource::Ckplus(a) => (
+                &a.output,
+                Box::new(|| {
+                    let options = import::ckplus::CkplusOptions { origin: a.landmarks_origin };
+                    Ok(import::ckplus::read(&a.root, &options)?)
+                }),
+            ),
+            cli::ImportSource::List(a) => (
+                &a.output,
+                Box::new(|| {
+                    let options = import::list::ListOptions { origin: a.landmarks_origin };
+                    Ok(import::list::read(&a.listing, &options)?)
+                }),
+            ),
+        };
+    // Refuse a non-empty output before reading a large tree.
+    let staged = io::StagedDir::new(&output.out, output.force)?;
+    let imported = read()?;
+    let bar = progress_bar(imported.dataset.num_images() as u64, "importing");
+    let report = import::write(imported, staged, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    eprint!("{}", report.summary());
+    if output.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "wrote {} subjects, {} images to {}",
+            report.num_subjects,
+            report.num_images,
+            report.out.display()
+        );
     }
     Ok(())
 }
@@ -162,7 +245,7 @@ fn write_sheet(dataset: &Dataset, path: &Path) -> Result<()> {
 /// The dataset of `--dataset`, or the built-in one.
 pub(crate) fn load_dataset(args: &cli::DatasetArgs) -> Result<Dataset> {
     match &args.dataset {
-        Some(dir) => Ok(Dataset::load(dir)?),
+        Some(dir) => Ok(Dataset::open(dir)?),
         None => Ok(Dataset::builtin()),
     }
 }
@@ -203,7 +286,7 @@ fn inspect(args: cli::InspectArgs) -> Result<()> {
     let path = &args.path;
     let summary = match kind_of(path) {
         Kind::Dataset => {
-            let dataset = Dataset::load(path)?;
+            let dataset = Dataset::open(path)?;
             let counts: serde_json::Map<_, _> = dataset
                 .expression_counts()
                 .into_iter()

@@ -41,7 +41,7 @@ const MODEL_FILE_MODE: u32 = 0o644;
 /// Modes listed in [`Summary::explained_variance_ratio`].
 pub const SUMMARY_MODES: usize = 20;
 
-/// One training subject: a neutral shape and any of the six expressions, in the canonical frame
+/// One training subject: a neutral shape and any of the seven expressions, in the canonical frame
 /// (DESIGN.md pixel convention).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainingSubject {
@@ -442,8 +442,9 @@ impl Model {
             }
             fitted.push(SubjectParams { id: s.id.clone(), neutral: neutral.params, expressions });
         }
+        // Every expression the data holds, contempt included (a CK+ import has it).
         let mut expressions = BTreeMap::new();
-        for e in Expression::ALL {
+        for e in Expression::EVERY {
             let pairs: Vec<(&[f64], &[f64])> = fitted
                 .iter()
                 .filter_map(|s| s.expressions.get(&e).map(|c| (s.neutral.as_slice(), c.as_slice())))

@@ -88,7 +88,7 @@ fn bad_entries_name_the_subject_and_problem() {
     assert_eq!(
         load_error(&d),
         format!(
-            "dataset {}: subject 'a': unknown expression 'joy' (expected one of: anger, disgust, fear, happy, sadness, surprise)",
+            "dataset {}: subject 'a': unknown expression 'joy' (expected one of: anger, disgust, fear, happy, sadness, surprise, contempt)",
             root(&d)
         )
     );

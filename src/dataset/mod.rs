@@ -5,6 +5,7 @@
 //! on demand so that a command needing two faces does not draw 560. [`normalize`] brings faces
 //! into the canonical frame.
 
+pub mod import;
 pub mod manifest;
 pub mod normalize;
 
@@ -138,6 +139,9 @@ pub enum DatasetError {
         /// What is wrong, naming the file where there is one.
         problem: String,
     },
+    /// A dataset in another layout (CK+) cannot be read.
+    #[error(transparent)]
+    Import(Box<import::ImportError>),
     /// Writing the dataset failed.
     #[error("cannot write dataset file {path}: {source}")]
     Write {
@@ -214,7 +218,7 @@ impl Dataset {
         let mut dataset =
             Dataset::synthetic(seed, num_subjects, synth::CANONICAL_SIZE, intensities);
         for (i, s) in dataset.subjects.iter_mut().enumerate() {
-            let pose = raw_pose(seed, i);
+            let pose = synth::raw_pose(seed, i);
             let faces = std::iter::once(&mut s.neutral)
                 .chain(s.expressions.values_mut())
                 .chain(s.intensities.values_mut().flat_map(|l| l.iter_mut().map(|(_, f)| f)));
@@ -266,6 +270,28 @@ impl Dataset {
         loader.load()
     }
 
+    /// Opens what `--dataset PATH` names: a CK+ tree (a folder holding `cohn-kanade-images/`,
+    /// read in place by [`import::ckplus::read`] with 0-based landmarks, its skipped files
+    /// logged as warnings), or else a dataset folder or manifest ([`Dataset::load`]).
+    pub fn open(path: &Path) -> Result<Dataset, DatasetError> {
+        if !import::ckplus::is_ckplus_tree(path) {
+            return Dataset::load(path);
+        }
+        let imported = import::ckplus::read(path, &import::ckplus::CkplusOptions::default())
+            .map_err(|e| DatasetError::Import(Box::new(e)))?;
+        if !imported.skipped.is_empty() {
+            log::warn!(
+                "CK+ tree {}: {} files or sequences left out (`facefuse import ckplus` lists them)",
+                path.display(),
+                imported.skipped.len()
+            );
+            for s in imported.skipped.iter().take(5) {
+                log::warn!("  {s}");
+            }
+        }
+        Ok(imported.dataset)
+    }
+
     /// The subject with id `id`.
     pub fn subject(&self, id: &str) -> Option<&Subject> {
         self.subjects.iter().find(|s| s.id == id)
@@ -298,21 +324,6 @@ impl Dataset {
             }
         }
         counts
-    }
-}
-
-/// The pose of subject `index` in [`Dataset::synthetic_posed`], drawn from a generator seeded by
-/// the seed and the index alone (so any subject alone is cheap).
-fn raw_pose(seed: u64, index: usize) -> synth::Pose {
-    use rand::{Rng as _, SeedableRng as _};
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-        seed ^ (0x05EE_D0F0_005E_u64 + index as u64).rotate_left(17),
-    );
-    synth::Pose {
-        rotation: rng.random_range(-0.2..=0.2),
-        scale: rng.random_range(1.1..=1.5),
-        offset: glam::Vec2::new(rng.random_range(-20.0..=20.0), rng.random_range(-20.0..=20.0)),
-        canvas: (480, 440),
     }
 }
 
@@ -453,6 +464,37 @@ fn write_face(
     Ok(FaceEntry { image: image_rel, landmarks: pts_rel })
 }
 
+/// What [`Dataset::write`] does with a face whose image cannot be read or decoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum OnUnreadable {
+    /// Stop with the error.
+    Fail,
+    /// Leave the face out and report it (with what else it takes along: a subject's neutral face
+    /// takes the subject, a peak its expression's intensities).
+    Skip,
+}
+
+/// A face that could not be written, and whether the error may be skipped.
+enum PutError {
+    Unreadable(crate::io::ImageError),
+    Write(DatasetError),
+}
+
+/// File stems of an expression's intermediate intensities: `happy_0.50`, with as many decimals
+/// (two at least, six at most) as keep the names of the list apart.
+fn intensity_stems(e: Expression, phis: &[f32]) -> Vec<String> {
+    let stems = |digits: usize| -> Vec<String> {
+        phis.iter().map(|phi| format!("{}_{phi:.digits$}", e.name())).collect()
+    };
+    for digits in 2..6 {
+        let names = stems(digits);
+        if names.iter().collect::<BTreeSet<_>>().len() == names.len() {
+            return names;
+        }
+    }
+    stems(6)
+}
+
 impl Dataset {
     /// Writes every face of a dataset into the empty folder `dir` in the [`manifest`] layout,
     /// rendering in parallel; `progress` is called once per image written.
@@ -461,47 +503,140 @@ impl Dataset {
         dir: &Path,
         progress: &(dyn Fn() + Sync),
     ) -> Result<Manifest, DatasetError> {
+        self.write_impl(dir, progress, OnUnreadable::Fail).map(|(m, _)| m)
+    }
+
+    /// [`Dataset::write`], leaving out the faces whose image file cannot be read or decoded
+    /// instead of failing: a subject whose neutral image is unreadable is left out whole, an
+    /// expression whose peak image is unreadable is left out with its intermediate intensities.
+    /// Returns the manifest of what was written and what was left out. `progress` is called
+    /// once per face, written or not.
+    pub fn write_readable(
+        &self,
+        dir: &Path,
+        progress: &(dyn Fn() + Sync),
+    ) -> Result<(Manifest, Vec<import::Skipped>), DatasetError> {
+        self.write_impl(dir, progress, OnUnreadable::Skip)
+    }
+
+    fn write_impl(
+        &self,
+        dir: &Path,
+        progress: &(dyn Fn() + Sync),
+        on_unreadable: OnUnreadable,
+    ) -> Result<(Manifest, Vec<import::Skipped>), DatasetError> {
         use rayon::prelude::*;
-        let subjects = self
+        let per_subject = self
             .subjects
             .par_iter()
-            .map(|s| {
-                let sub = dir.join(&s.id);
-                std::fs::create_dir_all(&sub)
-                    .map_err(|source| DatasetError::Write { path: sub.clone(), source })?;
-                let put = |stem: String, face: &Face| -> Result<FaceEntry, DatasetError> {
-                    let img = face.load_image().map_err(|e| DatasetError::Entry {
-                        root: dir.to_path_buf(),
-                        subject: s.id.clone(),
-                        problem: e.to_string(),
-                    })?;
-                    let mut entry = write_face(&sub, &stem, &face.landmarks, &img)?;
-                    entry.image = format!("{}/{}", s.id, entry.image);
-                    entry.landmarks = format!("{}/{}", s.id, entry.landmarks);
-                    progress();
-                    Ok(entry)
-                };
-                let neutral = put("neutral".into(), &s.neutral)?;
-                let mut expressions = BTreeMap::new();
-                for (e, face) in &s.expressions {
-                    expressions.insert(e.name().to_string(), put(e.name().to_string(), face)?);
-                }
-                let mut intensities = BTreeMap::new();
-                for (e, list) in &s.intensities {
-                    let mut items = Vec::new();
-                    for (phi, face) in list {
-                        let entry = put(format!("{}_{phi:.2}", e.name()), face)?;
-                        items.push(manifest::IntensityEntry {
-                            phi: *phi,
-                            image: entry.image,
-                            landmarks: entry.landmarks,
-                        });
+            .map(
+                |s| -> Result<
+                    (Option<manifest::SubjectEntry>, Vec<import::Skipped>),
+                    DatasetError,
+                > {
+                    let sub = dir.join(&s.id);
+                    std::fs::create_dir_all(&sub)
+                        .map_err(|source| DatasetError::Write { path: sub.clone(), source })?;
+                    let put = |stem: &str, face: &Face| -> Result<FaceEntry, PutError> {
+                        progress();
+                        let img = face.load_image().map_err(PutError::Unreadable)?;
+                        let mut entry = write_face(&sub, stem, &face.landmarks, &img)
+                            .map_err(PutError::Write)?;
+                        entry.image = format!("{}/{}", s.id, entry.image);
+                        entry.landmarks = format!("{}/{}", s.id, entry.landmarks);
+                        Ok(entry)
+                    };
+                    let mut skipped = Vec::new();
+                    // Ok(None): the face was left out (and recorded, with `consequence`).
+                    let mut attempt =
+                        |stem: &str,
+                         face: &Face,
+                         consequence: &str|
+                         -> Result<Option<FaceEntry>, DatasetError> {
+                            match put(stem, face) {
+                                Ok(entry) => Ok(Some(entry)),
+                                Err(PutError::Write(e)) => Err(e),
+                                Err(PutError::Unreadable(e)) => match on_unreadable {
+                                    OnUnreadable::Fail => Err(DatasetError::Entry {
+                                        root: dir.to_path_buf(),
+                                        subject: s.id.clone(),
+                                        problem: e.to_string(),
+                                    }),
+                                    OnUnreadable::Skip => {
+                                        skipped.push(import::Skipped {
+                                            path: e.path.clone(),
+                                            reason: format!(
+                                                "unreadable image ({}){consequence}",
+                                                e.problem
+                                            ),
+                                        });
+                                        Ok(None)
+                                    }
+                                },
+                            }
+                        };
+                    let rest =
+                        s.expressions.len() + s.intensities.values().map(Vec::len).sum::<usize>();
+                    let Some(neutral) = attempt(
+                        "neutral",
+                        &s.neutral,
+                        &format!("; subject {} is left out: it is its neutral face", s.id),
+                    )?
+                    else {
+                        (0..rest).for_each(|_| progress());
+                        // Nothing was written into it.
+                        let _ = std::fs::remove_dir(&sub);
+                        return Ok((None, skipped));
+                    };
+                    let mut expressions = BTreeMap::new();
+                    for (e, face) in &s.expressions {
+                        let consequence = match s.intensities.get(e) {
+                            Some(list) if !list.is_empty() => {
+                                format!("; {e} is left out for {}: it is its peak", s.id)
+                            }
+                            _ => String::new(),
+                        };
+                        if let Some(entry) = attempt(e.name(), face, &consequence)? {
+                            expressions.insert(e.name().to_string(), entry);
+                        }
                     }
-                    intensities.insert(e.name().to_string(), items);
-                }
-                Ok(manifest::SubjectEntry { id: s.id.clone(), neutral, expressions, intensities })
-            })
+                    let mut intensities = BTreeMap::new();
+                    for (e, list) in &s.intensities {
+                        if s.expressions.contains_key(e) && !expressions.contains_key(e.name()) {
+                            (0..list.len()).for_each(|_| progress());
+                            continue;
+                        }
+                        let phis: Vec<f32> = list.iter().map(|(phi, _)| *phi).collect();
+                        let mut items = Vec::new();
+                        for ((phi, face), stem) in list.iter().zip(intensity_stems(*e, &phis)) {
+                            if let Some(entry) = attempt(&stem, face, "")? {
+                                items.push(manifest::IntensityEntry {
+                                    phi: *phi,
+                                    image: entry.image,
+                                    landmarks: entry.landmarks,
+                                });
+                            }
+                        }
+                        if !items.is_empty() {
+                            intensities.insert(e.name().to_string(), items);
+                        }
+                    }
+                    let entry = manifest::SubjectEntry {
+                        id: s.id.clone(),
+                        neutral,
+                        expressions,
+                        intensities,
+                    };
+                    Ok((Some(entry), skipped))
+                },
+            )
             .collect::<Result<Vec<_>, DatasetError>>()?;
+        let mut subjects = Vec::with_capacity(per_subject.len());
+        let mut skipped = Vec::new();
+        for (entry, left_out) in per_subject {
+            subjects.extend(entry);
+            skipped.extend(left_out);
+        }
         let manifest = Manifest {
             format: manifest::FORMAT.into(),
             version: manifest::VERSION,
@@ -517,7 +652,7 @@ impl Dataset {
         })? + "\n";
         crate::io::write_atomic(&path, text.as_bytes())
             .map_err(|source| DatasetError::Write { path, source })?;
-        Ok(manifest)
+        Ok((manifest, skipped))
     }
 }
 

@@ -988,7 +988,7 @@ fn figures_from(
 pub fn command(args: &EvalArgs) -> Result<String, EvalError> {
     let staged = crate::io::StagedDir::new(&args.out, args.force)?;
     let mut dataset = match &args.dataset {
-        Some(dir) => Dataset::load(dir)?,
+        Some(dir) => Dataset::open(dir)?,
         None => Dataset::synthetic(
             crate::synth::BUILTIN_SEED,
             crate::synth::BUILTIN_SUBJECTS,

@@ -1,8 +1,10 @@
 //! Landmark shapes: the [`Shape`] type, the iBUG-68 scheme ([`ibug68`]), and the file formats
-//! ([`pts`] for iBUG/300-W `.pts`, [`json`] for facefuse's JSON form).
+//! ([`pts`] for iBUG/300-W `.pts`, [`json`] for facefuse's JSON form, [`ckplus`] for the
+//! landmark and emotion files of the CK+ dataset).
 //!
 //! Coordinates follow DESIGN.md: x = column, y = row, origin at the centre of the top-left pixel.
 
+pub mod ckplus;
 pub mod ibug68;
 pub mod json;
 pub mod pts;

@@ -16,7 +16,7 @@ use glam::Vec2;
 use super::face::{ExprNoise, Geometry, MID_X};
 use crate::expression::Expression;
 
-/// Position of `e` in [`Expression::ALL`].
+/// Position of `e` in [`Expression::EVERY`] (the six of [`Expression::ALL`], then contempt).
 pub(crate) fn index(e: Expression) -> usize {
     match e {
         Expression::Anger => 0,
@@ -25,6 +25,7 @@ pub(crate) fn index(e: Expression) -> usize {
         Expression::Happy => 3,
         Expression::Sadness => 4,
         Expression::Surprise => 5,
+        Expression::Contempt => 6,
     }
 }
 
@@ -183,6 +184,10 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
                 cheek_out: 0.5,
             }
         }
+        // Only the symmetric part: the one-sided corner raise is [`contempt_corner`].
+        Expression::Contempt => {
+            Motion { lid_lower_up: 0.6 * r.e, brow_inner: (0.0, -0.4), ..Motion::default() }
+        }
         Expression::Fear => {
             let jaw = 3.5 * r.l * r.l;
             Motion {
@@ -202,6 +207,15 @@ pub(crate) fn motion(g: &Geometry, e: Expression) -> Motion {
             }
         }
     }
+}
+
+/// Contempt's one-sided motion of the image-right lip corner (54, 64), `(out, up)` pixels: it
+/// tightens sideways with the mouth width and rises as `3.5 · m² / w` plus an age term, so it is
+/// person-specific as the smile is, at about half a smile's lift. (CK+'s contempt is a
+/// unilateral lip-corner raise and dimpler, AU 12 + 14 on one side.)
+fn contempt_corner(g: &Geometry) -> (f32, f32) {
+    let r = ratios(g);
+    (1.2 * r.m + 0.6, 3.5 * r.m * r.m / r.w + 0.8 * r.a)
 }
 
 /// Full-intensity (φ = 1) displacement of the 68 landmarks of the neutral face `p` (built from
@@ -289,6 +303,18 @@ pub(crate) fn displacement(
     // Corners are exact: the profile above gives t slightly below 1 for the inner corners.
     d[48] = img(p[48], mo.corner);
     d[54] = img(p[54], mo.corner);
+    if e == Expression::Contempt {
+        // One side only: lip points right of the midline follow the raised corner with the
+        // profile of the symmetric corners, the nose's right ala a little.
+        let (out, up) = contempt_corner(g);
+        for (i, di) in d.iter_mut().enumerate().skip(48) {
+            let q = p[i];
+            let t = ((q.x - MID_X) / hm).clamp(0.0, 1.0);
+            let t = if matches!(i, 54 | 64) { 1.0 } else { t };
+            *di += img(q, (out * t, up * t.powf(2.2)));
+        }
+        d[35] += img(p[35], (0.3, 0.6));
+    }
 
     for (di, j) in d.iter_mut().zip(noise.jitter.iter()) {
         *di = *di * noise.gain + *j;
@@ -359,6 +385,20 @@ mod tests {
         let second = a - 2.0 * b + c;
         // 13 l² with l = 1 ± 0.064: second difference 2·13·0.064² ≈ 0.107 px.
         assert!((second - 0.107).abs() < 0.02, "{second}");
+    }
+
+    #[test]
+    fn contempt_raises_one_corner_only() {
+        let g = Geometry::from_z([0.3; NUM_Z]);
+        let p = neutral_landmarks(&g);
+        let d = displacement(&g, &p, Expression::Contempt, &quiet());
+        let (out, up) = contempt_corner(&g);
+        // Image-right corner: out (+x) and up (−y) by the corner motion; the left one stays.
+        assert!((d[54] - Vec2::new(out, -up)).length() < 1e-4, "{:?}", d[54]);
+        assert!(up > 2.5 && out > 1.0, "{out} {up}");
+        assert!(d[48].length() < 1e-4, "{:?}", d[48]);
+        // The symmetric lid motion is the same on both sides.
+        assert!((d[41].y - d[46].y).abs() < 1e-4);
     }
 
     #[test]

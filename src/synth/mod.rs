@@ -1,5 +1,6 @@
 //! The synthetic face generator: deterministic subjects with ground-truth landmarks and images of
-//! the neutral face and the six basic expressions at any intensity.
+//! the neutral face and the six basic expressions at any intensity (and contempt, which only the
+//! CK+-layout writer [`ckplus`] uses: the built-in dataset keeps the six).
 //!
 //! No public expression database may be shipped (DESIGN.md, "Synthetic data"), so facefuse makes
 //! its own. A [`Subject`] is drawn from `(seed, index)` and renders itself; the built-in dataset is
@@ -55,6 +56,7 @@
 //! (`powf`, `sin`, `cos`, `ln`) may differ in the last bit between libm implementations, so
 //! bit-identical output is promised per platform.
 
+pub mod ckplus;
 mod details;
 mod expressions;
 mod face;
@@ -154,6 +156,22 @@ impl Pose {
     }
 }
 
+/// The pose of subject `index` in the raw variant of a synthetic dataset
+/// (`Dataset::synthetic_posed`, `facefuse synth --raw`), drawn from a generator seeded by
+/// the seed and the index alone (so any subject alone is cheap).
+pub fn raw_pose(seed: u64, index: usize) -> Pose {
+    use rand::{Rng as _, SeedableRng as _};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+        seed ^ (0x05EE_D0F0_005E_u64 + index as u64).rotate_left(17),
+    );
+    Pose {
+        rotation: rng.random_range(-0.2..=0.2),
+        scale: rng.random_range(1.1..=1.5),
+        offset: Vec2::new(rng.random_range(-20.0..=20.0), rng.random_range(-20.0..=20.0)),
+        canvas: (480, 440),
+    }
+}
+
 /// One synthetic person: shape, appearance, marks and per-person expression noise.
 #[derive(Clone, Debug)]
 pub struct Subject {
@@ -162,8 +180,8 @@ pub struct Subject {
     geo: face::Geometry,
     look: face::Appearance,
     neutral: [Vec2; 68],
-    /// Full-intensity displacement per expression, in [`Expression::ALL`] order.
-    displacement: [[Vec2; 68]; 6],
+    /// Full-intensity displacement per expression, in [`Expression::EVERY`] order.
+    displacement: [[Vec2; 68]; 7],
     marks: Vec<face::MarkSpec>,
 }
 
@@ -176,11 +194,16 @@ pub fn subject(seed: u64, index: usize) -> Subject {
     let neutral = face::neutral_landmarks(&geo);
     let marks = face::draw_marks(&mut face::subject_rng(seed, index, 1), &neutral, &look);
     let mut noise_rng = face::subject_rng(seed, index, 2);
-    let mut displacement = [[Vec2::ZERO; 68]; 6];
+    let mut displacement = [[Vec2::ZERO; 68]; 7];
     for (k, e) in Expression::ALL.into_iter().enumerate() {
         let noise = face::draw_expr_noise(&mut noise_rng);
         displacement[k] = expressions::displacement(&geo, &neutral, e, &noise);
     }
+    // Contempt draws its noise from a stream of its own, so that adding it left the six basic
+    // expressions (and every built-in image) exactly as they were.
+    let contempt_noise = face::draw_expr_noise(&mut face::subject_rng(seed, index, 3));
+    displacement[expressions::index(Expression::Contempt)] =
+        expressions::displacement(&geo, &neutral, Expression::Contempt, &contempt_noise);
     Subject { id: format!("s{index:03}"), geo, look, neutral, displacement, marks }
 }
 

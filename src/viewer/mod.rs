@@ -115,7 +115,7 @@ impl Session {
     /// The data `args` name.
     pub fn from_args(args: &ViewArgs) -> Result<Session, ViewerError> {
         let dataset = match &args.dataset {
-            Some(dir) => Dataset::load(dir)?,
+            Some(dir) => Dataset::open(dir)?,
             None => Dataset::builtin(),
         };
         let model = match &args.model {
