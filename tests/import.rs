@@ -170,13 +170,14 @@ fn imported_faces_are_in_the_canonical_frame_and_match_the_generator() {
         }
     }
     let mean = sum / n;
-    // Rendered at 1.7–2× on the canvas, then resampled back bilinearly: about 1 grey level.
+    // Rendered at 1.7–2× on the canvas, then resampled back bilinearly.
     assert!(mean < MEAN_GREY_TOLERANCE, "mean |Δ| {mean}");
 }
 
 /// Mean grey-level difference, in the face's box, between an imported neutral face and the
-/// generator's own canonical rendering of it.
-const MEAN_GREY_TOLERANCE: f32 = 3.0;
+/// generator's own canonical rendering of it: 0.34 measured (seed 0xC0FFEE, S003); a face off by
+/// a pixel would differ by several levels.
+const MEAN_GREY_TOLERANCE: f32 = 1.0;
 
 /// Eq. (1) predicts the mean contempt displacement of the three contempt subjects; the
 /// generator's lift of one subject differs from it by its mouth and face width (`3.5 · m² / w`):
@@ -443,6 +444,46 @@ fn csv_and_json_listings_import() {
     let json = dir.path().join("faces.json");
     write_json(&json, &rows);
     check_listing_import(&json);
+}
+
+#[test]
+fn an_image_that_does_not_decode_is_left_out_with_what_it_takes() {
+    let dir = tempfile::tempdir().unwrap();
+    let rows = listing_files(dir.path());
+    // Cut two PNGs short after their headers: c's neutral face and a's happy peak.
+    for image in ["c/0.png", "a/1.png"] {
+        let path = dir.path().join(image);
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() / 2]).unwrap();
+    }
+    let csv = dir.path().join("faces.csv");
+    write_csv(&csv, HEADER, &rows);
+    let imported = list::read(&csv, &list::ListOptions::default()).unwrap();
+    let out = dir.path().join("out");
+    let report = import::write(imported, StagedDir::new(&out, false).unwrap(), &|| {}).unwrap();
+    assert_eq!(report.num_subjects, 2);
+    // a: neutral only (its happy peak went, and its φ = 0.5 face with it); b: all three.
+    assert_eq!(report.num_images, 4);
+    assert_eq!(report.expressions, counts(&[(Expression::Happy, 1)]));
+    let reasons: Vec<String> = report.skipped.iter().map(ToString::to_string).collect();
+    assert_eq!(
+        reasons,
+        [
+            format!(
+                "{}: unreadable image (unexpected end of file); happy is left out for a: it is \
+                 its peak",
+                dir.path().join("a/1.png").display()
+            ),
+            format!(
+                "{}: unreadable image (unexpected end of file); subject c is left out: it is its \
+                 neutral face",
+                dir.path().join("c/0.png").display()
+            ),
+        ]
+    );
+    let dataset = Dataset::load(&out).unwrap();
+    assert_eq!(dataset.subject("a").unwrap().intensities.len(), 0);
+    assert!(!out.join("c").exists());
 }
 
 #[test]

@@ -1,9 +1,10 @@
 //! Datasets: subjects with a neutral face and expression faces (image + landmarks each).
 //!
-//! A dataset comes from a folder in the layout of [`manifest`] ([`Dataset::load`]), or from the
-//! synthetic generator ([`Dataset::synthetic`], [`Dataset::builtin`]), whose images are rendered
-//! on demand so that a command needing two faces does not draw 560. [`normalize`] brings faces
-//! into the canonical frame.
+//! A dataset comes from a folder in the layout of [`manifest`] ([`Dataset::load`]), from another
+//! layout through an importer ([`import`]: the CK+ tree, CSV or JSON listings; [`Dataset::open`]
+//! takes a folder of either kind), or from the synthetic generator ([`Dataset::synthetic`],
+//! [`Dataset::builtin`]), whose images are rendered on demand so that a command needing two
+//! faces does not draw 560. [`normalize`] brings faces into the canonical frame.
 
 pub mod import;
 pub mod manifest;
@@ -667,5 +668,21 @@ impl Dataset {
                 expressions: s.expressions.iter().map(|(&e, f)| (e, f.landmarks.clone())).collect(),
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn intensity_stems_get_decimals_only_where_two_collide() {
+        let e = Expression::Happy;
+        assert_eq!(intensity_stems(e, &[0.25, 0.5]), ["happy_0.25", "happy_0.50"]);
+        // 0.011 and 0.012 (frames of a long sequence) round alike at two decimals.
+        assert_eq!(
+            intensity_stems(e, &[0.011, 0.012, 0.5]),
+            ["happy_0.011", "happy_0.012", "happy_0.500"]
+        );
     }
 }

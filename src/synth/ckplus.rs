@@ -71,7 +71,7 @@ struct SequencePlan {
     pose: Pose,
 }
 
-/// What [`write`] wrote.
+/// What [`write()`] wrote.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct TreeSummary {
     /// Subjects.
@@ -141,7 +141,7 @@ fn fault(seq: &SequencePlan, frame: usize) -> Fault {
     }
 }
 
-/// Number of frames [`write`] writes for `num_subjects` subjects (for a progress bar).
+/// Number of frames [`write()`] writes for `num_subjects` subjects (for a progress bar).
 pub fn num_frames(seed: u64, num_subjects: usize) -> usize {
     plan(seed, num_subjects).iter().map(|s| s.num_frames).sum()
 }

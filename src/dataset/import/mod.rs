@@ -11,7 +11,7 @@
 //! Both first read their source into memory: landmarks parsed and checked against their image's
 //! size (read from its header), and each face's similarity into the canonical frame computed by
 //! its eye centres ([`super::normalize::canonical_from_image`], the paper's §3 normalization).
-//! [`write`] then resamples every image into the 256 × 256 canonical frame and writes the
+//! [`write()`] then resamples every image into the 256 × 256 canonical frame and writes the
 //! manifest layout into a staging folder that replaces the output only when complete; an image
 //! that turns out not to decode is left out there and added to the skipped list.
 
@@ -56,7 +56,7 @@ pub struct Imported {
     pub skipped: Vec<Skipped>,
 }
 
-/// What [`write`] wrote.
+/// What [`write()`] wrote.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ImportReport {
     /// The dataset folder.
