@@ -184,26 +184,22 @@ fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
 
 fn import(args: cli::ImportArgs) -> Result<()> {
     use facefuse::dataset::import;
-    let (output, read): (&cli::ImportOutput, Box<dyn Fn() -> Result<import::Imported>>) =
-        match &args.source {
-            cli::ImportSource::Ckplus(a) => (
-                &a.output,
-                Box::new(|| {
-                    let options = import::ckplus::CkplusOptions { origin: a.landmarks_origin };
-                    Ok(import::ckplus::read(&a.root, &options)?)
-                }),
-            ),
-            cli::ImportSource::List(a) => (
-                &a.output,
-                Box::new(|| {
-                    let options = import::list::ListOptions { origin: a.landmarks_origin };
-                    Ok(import::list::read(&a.listing, &options)?)
-                }),
-            ),
-        };
+    let output = match &args.source {
+        cli::ImportSource::Ckplus(a) => &a.output,
+        cli::ImportSource::List(a) => &a.output,
+    };
     // Refuse a non-empty output before reading a large tree.
     let staged = io::StagedDir::new(&output.out, output.force)?;
-    let imported = read()?;
+    let imported = match &args.source {
+        cli::ImportSource::Ckplus(a) => {
+            let options = import::ckplus::CkplusOptions { origin: a.landmarks_origin };
+            import::ckplus::read(&a.root, &options)?
+        }
+        cli::ImportSource::List(a) => {
+            let options = import::list::ListOptions { origin: a.landmarks_origin };
+            import::list::read(&a.listing, &options)?
+        }
+    };
     let bar = progress_bar(imported.dataset.num_images() as u64, "importing");
     let report = import::write(imported, staged, &|| bar.inc(1))?;
     bar.finish_and_clear();
