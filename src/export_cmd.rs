@@ -198,7 +198,16 @@ pub fn run(args: ExportArgs) -> Result<()> {
         Some(path) => Model::load(path)?,
         None => crate::train_model(&dataset, ModeChoice::default())?,
     };
-    let expressions = expressions.unwrap_or_else(|| model.expressions());
+    let trained = model.expressions();
+    if let Some(missing) = expressions.iter().flatten().find(|e| !trained.contains(e)) {
+        let names: Vec<&str> = trained.iter().map(|e| e.name()).collect();
+        let source = match &args.model {
+            Some(path) => format!("the model {}", path.display()),
+            None => dataset.name.clone(),
+        };
+        bail!("{source} has no {missing} faces (its expressions: {})", names.join(", "));
+    }
+    let expressions = expressions.unwrap_or(trained);
     let targets = targets(&args, &dataset)?;
     let phis = match args.phi {
         Some(phi) => vec![phi],

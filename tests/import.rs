@@ -117,7 +117,7 @@ fn ckplus_import_counts_and_skip_reasons() {
             ),
             (
                 r("cohn-kanade-images/S005/001/S005_001_00000003.png"),
-                "unreadable image (unexpected end of file)"
+                "cannot decode (truncated, or not an image): unexpected end of file"
             ),
         ]
     );
@@ -470,12 +470,12 @@ fn an_image_that_does_not_decode_is_left_out_with_what_it_takes() {
         reasons,
         [
             format!(
-                "{}: unreadable image (unexpected end of file); happy is left out for a: it is \
+                "{}: cannot decode (truncated, or not an image): unexpected end of file; happy is left out for a: it is \
                  its peak",
                 dir.path().join("a/1.png").display()
             ),
             format!(
-                "{}: unreadable image (unexpected end of file); subject c is left out: it is its \
+                "{}: cannot decode (truncated, or not an image): unexpected end of file; subject c is left out: it is its \
                  neutral face",
                 dir.path().join("c/0.png").display()
             ),

@@ -566,10 +566,7 @@ impl Dataset {
                                     OnUnreadable::Skip => {
                                         skipped.push(import::Skipped {
                                             path: e.path.clone(),
-                                            reason: format!(
-                                                "unreadable image ({}){consequence}",
-                                                e.problem
-                                            ),
+                                            reason: format!("{}{consequence}", e.problem),
                                         });
                                         Ok(None)
                                     }

@@ -325,7 +325,7 @@ impl Reader<'_> {
         let shape = ckplus::parse_landmarks(&bytes, self.origin)
             .map_err(|e| at_landmarks(e.to_string()))?;
         let size = crate::io::image_dimensions(image)
-            .map_err(|e| (image.to_path_buf(), format!("unreadable image ({})", e.problem)))?;
+            .map_err(|e| (image.to_path_buf(), e.problem.clone()))?;
         normalized_face(image, shape, size).map_err(at_landmarks)
     }
 }
