@@ -491,3 +491,39 @@ fn measure_frame_times() {
         );
     }
 }
+
+/// A dataset with contempt (a CK+ import) gets a seventh expression button and key 7.
+#[test]
+fn contempt_shows_where_the_dataset_has_it() {
+    let Some(rs) = render_state() else { return };
+    let mut dataset = facefuse::dataset::Dataset::builtin();
+    // Contempt faces for every subject: their happy ones stand in (what is drawn does not
+    // matter here, only that the model learns an expression the built-in six do not have).
+    for s in &mut dataset.subjects {
+        let happy = s.expressions[&Expression::Happy].clone();
+        s.expressions.insert(Expression::Contempt, happy);
+    }
+    let model = facefuse::model::Model::train(
+        &dataset.training_subjects(),
+        &facefuse::model::TrainOptions::default(),
+    )
+    .unwrap();
+    assert!(model.expressions().contains(&Expression::Contempt));
+    let session = Session { dataset, model, new_face_size: 256 };
+    let viewer = Viewer::new(rs.clone(), session, ViewState::default());
+    let mut h = Harness::builder()
+        .with_size(WINDOW)
+        .with_pixels_per_point(1.0)
+        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer);
+    h.run();
+    assert!(h.query_by_label("7 contempt").is_some(), "no contempt button");
+    h.key_press(egui::Key::Num7);
+    h.run();
+    assert_eq!(h.state().state.expression, Expression::Contempt);
+    assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Contempt);
+    // The built-in faces have no contempt: no seventh button.
+    let Some(mut plain) = harness() else { return };
+    plain.run();
+    assert!(plain.query_by_label("7 contempt").is_none());
+}

@@ -551,8 +551,9 @@ impl Viewer {
             egui::Key::Num4,
             egui::Key::Num5,
             egui::Key::Num6,
+            egui::Key::Num7,
         ];
-        for (key, e) in keys.into_iter().zip(Expression::ALL) {
+        for (key, e) in keys.into_iter().zip(self.session.model.expressions()) {
             if ctx.input(|i| i.key_pressed(key)) {
                 self.set_expression(e);
             }
@@ -687,7 +688,8 @@ impl Viewer {
         section(ui, "Target", |ui| self.target_controls(ui));
         section(ui, "Expression", |ui| {
             egui::Grid::new("expressions").num_columns(3).spacing([4.0, 4.0]).show(ui, |ui| {
-                for (i, e) in Expression::ALL.into_iter().enumerate() {
+                // The six, and contempt where the dataset has it (a CK+ import).
+                for (i, e) in self.session.model.expressions().into_iter().enumerate() {
                     let label = format!("{} {}", i + 1, e.name());
                     let button = egui::Button::selectable(self.state.expression == e, label)
                         .min_size(Vec2::new(84.0, 24.0));

@@ -7,7 +7,8 @@
 //! expression, method or sample changes ([`app`]). `facefuse demo` shows one face in all six
 //! expressions, driven by one slider.
 //!
-//! Keys: 1–6 pick the expression (anger, disgust, fear, happy, sadness, surprise), space plays.
+//! Keys: 1–6 pick the expression (anger, disgust, fear, happy, sadness, surprise; 7 contempt where
+//! the dataset has it), space plays.
 //! Bad files show a message in the window and leave the current face in place.
 //!
 //! For tests and measurements, `--exit-after-frames N` closes the window after N frames (with
