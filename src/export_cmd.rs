@@ -7,7 +7,7 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, ResidualRule};
 use facefuse::plan::{self, PlanOptions, Sample, Target, TextureOptions};
-use facefuse::render::{FrameRenderer, GpuContext};
+use facefuse::render::{Backend, FrameRenderer, GpuContext, RenderError};
 use facefuse::shape::asm::ModeChoice;
 use facefuse::{export, io, synth};
 
@@ -263,7 +263,14 @@ pub fn run(args: ExportArgs) -> Result<()> {
             let keep = (outputs.sheet || outputs.gif) && phis.len() > 1;
             let mut frames = Vec::with_capacity(if keep { phis.len() } else { 0 });
             let mut failure: Option<anyhow::Error> = None;
-            let mut renderer = FrameRenderer::with_context(gpu.as_ref(), &plan)?;
+            let mut renderer = match FrameRenderer::with_context(gpu.as_ref(), &plan) {
+                // A photo larger than the GPU's textures: `auto` falls back to the CPU.
+                Err(e @ RenderError::TextureSize { .. }) if args.backend == Backend::Auto => {
+                    log::warn!("{e}: {} renders on the CPU", t.name);
+                    FrameRenderer::Cpu(&plan)
+                }
+                r => r?,
+            };
             // PNG encoding runs on the rayon pool while the next frames render; files are
             // written in order as they come.
             renderer.render_sequence(
