@@ -578,18 +578,30 @@ pub fn build_plan(
     Ok((plan, info))
 }
 
-/// [`build_plan`] with an appearance model trained on the fly from `dataset`: the subjects the
-/// shape `model` was trained on, less the target (it loads or renders their images, so this is
-/// the slow path of `plan::build`; an evaluation trains once per fold instead).
+/// [`build_plan`] with an appearance model trained on the fly ([`train_from_dataset`], leaving
+/// the target out): the slow path of `plan::build`. An evaluation trains once per fold, the
+/// viewer once per target, instead.
 pub fn build_plan_from_dataset(
     model: &Model,
     dataset: &Dataset,
     target: &Target,
     options: &PlanOptions,
 ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+    let aam = train_from_dataset(model, dataset, target.id.as_deref())?;
+    build_plan(model, &aam, target, options)
+}
+
+/// The appearance model of the subjects the shape `model` was trained on, less `leave_out` (a
+/// target that is itself a training subject), with their images loaded (or rendered) from
+/// `dataset`.
+pub fn train_from_dataset(
+    model: &Model,
+    dataset: &Dataset,
+    leave_out: Option<&str>,
+) -> Result<AppearanceModel, PlanError> {
     let mut loaded = Vec::new();
     for p in model.subjects() {
-        if Some(p.id.as_str()) == target.id.as_deref() {
+        if Some(p.id.as_str()) == leave_out {
             continue;
         }
         let Some(s) = dataset.subject(&p.id) else { continue };
@@ -613,8 +625,7 @@ pub fn build_plan_from_dataset(
             })
         })
         .collect();
-    let aam = AppearanceModel::train(model, &subjects, &AamOptions::default())?;
-    build_plan(model, &aam, target, options)
+    Ok(AppearanceModel::train(model, &subjects, &AamOptions::default())?)
 }
 
 #[cfg(test)]

@@ -527,3 +527,35 @@ fn contempt_shows_where_the_dataset_has_it() {
     plain.run();
     assert!(plain.query_by_label("7 contempt").is_none());
 }
+
+/// The `aam` method in the viewer: its appearance model is trained once and reused, and the
+/// plans equal those `plan::build` makes with a freshly trained one.
+#[test]
+fn aam_plans_match_the_export() {
+    let state = ViewState { method: Method::Aam, ..ViewState::default() };
+    let Some(mut h) = harness_with(state, WINDOW) else { return };
+    let _ = frame(&mut h);
+    h.state_mut().state.expression = Expression::Surprise;
+    let _ = frame(&mut h);
+    let (plan, info) = h.state().main_plan().unwrap();
+    assert_eq!((info.method, info.expression), (Method::Aam, Expression::Surprise));
+    let session = Session::builtin().unwrap();
+    // The default target: the built-in new face at 256².
+    let person =
+        facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, facefuse::synth::BUILTIN_SUBJECTS);
+    let target = facefuse::plan::Target {
+        id: None,
+        image: person.render(None, 256),
+        landmarks: person.landmarks_at(None, 256),
+    };
+    let (fresh, _) = facefuse::plan::build(
+        &session.model,
+        &session.dataset,
+        &target,
+        &facefuse::plan::PlanOptions::new(Method::Aam, Expression::Surprise),
+    )
+    .unwrap();
+    assert_eq!(plan.target, fresh.target, "the reconstructed B differs");
+    assert_eq!(plan.sample_expression, fresh.sample_expression, "the reconstructed B' differs");
+    assert_eq!(plan.pos1, fresh.pos1);
+}

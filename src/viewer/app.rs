@@ -17,6 +17,7 @@ use super::Session;
 use super::export_job::ExportJob;
 use super::gpu::{self, Slot};
 use super::overlay::{self, Overlays, ScreenFromImage};
+use crate::aam::{self, AppearanceModel};
 use crate::expression::Expression;
 use crate::landmarks::pts::Origin;
 use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
@@ -184,6 +185,9 @@ pub struct Viewer {
     /// What the user chose.
     pub state: ViewState,
     targets: HashMap<TargetKey, (String, Target)>,
+    /// Appearance models of the `aam` method by the training subject they leave out (the
+    /// target, when it is one): trained once, on first use, for every expression after.
+    aams: HashMap<Option<String>, Arc<AppearanceModel>>,
     files: Vec<String>,
     main: Option<Built>,
     compare: Option<Built>,
@@ -216,6 +220,7 @@ impl Viewer {
             session: Arc::new(session),
             state,
             targets: HashMap::new(),
+            aams: HashMap::new(),
             files: Vec::new(),
             main: None,
             compare: None,
@@ -362,6 +367,21 @@ impl Viewer {
         }
     }
 
+    /// The appearance model that leaves `leave_out` out, trained on first use.
+    fn aam(&mut self, leave_out: Option<String>) -> Result<Arc<AppearanceModel>, String> {
+        if let Some(aam) = self.aams.get(&leave_out) {
+            return Ok(aam.clone());
+        }
+        let start = Instant::now();
+        let session = &self.session;
+        let aam = aam::train_from_dataset(&session.model, &session.dataset, leave_out.as_deref())
+            .map_err(|e| e.to_string())?;
+        log::info!("trained the appearance model in {:.1} s", start.elapsed().as_secs_f64());
+        let aam = Arc::new(aam);
+        self.aams.insert(leave_out, aam.clone());
+        Ok(aam)
+    }
+
     /// Builds the plan of `key` and uploads it to `slot`.
     fn build(&mut self, ctx: &egui::Context, slot: Slot, key: PlanKey) -> Result<Built, String> {
         let start = Instant::now();
@@ -378,6 +398,11 @@ impl Viewer {
                 info.sample = Some(id.clone());
                 info.distance = sample_distance(&session, &target, id);
                 (plan, info)
+            }
+            _ if key.method == Method::Aam => {
+                let aam = self.aam(target.id.clone())?;
+                aam::build_plan(&session.model, &aam, &target, &options)
+                    .map_err(|e| e.to_string())?
             }
             _ => plan::build(&session.model, &session.dataset, &target, &options)
                 .map_err(|e| e.to_string())?,
