@@ -9,8 +9,10 @@
 //! - [`FaceRenderer`]: pipeline + uploaded plan, `prepare`/`paint` into any render pass and any
 //!   colour format (the viewer's egui-wgpu callback).
 //! - [`OffscreenRenderer`]: frames as images, and streamed sequences for export.
+//! - [`Blitter`]: a texture shown over a pass's viewport (the viewer's faces).
 //! - [`FrameRenderer`] / [`render_frames`]: GPU or CPU reference by [`Backend`].
 
+mod blit;
 mod device;
 mod offscreen;
 mod pipeline;
@@ -19,6 +21,7 @@ pub mod testing;
 use image::RgbaImage;
 use rayon::prelude::*;
 
+pub use blit::{BLIT_WGSL, Blitter};
 pub use device::{Backend, GpuContext, REQUIRE_GPU_ENV, context_for_tests};
 pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, READBACK_RING, RowLayout, encode_png};
 pub use pipeline::{

@@ -107,8 +107,6 @@ pub struct Built {
     pub info: PlanInfo,
     /// How long building and uploading took, milliseconds.
     pub build_ms: f64,
-    /// The egui texture the face is rendered into.
-    face: egui::TextureId,
     thumbnail: Option<egui::TextureHandle>,
     heat: Option<egui::TextureHandle>,
 }
@@ -407,7 +405,7 @@ impl Viewer {
             _ => plan::build(&session.model, &session.dataset, &target, &options)
                 .map_err(|e| e.to_string())?,
         };
-        let face = gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
+        gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
         let thumbnail = (slot == Slot::Main && info.sample.is_some())
             .then(|| texture(ctx, "sample", &plan.sample_expression));
         for w in &info.warnings {
@@ -418,7 +416,6 @@ impl Viewer {
             plan: Arc::new(plan),
             info,
             build_ms: start.elapsed().as_secs_f64() * 1e3,
-            face,
             thumbnail,
             heat: None,
         })
@@ -978,7 +975,6 @@ impl Viewer {
                 .filter_map(|(i, b)| {
                     b.as_ref().map(|b| Cell {
                         slot: Slot::Demo(i),
-                        texture: b.face,
                         title: b.key.expression.name().to_string(),
                         size: b.plan.size(),
                     })
@@ -998,12 +994,10 @@ impl Viewer {
             main.key.expression,
             main.key.method
         );
-        let mut cells =
-            vec![Cell { slot: Slot::Main, texture: main.face, title, size: main.plan.size() }];
+        let mut cells = vec![Cell { slot: Slot::Main, title, size: main.plan.size() }];
         if let Some(c) = &self.compare {
             cells.push(Cell {
                 slot: Slot::Compare,
-                texture: c.face,
                 title: format!("{} · {}", c.key.expression, c.key.method),
                 size: c.plan.size(),
             });
@@ -1055,7 +1049,6 @@ impl eframe::App for Viewer {
 /// One face of the window's grid.
 struct Cell {
     slot: Slot,
-    texture: egui::TextureId,
     title: String,
     /// The target's size, pixels.
     size: (u32, u32),
@@ -1072,7 +1065,7 @@ fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui
     let cell_w = (area.width() - gap * (columns as f32 - 1.0)) / columns as f32;
     let cell_h = (area.height() - gap * (rows as f32 - 1.0)) / rows as f32;
     let mut rects = Vec::with_capacity(cells.len());
-    for (i, Cell { slot, texture, title, size: (w, h) }) in cells.iter().enumerate() {
+    for (i, Cell { slot, title, size: (w, h) }) in cells.iter().enumerate() {
         let (c, r) = (i % columns, i / columns);
         let min = area.min + egui::vec2(c as f32 * (cell_w + gap), r as f32 * (cell_h + gap));
         let avail = egui::vec2(cell_w, (cell_h - title_h).max(1.0));
@@ -1080,7 +1073,7 @@ fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui
         let size = egui::vec2(*w as f32 * scale, *h as f32 * scale);
         let face_min =
             min + egui::vec2((cell_w - size.x) / 2.0, title_h + (avail.y - size.y) / 2.0);
-        // Whole points: at 1 point per pixel the face texture then maps onto whole pixels.
+        // Whole points: the callback's viewport then covers whole pixels at 1 point per pixel.
         let face = egui::Rect::from_min_size(face_min.round(), size.round());
         ui.painter().text(
             egui::pos2(face.center().x, face.min.y - 4.0),
@@ -1089,7 +1082,7 @@ fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui
             egui::FontId::proportional(14.0),
             ui.visuals().text_color(),
         );
-        gpu::paint_face(ui.painter(), face, *slot, *texture, phi);
+        gpu::paint_face(ui.painter(), face, *slot, phi);
         rects.push(face);
     }
     ui.allocate_rect(area, egui::Sense::hover());

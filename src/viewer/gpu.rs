@@ -1,26 +1,28 @@
 //! The face drawn by the export's own wgpu pipeline inside egui: each face is rendered into a
-//! texture of the target's size, registered with egui and shown as an image.
+//! texture of the target's size, and an egui-wgpu paint callback shows that texture over the
+//! face's rectangle.
 //!
-//! Why a texture and not a paint callback that draws the mesh into egui's pass: egui repaints
-//! the whole window every frame, so a callback would run the face shader over every displayed
-//! pixel of the face every frame, φ moved or not. On a software rasterizer (lavapipe) that was
-//! 70 % of a 64 ms frame. Rendered offscreen the way the export renders (B copied in once, then
-//! only the triangles that change drawn over it, [`FaceRenderer::paint_over_target`]), a φ
-//! change costs one uniform write and the face region's triangles at the target's resolution,
-//! and a frame where φ did not move costs nothing but egui's textured quad. The offscreen pass
-//! is recorded in an egui-wgpu callback's `prepare`, so it lands in egui's own encoder before
-//! the frame's pass samples the texture.
+//! Why not draw the mesh straight into egui's pass: egui repaints the whole window every frame,
+//! so the face shader would run over every displayed pixel of the face every frame, φ moved or
+//! not. Rendered offscreen the way the export renders (B copied in once, then only the
+//! triangles that change drawn over it, [`FaceRenderer::paint_over_target`]), a φ change costs
+//! one uniform write and the face region's triangles at the target's resolution, recorded in
+//! the callback's `prepare`; a frame where φ did not move costs nothing but the blit.
 //!
-//! The texture is `Rgba8Unorm` holding sRGB bytes, as egui's own textures do:
-//! [`FaceRenderer`] encodes sRGB itself on non-sRGB targets, so the window shows what the export
-//! writes.
+//! Why not show the texture as an egui image: on a software rasterizer every fragment pays for
+//! both sides of every branch, and egui's fragment shader branches (texture filtering modes,
+//! dithering) and blends; the face is most of the window's pixels. [`Blitter`] reads one
+//! texel per fragment and writes it.
+//!
+//! The texture is `Rgba8Unorm` holding sRGB bytes, as egui's own textures do: [`FaceRenderer`]
+//! encodes sRGB itself on non-sRGB targets, so the window shows what the export writes.
 
 use std::collections::HashMap;
 
 use egui_wgpu::{CallbackResources, CallbackTrait, RenderState, ScreenDescriptor};
 
 use crate::plan::SynthesisPlan;
-use crate::render::{FaceRenderer, RenderError};
+use crate::render::{Blitter, FaceRenderer, RenderError};
 
 /// Which face of the window a renderer draws: each has its own uniform buffer and texture, so
 /// faces drawn in the same frame at different φ (or in different plans) never share one.
@@ -35,14 +37,14 @@ pub enum Slot {
     Demo(usize),
 }
 
-/// The format of the face textures: what egui expects of a native texture (gamma-space bytes).
+/// The format of the face textures: sRGB bytes, as the window's non-sRGB formats take them.
 const FACE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
-/// One face: its renderer, the texture it renders into, and egui's id for that texture.
+/// One face: its renderer, the texture it renders into, and the blit's bind group for it.
 struct FaceView {
     renderer: FaceRenderer,
     view: wgpu::TextureView,
-    texture_id: egui::TextureId,
+    shown: wgpu::BindGroup,
     /// φ the texture holds (`None`: only B, nothing rendered yet).
     drawn_phi: Option<f32>,
 }
@@ -52,16 +54,19 @@ struct FaceView {
 /// The renderers must be reachable from the callback's `prepare` (which gets only the
 /// resources) and outlive each frame's callbacks; egui-wgpu's `callback_resources` type map is
 /// the place it offers for exactly this.
-#[derive(Default)]
-struct FaceSlots(HashMap<Slot, FaceView>);
+struct FaceSlots {
+    faces: HashMap<Slot, FaceView>,
+    /// The blit for the window's format, shared by every face.
+    blitter: Blitter,
+}
 
-/// Uploads `plan` for `slot`, replacing what the slot drew, and returns the egui texture that
-/// shows it. The only upload a face ever gets: later frames change φ alone.
+/// Uploads `plan` for `slot`, replacing what the slot drew. The only upload a face ever gets:
+/// later frames change φ alone.
 pub fn upload(
     render_state: &RenderState,
     slot: Slot,
     plan: &SynthesisPlan,
-) -> Result<egui::TextureId, RenderError> {
+) -> Result<(), RenderError> {
     let (device, queue) = (&render_state.device, &render_state.queue);
     let renderer = FaceRenderer::new(device, queue, plan, FACE_FORMAT)?;
     let (width, height) = plan.size();
@@ -76,7 +81,7 @@ pub fn upload(
         usage: wgpu::TextureUsages::RENDER_ATTACHMENT
             | wgpu::TextureUsages::TEXTURE_BINDING
             | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
+        view_formats: &[wgpu::TextureFormat::Rgba8UnormSrgb],
     });
     // B, once: the pixels that no changing triangle covers. The formats differ only in
     // sRGB-ness, so the bytes are copied as they are.
@@ -92,32 +97,27 @@ pub fn upload(
     let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
 
     let mut egui_renderer = render_state.renderer.write();
-    let texture_id = egui_renderer.register_native_texture(device, &view, wgpu::FilterMode::Linear);
-    let face = FaceView { renderer, view, texture_id, drawn_phi: None };
     let resources = &mut egui_renderer.callback_resources;
     if resources.get::<FaceSlots>().is_none() {
-        resources.insert(FaceSlots::default());
+        let blitter = Blitter::new(device, render_state.target_format);
+        resources.insert(FaceSlots { faces: HashMap::new(), blitter });
     }
-    let old = resources.get_mut::<FaceSlots>().and_then(|slots| slots.0.insert(slot, face));
-    if let Some(old) = old {
-        egui_renderer.free_texture(&old.texture_id);
+    if let Some(slots) = resources.get_mut::<FaceSlots>() {
+        let shown = slots.blitter.bind(device, &texture);
+        slots.faces.insert(slot, FaceView { renderer, view, shown, drawn_phi: None });
     }
-    Ok(texture_id)
+    Ok(())
 }
 
 /// Frees the renderer and texture of `slot` (a comparison or demo that is switched off).
 pub fn release(render_state: &RenderState, slot: Slot) {
     let mut egui_renderer = render_state.renderer.write();
-    let old = egui_renderer
-        .callback_resources
-        .get_mut::<FaceSlots>()
-        .and_then(|slots| slots.0.remove(&slot));
-    if let Some(old) = old {
-        egui_renderer.free_texture(&old.texture_id);
+    if let Some(slots) = egui_renderer.callback_resources.get_mut::<FaceSlots>() {
+        slots.faces.remove(&slot);
     }
 }
 
-/// The callback that brings one face's texture to φ before the frame is drawn.
+/// The paint callback of one face at one φ.
 pub struct FaceCallback {
     /// Which face.
     pub slot: Slot,
@@ -134,7 +134,7 @@ impl CallbackTrait for FaceCallback {
         encoder: &mut wgpu::CommandEncoder,
         resources: &mut CallbackResources,
     ) -> Vec<wgpu::CommandBuffer> {
-        let Some(face) = resources.get_mut::<FaceSlots>().and_then(|s| s.0.get_mut(&self.slot))
+        let Some(face) = resources.get_mut::<FaceSlots>().and_then(|s| s.faces.get_mut(&self.slot))
         else {
             return Vec::new();
         };
@@ -165,23 +165,18 @@ impl CallbackTrait for FaceCallback {
     fn paint(
         &self,
         _info: egui::PaintCallbackInfo,
-        _pass: &mut wgpu::RenderPass<'static>,
-        _resources: &CallbackResources,
+        pass: &mut wgpu::RenderPass<'static>,
+        resources: &CallbackResources,
     ) {
-        // Nothing: egui draws the face as the image that `paint_face` adds.
+        if let Some(slots) = resources.get::<FaceSlots>()
+            && let Some(face) = slots.faces.get(&self.slot)
+        {
+            slots.blitter.draw(pass, &face.shown);
+        }
     }
 }
 
-/// Shows the face of `slot` (egui texture `texture`, from [`upload`]) at `phi` over `rect`
-/// (points).
-pub fn paint_face(
-    painter: &egui::Painter,
-    rect: egui::Rect,
-    slot: Slot,
-    texture: egui::TextureId,
-    phi: f32,
-) {
+/// Adds the paint callback of `slot` at `phi` over `rect` (points) to `painter`.
+pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, slot: Slot, phi: f32) {
     painter.add(egui_wgpu::Callback::new_paint_callback(rect, FaceCallback { slot, phi }));
-    let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
-    painter.image(texture, rect, uv, egui::Color32::WHITE);
 }
