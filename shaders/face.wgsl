@@ -4,7 +4,13 @@
 // Conventions (DESIGN.md): pixel (i, j) has its centre at (i, j); the texture coordinate of image
 // point (x, y) is ((x + 0.5) / W, (y + 0.5) / H). All ratio arithmetic is in linear light: the
 // three textures are `Rgba8UnormSrgb` (decoded before filtering) and so is the offscreen target
-// (encoded on store). A non-sRGB target sets `encode_srgb` and the shader encodes itself.
+// (encoded on store). A non-sRGB target sets `ENCODE_SRGB` and the shader encodes itself.
+
+// true: the colour target is not sRGB, so the shader applies the sRGB encoding itself. A pipeline
+// constant rather than a uniform: a software rasterizer (llvmpipe) runs both sides of every branch
+// under a lane mask, so a uniform flag would cost the encoding's pow() on every fragment even for
+// sRGB targets; a constant removes the dead side at pipeline creation.
+override ENCODE_SRGB: bool = false;
 
 // Mirrors `FaceUniforms` in src/render/pipeline.rs (32 bytes, no implicit padding).
 struct FaceUniforms {
@@ -19,8 +25,7 @@ struct FaceUniforms {
     output_size: vec2<f32>,
     // Mask feather in (0, 1].
     feather: f32,
-    // 1: the colour target is not sRGB, so the shader applies the sRGB encoding itself.
-    encode_srgb: u32,
+    pad: u32,
 }
 
 @group(0) @binding(0) var<uniform> u: FaceUniforms;
@@ -81,17 +86,38 @@ fn srgb_from_linear(c: vec3<f32>) -> vec3<f32> {
     return select(high, low, v <= vec3<f32>(0.0031308));
 }
 
+// The colour written for linear `rgb` and alpha `a`: encoded by the shader for non-sRGB targets.
+fn target_colour(rgb: vec3<f32>, a: f32) -> vec4<f32> {
+    if ENCODE_SRGB {
+        return vec4<f32>(srgb_from_linear(rgb), a);
+    }
+    return vec4<f32>(rgb, a);
+}
+
+// b = B at Σλ·p_B. No mip levels: sample level 0 explicitly (also legal in non-uniform control
+// flow).
+fn sample_b(in: VertexOutput) -> vec4<f32> {
+    return textureSampleLevel(t_target, s_linear, in.uv_b, 0.0);
+}
+
+// Where m = 0: out = b, one texture read instead of three; what `fs_main` writes there. The
+// renderer draws with it the parts of triangles outside the face mask (src/render/split.rs).
+@fragment
+fn fs_background(in: VertexOutput) -> @location(0) vec4<f32> {
+    let b4 = sample_b(in);
+    return target_colour(b4.rgb, b4.a);
+}
+
 @fragment
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
-    // No mip levels: sample level 0 explicitly (also legal in non-uniform control flow).
-    let b4 = textureSampleLevel(t_target, s_linear, in.uv_b, 0.0);
+    let b4 = sample_b(in);
     let b = b4.rgb;
     // The face mask: m = clamp(1 − (1 − w) / feather, 0, 1) (plan::mask_weight).
     let m = clamp(1.0 - (1.0 - in.mask) / u.feather, 0.0, 1.0);
-    // Outside the face mask R = 1 and out = b: skip the two sample reads (most of a photo's
-    // pixels). Same result as the full expression with m = 0; src/texture/cpu.rs does the same.
+    // Outside the face mask R = 1 and out = b: skip the two sample reads where the hardware
+    // branches (src/texture/cpu.rs does the same). Same result as the full expression with m = 0.
     if m <= 0.0 {
-        return vec4<f32>(select(b, srgb_from_linear(b), u.encode_srgb != 0u), b4.a);
+        return target_colour(b, b4.a);
     }
     let a = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0).rgb;
     let a2 = textureSampleLevel(t_expression, s_linear, in.uv_a2, 0.0).rgb;
@@ -102,9 +128,6 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     // R = mix(1, R, m).
     r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * m;
     // out = b · ((R − 1)·φ + 1).
-    var rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
-    if u.encode_srgb != 0u {
-        rgb = srgb_from_linear(rgb);
-    }
-    return vec4<f32>(rgb, b4.a);
+    let rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
+    return target_colour(rgb, b4.a);
 }

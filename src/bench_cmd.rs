@@ -36,14 +36,91 @@ fn target(size: u32, index: usize) -> Target {
     }
 }
 
+/// The default face (s080) in a `width`×`height` picture, as in a photograph: its 256-pixel
+/// canonical frame scaled to 0.6 of the height (the head about a third of it), off-centre
+/// and turned a little.
+fn photo_target(width: u32, height: u32) -> Target {
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let pose = synth::Pose {
+        rotation: 0.05,
+        scale: 0.6 * height as f32 / synth::CANONICAL_SIZE as f32,
+        offset: glam::Vec2::new(0.12 * width as f32, -0.05 * height as f32),
+        canvas: (width, height),
+    };
+    let (image, landmarks) = person.render_posed(None, &pose);
+    Target { id: None, image, landmarks }
+}
+
+fn plan_for(model: &Model, dataset: &Dataset, target: &Target) -> Result<SynthesisPlan> {
+    Ok(plan::build(model, dataset, target, &PlanOptions::new(Method::Fusion, Expression::Happy))?.0)
+}
+
 fn plan_at(model: &Model, dataset: &Dataset, size: u32, index: usize) -> Result<SynthesisPlan> {
-    Ok(plan::build(
-        model,
-        dataset,
-        &target(size, index),
-        &PlanOptions::new(Method::Fusion, Expression::Happy),
-    )?
-    .0)
+    plan_for(model, dataset, &target(size, index))
+}
+
+/// Frames per second of an export: `frames` frames rendered, PNG-encoded on the pool and written
+/// to disk, as `facefuse export` does.
+fn export_fps(r: &mut OffscreenRenderer, frames: usize) -> Result<f64> {
+    let dir = tempfile::tempdir()?;
+    let phis = export::phis(frames);
+    let t = Instant::now();
+    let mut failure = None;
+    r.render_png_sequence(&phis, |i, bytes| {
+        if let Err(e) = io::write_atomic(&dir.path().join(format!("{i}.png")), &bytes) {
+            failure = Some(e);
+        }
+    })?;
+    if let Some(e) = failure {
+        return Err(e).context("writing benchmark frames");
+    }
+    Ok(phis.len() as f64 / t.elapsed().as_secs_f64())
+}
+
+/// The photo-like case: render + readback, PNG encoding, one frame exported at a time (render,
+/// readback, PNG, write) and a streamed export.
+fn photo(
+    args: &BenchArgs,
+    model: &Model,
+    dataset: &Dataset,
+    gpu: Option<&GpuContext>,
+) -> Result<serde_json::Value> {
+    let n = args.repeats.max(1);
+    let (width, height) = args.photo;
+    let plan = plan_for(model, dataset, &photo_target(width, height))?;
+    let mut phi = 0.0f32;
+    let cpu_ms = median_ms(n, || {
+        phi = (phi + 0.37) % 1.0;
+        std::hint::black_box(texture::cpu::render(&plan, phi));
+        Ok(())
+    })?;
+    let mut row = json!({ "width": width, "height": height, "cpu_ms": cpu_ms });
+    let Some(ctx) = gpu else { return Ok(row) };
+    let mut r = OffscreenRenderer::new(ctx, &plan)?;
+    let gpu_ms = median_ms(n, || {
+        phi = (phi + 0.37) % 1.0;
+        std::hint::black_box(r.render_to_image(phi)?);
+        Ok(())
+    })?;
+    let frame = r.render_to_image(0.6)?;
+    let png_ms = median_ms(n, || {
+        std::hint::black_box(io::encode_png(&frame)?);
+        Ok(())
+    })?;
+    let dir = tempfile::tempdir()?;
+    let export_ms = median_ms(n, || {
+        phi = (phi + 0.37) % 1.0;
+        let png = io::encode_png(&r.render_to_image(phi)?)?;
+        io::write_atomic(&dir.path().join("frame.png"), &png).context("writing a benchmark frame")
+    })?;
+    let rect = r.dirty_rect();
+    row["dirty_rect"] = json!([rect.x, rect.y, rect.width, rect.height]);
+    row["gpu_ms"] = json!(gpu_ms);
+    row["gpu_fps"] = json!(1e3 / gpu_ms);
+    row["png_ms"] = json!(png_ms);
+    row["export_ms_per_frame"] = json!(export_ms);
+    row["export_fps_with_png"] = json!(export_fps(&mut r, args.frames)?);
+    Ok(row)
 }
 
 /// Runs the benchmarks and prints a table (or JSON).
@@ -76,21 +153,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
                 std::hint::black_box(r.render_to_image(phi)?);
                 Ok(())
             })?;
-            // Export throughput: a sequence of frames rendered, PNG-encoded on the pool and
-            // written to disk, as `facefuse export` does.
-            let dir = tempfile::tempdir()?;
-            let phis = export::phis(args.frames);
-            let t = Instant::now();
-            let mut failure = None;
-            r.render_png_sequence(&phis, |i, bytes| {
-                if let Err(e) = io::write_atomic(&dir.path().join(format!("{i}.png")), &bytes) {
-                    failure = Some(e);
-                }
-            })?;
-            if let Some(e) = failure {
-                return Err(e).context("writing benchmark frames");
-            }
-            let export_fps = phis.len() as f64 / t.elapsed().as_secs_f64();
+            let export_fps = export_fps(&mut r, args.frames)?;
             row["gpu_ms"] = json!(gpu_ms);
             row["gpu_fps"] = json!(1e3 / gpu_ms);
             row["cpu_over_gpu"] = json!(cpu_ms / gpu_ms);
@@ -98,6 +161,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         }
         sizes.push(row);
     }
+    let photo = match args.photo {
+        (0, _) | (_, 0) => None,
+        _ => Some(photo(&args, &model, &dataset, gpu.as_ref())?),
+    };
 
     // Batches: plan building and six frames per target, one device for the whole batch.
     let mut batches = Vec::new();
@@ -133,6 +200,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "repeats": n,
         "train_ms": train_ms,
         "sizes": sizes,
+        "photo": photo,
         "batches": batches,
         "figure5_export_ms": figure5_ms,
     });
@@ -156,6 +224,22 @@ pub fn run(args: BenchArgs) -> Result<()> {
             f("gpu_ms"),
             f("gpu_fps"),
             f("cpu_over_gpu"),
+            f("export_fps_with_png")
+        );
+    }
+    if let Some(p) = &photo {
+        let f = |k: &str| p[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
+        println!(
+            "photo {}×{} (dirty rect {}): cpu {} ms, gpu {} ms ({} fps), PNG {} ms, one frame \
+             exported {} ms, export {} frames/s",
+            p["width"],
+            p["height"],
+            p["dirty_rect"],
+            f("cpu_ms"),
+            f("gpu_ms"),
+            f("gpu_fps"),
+            f("png_ms"),
+            f("export_ms_per_frame"),
             f("export_fps_with_png")
         );
     }

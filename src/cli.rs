@@ -55,6 +55,10 @@ pub struct BenchArgs {
     /// Frames of the export-throughput sequence.
     #[arg(long, default_value_t = 48)]
     pub frames: usize,
+    /// Canvas of the photo-like case, WIDTHxHEIGHT: the built-in face posed off-centre in a
+    /// larger picture, as in a photograph. `0x0` skips it.
+    #[arg(long, default_value = "1920x1080", value_parser = parse_size)]
+    pub photo: (u32, u32),
     /// Renderer: auto, gpu or cpu (cpu measures the reference only).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: facefuse::render::Backend,
@@ -249,4 +253,13 @@ fn parse_open_unit(s: &str) -> Result<f32, String> {
             "{v} is not strictly between 0 and 1 (φ = 0 is the neutral face, φ = 1 the peak)"
         ))
     }
+}
+
+/// `WIDTHxHEIGHT` (or `×`), e.g. `1920x1080`.
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text
+        .split_once(['x', 'X', '×'])
+        .ok_or_else(|| format!("expected WIDTHxHEIGHT, like 1920x1080, not '{text}'"))?;
+    let number = |v: &str| v.trim().parse::<u32>().map_err(|e| format!("'{v}' in '{text}': {e}"));
+    Ok((number(w)?, number(h)?))
 }

@@ -187,8 +187,8 @@ fn window_format_with_shader_encoding_matches_the_srgb_target() {
     let mut srgb = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
     let mut unorm = OffscreenRenderer::with_format(&ctx, &plan, wgpu::TextureFormat::Rgba8Unorm)
         .expect("renderer");
-    assert_eq!(unorm.face().uniforms().encode_srgb, 1);
-    assert_eq!(srgb.face().uniforms().encode_srgb, 0);
+    assert!(unorm.face().encodes_srgb());
+    assert!(!srgb.face().encodes_srgb());
     for phi in [0.0, 0.6] {
         let (a, b) =
             (srgb.render_to_image(phi).expect("frame"), unorm.render_to_image(phi).expect("frame"));
@@ -287,6 +287,71 @@ fn every_method_matches_the_cpu_on_real_faces() {
                     d.fraction_over,
                     d.worst
                 );
+            }
+        }
+    }
+}
+
+/// Frames copy back only the dirty rectangle (what any φ can change) and paste it into a CPU copy
+/// of B. They must equal the whole target as the GPU holds it, pixel for pixel, and equal B
+/// exactly outside the rectangle: on the test plan, on a small face in a larger photo, and on faces
+/// cut by the image border (the rectangle clipped), at sizes whose rows need padding.
+#[test]
+#[allow(clippy::expect_used, clippy::unwrap_used, reason = "test")]
+fn frames_from_the_dirty_rect_equal_the_whole_target() {
+    use facefuse::expression::Expression;
+    use facefuse::plan::{self, Method, PlanOptions, Target};
+    use facefuse::synth;
+    let Some(ctx) = context_for_tests() else { return };
+    let dataset = facefuse::dataset::Dataset::builtin();
+    let model =
+        facefuse::model::Model::train(&dataset.training_subjects(), &Default::default()).unwrap();
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 1);
+    let posed = |scale: f32, offset: (f32, f32), canvas: (u32, u32)| {
+        let pose = synth::Pose {
+            rotation: -0.08,
+            scale,
+            offset: glam::Vec2::new(offset.0, offset.1),
+            canvas,
+        };
+        let (image, landmarks) = person.render_posed(None, &pose);
+        let target = Target { id: None, image, landmarks };
+        plan::build(&model, &dataset, &target, &PlanOptions::new(Method::Fusion, Expression::Happy))
+            .unwrap()
+            .0
+    };
+    let cases = [
+        ("test plan 301×219", test_plan(301, 219), None),
+        ("small face in 643×367", posed(0.6, (100.0, -30.0), (643, 367)), Some(false)),
+        ("face at the bottom border", posed(0.7, (70.0, 45.0), (301, 219)), Some(true)),
+        ("face at the left and top border", posed(0.7, (-70.0, -45.0), (301, 219)), Some(true)),
+    ];
+    for (name, plan, at_border) in cases {
+        let mut gpu = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
+        let (width, height) = gpu.size();
+        let rect = gpu.dirty_rect();
+        eprintln!("{name}: dirty rect {rect:?}");
+        assert!(rect.x + rect.width <= width && rect.y + rect.height <= height, "{name}: {rect:?}");
+        if let Some(at_border) = at_border {
+            assert!(rect.width * rect.height < width * height, "{name}: the face fills the frame");
+            let touches = rect.x == 0
+                || rect.y == 0
+                || rect.x + rect.width == width
+                || rect.y + rect.height == height;
+            assert_eq!(touches, at_border, "{name}: {rect:?} in {width}×{height}");
+        }
+        for phi in [1.0, 0.35, 0.0, 0.8] {
+            let frame = gpu.render_to_image(phi).expect("frame");
+            let whole = gpu.read_target().expect("target");
+            assert!(frame == whole, "{name} φ = {phi}: {} codes off", diff(&frame, &whole).max);
+            for (x, y, p) in frame.enumerate_pixels() {
+                if !rect.contains(x, y) {
+                    assert_eq!(p, plan.target.get_pixel(x, y), "{name} φ = {phi}: ({x}, {y})");
+                }
+            }
+            if phi > 0.5 {
+                // The face moved: the rectangle is where the frame differs from B.
+                assert!(frame != plan.target, "{name} φ = {phi}: the frame is B");
             }
         }
     }

@@ -14,13 +14,16 @@
 mod device;
 mod offscreen;
 mod pipeline;
+mod split;
 pub mod testing;
 
 use image::RgbaImage;
 use rayon::prelude::*;
 
 pub use device::{Backend, GpuContext, REQUIRE_GPU_ENV, context_for_tests};
-pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, READBACK_RING, RowLayout, encode_png};
+pub use offscreen::{
+    OFFSCREEN_FORMAT, OffscreenRenderer, PixelRect, READBACK_RING, RowLayout, encode_png,
+};
 pub use pipeline::{
     FACE_WGSL, FaceRenderer, FaceUniforms, FaceVertex, plan_vertices, shader_encodes_srgb,
 };
@@ -67,6 +70,14 @@ pub enum RenderError {
         got: usize,
         /// The mesh's vertex count (mask weights).
         expected: usize,
+    },
+    /// A number of the plan that decides what is drawn is infinite or NaN.
+    #[error("the plan's {what} is {value}, not a finite number")]
+    NotFinite {
+        /// Which number.
+        what: String,
+        /// Its value.
+        value: f32,
     },
     /// A triangle names a vertex that does not exist.
     #[error("triangle {triangle} {indices:?} names a vertex past the mesh's {num_vertices}")]

@@ -1,10 +1,15 @@
 //! Headless frames: an `Rgba8UnormSrgb` target of the plan's size, readback through buffers with
 //! rows padded to [`wgpu::COPY_BYTES_PER_ROW_ALIGNMENT`], and a streaming sequence that overlaps
 //! GPU work, readback and per-frame CPU work (PNG encoding) on the rayon pool.
+//!
+//! Only the triangles that change the picture are drawn, and they stay inside one rectangle
+//! for every φ (the plan's dirty rectangle, [`PixelRect::covering`]), so only that rectangle is
+//! copied back and pasted into a CPU copy of B: in a photo the face is a small part of the frame.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::mpsc;
 
+use glam::Vec2;
 use image::RgbaImage;
 
 use super::{FaceRenderer, GpuContext, RenderError};
@@ -51,6 +56,60 @@ impl RowLayout {
     }
 }
 
+/// A rectangle of whole pixels: columns `x .. x + width`, rows `y .. y + height`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PixelRect {
+    /// First column.
+    pub x: u32,
+    /// First row.
+    pub y: u32,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
+impl PixelRect {
+    /// The whole of a `width`×`height` image.
+    pub fn full(width: u32, height: u32) -> PixelRect {
+        PixelRect { x: 0, y: 0, width, height }
+    }
+
+    /// The pixels of a `width`×`height` image (at least 1×1) whose centres can lie within
+    /// `bounds` (min, max in output pixels; DESIGN.md: pixel (i, j) has its centre at (i, j)),
+    /// with one pixel of margin for a rasterizer that snaps vertices to its sub-pixel grid.
+    /// `None` bounds (nothing is drawn) give the top-left pixel: every frame copies something,
+    /// so that its readback has a buffer to wait for. Non-finite bounds give the whole image.
+    pub fn covering(bounds: Option<(Vec2, Vec2)>, width: u32, height: u32) -> PixelRect {
+        let Some((lo, hi)) = bounds else { return PixelRect { x: 0, y: 0, width: 1, height: 1 } };
+        if !(lo.is_finite() && hi.is_finite()) {
+            return PixelRect::full(width, height);
+        }
+        // Saturating casts: a face far off the image clamps to its edge.
+        let span = |lo: f32, hi: f32, size: u32| {
+            let last = i64::from(size) - 1;
+            let first = (lo.floor() as i64 - 1).clamp(0, last);
+            let end = (hi.ceil() as i64 + 1).clamp(first, last);
+            (first as u32, (end - first + 1) as u32)
+        };
+        let ((x, width), (y, height)) = (span(lo.x, hi.x, width), span(lo.y, hi.y, height));
+        PixelRect { x, y, width, height }
+    }
+
+    /// Whether pixel (x, y) is inside.
+    pub fn contains(&self, x: u32, y: u32) -> bool {
+        (self.x..self.x + self.width).contains(&x) && (self.y..self.y + self.height).contains(&y)
+    }
+
+    fn origin(&self) -> wgpu::Origin3d {
+        wgpu::Origin3d { x: self.x, y: self.y, z: 0 }
+    }
+
+    fn extent(&self) -> wgpu::Extent3d {
+        wgpu::Extent3d { width: self.width, height: self.height, depth_or_array_layers: 1 }
+    }
+}
+
 /// One frame submitted and not yet read back.
 struct InFlight {
     frame: usize,
@@ -66,6 +125,11 @@ pub struct OffscreenRenderer {
     face: FaceRenderer,
     target: wgpu::Texture,
     target_view: wgpu::TextureView,
+    /// B, the pixels outside `dirty`.
+    background: RgbaImage,
+    /// The rectangle that frames change ([`PixelRect::covering`] the changing triangles).
+    dirty: PixelRect,
+    /// Rows of `dirty` in a readback buffer.
     rows: RowLayout,
     ring: Vec<wgpu::Buffer>,
 }
@@ -105,7 +169,8 @@ impl OffscreenRenderer {
             view_formats: &[],
         });
         let target_view = target.create_view(&wgpu::TextureViewDescriptor::default());
-        let rows = RowLayout::new(width, height);
+        let dirty = PixelRect::covering(face.changing_bounds(), width, height);
+        let rows = RowLayout::new(dirty.width, dirty.height);
         let ring = (0..READBACK_RING)
             .map(|_| {
                 device.create_buffer(&wgpu::BufferDescriptor {
@@ -131,12 +196,27 @@ impl OffscreenRenderer {
             extent,
         );
         ctx.queue.submit([encoder.finish()]);
-        Ok(OffscreenRenderer { ctx: ctx.clone(), face, target, target_view, rows, ring })
+        Ok(OffscreenRenderer {
+            ctx: ctx.clone(),
+            face,
+            target,
+            target_view,
+            background: plan.target.clone(),
+            dirty,
+            rows,
+            ring,
+        })
     }
 
     /// Output size (the target image's).
     pub fn size(&self) -> (u32, u32) {
-        (self.rows.unpadded / 4, self.rows.height)
+        self.background.dimensions()
+    }
+
+    /// The rectangle that frames can change and that each frame copies back; outside it a
+    /// frame is B, byte for byte.
+    pub fn dirty_rect(&self) -> PixelRect {
+        self.dirty
     }
 
     /// The adapter this renderer runs on.
@@ -258,7 +338,7 @@ impl OffscreenRenderer {
 
     /// Records and submits frame `frame` into readback slot `slot`: the changing triangles drawn
     /// over the target (which holds B elsewhere, as `texture::cpu::render` starts from B), the
-    /// target copied into the slot's buffer; then asks for the mapping.
+    /// dirty rectangle of the target copied into the slot's buffer; then asks for the mapping.
     fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> Result<InFlight, RenderError> {
         let (device, queue) = (&self.ctx.device, &self.ctx.queue);
         // Validation and out-of-memory errors of the frame become a `RenderError` rather than
@@ -267,8 +347,6 @@ impl OffscreenRenderer {
         let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         // Ordered before the submission below, after every earlier one: each frame sees its φ.
         self.face.set_phi(queue, phi);
-        let (width, height) = self.size();
-        let extent = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
         {
@@ -289,16 +367,21 @@ impl OffscreenRenderer {
         }
         let buffer = &self.ring[slot];
         encoder.copy_texture_to_buffer(
-            self.target.as_image_copy(),
+            wgpu::TexelCopyTextureInfo {
+                texture: &self.target,
+                mip_level: 0,
+                origin: self.dirty.origin(),
+                aspect: wgpu::TextureAspect::All,
+            },
             wgpu::TexelCopyBufferInfo {
                 buffer,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
                     bytes_per_row: Some(self.rows.padded),
-                    rows_per_image: Some(height),
+                    rows_per_image: Some(self.rows.height),
                 },
             },
-            extent,
+            self.dirty.extent(),
         );
         let submission = queue.submit([encoder.finish()]);
         if let Some(error) = pollster::block_on(oom.pop()) {
@@ -329,20 +412,72 @@ impl OffscreenRenderer {
         }
     }
 
-    /// Waits for a submitted frame and copies it out of its buffer.
+    /// Waits for a submitted frame and builds the image: B's bytes outside the dirty rectangle,
+    /// the rectangle from the frame's buffer. Each byte of the image is written once (not B
+    /// copied whole and the rectangle pasted over it), and the rows above the rectangle are
+    /// written while the GPU still renders.
     fn read_back(&mut self, in_flight: InFlight) -> Result<RgbaImage, RenderError> {
         let InFlight { slot, submission, mapped, .. } = in_flight;
+        let (width, height) = self.size();
+        let stride = width as usize * 4;
+        let b: &[u8] = &self.background;
+        let (x, y) = (self.dirty.x as usize * 4, self.dirty.y as usize);
+        let (len, rows) = (self.rows.unpadded as usize, self.rows.height as usize);
+        let mut pixels = Vec::with_capacity(b.len());
+        pixels.extend_from_slice(&b[..y * stride]);
         self.ctx
             .device
             .poll(wgpu::PollType::Wait { submission_index: Some(submission), timeout: None })?;
         mapped.recv().map_err(|_| RenderError::MapLost)??;
         let buffer = &self.ring[slot];
-        let pixels = {
+        {
             let view = buffer.get_mapped_range(..)?;
-            self.rows.unpad(&view)
-        };
+            for (k, row) in view.chunks_exact(self.rows.padded as usize).take(rows).enumerate() {
+                let start = (y + k) * stride;
+                pixels.extend_from_slice(&b[start..start + x]);
+                pixels.extend_from_slice(&row[..len]);
+                pixels.extend_from_slice(&b[start + x + len..start + stride]);
+            }
+        }
         buffer.unmap();
+        pixels.extend_from_slice(&b[(y + rows) * stride..]);
+        RgbaImage::from_raw(width, height, pixels).ok_or(RenderError::MapLost)
+    }
+
+    /// The whole target as the GPU holds it after the frames submitted so far, read back in
+    /// full (not the dirty rectangle pasted into B, as frames are): for tests and debugging.
+    pub fn read_target(&mut self) -> Result<RgbaImage, RenderError> {
+        let (device, queue) = (&self.ctx.device, &self.ctx.queue);
         let (width, height) = self.size();
+        let rows = RowLayout::new(width, height);
+        let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("face target readback"),
+            size: rows.buffer_size(),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut encoder = device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face target") });
+        encoder.copy_texture_to_buffer(
+            self.target.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(rows.padded),
+                    rows_per_image: Some(height),
+                },
+            },
+            PixelRect::full(width, height).extent(),
+        );
+        let submission = queue.submit([encoder.finish()]);
+        let (tx, mapped) = mpsc::channel();
+        buffer.map_async(wgpu::MapMode::Read, .., move |result| {
+            let _ = tx.send(result);
+        });
+        device.poll(wgpu::PollType::Wait { submission_index: Some(submission), timeout: None })?;
+        mapped.recv().map_err(|_| RenderError::MapLost)??;
+        let pixels = rows.unpad(&buffer.get_mapped_range(..)?);
         RgbaImage::from_raw(width, height, pixels).ok_or(RenderError::MapLost)
     }
 }
@@ -367,5 +502,33 @@ mod tests {
         let out = rows.unpad(&padded);
         assert_eq!(out.len(), 1204 * 3);
         assert_eq!(&out[1204..1208], &padded[1280..1284]);
+    }
+
+    #[test]
+    fn the_dirty_rect_covers_every_pixel_centre_of_the_bounds_with_a_margin() {
+        let b = |x0, y0, x1, y1| Some((Vec2::new(x0, y0), Vec2::new(x1, y1)));
+        // Floor and ceiling of the bounds (columns 10..=40, rows 5..=21), one more pixel around.
+        let r = PixelRect::covering(b(10.2, 5.5, 40.0, 20.9), 301, 219);
+        assert_eq!(r, PixelRect { x: 9, y: 4, width: 33, height: 19 });
+        assert!(
+            r.contains(9, 4) && r.contains(41, 22) && !r.contains(42, 22) && !r.contains(41, 23)
+        );
+        // Clipped to the image, a face at the border or off it.
+        assert_eq!(
+            PixelRect::covering(b(-30.0, 200.0, 5.0, 400.0), 301, 219),
+            PixelRect { x: 0, y: 199, width: 7, height: 20 }
+        );
+        assert_eq!(
+            PixelRect::covering(b(500.0, 500.0, 600.0, 600.0), 301, 219),
+            PixelRect { x: 300, y: 218, width: 1, height: 1 }
+        );
+        assert_eq!(
+            PixelRect::covering(None, 301, 219),
+            PixelRect { x: 0, y: 0, width: 1, height: 1 }
+        );
+        assert_eq!(
+            PixelRect::covering(b(f32::NEG_INFINITY, 0.0, 3.0, 3.0), 301, 219),
+            PixelRect::full(301, 219)
+        );
     }
 }

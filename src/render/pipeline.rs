@@ -2,17 +2,20 @@
 //! pass ([`FaceRenderer`]).
 
 use bytemuck::{Pod, Zeroable};
+use glam::Vec2;
 use wgpu::util::DeviceExt as _;
 
 use super::RenderError;
+use super::split::cut_along_mask_edge;
 use crate::plan::SynthesisPlan;
 
 /// Per-frame and per-plan constants of the shader.
 ///
 /// Mirrors `FaceUniforms` in face.wgsl. 32 bytes: the four scalars fill the first 16-byte row,
-/// `output_size` (8-byte aligned in WGSL) starts the second, and `feather` and `encode_srgb`
+/// `output_size` (8-byte aligned in WGSL) starts the second, and `feather` and a padding word
 /// complete it, so no implicit padding exists on either side; a unit test checks the offsets
-/// against naga's layout of the shader.
+/// against naga's layout of the shader. (Whether the shader encodes sRGB is the pipeline
+/// constant `ENCODE_SRGB`, not a uniform: see face.wgsl.)
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
 pub struct FaceUniforms {
@@ -29,8 +32,8 @@ pub struct FaceUniforms {
     pub output_size: [f32; 2],
     /// Mask feather in (0, 1].
     pub feather: f32,
-    /// 1 when the colour target is not sRGB and the shader must encode sRGB itself.
-    pub encode_srgb: u32,
+    /// Padding to 32 bytes.
+    pub pad: u32,
 }
 
 /// One mesh vertex. Mirrors `VertexInput` in face.wgsl (locations 0–5).
@@ -96,6 +99,18 @@ pub fn plan_vertices(plan: &SynthesisPlan) -> Result<Vec<FaceVertex>, RenderErro
     {
         return Err(RenderError::BadTriangle { triangle: t, indices: *tri, num_vertices: n });
     }
+    // The mask decides which fragment shader draws a pixel (`split.rs`).
+    if let Some((vertex, &value)) = plan.mesh.mask.iter().enumerate().find(|(_, w)| !w.is_finite())
+    {
+        return Err(RenderError::NotFinite {
+            what: format!("mask weight of vertex {vertex}"),
+            value,
+        });
+    }
+    if !plan.texture.feather.is_finite() {
+        let value = plan.texture.feather;
+        return Err(RenderError::NotFinite { what: "mask feather".into(), value });
+    }
     Ok((0..n)
         .map(|i| FaceVertex {
             pos0: plan.pos0[i].to_array(),
@@ -120,19 +135,77 @@ pub fn plan_vertices(plan: &SynthesisPlan) -> Result<Vec<FaceVertex>, RenderErro
 /// The pass draws only the triangles; pixels that no triangle covers keep what the target held
 /// (offscreen that is B, copied in first). Plans from [`crate::mesh::FaceMesh::build`] cover the
 /// whole image through their border anchors.
+///
+/// The triangles that change the picture are cut along the edge of the face mask (`split.rs`):
+/// the pieces inside it are drawn by `fs_main`, those outside, where out = b, by the cheaper
+/// `fs_background`, as are the triangles that show B unchanged.
 #[derive(Debug)]
 pub struct FaceRenderer {
-    pipeline: wgpu::RenderPipeline,
+    /// `fs_main`, for the pieces inside the face mask.
+    face_pipeline: wgpu::RenderPipeline,
+    /// `fs_background`, for everything else.
+    background_pipeline: wgpu::RenderPipeline,
     bind_group: wgpu::BindGroup,
     uniform_buffer: wgpu::Buffer,
     vertex_buffer: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
+    /// Indices: the pieces inside the mask `..num_inside`, the changing pieces outside it
+    /// `..num_changing`, then the triangles that show B unchanged `..num_indices`.
+    num_inside: u32,
+    num_changing: u32,
     num_indices: u32,
-    /// The leading indices whose triangles differ from B (see [`FaceRenderer::paint_over_target`]).
-    num_changing_indices: u32,
+    /// Bounds (min, max) of every vertex of a changing triangle at φ = 0 and at φ = 1, output
+    /// pixels; `None` when no triangle changes.
+    changing_bounds: Option<(Vec2, Vec2)>,
     uniforms: FaceUniforms,
     target_texture: wgpu::Texture,
     format: wgpu::TextureFormat,
+}
+
+/// A render pipeline of face.wgsl for colour targets of `format`, with fragment entry point
+/// `fragment`.
+fn face_pipeline(
+    device: &wgpu::Device,
+    shader: &wgpu::ShaderModule,
+    layout: &wgpu::PipelineLayout,
+    format: wgpu::TextureFormat,
+    fragment: &'static str,
+) -> wgpu::RenderPipeline {
+    let encode = [("ENCODE_SRGB", if shader_encodes_srgb(format) { 1.0 } else { 0.0 })];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(fragment),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: shader,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(FaceVertex::layout())],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            // Triangles of either winding are drawn, as the CPU reference draws them; folds
+            // are the mesh's to detect (`FaceMesh::check`), not the rasterizer's to hide.
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: None,
+        multisample: wgpu::MultisampleState::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: shader,
+            entry_point: Some(fragment),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &encode,
+                ..Default::default()
+            },
+            targets: &[Some(wgpu::ColorTargetState {
+                format,
+                blend: None,
+                write_mask: wgpu::ColorWrites::ALL,
+            })],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 impl FaceRenderer {
@@ -144,7 +217,7 @@ impl FaceRenderer {
         plan: &SynthesisPlan,
         format: wgpu::TextureFormat,
     ) -> Result<FaceRenderer, RenderError> {
-        let vertices = plan_vertices(plan)?;
+        let mut vertices = plan_vertices(plan)?;
         let max = device.limits().max_texture_dimension_2d;
         for (what, image) in [
             ("target", &plan.target),
@@ -208,17 +281,12 @@ impl FaceRenderer {
             ratio_max: t.ratio_max,
             output_size: [width as f32, height as f32],
             feather: t.feather,
-            encode_srgb: u32::from(shader_encodes_srgb(format)),
+            pad: 0,
         };
         let uniform_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face uniforms"),
             contents: bytemuck::bytes_of(&uniforms),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-        });
-        let vertex_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("face vertices"),
-            contents: bytemuck::cast_slice(&vertices),
-            usage: wgpu::BufferUsages::VERTEX,
         });
         // Triangles that change the picture first, then those that show B unchanged (every
         // vertex a fixed anchor outside the mask: the photo around the face), so that a pass
@@ -233,7 +301,31 @@ impl FaceRenderer {
         };
         let (moving, still): (Vec<[u32; 3]>, Vec<[u32; 3]>) =
             plan.mesh.triangles.iter().partition(|t| !unchanged(t));
-        let indices: Vec<u32> = moving.iter().chain(&still).flatten().copied().collect();
+        // S(φ) lerps S(0)→S(1), so a triangle stays inside the box of its vertices at φ = 0, 1.
+        let changing_bounds = moving
+            .iter()
+            .flatten()
+            .flat_map(|&i| [plan.pos0[i as usize], plan.pos1[i as usize]])
+            .fold(None, |b: Option<(Vec2, Vec2)>, p| {
+                Some(b.map_or((p, p), |(lo, hi)| (lo.min(p), hi.max(p))))
+            });
+        // m > 0 exactly where w > 1 − feather. A feather ≤ 0 has no such edge: nothing is cut,
+        // `fs_main` draws every changing triangle as it would without the cut.
+        let mut cut = if t.feather > 0.0 {
+            cut_along_mask_edge(&vertices, &moving, 1.0 - t.feather)
+        } else {
+            super::split::MaskCut { inside: moving, ..Default::default() }
+        };
+        let num_inside = 3 * cut.inside.len() as u32;
+        let num_changing = num_inside + 3 * cut.outside.len() as u32;
+        vertices.append(&mut cut.vertices);
+        let indices: Vec<u32> =
+            cut.inside.iter().chain(&cut.outside).chain(&still).flatten().copied().collect();
+        let vertex_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("face vertices"),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face indices"),
             contents: bytemuck::cast_slice(&indices),
@@ -310,49 +402,24 @@ impl FaceRenderer {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("face pipeline"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[Some(FaceVertex::layout())],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                // Triangles of either winding are drawn, as the CPU reference draws them; folds
-                // are the mesh's to detect (`FaceMesh::check`), not the rasterizer's to hide.
-                cull_mode: None,
-                ..Default::default()
-            },
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: None,
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let pipeline =
+            |fragment| face_pipeline(device, &shader, &pipeline_layout, format, fragment);
+        let (face_pipeline, background_pipeline) = (pipeline("fs_main"), pipeline("fs_background"));
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Wgpu(error));
         }
 
         Ok(FaceRenderer {
-            pipeline,
+            face_pipeline,
+            background_pipeline,
             bind_group,
             uniform_buffer,
             vertex_buffer,
             index_buffer,
+            num_inside,
+            num_changing,
             num_indices: indices.len() as u32,
-            num_changing_indices: 3 * moving.len() as u32,
+            changing_bounds,
             uniforms,
             target_texture,
             format,
@@ -372,7 +439,8 @@ impl FaceRenderer {
         }
     }
 
-    /// Records the draw into `pass` (whose colour target has this renderer's format).
+    /// Records the draw into `pass` (whose colour target has this renderer's format): every
+    /// triangle.
     pub fn paint(&self, pass: &mut wgpu::RenderPass<'_>) {
         self.draw(pass, self.num_indices);
     }
@@ -381,15 +449,31 @@ impl FaceRenderer {
     /// (the offscreen frame): the photo around the face is not drawn again. At 1024² that is
     /// most of the frame's fragment work on a software rasterizer.
     pub fn paint_over_target(&self, pass: &mut wgpu::RenderPass<'_>) {
-        self.draw(pass, self.num_changing_indices);
+        self.draw(pass, self.num_changing);
     }
 
-    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, num_indices: u32) {
-        pass.set_pipeline(&self.pipeline);
+    /// The pieces inside the mask with `fs_main`, then indices `num_inside..end` with
+    /// `fs_background`.
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, end: u32) {
         pass.set_bind_group(0, &self.bind_group, &[]);
         pass.set_vertex_buffer(0, self.vertex_buffer.slice(..));
         pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
-        pass.draw_indexed(0..num_indices, 0, 0..1);
+        for (pipeline, range) in [
+            (&self.face_pipeline, 0..self.num_inside),
+            (&self.background_pipeline, self.num_inside..end),
+        ] {
+            if !range.is_empty() {
+                pass.set_pipeline(pipeline);
+                pass.draw_indexed(range, 0, 0..1);
+            }
+        }
+    }
+
+    /// Bounds (min, max) of every pixel that a changing triangle can cover at any φ ∈ [0, 1], in
+    /// output pixels (the box of their vertices at φ = 0 and φ = 1). `None` when no triangle
+    /// changes the picture.
+    pub fn changing_bounds(&self) -> Option<(Vec2, Vec2)> {
+        self.changing_bounds
     }
 
     /// φ as last set.
@@ -405,6 +489,11 @@ impl FaceRenderer {
     /// The colour target format the pipeline was built for.
     pub fn format(&self) -> wgpu::TextureFormat {
         self.format
+    }
+
+    /// Whether the shader encodes sRGB itself for this format ([`shader_encodes_srgb`]).
+    pub fn encodes_srgb(&self) -> bool {
+        shader_encodes_srgb(self.format)
     }
 
     /// The uploaded target image B (`Rgba8UnormSrgb`, `COPY_SRC`).
@@ -447,7 +536,7 @@ mod tests {
             ("ratio_max", std::mem::offset_of!(FaceUniforms, ratio_max)),
             ("output_size", std::mem::offset_of!(FaceUniforms, output_size)),
             ("feather", std::mem::offset_of!(FaceUniforms, feather)),
-            ("encode_srgb", std::mem::offset_of!(FaceUniforms, encode_srgb)),
+            ("pad", std::mem::offset_of!(FaceUniforms, pad)),
         ];
         let expected: Vec<(String, u32)> =
             expected.iter().map(|&(n, o)| (n.to_string(), o as u32)).collect();
