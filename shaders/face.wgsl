@@ -46,12 +46,14 @@ struct VertexInput {
     @location(5) mask: f32,
 }
 
+// Every clip w is 1, so perspective-correct and linear interpolation agree; `linear` spares a
+// software rasterizer the per-fragment 1/w.
 struct VertexOutput {
     @builtin(position) clip: vec4<f32>,
-    @location(0) uv_b: vec2<f32>,
-    @location(1) uv_a: vec2<f32>,
-    @location(2) uv_a2: vec2<f32>,
-    @location(3) mask: f32,
+    @location(0) @interpolate(linear) uv_b: vec2<f32>,
+    @location(1) @interpolate(linear) uv_a: vec2<f32>,
+    @location(2) @interpolate(linear) uv_a2: vec2<f32>,
+    @location(3) @interpolate(linear) mask: f32,
 }
 
 // Texture coordinate of a pixel position in a texture of the given size. Affine, so converting

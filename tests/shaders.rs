@@ -37,4 +37,10 @@ fn face_shader_has_the_entry_points_the_pipeline_names() {
         module.entry_points.iter().map(|e| (e.name.as_str(), e.stage)).collect();
     assert!(entries.contains(&("vs_main", naga::ShaderStage::Vertex)), "{entries:?}");
     assert!(entries.contains(&("fs_main", naga::ShaderStage::Fragment)), "{entries:?}");
+    assert!(entries.contains(&("fs_background", naga::ShaderStage::Fragment)), "{entries:?}");
+    // The pipelines set this constant (src/render/pipeline.rs).
+    assert!(
+        module.overrides.iter().any(|(_, o)| o.name.as_deref() == Some("ENCODE_SRGB")),
+        "face.wgsl has no ENCODE_SRGB override"
+    );
 }

@@ -4,7 +4,8 @@
 //!
 //! Only the triangles that change the picture are drawn, and they stay inside one rectangle
 //! for every φ (the plan's dirty rectangle, [`PixelRect::covering`]), so only that rectangle is
-//! copied back and pasted into a CPU copy of B: in a photo the face is a small part of the frame.
+//! copied back, and the frame is built from it and a CPU copy of B around it: in a photo the face
+//! is a small part of the frame.
 
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::mpsc;

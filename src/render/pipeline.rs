@@ -6,7 +6,7 @@ use glam::Vec2;
 use wgpu::util::DeviceExt as _;
 
 use super::RenderError;
-use super::split::cut_along_mask_edge;
+use super::split::{MaskCut, cut_along_mask_edge};
 use crate::plan::SynthesisPlan;
 
 /// Per-frame and per-plan constants of the shader.
@@ -209,8 +209,9 @@ fn face_pipeline(
 }
 
 impl FaceRenderer {
-    /// Uploads the plan's three textures, vertices and indices once, and builds the pipeline for
-    /// colour targets of `format`. φ starts at 0.
+    /// Uploads the plan's three textures, vertices (with those of the cut along the mask's edge)
+    /// and indices once, and builds the two pipelines for colour targets of `format`. φ starts
+    /// at 0.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
@@ -314,7 +315,7 @@ impl FaceRenderer {
         let mut cut = if t.feather > 0.0 {
             cut_along_mask_edge(&vertices, &moving, 1.0 - t.feather)
         } else {
-            super::split::MaskCut { inside: moving, ..Default::default() }
+            MaskCut { inside: moving, ..Default::default() }
         };
         let num_inside = 3 * cut.inside.len() as u32;
         let num_changing = num_inside + 3 * cut.outside.len() as u32;
