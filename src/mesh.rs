@@ -11,7 +11,8 @@
 //! whatever the two images' sizes and poses.
 //!
 //! The ring and the forehead anchors do not move with the expression, and the border anchors sit on
-//! the image edges, so outside the ring every output pixel is the input pixel.
+//! the image edges (or outside them, where a face at the edge puts its ring beyond the image), so
+//! outside the ring every output pixel is the input pixel.
 
 use glam::Vec2;
 use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation as _};
@@ -48,12 +49,9 @@ pub const MIN_INNER_LIP_GAP: f32 = 0.5;
 pub const UNFOLD_MARGIN: f32 = 0.25;
 /// Smallest signed triangle area (pixels²) that counts as not degenerate.
 pub const MIN_AREA: f32 = 1e-4;
-/// Anchors are kept at least this far (pixels) inside the image edge, so that the thin triangles
-/// between a ring pushed against the edge and the border anchors are not degenerate.
-const RING_EDGE_CLEARANCE: f32 = 2.0;
-/// Ring anchors closer than this (pixels) to their neighbour are dropped (where the ring is
-/// pushed against an image edge).
-const RING_MIN_SPACING: f32 = 2.0;
+/// How far (pixels) the border anchors stand outside the outermost ring or forehead anchor that
+/// lies beyond the image.
+const BORDER_MARGIN: f32 = 4.0;
 
 /// A mesh problem.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -202,10 +200,19 @@ pub fn separate_inner_lips(points: &mut [Vec2], down: Vec2) -> bool {
     moved
 }
 
-/// The 8 border anchors of a `width`×`height` image, on its edges (pixel-centre convention: the
-/// image covers [−0.5, size − 0.5]).
-pub fn border_anchors(width: u32, height: u32) -> [Vec2; NUM_BORDER] {
-    let (x0, y0, x1, y1) = (-0.5, -0.5, width as f32 - 0.5, height as f32 - 0.5);
+/// The 8 border anchors (corners and edge midpoints) of the box that holds a `width`×`height`
+/// image (pixel-centre convention: it covers [−0.5, size − 0.5]) and every point of `beyond`
+/// with [`BORDER_MARGIN`] to spare: the image's own edges when the face's anchors are all inside
+/// it.
+pub fn border_anchors(width: u32, height: u32, beyond: &[Vec2]) -> [Vec2; NUM_BORDER] {
+    let (mut x0, mut y0, mut x1, mut y1) =
+        (-0.5f32, -0.5f32, width as f32 - 0.5, height as f32 - 0.5);
+    for p in beyond {
+        x0 = x0.min(p.x - BORDER_MARGIN);
+        y0 = y0.min(p.y - BORDER_MARGIN);
+        x1 = x1.max(p.x + BORDER_MARGIN);
+        y1 = y1.max(p.y + BORDER_MARGIN);
+    }
     let (xm, ym) = ((x0 + x1) * 0.5, (y0 + y1) * 0.5);
     [
         Vec2::new(x0, y0),
@@ -274,26 +281,16 @@ impl FaceMesh {
     pub fn build(landmarks: &Shape, width: u32, height: u32) -> Result<FaceMesh, MeshError> {
         let (points, frame) = prepared(landmarks)?;
         let n = points.len();
-        let template = anchor_template(&points, &frame);
-        // Anchors are clamped into the image; a ring anchor that lands within
-        // RING_MIN_SPACING of the previous one (both pushed against the same edge) is dropped.
+        // The anchors stand where the face puts them, inside the image or not: a ring pushed
+        // into the image would cross the jaw of a face at its edge (a tight crop, a chin at the
+        // bottom). Parts of triangles outside the image are not drawn, and the border anchors
+        // move out to hold them all.
         let mut positions = points.clone();
-        for (k, &q) in template.iter().enumerate() {
-            let p = clamp_inside(frame.image_from_frame(q), width, height);
-            let crowded = k > NUM_FOREHEAD
-                && positions.last().is_some_and(|last| last.distance(p) < RING_MIN_SPACING);
-            if !crowded {
-                positions.push(p);
-            }
-        }
-        let first_ring = n + NUM_FOREHEAD;
-        if positions.len() > first_ring + 2
-            && positions[first_ring].distance(positions[positions.len() - 1]) < RING_MIN_SPACING
-        {
-            positions.pop();
-        }
-        let num_ring = positions.len() - first_ring;
-        positions.extend(border_anchors(width, height));
+        positions
+            .extend(anchor_template(&points, &frame).iter().map(|&q| frame.image_from_frame(q)));
+        let num_ring = positions.len() - n - NUM_FOREHEAD;
+        let border = border_anchors(width, height, &positions[n..]);
+        positions.extend(border);
         let mut mask = vec![1.0; n + NUM_FOREHEAD];
         mask.resize(positions.len(), 0.0);
 
@@ -603,14 +600,6 @@ impl FaceMesh {
         }
         extent
     }
-}
-
-fn clamp_inside(p: Vec2, width: u32, height: u32) -> Vec2 {
-    let c = RING_EDGE_CLEARANCE;
-    Vec2::new(
-        p.x.clamp(-0.5 + c, width as f32 - 0.5 - c),
-        p.y.clamp(-0.5 + c, height as f32 - 0.5 - c),
-    )
 }
 
 /// Signed area of a triangle (positive when a→b→c turns clockwise on screen, i.e.

@@ -244,3 +244,28 @@ fn a_jpeg_photo_exports_whole() {
     assert!(Path::new(&jpg).is_file() && Path::new(&json).is_file());
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
 }
+
+/// Faces small in the frame, cut by its edges, or in a corner: a plan is built for each and its
+/// φ = 1 frame differs from the photo only near the face.
+#[test]
+fn faces_small_or_at_the_border() {
+    let person = person();
+    for (canvas, scale, offset) in [
+        ((643, 367), 0.6, Vec2::new(150.0, -40.0)),
+        ((640, 480), 1.0, Vec2::new(0.0, 180.0)),
+        ((640, 480), 1.2, Vec2::new(-260.0, -190.0)),
+        ((300, 300), 1.4, Vec2::new(0.0, 0.0)),
+    ] {
+        let pose = Pose { rotation: 0.1, scale, offset, canvas };
+        let (img, shape) = person.render_posed(None, &pose);
+        let target = Target { id: None, image: img.clone(), landmarks: shape };
+        for e in [Expression::Happy, Expression::Surprise] {
+            let built =
+                plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e));
+            let (plan, _) =
+                built.unwrap_or_else(|err| panic!("{canvas:?} ×{scale} {offset}: {e}: {err}"));
+            let out = cpu::render(&plan, 1.0);
+            assert!(changed(&img, &out).len() > 200, "{canvas:?} ×{scale} {offset} {e}: no change");
+        }
+    }
+}
