@@ -350,22 +350,7 @@ impl OffscreenRenderer {
         self.face.set_phi(queue, phi);
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
-        {
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("face pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.target_view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            self.face.paint_over_target(&mut pass);
-        }
+        self.face.draw_over(&mut encoder, &self.target_view);
         let buffer = &self.ring[slot];
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {

@@ -453,6 +453,26 @@ impl FaceRenderer {
         self.draw(pass, self.num_changing);
     }
 
+    /// Records a pass that draws the changing triangles ([`FaceRenderer::paint_over_target`])
+    /// over `view`, a target of this renderer's format that holds B: the offscreen frame, the
+    /// viewer's face texture.
+    pub fn draw_over(&self, encoder: &mut wgpu::CommandEncoder, view: &wgpu::TextureView) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("face pass"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        self.paint_over_target(&mut pass);
+    }
+
     /// The pieces inside the mask with `fs_main`, then indices `num_inside..end` with
     /// `fs_background`.
     fn draw(&self, pass: &mut wgpu::RenderPass<'_>, end: u32) {

@@ -143,21 +143,7 @@ impl CallbackTrait for FaceCallback {
         }
         // φ moved: one uniform write, and the changing triangles drawn over B.
         face.renderer.prepare(queue, self.phi);
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("viewer face pass"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &face.view,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },
-            })],
-            depth_stencil_attachment: None,
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        face.renderer.paint_over_target(&mut pass);
-        drop(pass);
+        face.renderer.draw_over(encoder, &face.view);
         face.drawn_phi = Some(self.phi);
         Vec::new()
     }
