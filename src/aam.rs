@@ -37,7 +37,7 @@ use crate::plan::{
     build_with_sample,
 };
 use crate::texture::color::{decode, encode};
-use crate::texture::cpu::sample_linear;
+use crate::texture::cpu::sample_rgb;
 
 /// Side of the shape-free frame: the 256 canonical frame at 80/256 (inter-ocular 20 px), enough
 /// for the smooth appearance an AAM keeps, and ten times fewer texels to decompose.
@@ -214,7 +214,7 @@ impl ShapeFreeFrame {
                     );
                     let p = q + o;
                     let src = *m0 * p.x + *m1 * p.y + *tr;
-                    let s = sample_linear(image, src);
+                    let s = sample_rgb(image, src);
                     for k in 0..3 {
                         acc[k] += s[k];
                     }

@@ -18,26 +18,63 @@ pub fn linear_to_srgb(v: f32) -> f32 {
 static DECODE: LazyLock<[f32; 256]> =
     LazyLock::new(|| std::array::from_fn(|i| srgb_to_linear(i as f32 / 255.0)));
 
+/// `k / 255` for each byte k: an alpha byte as a fraction (a table look-up instead of a division).
+static ALPHA: LazyLock<[f32; 256]> = LazyLock::new(|| std::array::from_fn(|i| i as f32 / 255.0));
+
 /// `THRESHOLDS[k]`: the linear value above which a colour encodes to code k + 1 or more (the
 /// linear image of the rounding boundary (k + 0.5) / 255).
 static THRESHOLDS: LazyLock<[f32; 255]> =
     LazyLock::new(|| std::array::from_fn(|k| srgb_to_linear((k as f32 + 0.5) / 255.0)));
 
-/// Coarse table for [`encode`]: the code of `i / (ENCODE_STEPS − 1)`, a start for the exact search.
-const ENCODE_STEPS: usize = 4096;
-static ENCODE_START: LazyLock<Vec<u8>> = LazyLock::new(|| {
-    (0..ENCODE_STEPS).map(|i| encode_search(i as f32 / (ENCODE_STEPS - 1) as f32, 0)).collect()
+/// [`THRESHOLDS`] between −∞ and +∞: code k encodes the linear values in
+/// `[BOUNDS[k], BOUNDS[k + 1])`, so that a search needs no index test at either end.
+static BOUNDS: LazyLock<[f32; 257]> = LazyLock::new(|| {
+    std::array::from_fn(|k| match k {
+        0 => f32::NEG_INFINITY,
+        256 => f32::INFINITY,
+        _ => THRESHOLDS[k - 1],
+    })
 });
 
+/// Coarse table for [`encode`]: `ENCODE_START[i]` is the code of `i / ENCODE_STEPS`, a start for
+/// the exact search. The steepest part of the sRGB curve moves about 0.8 codes per step of this
+/// grid, so the start is at most one code off (test `the_coarse_start_is_at_most_one_code_off`):
+/// the code of v in cell i lies between `ENCODE_START[i]` and `ENCODE_START[i + 1]`, and
+/// [`grid_cell`] gives i or i + 1.
+const ENCODE_STEPS: usize = 4096;
+static ENCODE_START: LazyLock<[u8; ENCODE_STEPS + 1]> =
+    LazyLock::new(|| std::array::from_fn(|i| encode_search(i as f32 / ENCODE_STEPS as f32, 0)));
+
+/// The grid cell of [`ENCODE_START`] holding `v` in [0, 1], from the bits of 1 + v: its 12 leading
+/// mantissa bits are ⌊4096·v⌋ (up to the rounding of the sum, which the search absorbs), and 1 + 1
+/// gives 4096. A float-to-integer conversion costs several instructions more on x86-64.
+#[inline(always)]
+fn grid_cell(v: f32) -> usize {
+    const ONE_CELL: u32 = 1.0f32.to_bits() >> 11;
+    (((1.0 + v).to_bits() >> 11) - ONE_CELL) as usize
+}
+
+/// The code k with `BOUNDS[k] ≤ v < BOUNDS[k + 1]`, searched from `start` (any code); `v` is not
+/// NaN.
 fn encode_search(v: f32, start: u8) -> u8 {
-    let t = &*THRESHOLDS;
+    let bounds = &*BOUNDS;
     let mut k = start as usize;
-    while k > 0 && v < t[k - 1] {
+    while v < bounds[k] {
         k -= 1;
     }
-    while k < 255 && v >= t[k] {
+    while v >= bounds[k + 1] {
         k += 1;
     }
+    k as u8
+}
+
+/// [`encode_search`] from a start at most one code off (what [`ENCODE_START`] gives): one step
+/// down or up, without a branch.
+#[inline(always)]
+fn search_near(bounds: &[f32; 257], v: f32, start: u8) -> u8 {
+    let mut k = start as usize;
+    k -= usize::from(v < bounds[k]);
+    k += usize::from(v >= bounds[k + 1]);
     k as u8
 }
 
@@ -51,9 +88,46 @@ pub fn decode(code: u8) -> f32 {
 /// `round(255 · linear_to_srgb(v))`, but with a table and one or two comparisons.
 #[inline]
 pub fn encode(v: f32) -> u8 {
-    let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
-    let start = ENCODE_START[(v * (ENCODE_STEPS - 1) as f32) as usize];
-    encode_search(v, start)
+    Codec::get().encode(v)
+}
+
+/// The tables of [`decode`] and [`encode`], borrowed once for an inner loop: each call of the
+/// free functions checks that its lazily built table exists (an atomic load), which a renderer's
+/// per-texel loop should not pay 40 times a pixel. Same values as the free functions.
+#[derive(Clone, Copy, Debug)]
+pub struct Codec {
+    decode: &'static [f32; 256],
+    alpha: &'static [f32; 256],
+    bounds: &'static [f32; 257],
+    start: &'static [u8; ENCODE_STEPS + 1],
+}
+
+impl Codec {
+    /// The tables (built on first use).
+    pub fn get() -> Codec {
+        Codec { decode: &DECODE, alpha: &ALPHA, bounds: &BOUNDS, start: &ENCODE_START }
+    }
+
+    /// [`decode`].
+    #[inline(always)]
+    pub fn decode(&self, code: u8) -> f32 {
+        self.decode[code as usize]
+    }
+
+    /// An alpha byte as a fraction, `code as f32 / 255.0`.
+    #[inline(always)]
+    pub fn alpha(&self, code: u8) -> f32 {
+        self.alpha[code as usize]
+    }
+
+    /// [`encode`].
+    #[inline(always)]
+    pub fn encode(&self, v: f32) -> u8 {
+        // Not `clamp`, which keeps a NaN: `f32::max` ignores a NaN operand, so NaN encodes to 0.
+        #[allow(clippy::manual_clamp)]
+        let v = v.max(0.0).min(1.0);
+        search_near(self.bounds, v, self.start.get(grid_cell(v)).copied().unwrap_or(0))
+    }
 }
 
 #[cfg(test)]
@@ -79,5 +153,25 @@ mod tests {
         assert_eq!(encode(7.0), 255);
         assert_eq!(encode(f32::NAN), 0);
         assert!((decode(128) - 0.215_860_5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn the_coarse_start_is_at_most_one_code_off() {
+        for i in 0..ENCODE_STEPS {
+            let (lo, hi) = (ENCODE_START[i], ENCODE_START[i + 1]);
+            assert!(hi >= lo && hi - lo <= 1, "grid step {i}: codes {lo} → {hi}");
+        }
+        assert_eq!(grid_cell(0.0), 0);
+        assert_eq!(grid_cell(0.5), ENCODE_STEPS / 2);
+        assert_eq!(grid_cell(1.0), ENCODE_STEPS);
+    }
+
+    #[test]
+    fn encode_is_exact_on_both_sides_of_every_threshold() {
+        for (k, &t) in THRESHOLDS.iter().enumerate() {
+            let below = f32::from_bits(t.to_bits() - 1);
+            assert_eq!(encode(t), k as u8 + 1, "at threshold {k}");
+            assert_eq!(encode(below), k as u8, "just below threshold {k}");
+        }
     }
 }

@@ -13,25 +13,25 @@
 //! Pixel centres are at integer coordinates (DESIGN.md), so the sample position for pixel (i, j)
 //! is (i, j) itself. Rows are rendered in parallel (rayon).
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use image::RgbaImage;
 use rayon::prelude::*;
 
-use super::color::{decode, encode};
-use crate::plan::SynthesisPlan;
+use super::color::Codec;
+use crate::plan::{SynthesisPlan, TextureOptions};
 
 /// Bilinear sample of an sRGB image at pixel coordinates `p`, in linear light (alpha linear in
 /// the byte), clamping to the edge.
 #[inline]
 pub fn sample_linear(image: &RgbaImage, p: Vec2) -> [f32; 4] {
-    let (rgb, alpha) = sample(image, p, true);
+    let (rgb, alpha) = sample(&Codec::get(), image, p, true);
     [rgb.x, rgb.y, rgb.z, alpha]
 }
 
 /// [`sample_linear`] without alpha: the colour of A and A', which is all the ratio reads.
 #[inline]
 pub fn sample_rgb(image: &RgbaImage, p: Vec2) -> Vec3 {
-    sample(image, p, false).0
+    sample(&Codec::get(), image, p, false).0
 }
 
 /// Floor of a finite float as an integer, without a libm call (the baseline x86-64 target has no
@@ -42,8 +42,26 @@ fn floor_i32(v: f32) -> i32 {
     t - ((v < t as f32) as i32)
 }
 
-#[inline]
-fn sample(image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
+/// `v.round().clamp(0.0, 255.0) as u8` (half away from zero), without the libm call of `round`:
+/// the fraction `v − trunc(v)` is exact in floating point, so the comparison with 0.5 is too.
+#[inline(always)]
+fn round_to_u8(v: f32) -> u8 {
+    let t = v as i32; // truncates (saturating); NaN gives 0, as `NaN as u8` does
+    let r = t.saturating_add(i32::from(v - t as f32 >= 0.5));
+    r.clamp(0, 255) as u8
+}
+
+/// The four bytes of the texel at byte offset `i` (the offsets are clamped into the image).
+#[inline(always)]
+fn texel(raw: &[u8], i: usize) -> [u8; 4] {
+    match raw.get(i..i + 4) {
+        Some(&[r, g, b, a]) => [r, g, b, a],
+        _ => [0; 4],
+    }
+}
+
+#[inline(always)]
+fn sample(codec: &Codec, image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
     let (w, h) = (image.width() as i32, image.height() as i32);
     let (xi, yi) = (floor_i32(p.x), floor_i32(p.y));
     let (fx, fy) = (p.x - xi as f32, p.y - yi as f32);
@@ -52,22 +70,21 @@ fn sample(image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
     let (x0, x1) = (xi.clamp(0, w - 1) as usize * 4, (xi + 1).clamp(0, w - 1) as usize * 4);
     let (r0, r1) =
         (yi.clamp(0, h - 1) as usize * stride, (yi + 1).clamp(0, h - 1) as usize * stride);
-    let (a, b, c, d) = (r0 + x0, r0 + x1, r1 + x0, r1 + x1);
-    let lerp2 = |ta: f32, tb: f32, tc: f32, td: f32| {
-        let top = ta + (tb - ta) * fx;
-        let bottom = tc + (td - tc) * fx;
-        top + (bottom - top) * fy
+    // Each texel read once, as four bytes; the table borrowed once (`Codec`).
+    let (a, b, c, d) =
+        (texel(raw, r0 + x0), texel(raw, r0 + x1), texel(raw, r1 + x0), texel(raw, r1 + x1));
+    // Four lanes at once, each the scalar lerp of its channel (the same operations, so the same
+    // bits as a channel-by-channel lerp); the alpha lane only where it is wanted.
+    let linear = |t: [u8; 4]| {
+        let alpha = if with_alpha { codec.alpha(t[3]) } else { 0.0 };
+        Vec4::new(codec.decode(t[0]), codec.decode(t[1]), codec.decode(t[2]), alpha)
     };
-    let channel = |k: usize| {
-        lerp2(decode(raw[a + k]), decode(raw[b + k]), decode(raw[c + k]), decode(raw[d + k]))
-    };
-    let rgb = Vec3::new(channel(0), channel(1), channel(2));
-    let alpha = if with_alpha {
-        let n = |i: usize| raw[i + 3] as f32 / 255.0;
-        lerp2(n(a), n(b), n(c), n(d))
-    } else {
-        1.0
-    };
+    let (a, b, c, d) = (linear(a), linear(b), linear(c), linear(d));
+    let (fx, fy) = (Vec4::splat(fx), Vec4::splat(fy));
+    let top = a + (b - a) * fx;
+    let bottom = c + (d - c) * fx;
+    let v = top + (bottom - top) * fy;
+    let (rgb, alpha) = (v.truncate(), if with_alpha { v.w } else { 1.0 });
     (rgb, alpha)
 }
 
@@ -77,28 +94,60 @@ fn sample(image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
 #[inline]
 pub fn modulate(b: Vec3, a: Vec3, a2: Vec3, w: f32, phi: f32, plan: &SynthesisPlan) -> Vec3 {
     let t = &plan.texture;
+    modulate_masked(b, a, a2, crate::plan::mask_weight(w, t.feather), phi, t)
+}
+
+/// [`modulate`] with the mask m = `mask_weight(w, feather)` already computed.
+#[inline(always)]
+fn modulate_masked(b: Vec3, a: Vec3, a2: Vec3, m: f32, phi: f32, t: &TextureOptions) -> Vec3 {
     let eps = Vec3::splat(t.epsilon);
     let r = ((a2 + eps) / (a + eps)).clamp(Vec3::splat(t.ratio_min), Vec3::splat(t.ratio_max));
-    let m = crate::plan::mask_weight(w, t.feather);
     let r = Vec3::ONE + (r - Vec3::ONE) * m;
     b * ((r - Vec3::ONE) * phi + Vec3::ONE)
 }
 
-/// A triangle prepared for scan conversion.
+/// A triangle prepared for scan conversion, with its vertices' positions in B, A and A' and
+/// their mask weights gathered (no indexing per pixel).
 struct Tri {
     v: [Vec2; 3],
-    idx: [usize; 3],
     inv_area2: f32,
     y_min: i64,
     y_max: i64,
     /// Every vertex is a fixed anchor with mask 0 and sits where it sits in B: the triangle shows
     /// B unchanged (outside the ring).
     identity: bool,
+    target: [Vec2; 3],
+    neutral: [Vec2; 3],
+    expression: [Vec2; 3],
+    mask: [f32; 3],
+}
+
+/// Σ λᵢ·pᵢ, in the order the GPU's interpolation is mirrored by (λ0 p0 + λ1 p1) + λ2 p2.
+#[inline(always)]
+fn interpolate<T>(p: &[T; 3], l: [f32; 3]) -> T
+where
+    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
+{
+    p[0] * l[0] + p[1] * l[1] + p[2] * l[2]
 }
 
 /// Renders `plan` at intensity `phi` in [0, 1].
 pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
+    let (w, h) = plan.size();
+    render_within(plan, phi, 0..w, 0..h)
+}
+
+/// [`render`] of the pixels in columns `cols` and rows `rows` only; the others keep B (the
+/// target image). Inside, the bytes are those of [`render`]: each pixel depends on the
+/// triangles over it alone. For a measure that reads part of the frame.
+pub fn render_within(
+    plan: &SynthesisPlan,
+    phi: f32,
+    cols: std::ops::Range<u32>,
+    rows: std::ops::Range<u32>,
+) -> RgbaImage {
     let (w, _) = plan.size();
+    let (col0, col1) = (cols.start as usize, (cols.end.min(w) as usize));
     let pos = plan.positions(phi);
     let mesh = &plan.mesh;
     let tris: Vec<Tri> = mesh
@@ -106,7 +155,8 @@ pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
         .iter()
         .filter_map(|&t| {
             let idx = t.map(|i| i as usize);
-            let v = idx.map(|i| pos[i]);
+            let gather = |v: &[Vec2]| idx.map(|i| v.get(i).copied().unwrap_or(Vec2::ZERO));
+            let v = gather(&pos);
             let area2 = (v[1] - v[0]).perp_dot(v[2] - v[0]);
             if area2.is_nan() || area2.abs() <= 1e-12 {
                 return None;
@@ -115,51 +165,61 @@ pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
             let identity = idx.iter().all(|&i| mesh.mask[i] == 0.0 && pos[i] == plan.target_pos[i]);
             Some(Tri {
                 v,
-                idx,
                 inv_area2: 1.0 / area2,
                 y_min: ys.iter().copied().fold(f32::MAX, f32::min).ceil() as i64,
                 y_max: ys.iter().copied().fold(f32::MIN, f32::max).floor() as i64,
                 identity,
+                target: gather(&plan.target_pos),
+                neutral: gather(&plan.sample_neutral_pos),
+                expression: gather(&plan.sample_expression_pos),
+                mask: idx.map(|i| mesh.mask[i]),
             })
         })
         .collect();
 
     let mut out = plan.target.clone();
-    let target = &plan.target;
+    let codec = Codec::get();
+    let texture = &plan.texture;
     out.par_chunks_mut(w as usize * 4).enumerate().for_each(|(y, row)| {
+        if !rows.contains(&(y as u32)) || col0 >= col1 {
+            return;
+        }
         let yf = y as f32;
         let mut covered = vec![false; w as usize];
         for tri in tris.iter().filter(|t| t.y_min <= y as i64 && y as i64 <= t.y_max) {
             let Some((x0, x1)) = span(tri, yf, w) else { continue };
-            for x in x0..=x1 {
-                if covered[x] {
+            let (x0, x1) = (x0.max(col0), x1.min(col1 - 1));
+            for (x, (px, covered)) in
+                row.chunks_exact_mut(4).zip(covered.iter_mut()).enumerate().take(x1 + 1).skip(x0)
+            {
+                if *covered {
                     continue;
                 }
                 let p = Vec2::new(x as f32, yf);
                 let Some(l) = barycentric(tri, p) else { continue };
-                covered[x] = true;
+                *covered = true;
                 if tri.identity {
                     continue; // `out` already holds B's pixel.
                 }
-                let at =
-                    |v: &[Vec2]| v[tri.idx[0]] * l[0] + v[tri.idx[1]] * l[1] + v[tri.idx[2]] * l[2];
-                let weight = mesh.mask[tri.idx[0]] * l[0]
-                    + mesh.mask[tri.idx[1]] * l[1]
-                    + mesh.mask[tri.idx[2]] * l[2];
-                let b4 = sample_linear(target, at(&plan.target_pos));
-                let b = Vec3::new(b4[0], b4[1], b4[2]);
-                let rgb = if crate::plan::mask_weight(weight, plan.texture.feather) <= 0.0 {
+                let m = crate::plan::mask_weight(interpolate(&tri.mask, l), texture.feather);
+                let (b, alpha) = sample(&codec, &plan.target, interpolate(&tri.target, l), true);
+                let rgb = if m <= 0.0 {
                     b
                 } else {
-                    let a = sample_rgb(&plan.sample_neutral, at(&plan.sample_neutral_pos));
-                    let e = sample_rgb(&plan.sample_expression, at(&plan.sample_expression_pos));
-                    modulate(b, a, e, weight, phi, plan)
+                    let a =
+                        sample(&codec, &plan.sample_neutral, interpolate(&tri.neutral, l), false);
+                    let e = sample(
+                        &codec,
+                        &plan.sample_expression,
+                        interpolate(&tri.expression, l),
+                        false,
+                    );
+                    modulate_masked(b, a.0, e.0, m, phi, texture)
                 };
-                let px = &mut row[x * 4..x * 4 + 4];
-                px[0] = encode(rgb.x);
-                px[1] = encode(rgb.y);
-                px[2] = encode(rgb.z);
-                px[3] = (b4[3] * 255.0).round().clamp(0.0, 255.0) as u8;
+                px[0] = codec.encode(rgb.x);
+                px[1] = codec.encode(rgb.y);
+                px[2] = codec.encode(rgb.z);
+                px[3] = round_to_u8(alpha * 255.0);
             }
         }
     });
@@ -201,4 +261,40 @@ fn span(tri: &Tri, y: f32, width: u32) -> Option<(usize, usize)> {
     let x0 = (lo - 0.001).ceil().max(0.0);
     let x1 = (hi + 0.001).floor().min(width as f32 - 1.0);
     (x0 <= x1).then_some((x0 as usize, x1 as usize))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::testing::test_plan;
+
+    #[test]
+    fn a_part_of_the_frame_has_the_bytes_of_the_whole_and_b_elsewhere() {
+        let plan = test_plan(64, 48);
+        let full = render(&plan, 0.7);
+        let part = render_within(&plan, 0.7, 10..40, 5..30);
+        for (x, y, p) in part.enumerate_pixels() {
+            let want = if (10..40).contains(&x) && (5..30).contains(&y) {
+                full.get_pixel(x, y)
+            } else {
+                plan.target.get_pixel(x, y)
+            };
+            assert_eq!(p, want, "({x}, {y})");
+        }
+        // The part differs from B somewhere, or the test would prove nothing.
+        assert_ne!(part, plan.target);
+    }
+
+    #[test]
+    fn rounding_to_a_byte_matches_round_and_clamp() {
+        for v in [-3.0, -0.5, 0.0, 0.49999997, 0.5, 1.5, 2.5, 254.5, 254.49998, 300.0, f32::NAN] {
+            let want = v.round().clamp(0.0, 255.0) as u8;
+            assert_eq!(round_to_u8(v), want, "{v}");
+        }
+        for i in 0..=255 * 64 {
+            let v = i as f32 / 64.0;
+            assert_eq!(round_to_u8(v), v.round() as u8, "{v}");
+        }
+        assert_eq!(round_to_u8(f32::INFINITY), 255);
+    }
 }
