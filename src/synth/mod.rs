@@ -231,9 +231,23 @@ impl Subject {
     /// The face image (RGBA8, sRGB, opaque), `size` × `size`, rendered by the generator's own
     /// forward model (see the module docs). `size == 0` gives an empty image.
     pub fn render(&self, expression: Option<(Expression, f32)>, size: u32) -> RgbaImage {
+        self.render_within(expression, size, 0..size, 0..size)
+    }
+
+    /// [`Subject::render`] of the pixels in columns `cols` and rows `rows` only, the others
+    /// transparent black: every pixel is a function of its coordinates alone, so inside the
+    /// bytes are those of the whole image. For a measure that reads part of the frame.
+    pub fn render_within(
+        &self,
+        expression: Option<(Expression, f32)>,
+        size: u32,
+        cols: std::ops::Range<u32>,
+        rows: std::ops::Range<u32>,
+    ) -> RgbaImage {
         let scene = raster::Scene::new(self, expression);
         let k = CANONICAL_SIZE as f32 / size.max(1) as f32;
-        rasterize(&scene, size, size, k, |x, y| (Vec2::new(x, y) + 0.5) * k - 0.5)
+        let within = Within { cols, rows };
+        rasterize(&scene, size, size, k, &within, |x, y| (Vec2::new(x, y) + 0.5) * k - 0.5)
     }
 
     /// The person-specific marks (moles, then freckles, by row) at that expression, canonical
@@ -276,26 +290,40 @@ impl Subject {
         let scene = raster::Scene::new(self, expression);
         let aa = 1.0 / pose.scale.abs().max(1e-3);
         let (w, h) = pose.canvas;
-        let img = rasterize(&scene, w, h, aa, |x, y| pose.canonical_from_canvas(Vec2::new(x, y)));
+        let all = Within { cols: 0..w, rows: 0..h };
+        let img =
+            rasterize(&scene, w, h, aa, &all, |x, y| pose.canonical_from_canvas(Vec2::new(x, y)));
         let shape = self.landmarks(expression).map(|p| pose.canvas_from_canonical(p));
         (img, shape)
     }
 }
 
-/// Evaluates `scene` at `at(x, y)` for every pixel, in parallel over rows; each pixel is a pure
-/// function of its coordinates, so the bytes do not depend on scheduling.
+/// The pixels [`rasterize`] evaluates.
+struct Within {
+    cols: std::ops::Range<u32>,
+    rows: std::ops::Range<u32>,
+}
+
+/// Evaluates `scene` at `at(x, y)` for every pixel `within` (the others stay transparent black),
+/// in parallel over rows; each pixel is a pure function of its coordinates, so the bytes do not
+/// depend on scheduling (nor on `within`).
 fn rasterize(
     scene: &raster::Scene<'_>,
     w: u32,
     h: u32,
     aa: f32,
+    within: &Within,
     at: impl Fn(f32, f32) -> Vec2 + Sync,
 ) -> RgbaImage {
     let (wu, hu) = (w as usize, h as usize);
     let mut buf = vec![0u8; wu * hu * 4];
-    if wu > 0 {
+    let (x0, x1) = (within.cols.start as usize, (within.cols.end as usize).min(wu));
+    if wu > 0 && x0 < x1 {
         buf.par_chunks_mut(wu * 4).enumerate().for_each(|(y, row)| {
-            for (x, px) in row.chunks_exact_mut(4).enumerate() {
+            if !within.rows.contains(&(y as u32)) {
+                return;
+            }
+            for (x, px) in row.chunks_exact_mut(4).enumerate().take(x1).skip(x0) {
                 let c = scene.pixel(at(x as f32, y as f32), aa);
                 let [r, g, b] = prims::encode(c);
                 px.copy_from_slice(&[r, g, b, 255]);
@@ -319,6 +347,21 @@ mod tests {
         let y = (p.y.round() as u32).min(img.height() - 1);
         let c = img.get_pixel(x, y).0;
         0.299 * c[0] as f32 + 0.587 * c[1] as f32 + 0.114 * c[2] as f32
+    }
+
+    #[test]
+    fn a_part_of_the_image_has_the_bytes_of_the_whole() {
+        let s = subject(SEED, 1);
+        let e = Some((Expression::Surprise, 0.6));
+        let full = s.render(e, 96);
+        let part = s.render_within(e, 96, 20..61, 30..90);
+        for (x, y, p) in part.enumerate_pixels() {
+            if (20..61).contains(&x) && (30..90).contains(&y) {
+                assert_eq!(p, full.get_pixel(x, y), "({x}, {y})");
+            } else {
+                assert_eq!(p.0, [0; 4], "({x}, {y}) is outside");
+            }
+        }
     }
 
     #[test]
