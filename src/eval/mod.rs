@@ -332,7 +332,10 @@ struct Faces {
     peaks: BTreeMap<Expression, RgbaImage>,
 }
 
-/// Prefiltered sample images by (subject index, expression or neutral, σ in 1/100 px).
+/// The prefilter σ of the evaluation's samples is rounded to this, pixels ([`FoldCtx::sample`]),
+/// so that blurred samples can be shared between targets of about the same face size.
+const SIGMA_STEP: f32 = 0.01;
+/// Prefiltered sample images by (subject index, expression or neutral, σ in [`SIGMA_STEP`]s).
 type BlurCache = Mutex<HashMap<(usize, Option<Expression>, u32), Arc<RgbaImage>>>;
 /// ln-luminance changes per (expression, method): (subject index, texels).
 type Deltas = BTreeMap<(Expression, String), Vec<(usize, Vec<f32>)>>;
@@ -624,7 +627,9 @@ fn log_luminance(frame: &ShapeFreeFrame, image: &RgbaImage, landmarks: &Shape) -
 }
 
 impl FoldCtx<'_> {
-    /// A training subject's neutral and `e` images prefiltered by σ, as a plan sample.
+    /// A training subject's neutral and `e` images prefiltered by σ rounded to [`SIGMA_STEP`]
+    /// pixels, as a plan sample. The rounding lets targets of about the same face size share one
+    /// blurred copy, and keeps the result independent of which target asked first.
     fn sample(&self, id: &str, e: Expression, sigma: f32) -> Result<Sample, PlanError> {
         let missing =
             |problem: &str| PlanError::Sample { id: id.to_string(), problem: problem.into() };
@@ -632,7 +637,9 @@ impl FoldCtx<'_> {
         let s = &self.dataset.subjects[i];
         let face =
             s.expressions.get(&e).ok_or_else(|| missing("has no image of the expression"))?;
-        let key = |x: Option<Expression>| (i, x, (sigma * 100.0).round() as u32);
+        let steps = (sigma / SIGMA_STEP).round() as u32;
+        let sigma = steps as f32 * SIGMA_STEP;
+        let key = |x: Option<Expression>| (i, x, steps);
         let get = |x: Option<Expression>, img: &RgbaImage| -> Arc<RgbaImage> {
             if let Ok(cache) = self.blurred.lock()
                 && let Some(b) = cache.get(&key(x))
