@@ -210,3 +210,197 @@ fn the_command_refuses_a_non_empty_folder_and_too_few_subjects() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot make 5 folds of 4 subjects"));
     assert!(!target.exists(), "a failed run leaves nothing behind");
 }
+
+/// A w×h region: the rectangle of columns `xs` and rows `ys`.
+fn rect_region(w: u32, h: u32, xs: std::ops::Range<u32>, ys: std::ops::Range<u32>) -> Vec<bool> {
+    (0..w * h).map(|i| xs.contains(&(i % w)) && ys.contains(&(i / w))).collect()
+}
+
+#[test]
+fn the_face_region_measures_read_the_region_and_the_ssim_window_only() {
+    let d = Dataset::synthetic(SEED, 2, 96, &[]);
+    let (a, b) =
+        (d.subjects[0].neutral.load_image().unwrap(), d.subjects[1].neutral.load_image().unwrap());
+    let region = rect_region(96, 96, 20..50, 30..60);
+    // The box SSIM reads: the region's bounding box grown by the 11×11 window's radius (5).
+    assert_eq!(metrics::ssim_box(&region, 96, 96), Some((15, 25, 40, 40)));
+    assert_eq!(metrics::ssim_box(&rect_region(96, 96, 0..3, 90..96), 96, 96), Some((0, 85, 8, 11)));
+    assert_eq!(metrics::ssim_box(&vec![false; 96 * 96], 96, 96), None);
+    // One reference scores many images with the bits of `ssim` itself.
+    let s = metrics::ssim(&a, &b, Some(&region));
+    let reference = metrics::SsimReference::new(&b, Some(&region));
+    assert_eq!(reference.score(&a).to_bits(), s.to_bits());
+    assert_eq!(reference.bounds(), (15, 25, 40, 40));
+    assert!(s > 0.0 && s < 0.99, "two different faces: {s}");
+    // A pixel outside the box changes neither measure; one in the window's margin changes SSIM
+    // but not PSNR (it is outside the region); one in the region changes both.
+    let p = metrics::psnr(&a, &b, Some(&region));
+    let poke = |x: u32, y: u32| {
+        let mut c = a.clone();
+        c.get_pixel_mut(x, y).0 = [255 - c.get_pixel(x, y)[0], 0, 255, 255];
+        (metrics::psnr(&c, &b, Some(&region)), reference.score(&c))
+    };
+    assert_eq!(poke(14, 40), (p, s));
+    assert_eq!(poke(60, 80), (p, s));
+    let (p_margin, s_margin) = poke(17, 40);
+    assert_eq!(p_margin, p);
+    assert_ne!(s_margin, s);
+    let (p_inside, s_inside) = poke(30, 40);
+    assert!(p_inside != p && s_inside != s);
+    // A known error in the region, whatever lies outside it: R off by 10 codes gives
+    // MSE = 100 / 3 over the three channels.
+    let flat = image::RgbaImage::from_pixel(96, 96, image::Rgba([100, 100, 100, 255]));
+    let mut off = image::RgbaImage::from_pixel(96, 96, image::Rgba([0, 255, 0, 255]));
+    for (i, inside) in region.iter().enumerate() {
+        if *inside {
+            off.get_pixel_mut(i as u32 % 96, i as u32 / 96).0 = [110, 100, 100, 255];
+        }
+    }
+    let expected = 10.0 * (255.0f64 * 255.0 * 3.0 / 100.0).log10();
+    assert!((metrics::psnr(&off, &flat, Some(&region)) - expected).abs() < 1e-9);
+}
+
+#[test]
+fn the_measures_do_not_depend_on_clipping_or_threads() {
+    let dataset = Dataset::synthetic(SEED, 6, 128, &[]);
+    let options = EvalOptions { diversity_targets: 1, ..small_options() };
+    let clipped = eval::evaluate(&dataset, &options, &|_, _| {}).unwrap().0;
+    let whole_options = EvalOptions { whole_frames: true, ..options.clone() };
+    let whole = eval::evaluate(&dataset, &whole_options, &|_, _| {}).unwrap().0;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let one_thread = pool.install(|| eval::evaluate(&dataset, &options, &|_, _| {}).unwrap().0);
+    assert!(!clipped.texture.is_empty());
+    // Bit for bit: rendering only the pixels the measures read changes no measure, and the
+    // blurred samples shared between targets do not depend on which target came first.
+    for other in [&whole, &one_thread] {
+        assert_eq!(clipped.texture, other.texture);
+        assert_eq!(clipped.shape, other.shape);
+        assert_eq!(clipped.diversity, other.diversity);
+    }
+}
+
+#[test]
+fn an_appearance_model_trained_once_gives_the_plans_of_the_per_call_path() {
+    let dataset = Dataset::synthetic(SEED, 5, 128, &[]);
+    let training: Vec<_> = dataset.training_subjects().into_iter().skip(1).collect();
+    let model = Model::train(&training, &TrainOptions::default()).unwrap();
+    // Trained once on the model's subjects, as `facefuse eval` does per fold.
+    let images: Vec<_> = dataset.subjects[1..]
+        .iter()
+        .map(|s| {
+            let expressions: Vec<_> =
+                s.expressions.iter().map(|(e, f)| (*e, f.load_image().unwrap())).collect();
+            (s, s.neutral.load_image().unwrap(), expressions)
+        })
+        .collect();
+    let subjects: Vec<facefuse::aam::TrainingSubject<'_>> = images
+        .iter()
+        .map(|(s, neutral, expressions)| facefuse::aam::TrainingSubject {
+            id: &s.id,
+            neutral: facefuse::aam::TrainingFace {
+                image: neutral,
+                landmarks: &s.neutral.landmarks,
+            },
+            expressions: expressions
+                .iter()
+                .map(|(e, img)| {
+                    (
+                        *e,
+                        facefuse::aam::TrainingFace {
+                            image: img,
+                            landmarks: &s.expressions[e].landmarks,
+                        },
+                    )
+                })
+                .collect(),
+        })
+        .collect();
+    let aam = facefuse::aam::AppearanceModel::train(
+        &model,
+        &subjects,
+        &facefuse::aam::AamOptions::default(),
+    )
+    .unwrap();
+    let s = &dataset.subjects[0];
+    let target = Target {
+        id: Some(s.id.clone()),
+        image: s.neutral.load_image().unwrap(),
+        landmarks: s.neutral.landmarks.clone(),
+    };
+    for e in [Expression::Happy, Expression::Surprise] {
+        let options = PlanOptions::new(Method::Aam, e);
+        let (once, _) = facefuse::aam::build_plan(&model, &aam, &target, &options).unwrap();
+        let (per_call, _) =
+            facefuse::aam::build_plan_from_dataset(&model, &dataset, &target, &options).unwrap();
+        assert!(once.target == per_call.target, "{e}: B differs");
+        assert!(once.sample_neutral == per_call.sample_neutral, "{e}: A differs");
+        assert!(once.sample_expression == per_call.sample_expression, "{e}: A' differs");
+        assert_eq!(once.pos0, per_call.pos0);
+        assert_eq!(once.pos1, per_call.pos1);
+        assert_eq!(once.mesh.triangles, per_call.mesh.triangles);
+        assert!(
+            facefuse::texture::cpu::render(&once, 0.7)
+                == facefuse::texture::cpu::render(&per_call, 0.7)
+        );
+    }
+}
+
+/// `facefuse eval` renders with the CPU reference, the product on the GPU: their frames' PSNR
+/// against the truth in the face's box may differ by this much, dB. Measured on lavapipe (Mesa
+/// llvmpipe), fusion and aam, six expressions, φ = 0.4 and 1: at most 0.048 dB; three times that
+/// leaves room for a GPU whose filtering keeps fewer sub-texel bits.
+const GPU_PSNR_DB: f64 = 0.15;
+/// The same for SSIM: at most 0.0009 on lavapipe.
+const GPU_SSIM: f64 = 0.003;
+
+#[test]
+fn gpu_frames_give_the_measures_of_the_cpu_reference() {
+    let Some(ctx) = facefuse::render::context_for_tests() else { return };
+    let dataset = Dataset::synthetic(SEED, 6, 128, &[]);
+    let training: Vec<_> = dataset.training_subjects().into_iter().skip(1).collect();
+    let model = Model::train(&training, &TrainOptions::default()).unwrap();
+    let s = &dataset.subjects[0];
+    let target = Target {
+        id: Some(s.id.clone()),
+        image: s.neutral.load_image().unwrap(),
+        landmarks: s.neutral.landmarks.clone(),
+    };
+    let (mut worst_psnr, mut worst_ssim) = (0.0f64, 0.0f64);
+    for e in Expression::ALL {
+        for method in [Method::Fusion, Method::Aam] {
+            let (plan, _) =
+                plan::build(&model, &dataset, &target, &PlanOptions::new(method, e)).unwrap();
+            let face = &s.expressions[&e];
+            let truth = face.load_image().unwrap();
+            // The face's bounding box as the region.
+            let (lo, hi) = face
+                .landmarks
+                .points
+                .iter()
+                .fold((Vec2::splat(f32::MAX), Vec2::splat(f32::MIN)), |(lo, hi), p| {
+                    (lo.min(*p), hi.max(*p))
+                });
+            let region = rect_region(
+                128,
+                128,
+                lo.x.ceil() as u32..hi.x.floor() as u32,
+                lo.y.ceil() as u32..hi.y.floor() as u32,
+            );
+            let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
+            for phi in [0.4, 1.0] {
+                let g = gpu.render_to_image(phi).unwrap();
+                let c = facefuse::texture::cpu::render(&plan, phi);
+                let dp = (metrics::psnr(&g, &truth, Some(&region))
+                    - metrics::psnr(&c, &truth, Some(&region)))
+                .abs();
+                let ds = (metrics::ssim(&g, &truth, Some(&region))
+                    - metrics::ssim(&c, &truth, Some(&region)))
+                .abs();
+                (worst_psnr, worst_ssim) = (worst_psnr.max(dp), worst_ssim.max(ds));
+            }
+        }
+    }
+    eprintln!("GPU against CPU: PSNR within {worst_psnr:.4} dB, SSIM within {worst_ssim:.6}");
+    assert!(worst_psnr <= GPU_PSNR_DB, "PSNR differs by {worst_psnr} dB");
+    assert!(worst_ssim <= GPU_SSIM, "SSIM differs by {worst_ssim}");
+}

@@ -23,15 +23,22 @@ pub fn landmark_rmse(a: &Shape, b: &Shape) -> Option<f64> {
 pub fn psnr(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
     let mut sum = 0.0f64;
     let mut n = 0usize;
-    for (i, (p, q)) in a.pixels().zip(b.pixels()).enumerate() {
-        if region.is_some_and(|r| !r.get(i).copied().unwrap_or(false)) {
-            continue;
-        }
+    let mut add = |p: &[u8], q: &[u8]| {
         for k in 0..3 {
             let d = p[k] as f64 - q[k] as f64;
             sum += d * d;
         }
         n += 3;
+    };
+    let pixels = a.as_raw().chunks_exact(4).zip(b.as_raw().chunks_exact(4));
+    match region {
+        None => pixels.for_each(|(p, q)| add(p, q)),
+        // Pixels past the end of `region` are outside it.
+        Some(region) => {
+            for ((p, q), _) in pixels.zip(region).filter(|(_, inside)| **inside) {
+                add(p, q);
+            }
+        }
     }
     if n == 0 {
         return f64::NAN;
@@ -40,12 +47,18 @@ pub fn psnr(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
     if mse == 0.0 { f64::INFINITY } else { 10.0 * (255.0f64 * 255.0 / mse).log10() }
 }
 
-/// Luma of the 8-bit codes, Rec. 601 (0.299 R + 0.587 G + 0.114 B), as Wang et al. apply SSIM to.
-fn luma(image: &RgbaImage) -> Vec<f32> {
-    image
-        .pixels()
-        .map(|p| 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32)
-        .collect()
+/// Luma of the 8-bit codes, Rec. 601 (0.299 R + 0.587 G + 0.114 B), as Wang et al. apply SSIM to,
+/// of the `cw`×`ch` box at (`x0`, `y0`).
+fn luma(image: &RgbaImage, x0: u32, y0: u32, cw: u32, ch: u32) -> Vec<f32> {
+    let mut out = Vec::with_capacity(cw as usize * ch as usize);
+    let stride = 4 * image.width() as usize;
+    for row in image.as_raw().chunks_exact(stride).skip(y0 as usize).take(ch as usize) {
+        let box_row = row.chunks_exact(4).skip(x0 as usize).take(cw as usize);
+        out.extend(
+            box_row.map(|p| 0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32),
+        );
+    }
+    out
 }
 
 /// SSIM window: Wang et al. 2004, an 11×11 Gaussian of σ = 1.5.
@@ -53,22 +66,29 @@ const SSIM_RADIUS: i64 = 5;
 /// Its σ.
 const SSIM_SIGMA: f32 = 1.5;
 
-/// Separable Gaussian blur of a w×h plane, edges clamped.
+/// Separable Gaussian blur of a w×h plane, edges clamped. Every output is the sum of its taps in
+/// kernel order, from 0 (the interior is accumulated tap by tap over a whole row, which
+/// vectorizes, and adds in the same order as the clamped edges).
 fn blur(src: &[f32], w: usize, h: usize, kernel: &[f32]) -> Vec<f32> {
     let r = kernel.len() / 2;
-    // Horizontal: clamped taps only near the row's ends.
     let mut tmp = vec![0.0; w * h];
     for (row, out) in src.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
-        for (x, o) in out.iter_mut().enumerate() {
-            *o = if x >= r && x + r < w {
-                row[x - r..=x + r].iter().zip(kernel).map(|(v, k)| v * k).sum()
-            } else {
-                kernel
-                    .iter()
-                    .enumerate()
-                    .map(|(k, kw)| kw * row[(x + k).saturating_sub(r).min(w - 1)])
-                    .sum()
-            };
+        let interior = w.saturating_sub(2 * r);
+        if interior > 0 {
+            let dst = &mut out[r..r + interior];
+            for (k, kw) in kernel.iter().enumerate() {
+                for (d, v) in dst.iter_mut().zip(&row[k..k + interior]) {
+                    *d += kw * v;
+                }
+            }
+        }
+        // Clamped taps near the row's ends.
+        for x in (0..w).filter(|&x| x < r || x + r >= w) {
+            out[x] = kernel
+                .iter()
+                .enumerate()
+                .map(|(k, kw)| kw * row[(x + k).saturating_sub(r).min(w - 1)])
+                .sum();
         }
     }
     // Vertical, row by row (contiguous, vectorizable) instead of walking columns.
@@ -88,73 +108,139 @@ fn blur(src: &[f32], w: usize, h: usize, kernel: &[f32]) -> Vec<f32> {
 /// Gaussian window (σ = 1.5), K1 = 0.01, K2 = 0.03, L = 255, averaged over the pixels where
 /// `region` is true (all if `None`). Identical images give exactly 1; an empty region gives NaN.
 /// Only the region's bounding box, grown by the window's radius, is filtered: the window never
-/// reaches further, so the value is that of the whole image.
+/// reaches further, so the value is that of the whole image. [`SsimReference`] scores many images
+/// against one `b`.
 pub fn ssim(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
-    let (w, h) = (a.width(), a.height());
-    if (w, h) != b.dimensions() || w == 0 || h == 0 {
-        return f64::NAN;
-    }
-    let Some(region) = region else { return ssim_full(a, b, None) };
+    SsimReference::new(b, region).score(a)
+}
+
+/// The pixels that [`ssim`] reads for a `region` of a w×h image: its bounding box grown by the
+/// window's radius, clamped to the image, as x, y, width, height; `None` for an empty region.
+pub fn ssim_box(region: &[bool], w: u32, h: u32) -> Option<(u32, u32, u32, u32)> {
     let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
-    for (i, _) in region.iter().enumerate().filter(|(_, r)| **r) {
+    for (i, _) in region.iter().take((w * h) as usize).enumerate().filter(|(_, r)| **r) {
         let (x, y) = ((i % w as usize) as u32, (i / w as usize) as u32);
         (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
     }
     if x0 > x1 || y0 > y1 {
-        return f64::NAN;
+        return None;
     }
     let r = SSIM_RADIUS as u32;
     let (x0, y0) = (x0.saturating_sub(r), y0.saturating_sub(r));
     let (x1, y1) = ((x1 + r).min(w - 1), (y1 + r).min(h - 1));
-    let (cw, ch) = (x1 - x0 + 1, y1 - y0 + 1);
-    let crop = |img: &RgbaImage| image::imageops::crop_imm(img, x0, y0, cw, ch).to_image();
-    let sub: Vec<bool> = (0..ch)
-        .flat_map(|y| (0..cw).map(move |x| (x, y)))
-        .map(|(x, y)| region[((y + y0) * w + x + x0) as usize])
-        .collect();
-    ssim_full(&crop(a), &crop(b), Some(&sub))
+    Some((x0, y0, x1 - x0 + 1, y1 - y0 + 1))
 }
 
-fn ssim_full(a: &RgbaImage, b: &RgbaImage, region: Option<&[bool]>) -> f64 {
-    let (w, h) = (a.width() as usize, a.height() as usize);
-    if (w, h) != (b.width() as usize, b.height() as usize) || w == 0 || h == 0 {
-        return f64::NAN;
-    }
-    let kernel: Vec<f32> = (-SSIM_RADIUS..=SSIM_RADIUS)
-        .map(|i| (-((i * i) as f32) / (2.0 * SSIM_SIGMA * SSIM_SIGMA)).exp())
-        .collect();
-    let total: f32 = kernel.iter().sum();
-    let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
-    let (x, y) = (luma(a), luma(b));
-    let xx: Vec<f32> = x.iter().map(|v| v * v).collect();
-    let yy: Vec<f32> = y.iter().map(|v| v * v).collect();
-    let xy: Vec<f32> = x.iter().zip(&y).map(|(p, q)| p * q).collect();
-    let (mx, my) = (blur(&x, w, h, &kernel), blur(&y, w, h, &kernel));
-    let (sxx, syy, sxy) =
-        (blur(&xx, w, h, &kernel), blur(&yy, w, h, &kernel), blur(&xy, w, h, &kernel));
-    let c1 = (0.01f64 * 255.0).powi(2);
-    let c2 = (0.03f64 * 255.0).powi(2);
-    let identical = x == y;
-    let mut sum = 0.0;
-    let mut n = 0usize;
-    for i in 0..w * h {
-        if region.is_some_and(|r| !r.get(i).copied().unwrap_or(false)) {
-            continue;
+/// The reference side of [`ssim`], computed once: the box that the region and the window reach,
+/// the reference's luma there, and its local mean and mean square. Scoring an image then blurs
+/// three planes (its mean, mean square and the cross term) instead of five; the value is the
+/// same, bit for bit.
+#[derive(Clone, Debug)]
+pub struct SsimReference {
+    /// Size of the whole reference image.
+    size: (u32, u32),
+    /// The box: origin and size, pixels (0 × 0 when nothing can be measured).
+    x0: u32,
+    y0: u32,
+    cw: u32,
+    ch: u32,
+    /// The region within the box, row-major (`None`: every pixel).
+    region: Option<Vec<bool>>,
+    kernel: Vec<f32>,
+    y: Vec<f32>,
+    mean: Vec<f32>,
+    mean_square: Vec<f32>,
+}
+
+impl SsimReference {
+    /// The reference `b` and the region of [`ssim`].
+    pub fn new(b: &RgbaImage, region: Option<&[bool]>) -> SsimReference {
+        let (w, h) = b.dimensions();
+        let kernel: Vec<f32> = (-SSIM_RADIUS..=SSIM_RADIUS)
+            .map(|i| (-((i * i) as f32) / (2.0 * SSIM_SIGMA * SSIM_SIGMA)).exp())
+            .collect();
+        let total: f32 = kernel.iter().sum();
+        let kernel: Vec<f32> = kernel.iter().map(|k| k / total).collect();
+        let mut r = SsimReference {
+            size: (w, h),
+            x0: 0,
+            y0: 0,
+            cw: 0,
+            ch: 0,
+            region: None,
+            kernel,
+            y: Vec::new(),
+            mean: Vec::new(),
+            mean_square: Vec::new(),
+        };
+        if w == 0 || h == 0 {
+            return r;
         }
-        if identical {
-            sum += 1.0;
+        let (x0, y0, cw, ch) = match region {
+            None => (0, 0, w, h),
+            Some(region) => {
+                let Some((x0, y0, cw, ch)) = ssim_box(region, w, h) else { return r };
+                r.region = Some(
+                    (0..ch)
+                        .flat_map(|y| (0..cw).map(move |x| (x, y)))
+                        .map(|(x, y)| region.get(((y + y0) * w + x + x0) as usize) == Some(&true))
+                        .collect(),
+                );
+                (x0, y0, cw, ch)
+            }
+        };
+        (r.x0, r.y0, r.cw, r.ch) = (x0, y0, cw, ch);
+        r.y = luma(b, x0, y0, cw, ch);
+        let yy: Vec<f32> = r.y.iter().map(|v| v * v).collect();
+        let (bw, bh) = (cw as usize, ch as usize);
+        r.mean = blur(&r.y, bw, bh, &r.kernel);
+        r.mean_square = blur(&yy, bw, bh, &r.kernel);
+        r
+    }
+
+    /// The box that [`SsimReference::score`] reads: x, y, width, height (0 × 0 for an empty
+    /// region).
+    pub fn bounds(&self) -> (u32, u32, u32, u32) {
+        (self.x0, self.y0, self.cw, self.ch)
+    }
+
+    /// SSIM of `a` against the reference (NaN when the sizes differ or the region is empty).
+    pub fn score(&self, a: &RgbaImage) -> f64 {
+        if a.dimensions() != self.size || self.cw == 0 || self.ch == 0 {
+            return f64::NAN;
+        }
+        let (w, h) = (self.cw as usize, self.ch as usize);
+        let x = luma(a, self.x0, self.y0, self.cw, self.ch);
+        let y = &self.y;
+        let xx: Vec<f32> = x.iter().map(|v| v * v).collect();
+        let xy: Vec<f32> = x.iter().zip(y).map(|(p, q)| p * q).collect();
+        let (mx, my) = (blur(&x, w, h, &self.kernel), &self.mean);
+        let (sxx, syy, sxy) =
+            (blur(&xx, w, h, &self.kernel), &self.mean_square, blur(&xy, w, h, &self.kernel));
+        let c1 = (0.01f64 * 255.0).powi(2);
+        let c2 = (0.03f64 * 255.0).powi(2);
+        let identical = x == *y;
+        let mut sum = 0.0;
+        let mut n = 0usize;
+        for i in 0..w * h {
+            if self.region.as_ref().is_some_and(|r| !r.get(i).copied().unwrap_or(false)) {
+                continue;
+            }
+            if identical {
+                sum += 1.0;
+                n += 1;
+                continue;
+            }
+            let (mx, my) = (mx[i] as f64, my[i] as f64);
+            let vx = (sxx[i] as f64 - mx * mx).max(0.0);
+            let vy = (syy[i] as f64 - my * my).max(0.0);
+            let cxy = sxy[i] as f64 - mx * my;
+            sum += ((2.0 * mx * my + c1) * (2.0 * cxy + c2))
+                / ((mx * mx + my * my + c1) * (vx + vy + c2));
             n += 1;
-            continue;
         }
-        let (mx, my) = (mx[i] as f64, my[i] as f64);
-        let vx = (sxx[i] as f64 - mx * mx).max(0.0);
-        let vy = (syy[i] as f64 - my * my).max(0.0);
-        let cxy = sxy[i] as f64 - mx * my;
-        sum +=
-            ((2.0 * mx * my + c1) * (2.0 * cxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2));
-        n += 1;
+        if n == 0 { f64::NAN } else { sum / n as f64 }
     }
-    if n == 0 { f64::NAN } else { sum / n as f64 }
 }
 
 /// Linear-light luminance (Rec. 709 weights) of a pixel.

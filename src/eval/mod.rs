@@ -24,7 +24,14 @@
 //!   weighted by [`crate::model::Model::select_samples`]), and the prefilter σ.
 //!
 //! Frames are rendered by the CPU reference renderer ([`crate::texture::cpu`]), the golden
-//! reference of the GPU one: deterministic, and parallel over subjects on the rayon pool.
+//! reference of the GPU one (which differs from it by about a tenth of an 8-bit code on average,
+//! tests/gpu.rs, and gives the same measures to a few hundredths of a dB, tests/eval.rs): the
+//! numbers do not depend on a GPU or its driver, nor on the number of threads (the work is parallel
+//! over subjects on the rayon pool). A frame that no figure shows and the diversity measure does
+//! not warp is rendered, and a generated truth generated, only where the measures read it: the
+//! SSIM box of the face region and the surroundings of the marks ([`EvalOptions::whole_frames`]
+//! turns that off; the measures are the same, bit for bit). The samples' prefilter σ is rounded
+//! to 0.01 px so that targets of about the same face size share one blurred copy.
 //! Ground truth comes from the dataset's images where it has them (φ = 1, and the intermediate
 //! intensities a dataset stores) and from the generator for synthetic subjects; a measure with no
 //! ground truth is skipped with a note in the report, and an error is returned when nothing at
@@ -43,7 +50,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::aam::{AamError, AamOptions, AppearanceModel, ShapeFreeFrame};
-use crate::dataset::{Dataset, DatasetError, ImageSource, Subject};
+use crate::dataset::{Dataset, DatasetError, Face, ImageSource, Subject};
 use crate::expression::Expression;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
@@ -109,6 +116,10 @@ pub struct EvalOptions {
     pub diversity_targets: usize,
     /// Appearance model options.
     pub aam: AamOptions,
+    /// Render and generate every frame whole. By default a frame that no figure shows is made
+    /// only where the measures read it (the face region's SSIM box and the marks' surroundings),
+    /// which gives the same measures in less time; this is the check of that.
+    pub whole_frames: bool,
 }
 
 impl Default for EvalOptions {
@@ -119,6 +130,7 @@ impl Default for EvalOptions {
             sigmas: vec![0.0, plan::DEFAULT_SIGMA, 3.0, 6.0],
             diversity_targets: 8,
             aam: AamOptions::default(),
+            whole_frames: false,
         }
     }
 }
@@ -507,8 +519,20 @@ fn diversity_frame(dataset: &Dataset) -> Result<ShapeFreeFrame, EvalError> {
         .map_err(|e| EvalError::Subject { subject: "(mean shape)".into(), problem: e.to_string() })
 }
 
-/// Ground truth at one φ: φ, image, landmarks, face region, marks (neutral, at φ).
-type Truth = (f32, RgbaImage, Shape, Vec<bool>, Option<(Vec<Mark>, Vec<Mark>)>);
+/// Ground truth at one φ.
+struct Truth {
+    phi: f32,
+    image: RgbaImage,
+    landmarks: Shape,
+    /// The face region of the true geometry ([`face_region`]).
+    region: Vec<bool>,
+    /// The subject's marks: neutral, and at (e, φ).
+    marks: Option<(Vec<Mark>, Vec<Mark>)>,
+    /// The image's side of SSIM in the region, shared by every method's output.
+    ssim: metrics::SsimReference,
+    /// The box that SSIM reads ([`metrics::ssim_box`]).
+    ssim_box: Clip,
+}
 
 struct SubjectResult {
     subject: usize,
@@ -520,39 +544,136 @@ struct SubjectResult {
     kept: Vec<((usize, String, Expression, u32), RgbaImage)>,
 }
 
-/// Ground truth of a subject at (e, φ): image (when there is one) and landmarks.
-fn ground_truth(
-    subject: &Subject,
-    faces: &Faces,
+/// Where a ground-truth image comes from.
+enum TruthImage<'a> {
+    /// Loaded already (a peak expression of the dataset).
+    Loaded(&'a RgbaImage),
+    /// A file of the dataset (an intermediate intensity).
+    File(&'a Face),
+    /// The generator, at (e, φ), `size` pixels.
+    Generator { person: &'a crate::synth::Subject, at: (Expression, f32), size: u32 },
+}
+
+impl TruthImage<'_> {
+    /// The image; the generator renders only `within` where it is given (the rest of the image
+    /// transparent black).
+    fn image(&self, within: Option<Clip>) -> Result<RgbaImage, EvalError> {
+        Ok(match self {
+            TruthImage::Loaded(img) => (*img).clone(),
+            TruthImage::File(face) => face.load_image()?,
+            TruthImage::Generator { person, at, size } => match within {
+                Some(c) => person.render_within(Some(*at), *size, c.x0..c.x1, c.y0..c.y1),
+                None => person.render(Some(*at), *size),
+            },
+        })
+    }
+}
+
+/// Ground truth of a subject at (e, φ): its landmarks, and where its image comes from.
+fn ground_truth<'a>(
+    subject: &'a Subject,
+    faces: &'a Faces,
     e: Expression,
     phi: f32,
-) -> Result<Option<(Option<RgbaImage>, Shape)>, EvalError> {
+) -> Option<(TruthImage<'a>, Shape)> {
     if phi >= 1.0
         && let (Some(img), Some(face)) = (faces.peaks.get(&e), subject.expressions.get(&e))
     {
-        return Ok(Some((Some(img.clone()), face.landmarks.clone())));
+        return Some((TruthImage::Loaded(img), face.landmarks.clone()));
     }
     if let Some(list) = subject.intensities.get(&e)
         && let Some((_, face)) = list.iter().find(|(p, _)| (p - phi).abs() < 1e-3)
     {
-        return Ok(Some((Some(face.load_image()?), face.landmarks.clone())));
+        return Some((TruthImage::File(face), face.landmarks.clone()));
     }
     if let Some(person) = &subject.synthetic {
         let size = match &subject.neutral.image {
             ImageSource::Synthetic { size, .. } => *size,
             ImageSource::File { .. } => faces.neutral.width(),
         };
-        return Ok(Some((
-            Some(person.render(Some((e, phi)), size)),
-            person.landmarks_at(Some((e, phi)), size),
-        )));
+        let landmarks = person.landmarks_at(Some((e, phi)), size);
+        return Some((TruthImage::Generator { person, at: (e, phi), size }, landmarks));
     }
-    Ok(None)
+    None
 }
 
-/// The face region of a subject's true geometry `truth` (its neutral mesh moved).
-fn face_region(neutral: &Shape, truth: &Shape, w: u32, h: u32) -> Result<Vec<bool>, String> {
-    let mesh = FaceMesh::build(neutral, w, h).map_err(|e| e.to_string())?;
+/// A box of pixels: columns `x0..x1`, rows `y0..y1`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Clip {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+}
+
+impl Clip {
+    /// The pixels within `reach` of `centre`'s nearest pixel, in a w×h image.
+    fn around(centre: Vec2, reach: f32, w: u32, h: u32) -> Clip {
+        let r = reach.ceil() as i64;
+        let (cx, cy) = (centre.x.round() as i64, centre.y.round() as i64);
+        let clamp = |v: i64, max: u32| v.clamp(0, max as i64) as u32;
+        Clip {
+            x0: clamp(cx - r, w),
+            y0: clamp(cy - r, h),
+            x1: clamp(cx + r + 1, w),
+            y1: clamp(cy + r + 1, h),
+        }
+    }
+
+    /// The smallest box holding both.
+    fn union(self, o: Clip) -> Clip {
+        if self.x0 >= self.x1 || self.y0 >= self.y1 {
+            return o;
+        }
+        if o.x0 >= o.x1 || o.y0 >= o.y1 {
+            return self;
+        }
+        Clip {
+            x0: self.x0.min(o.x0),
+            y0: self.y0.min(o.y0),
+            x1: self.x1.max(o.x1),
+            y1: self.y1.max(o.y1),
+        }
+    }
+}
+
+/// How far around a mark [`metrics::mark_contrast`] reads, pixels (its ring's outer radius
+/// r + 4, one more for the rounding of the centre, and a pixel of margin).
+fn mark_reach(radius: f32) -> f32 {
+    radius + 4.0 + 2.0
+}
+
+/// The pixels the texture measures read in an output or its truth: the SSIM box of the face
+/// region (which holds the region, all that PSNR reads) and the surroundings of every mark — at
+/// its true position in the truth (`plan` `None`), carried by `plan` to φ in an output.
+fn measured_pixels(
+    ssim_box: Clip,
+    marks: Option<&(Vec<Mark>, Vec<Mark>)>,
+    plan: Option<&SynthesisPlan>,
+    phi: f32,
+    size: u32,
+    (w, h): (u32, u32),
+) -> Clip {
+    let mut clip = ssim_box;
+    if let Some((neutral, moved)) = marks {
+        for (m0, m1) in neutral.iter().zip(moved) {
+            let (centre, radius) = match plan {
+                None => metrics::mark_in_image(m1, size),
+                Some(plan) => {
+                    let (c0, r0) = metrics::mark_in_image(m0, size);
+                    let Some(at) = carry(plan, c0, phi) else { continue };
+                    (at, r0)
+                }
+            };
+            clip = clip.union(Clip::around(centre, mark_reach(radius), w, h));
+        }
+    }
+    clip
+}
+
+/// The face region of a subject's true geometry `truth`: its neutral `mesh` (of `neutral`, in a
+/// w×h image) moved.
+fn face_region(mesh: &FaceMesh, neutral: &Shape, truth: &Shape, w: u32, h: u32) -> Vec<bool> {
     let moved: Vec<Vec2> = mesh.vertices[..mesh.num_landmarks]
         .iter()
         .zip(truth.points.iter().zip(&neutral.points))
@@ -565,7 +686,7 @@ fn face_region(neutral: &Shape, truth: &Shape, w: u32, h: u32) -> Result<Vec<boo
         region[i] =
             plan::mask_weight(a * l[0] + b * l[1] + c * l[2], plan::DEFAULT_FEATHER) >= FULL_WEIGHT;
     });
-    Ok(region)
+    region
 }
 
 /// Where the plan's warp takes a point of the target's neutral image at intensity φ.
@@ -718,6 +839,8 @@ fn evaluate_subject(
         landmarks: subject.neutral.landmarks.clone(),
     };
     let iod = ibug68::inter_ocular(&target.landmarks).unwrap_or(1.0) as f64;
+    // The mesh of the face region, built once (the region of every truth moves it).
+    let mut neutral_mesh: Option<FaceMesh> = None;
     let fit = ctx
         .model
         .fit(&target.landmarks)
@@ -730,6 +853,15 @@ fn evaluate_subject(
     };
     let keep_all = si == 0;
     let keep_happy = si < 4;
+    // Whether the frames (outputs and truth) of this subject at φ, in the expression at hand, are
+    // wanted whole: shown in a figure (`keep_all`, `keep_happy`) or warped for the diversity
+    // measure; the others are made only where the measures read them ([`measured_pixels`]).
+    let whole_frame_in = |e: Expression, phi: f32| {
+        ctx.options.whole_frames
+            || keep_all
+            || (keep_happy && e == Expression::Happy && phi >= 1.0)
+            || (diversity && phi >= 1.0)
+    };
     if keep_all || keep_happy {
         r.kept.push(((si, "neutral".into(), Expression::Happy, 0), faces.neutral.clone()));
     }
@@ -771,7 +903,7 @@ fn evaluate_subject(
             for &phi in &PHIS {
                 let truth = match &subject.synthetic {
                     Some(p) => Some(p.landmarks_at(Some((e, phi)), size)),
-                    None => ground_truth(subject, faces, e, phi)?.map(|t| t.1),
+                    None => ground_truth(subject, faces, e, phi).map(|t| t.1),
                 };
                 let Some(truth) = truth else {
                     r.notes.push(format!("no ground-truth landmarks at φ = {phi} for some subjects: shape not measured there"));
@@ -790,62 +922,83 @@ fn evaluate_subject(
                 }
             }
         }
-        // Ground truth per φ.
+        let whole_frame = |phi: f32| whole_frame_in(e, phi);
+        // Ground truth per φ. A generated truth that no figure shows is rendered only where
+        // the measures read it.
         let mut truths = Vec::new();
         for &phi in &PHIS {
-            match ground_truth(subject, faces, e, phi)? {
-                Some((Some(img), lm)) => {
-                    let region = face_region(&target.landmarks, &lm, w, h)
-                        .map_err(|problem| EvalError::Subject { subject: subject.id.clone(), problem })?;
-                    let marks = subject
-                        .synthetic
-                        .as_ref()
-                        .map(|p| (p.marks(None), p.marks(Some((e, phi)))));
-                    truths.push((phi, img, lm, region, marks));
-                }
-                _ => r.notes.push(format!(
+            let Some((source, landmarks)) = ground_truth(subject, faces, e, phi) else {
+                r.notes.push(format!(
                     "no ground-truth image at φ = {phi} for some subjects (not synthetic, not in the dataset): texture not measured there"
-                )),
+                ));
+                continue;
+            };
+            if neutral_mesh.is_none() {
+                let mesh = FaceMesh::build(&target.landmarks, w, h).map_err(|e| {
+                    EvalError::Subject { subject: subject.id.clone(), problem: e.to_string() }
+                })?;
+                neutral_mesh = Some(mesh);
             }
+            let Some(mesh) = &neutral_mesh else { continue };
+            let region = face_region(mesh, &target.landmarks, &landmarks, w, h);
+            let marks =
+                subject.synthetic.as_ref().map(|p| (p.marks(None), p.marks(Some((e, phi)))));
+            let ssim_box = match metrics::ssim_box(&region, w, h) {
+                Some((x0, y0, cw, ch)) => Clip { x0, y0, x1: x0 + cw, y1: y0 + ch },
+                None => Clip { x0: 0, y0: 0, x1: 0, y1: 0 },
+            };
+            let within = (!whole_frame(phi))
+                .then(|| measured_pixels(ssim_box, marks.as_ref(), None, phi, size, (w, h)));
+            let image = source.image(within)?;
+            let ssim = metrics::SsimReference::new(&image, Some(&region));
+            truths.push(Truth { phi, image, landmarks, region, marks, ssim, ssim_box });
         }
         if subject.synthetic.is_none() {
             r.notes.push("identity (marks) is measured on synthetic subjects only: these have no known marks".into());
         }
         let measure =
             |name: &str, phi: f32, out: &RgbaImage, plan: &SynthesisPlan, truth: &Truth| {
-                let (mc, mt, n) = identity(truth.4.as_ref(), size, phi, out, &truth.1, plan);
+                let (mc, mt, n) =
+                    identity(truth.marks.as_ref(), size, phi, out, &truth.image, plan);
                 TextureRecord {
                     subject: subject.id.clone(),
                     fold: ctx.fold,
                     expression: e,
                     phi,
                     method: name.to_string(),
-                    psnr: metrics::psnr(out, &truth.1, Some(&truth.3)),
-                    ssim: metrics::ssim(out, &truth.1, Some(&truth.3)),
+                    psnr: metrics::psnr(out, &truth.image, Some(&truth.region)),
+                    ssim: truth.ssim.score(out),
                     mark_contrast: mc,
                     mark_contrast_truth: mt,
                     num_marks: n,
                 }
             };
-        let mut peak_fusion: Option<(SynthesisPlan, RgbaImage)> = None;
+        let mut peak_fusion: Option<(SynthesisPlan, RgbaImage, TextureRecord)> = None;
         for method in METHODS {
             let sample = if method == Method::Eri { &eri.id } else { &nearest.id };
             let (plan, info) = ctx
                 .plan(&target, e, method, sample, plan::DEFAULT_SIGMA)
                 .map_err(plan_err(method, e))?;
-            let mut phis: Vec<f32> = truths.iter().map(|t| t.0).collect();
+            let mut phis: Vec<f32> = truths.iter().map(|t| t.phi).collect();
             if keep_all && (e == Expression::Happy || e == Expression::Surprise) {
                 phis.insert(0, 0.0);
             }
-            let outs: Vec<RgbaImage> =
-                phis.par_iter().map(|&phi| crate::texture::cpu::render(&plan, phi)).collect();
+            // Frames that no figure shows and no diversity measure warps are rendered only where
+            // the measures read them.
+            let outs: Vec<RgbaImage> = phis
+                .par_iter()
+                .map(|&phi| match truths.iter().find(|t| t.phi == phi) {
+                    Some(t) if !whole_frame(phi) => render_measured(&plan, phi, t, &plan, size),
+                    _ => crate::texture::cpu::render(&plan, phi),
+                })
+                .collect();
             for (phi, out) in phis.iter().zip(&outs) {
                 let key = (si, method.name().to_string(), e, (phi * 100.0).round() as u32);
                 if keep_all || (keep_happy && e == Expression::Happy && *phi >= 1.0) {
                     r.kept.push((key, out.clone()));
                 }
-                let Some(truth) = truths.iter().find(|t| t.0 == *phi) else { continue };
-                r.texture.push(measure(method.name(), *phi, out, &plan, truth));
+                let Some(truth) = truths.iter().find(|t| t.phi == *phi) else { continue };
+                let record = measure(method.name(), *phi, out, &plan, truth);
                 if *phi >= 1.0 {
                     if diversity
                         && let Some(n0) = &neutral_log
@@ -858,27 +1011,29 @@ fn evaluate_subject(
                         ));
                     }
                     if method == Method::Fusion {
-                        peak_fusion = Some((plan.clone(), out.clone()));
+                        peak_fusion = Some((plan.clone(), out.clone(), record.clone()));
                     }
                 }
+                r.texture.push(record);
             }
         }
         // Truth images for figures and diversity.
         for t in &truths {
-            if keep_all || (keep_happy && e == Expression::Happy && t.0 >= 1.0) {
-                r.kept.push(((si, "truth".into(), e, (t.0 * 100.0).round() as u32), t.1.clone()));
+            if keep_all || (keep_happy && e == Expression::Happy && t.phi >= 1.0) {
+                let key = (si, "truth".into(), e, (t.phi * 100.0).round() as u32);
+                r.kept.push((key, t.image.clone()));
             }
-            if t.0 >= 1.0
+            if t.phi >= 1.0
                 && let Some(n0) = &neutral_log
-                && let Some(d) = log_luminance(diversity_frame, &t.1, &t.2)
+                && let Some(d) = log_luminance(diversity_frame, &t.image, &t.landmarks)
             {
                 r.deltas
                     .push(((e, "truth".into()), n0.iter().zip(&d).map(|(a, b)| b - a).collect()));
             }
         }
         // Ablations at φ = 1.
-        if let (Some(truth), Some((fusion_plan, fusion_out))) =
-            (truths.iter().find(|t| t.0 >= 1.0), &peak_fusion)
+        if let (Some(truth), Some((fusion_plan, fusion_out, fusion_record))) =
+            (truths.iter().find(|t| t.phi >= 1.0), &peak_fusion)
         {
             // Each of the k nearest is rendered once; every k blends a prefix of them.
             let mut outs: Vec<(RgbaImage, f64)> = Vec::new();
@@ -890,15 +1045,19 @@ fn evaluate_subject(
                 let (plan, _) = ctx
                     .plan(&target, e, Method::Fusion, &p.selection.id, plan::DEFAULT_SIGMA)
                     .map_err(plan_err(Method::Fusion, e))?;
-                outs.push((crate::texture::cpu::render(&plan, 1.0), p.weight));
+                // Measured through the fusion plan's warp (`measure` below).
+                let out = if ctx.options.whole_frames {
+                    crate::texture::cpu::render(&plan, 1.0)
+                } else {
+                    render_measured(&plan, 1.0, truth, fusion_plan, size)
+                };
+                outs.push((out, p.weight));
             }
             for &k in &ctx.options.ks {
                 let name = format!("fusion-k{k}");
                 if k <= 1 {
-                    r.texture.push(TextureRecord {
-                        method: name,
-                        ..measure("fusion", 1.0, fusion_out, fusion_plan, truth)
-                    });
+                    // The paper's setting: fusion itself, measured above.
+                    r.texture.push(TextureRecord { method: name, ..fusion_record.clone() });
                     continue;
                 }
                 // Weights renormalized over the first k (k_nearest normalizes over all kmax).
@@ -908,16 +1067,17 @@ fn evaluate_subject(
             for &sigma in &ctx.options.sigmas {
                 let name = format!("fusion-sigma{sigma}");
                 if (sigma - plan::DEFAULT_SIGMA).abs() < 1e-6 {
-                    r.texture.push(TextureRecord {
-                        method: name,
-                        ..measure("fusion", 1.0, fusion_out, fusion_plan, truth)
-                    });
+                    r.texture.push(TextureRecord { method: name, ..fusion_record.clone() });
                     continue;
                 }
                 let (plan, _) = ctx
                     .plan(&target, e, Method::Fusion, &nearest.id, sigma)
                     .map_err(plan_err(Method::Fusion, e))?;
-                let out = crate::texture::cpu::render(&plan, 1.0);
+                let out = if ctx.options.whole_frames {
+                    crate::texture::cpu::render(&plan, 1.0)
+                } else {
+                    render_measured(&plan, 1.0, truth, &plan, size)
+                };
                 r.texture.push(measure(&name, 1.0, &out, &plan, truth));
             }
         }
@@ -927,6 +1087,26 @@ fn evaluate_subject(
         tick();
     }
     Ok(r)
+}
+
+/// `plan` at φ rendered where the measures of `truth` read it, with the marks carried by
+/// `measured_by` (the plan whose warp [`identity`] follows); the rest of the frame is B.
+fn render_measured(
+    plan: &SynthesisPlan,
+    phi: f32,
+    truth: &Truth,
+    measured_by: &SynthesisPlan,
+    size: u32,
+) -> RgbaImage {
+    let c = measured_pixels(
+        truth.ssim_box,
+        truth.marks.as_ref(),
+        Some(measured_by),
+        phi,
+        size,
+        plan.size(),
+    );
+    crate::texture::cpu::render_within(plan, phi, c.x0..c.x1, c.y0..c.y1)
 }
 
 /// Weighted geometric mean of images in linear light: exp(Σ wᵢ ln(outᵢ)), the log-domain blend
