@@ -109,6 +109,21 @@ fn a_two_fold_run_measures_everything_and_never_uses_the_held_out_subject() {
     assert!(retention("fusion") > 0.5, "fusion keeps {:.2}", retention("fusion"));
     assert!(retention("aam") < 0.5 * retention("fusion"), "aam keeps {:.2}", retention("aam"));
     assert!(!figures.fig3.is_empty() && !figures.fig4.is_empty() && figures.fig5.len() == 2);
+    // Every figure says what its rows and columns are, one label each.
+    let fig5: Vec<_> = figures.fig5.iter().map(|(_, rows)| rows).collect();
+    for (rows, labels) in
+        [(&figures.fig3, &figures.fig3_labels), (&figures.fig4, &figures.fig4_labels)]
+            .into_iter()
+            .chain(fig5.into_iter().zip(&figures.fig5_labels))
+    {
+        assert_eq!(labels.rows.len(), rows.len(), "{labels:?}");
+        assert!(rows.iter().all(|r| r.len() == labels.columns.len()), "{labels:?}");
+        assert!(!labels.corner.is_empty());
+    }
+    assert_eq!(figures.fig3_labels.rows[0], "ground truth");
+    assert_eq!(figures.fig3_labels.columns[0], "neutral");
+    assert_eq!(figures.fig4_labels.rows, ["s000", "s001", "s002", "s003"]);
+    assert_eq!(figures.fig5_labels[0].columns[1], "φ = 0.2");
 
     // The report folder: report.json has every expression × method × φ in its tables.
     let report = Report::new(&dataset, &options, folds, m, 0.0);

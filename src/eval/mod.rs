@@ -56,6 +56,7 @@ use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
 use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, TrainOptions};
 use crate::plan::{self, Method, PlanError, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
+use crate::sheet::GridLabels;
 use crate::synth::Mark;
 use crate::texture::color::{decode, encode};
 use crate::texture::prefilter::gaussian_blur;
@@ -321,6 +322,12 @@ pub struct Figures {
     /// Figure-5 style sequences for the first subject: (expression, rows = ground truth then
     /// each method, columns φ = 0, 0.2, … 1).
     pub fig5: Vec<(Expression, Vec<Vec<RgbaImage>>)>,
+    /// What the rows and columns of `fig3` are, drawn beside them.
+    pub fig3_labels: GridLabels,
+    /// The same for `fig4`.
+    pub fig4_labels: GridLabels,
+    /// The same for each of `fig5`.
+    pub fig5_labels: Vec<GridLabels>,
 }
 
 /// Everything measured, before aggregation.
@@ -1136,9 +1143,13 @@ fn figures_from(
     let rows: Vec<String> = std::iter::once("truth".to_string())
         .chain(METHODS.iter().map(|m| m.name().to_string()))
         .collect();
+    let row_label = |m: &str| if m == "truth" { "ground truth".to_string() } else { m.to_string() };
+    let row_labels: Vec<String> = rows.iter().map(|m| row_label(m)).collect();
     let get =
         |s: usize, m: &str, e: Expression, p: u32| kept.get(&(s, m.to_string(), e, p)).cloned();
     let neutral = |s: usize| get(s, "neutral", Expression::Happy, 0);
+    let id = |s: usize| dataset.subjects.get(s).map_or(String::new(), |s| s.id.clone());
+    let phi_label = |p: f32| format!("φ = {p}");
     if let Some(n0) = neutral(0) {
         figures.fig3 = rows
             .iter()
@@ -1148,6 +1159,18 @@ fn figures_from(
                     .collect()
             })
             .collect();
+        figures.fig3_labels = GridLabels {
+            corner: format!("{}, {}", id(0), phi_label(1.0)),
+            rows: row_labels.clone(),
+            columns: std::iter::once("neutral".to_string())
+                .chain(
+                    Expression::ALL
+                        .iter()
+                        .filter(|&&e| get(0, "truth", e, 100).is_some())
+                        .map(|e| e.name().to_string()),
+                )
+                .collect(),
+        };
         for e in [Expression::Happy, Expression::Surprise] {
             let seq: Vec<Vec<RgbaImage>> = rows
                 .iter()
@@ -1159,15 +1182,40 @@ fn figures_from(
                 })
                 .collect();
             figures.fig5.push((e, seq));
+            figures.fig5_labels.push(GridLabels {
+                corner: format!("{}, {}", id(0), e.name()),
+                rows: row_labels.clone(),
+                columns: std::iter::once(phi_label(0.0))
+                    .chain(
+                        PHIS.iter()
+                            .filter(|&&p| get(0, "truth", e, (p * 100.0).round() as u32).is_some())
+                            .map(|&p| phi_label(p)),
+                    )
+                    .collect(),
+            });
         }
     }
-    figures.fig4 = (0..dataset.num_subjects().min(4))
-        .filter_map(|s| {
+    let subjects: Vec<usize> =
+        (0..dataset.num_subjects().min(4)).filter(|&s| neutral(s).is_some()).collect();
+    figures.fig4 = subjects
+        .iter()
+        .filter_map(|&s| {
             let mut row = vec![neutral(s)?];
             row.extend(rows.iter().filter_map(|m| get(s, m, Expression::Happy, 100)));
             Some(row)
         })
         .collect();
+    figures.fig4_labels = GridLabels {
+        corner: format!("{}, {}", Expression::Happy.name(), phi_label(1.0)),
+        rows: subjects.iter().map(|&s| id(s)).collect(),
+        columns: std::iter::once("neutral".to_string())
+            .chain(
+                rows.iter()
+                    .filter(|m| get(0, m, Expression::Happy, 100).is_some())
+                    .map(|m| row_label(m)),
+            )
+            .collect(),
+    };
 }
 
 /// `facefuse eval` from its arguments: loads the dataset, evaluates with a progress bar on

@@ -415,7 +415,7 @@ impl Report {
             .collect();
         let _ = writeln!(
             s,
-            "\n## Figures\n\n- `fig3.png`: the first subject; rows: {}; columns: neutral, then {} at φ = 1.\n- `fig4.png`: the first four subjects (rows); columns: neutral, {} — happy at φ = 1.\n- `fig5_happy.png`, `fig5_surprise.png`: rows as fig. 3, columns φ = 0, 0.2, … 1.\n- `psnr.svg`, `ssim.svg`, `identity.svg`, `shape.svg`: bar charts.",
+            "\n## Figures\n\nEach picture is labelled with what its rows and columns are.\n\n- `fig3.png`: the first subject; rows: {}; columns: neutral, then {} at φ = 1.\n- `fig4.png`: the first four subjects (rows); columns: neutral, {} — happy at φ = 1.\n- `fig5_happy.png`, `fig5_surprise.png`: rows as fig. 3, columns φ = 0, 0.2, … 1.\n- `psnr.svg`, `ssim.svg`, `identity.svg`, `shape.svg`: bar charts.",
             rows.join(", "),
             Expression::ALL.iter().map(|e| e.name()).collect::<Vec<_>>().join(", "),
             rows.join(", ")
@@ -525,11 +525,16 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), EvalError> {
     crate::io::write_atomic(&path, bytes).map_err(|source| EvalError::Write { path, source })
 }
 
-fn write_grid(dir: &Path, name: &str, rows: &[Vec<image::RgbaImage>]) -> Result<(), EvalError> {
+fn write_grid(
+    dir: &Path,
+    name: &str,
+    rows: &[Vec<image::RgbaImage>],
+    labels: &crate::sheet::GridLabels,
+) -> Result<(), EvalError> {
     if rows.is_empty() || rows.iter().all(|r| r.is_empty()) {
         return Ok(());
     }
-    let grid = crate::sheet::grid(rows, 128, 4);
+    let grid = crate::sheet::labelled_grid(rows, 128, 4, labels);
     let path = dir.join(name);
     crate::io::write_png(&path, &grid).map_err(|source| EvalError::Write { path, source })
 }
@@ -538,15 +543,17 @@ fn write_grid(dir: &Path, name: &str, rows: &[Vec<image::RgbaImage>]) -> Result<
 pub fn write_report(report: &Report, figures: &Figures, dir: &Path) -> Result<(), EvalError> {
     write(dir, "report.md", report.markdown().as_bytes())?;
     write(dir, "report.json", serde_json::to_string_pretty(report)?.as_bytes())?;
-    write_grid(dir, "fig3.png", &figures.fig3)?;
-    write_grid(dir, "fig4.png", &figures.fig4)?;
-    for (e, rows) in &figures.fig5 {
-        write_grid(dir, &format!("fig5_{}.png", e.name()), rows)?;
+    write_grid(dir, "fig3.png", &figures.fig3, &figures.fig3_labels)?;
+    write_grid(dir, "fig4.png", &figures.fig4, &figures.fig4_labels)?;
+    let none = crate::sheet::GridLabels::default();
+    for (i, (e, rows)) in figures.fig5.iter().enumerate() {
+        let labels = figures.fig5_labels.get(i).unwrap_or(&none);
+        write_grid(dir, &format!("fig5_{}.png", e.name()), rows, labels)?;
     }
     let methods: Vec<String> = report.headline.iter().map(|a| a.method.clone()).collect();
     let one = |f: &dyn Fn(&Aggregate) -> Option<f64>| {
         vec![(
-            "all".to_string(),
+            "all expressions, all φ".to_string(),
             report.headline.iter().map(|a| f(a).unwrap_or(f64::NAN)).collect(),
         )]
     };
