@@ -1121,13 +1121,14 @@ fn render_measured(
 fn log_blend(images: &[(RgbaImage, f64)]) -> RgbaImage {
     let Some((first, _)) = images.first() else { return RgbaImage::new(0, 0) };
     let total: f64 = images.iter().map(|i| i.1).sum::<f64>().max(1e-12);
+    // ln of the linear value of each code: 256 logarithms instead of one per pixel and image.
+    let ln: [f32; 256] = std::array::from_fn(|c| decode(c as u8).max(1e-4).ln());
     let mut out = first.clone();
     for (i, px) in out.pixels_mut().enumerate() {
         for k in 0..3 {
             let mut acc = 0.0f32;
             for (img, wt) in images {
-                let v = decode(img.as_raw()[4 * i + k]).max(1e-4);
-                acc += (*wt / total) as f32 * v.ln();
+                acc += (*wt / total) as f32 * ln[img.as_raw()[4 * i + k] as usize];
             }
             px[k] = encode(acc.exp());
         }

@@ -104,6 +104,7 @@ pub struct Codec {
 
 impl Codec {
     /// The tables (built on first use).
+    #[inline]
     pub fn get() -> Codec {
         Codec { decode: &DECODE, alpha: &ALPHA, bounds: &BOUNDS, start: &ENCODE_START }
     }
