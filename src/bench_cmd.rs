@@ -51,6 +51,16 @@ fn photo_target(width: u32, height: u32) -> Target {
     Target { id: None, image, landmarks }
 }
 
+/// Median milliseconds of the CPU reference renderer over `n` frames at varying φ.
+fn cpu_frame_ms(plan: &SynthesisPlan, n: usize) -> Result<f64> {
+    let mut phi = 0.0f32;
+    median_ms(n, || {
+        phi = (phi + 0.37) % 1.0;
+        std::hint::black_box(texture::cpu::render(plan, phi));
+        Ok(())
+    })
+}
+
 fn plan_for(model: &Model, dataset: &Dataset, target: &Target) -> Result<SynthesisPlan> {
     Ok(plan::build(model, dataset, target, &PlanOptions::new(Method::Fusion, Expression::Happy))?.0)
 }
@@ -88,15 +98,11 @@ fn photo(
     let n = args.repeats.max(1);
     let (width, height) = args.photo;
     let plan = plan_for(model, dataset, &photo_target(width, height))?;
-    let mut phi = 0.0f32;
-    let cpu_ms = median_ms(n, || {
-        phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(texture::cpu::render(&plan, phi));
-        Ok(())
-    })?;
+    let cpu_ms = cpu_frame_ms(&plan, n)?;
     let mut row = json!({ "width": width, "height": height, "cpu_ms": cpu_ms });
     let Some(ctx) = gpu else { return Ok(row) };
     let mut r = OffscreenRenderer::new(ctx, &plan)?;
+    let mut phi = 0.0f32;
     let gpu_ms = median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
         std::hint::black_box(r.render_to_image(phi)?);
@@ -139,15 +145,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
     let mut sizes = Vec::new();
     for &size in &args.sizes {
         let plan = plan_at(&model, &dataset, size, 0)?;
-        let mut phi = 0.0f32;
-        let cpu_ms = median_ms(n, || {
-            phi = (phi + 0.37) % 1.0;
-            std::hint::black_box(texture::cpu::render(&plan, phi));
-            Ok(())
-        })?;
+        let cpu_ms = cpu_frame_ms(&plan, n)?;
         let mut row = json!({ "size": size, "cpu_ms": cpu_ms });
         if let Some(ctx) = &gpu {
             let mut r = OffscreenRenderer::new(ctx, &plan)?;
+            let mut phi = 0.0f32;
             let gpu_ms = median_ms(n, || {
                 phi = (phi + 0.37) % 1.0;
                 std::hint::black_box(r.render_to_image(phi)?);
