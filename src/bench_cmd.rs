@@ -61,6 +61,16 @@ fn cpu_frame_ms(plan: &SynthesisPlan, n: usize) -> Result<f64> {
     })
 }
 
+/// Median milliseconds of a GPU frame (render and readback) over `n` frames at varying φ.
+fn gpu_frame_ms(r: &mut OffscreenRenderer, n: usize) -> Result<f64> {
+    let mut phi = 0.0f32;
+    median_ms(n, || {
+        phi = (phi + 0.37) % 1.0;
+        std::hint::black_box(r.render_to_image(phi)?);
+        Ok(())
+    })
+}
+
 fn plan_for(model: &Model, dataset: &Dataset, target: &Target) -> Result<SynthesisPlan> {
     Ok(plan::build(model, dataset, target, &PlanOptions::new(Method::Fusion, Expression::Happy))?.0)
 }
@@ -102,18 +112,14 @@ fn photo(
     let mut row = json!({ "width": width, "height": height, "cpu_ms": cpu_ms });
     let Some(ctx) = gpu else { return Ok(row) };
     let mut r = OffscreenRenderer::new(ctx, &plan)?;
-    let mut phi = 0.0f32;
-    let gpu_ms = median_ms(n, || {
-        phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(r.render_to_image(phi)?);
-        Ok(())
-    })?;
+    let gpu_ms = gpu_frame_ms(&mut r, n)?;
     let frame = r.render_to_image(0.6)?;
     let png_ms = median_ms(n, || {
         std::hint::black_box(io::encode_png(&frame)?);
         Ok(())
     })?;
     let dir = tempfile::tempdir()?;
+    let mut phi = 0.0f32;
     let export_ms = median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
         let png = io::encode_png(&r.render_to_image(phi)?)?;
@@ -149,12 +155,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let mut row = json!({ "size": size, "cpu_ms": cpu_ms });
         if let Some(ctx) = &gpu {
             let mut r = OffscreenRenderer::new(ctx, &plan)?;
-            let mut phi = 0.0f32;
-            let gpu_ms = median_ms(n, || {
-                phi = (phi + 0.37) % 1.0;
-                std::hint::black_box(r.render_to_image(phi)?);
-                Ok(())
-            })?;
+            let gpu_ms = gpu_frame_ms(&mut r, n)?;
             let export_fps = export_fps(&mut r, args.frames)?;
             row["gpu_ms"] = json!(gpu_ms);
             row["gpu_fps"] = json!(1e3 / gpu_ms);
