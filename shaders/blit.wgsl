@@ -1,5 +1,6 @@
-// The viewer's face display: a texture stretched over the viewport (egui-wgpu sets the viewport
-// to the paint callback's rectangle), filtered bilinearly, written as it is. No blending and no
+// The viewer's face display (and its cached controls): a texture stretched over the viewport
+// (egui-wgpu sets the viewport to the paint callback's rectangle), read through the bound sampler
+// (bilinear for a face, nearest for the controls), written as it is. No blending and no
 // branches: on a software rasterizer every fragment pays for both sides of a branch, and the
 // face is most of the window's pixels.
 

@@ -297,6 +297,40 @@ fn exporting_writes_the_sequence_in_the_background() {
     assert_eq!(first.width(), 256);
 }
 
+/// The side panel shown from its cache is the side panel egui draws, pixel for pixel, and the
+/// cache follows a change of the controls (the expression buttons' highlight).
+#[test]
+fn the_cached_side_panel_looks_as_drawn_and_follows_changes() {
+    let (Some(mut cached), Some(mut drawn)) = (harness(), harness()) else { return };
+    drawn.state_mut().cache_controls(false);
+    let window = (0, 0, WINDOW[0] as u32, WINDOW[1] as u32);
+    for (n, expression) in [Expression::Happy, Expression::Fear].into_iter().enumerate() {
+        for h in [&mut cached, &mut drawn] {
+            h.state_mut().state.expression = expression;
+            // Settle, then steady frames: the cache renders on the second frame that paints
+            // the panel the same, and shows the texture from then on.
+            h.run();
+            h.run_steps(3);
+        }
+        let stats = cached.state().controls_cache_stats();
+        assert_eq!(stats.rendered, n as u64 + 1, "{expression}: renders into the cache");
+        assert!(stats.shown >= 2 * (n as u64 + 1), "{expression}: shown {} times", stats.shown);
+        let (a, b) = (cached.render().unwrap(), drawn.render().unwrap());
+        // The harness leaves a border of the window transparent, where a real window shows its
+        // clear colour (which the cache is drawn over): compared where the harness drew.
+        let differing = (0..window.3)
+            .flat_map(|y| (0..window.2).map(move |x| (x, y)))
+            .filter(|&(x, y)| b.get_pixel(x, y)[3] == 255 && differs(&a, &b, x, y, 0))
+            .count();
+        assert_eq!(differing, 0, "{expression}: cached and drawn differ");
+        // The panel is really there (not both blank): text and buttons over the background.
+        let panel = (0, 0, 280, WINDOW[1] as u32);
+        let blank = RgbaImage::from_pixel(WINDOW[0] as u32, WINDOW[1] as u32, *a.get_pixel(2, 2));
+        assert!(count_diff(&a, &blank, panel, 10) > 5_000, "{expression}: no controls drawn");
+    }
+    assert_eq!(drawn.state().controls_cache_stats(), Default::default());
+}
+
 #[test]
 fn snapshot_of_the_default_view() {
     let Some(mut h) = harness_with(ViewState::default(), SNAPSHOT_WINDOW) else { return };

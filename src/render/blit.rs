@@ -1,16 +1,18 @@
 //! A texture shown in a render pass, stretched over the pass's viewport: how the viewer puts a
 //! face it rendered offscreen into egui's window (egui-wgpu sets the viewport to the paint
-//! callback's rectangle). `shaders/blit.wgsl`: one bilinear read per fragment, no blending.
+//! callback's rectangle). `shaders/blit.wgsl`: one read per fragment (bilinear for a face
+//! scaled to fit, nearest for a texture shown one texel per pixel), no blending.
 
 /// The blit shader's source.
 pub const BLIT_WGSL: &str = include_str!("../../shaders/blit.wgsl");
 
 /// The blit pipeline for one colour-target format.
-#[derive(Debug)]
+#[derive(Clone, Debug)]
 pub struct Blitter {
     pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
-    sampler: wgpu::Sampler,
+    linear: wgpu::Sampler,
+    nearest: wgpu::Sampler,
     format: wgpu::TextureFormat,
 }
 
@@ -72,13 +74,17 @@ impl Blitter {
             multiview_mask: None,
             cache: None,
         });
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        let linear = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("blit linear clamp sampler"),
             mag_filter: wgpu::FilterMode::Linear,
             min_filter: wgpu::FilterMode::Linear,
             ..Default::default()
         });
-        Blitter { pipeline, layout, sampler, format }
+        let nearest = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("blit nearest clamp sampler"),
+            ..Default::default()
+        });
+        Blitter { pipeline, layout, linear, nearest, format }
     }
 
     /// The colour-target format the pipeline was built for.
@@ -101,17 +107,32 @@ impl Blitter {
             format: Some(view_format),
             ..Default::default()
         });
+        self.bind_view(device, &view, &self.linear)
+    }
+
+    /// The bind group that shows `view`, a texture of the target's own format and of the size it
+    /// is shown at: read nearest, one texel per pixel, so the bytes arrive as they are.
+    pub fn bind_as_is(&self, device: &wgpu::Device, view: &wgpu::TextureView) -> wgpu::BindGroup {
+        self.bind_view(device, view, &self.nearest)
+    }
+
+    fn bind_view(
+        &self,
+        device: &wgpu::Device,
+        view: &wgpu::TextureView,
+        sampler: &wgpu::Sampler,
+    ) -> wgpu::BindGroup {
         device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("blit bind group"),
             layout: &self.layout,
             entries: &[
                 wgpu::BindGroupEntry {
                     binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&view),
+                    resource: wgpu::BindingResource::TextureView(view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    resource: wgpu::BindingResource::Sampler(sampler),
                 },
             ],
         })

@@ -17,6 +17,7 @@ use super::Session;
 use super::export_job::ExportJob;
 use super::gpu::{self, Slot};
 use super::overlay::{self, Overlays, ScreenFromImage};
+use super::panel_cache::PanelCache;
 use crate::aam::{self, AppearanceModel};
 use crate::expression::Expression;
 use crate::landmarks::pts::Origin;
@@ -205,6 +206,8 @@ pub struct Viewer {
     frames: u64,
     show_timings: bool,
     face_rects: Vec<egui::Rect>,
+    /// The side panel, shown from a texture while it does not change.
+    controls_cache: PanelCache,
     outcome: Arc<Mutex<Outcome>>,
 }
 
@@ -237,6 +240,7 @@ impl Viewer {
             frames: 0,
             show_timings: true,
             face_rects: Vec::new(),
+            controls_cache: PanelCache::default(),
             outcome,
         }
     }
@@ -252,6 +256,16 @@ impl Viewer {
     /// change from run to run).
     pub fn show_timings(&mut self, show: bool) {
         self.show_timings = show;
+    }
+
+    /// Draws the side panel through its cache (the default) or straight (for comparisons).
+    pub fn cache_controls(&mut self, cache: bool) {
+        self.controls_cache = PanelCache::new(cache);
+    }
+
+    /// How often the side panel was shown from its cache, and rendered into it.
+    pub fn controls_cache_stats(&self) -> super::panel_cache::CacheStats {
+        self.controls_cache.stats
     }
 
     /// The rectangles (points) the faces were drawn in last frame: the main face first, then the
@@ -521,15 +535,21 @@ impl Viewer {
 
         // The panels are not filled: the window's clear colour is their background
         // ([`eframe::App::clear_color`]). On a software rasterizer every filled pixel costs, and
-        // the fills were more than half of each frame's fragments.
+        // the fills were more than half of each frame's fragments. The side panel is shown from
+        // a texture while it does not change (it does not while φ plays or is dragged).
         let style = ui.style().clone();
-        egui::Panel::left("controls")
-            .resizable(false)
-            .exact_size(PANEL_WIDTH)
-            .frame(egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT))
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
-            });
+        let render_state = self.render_state.clone();
+        let mut cache = std::mem::take(&mut self.controls_cache);
+        cache.show(ui, &render_state, style.visuals.panel_fill, |ui| {
+            egui::Panel::left("controls")
+                .resizable(false)
+                .exact_size(PANEL_WIDTH)
+                .frame(egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT))
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+                });
+        });
+        self.controls_cache = cache;
         egui::Panel::bottom("timeline")
             .frame(egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT))
             .show(ui, |ui| self.timeline(ui));

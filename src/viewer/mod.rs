@@ -19,6 +19,7 @@ pub mod app;
 pub mod export_job;
 pub mod gpu;
 pub mod overlay;
+pub mod panel_cache;
 
 use std::path::PathBuf;
 
