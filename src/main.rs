@@ -74,6 +74,11 @@ fn view(args: &viewer::ViewArgs, mode: viewer::Mode) -> Result<()> {
     let report = viewer::run(args, mode)?;
     if let Some((mean, p95, n)) = report.frame_time {
         println!("frame time: mean {mean:.2} ms, p95 {p95:.2} ms over {n} frames");
+        let c = report.controls;
+        println!(
+            "side panel: shown from its cache {} times, rendered into it {} times",
+            c.shown, c.rendered
+        );
     }
     Ok(())
 }

@@ -43,8 +43,16 @@ fn render_state() -> Option<egui_wgpu::RenderState> {
 }
 
 fn harness_with(state: ViewState, size: [f32; 2]) -> Option<Harness<'static, Viewer>> {
+    harness_on(Session::builtin().unwrap(), state, size)
+}
+
+fn harness_on(
+    session: Session,
+    state: ViewState,
+    size: [f32; 2],
+) -> Option<Harness<'static, Viewer>> {
     let rs = render_state()?;
-    let mut viewer = Viewer::new(rs.clone(), Session::builtin().unwrap(), state);
+    let mut viewer = Viewer::new(rs.clone(), session, state);
     viewer.show_timings(false);
     let harness = Harness::builder()
         .with_size(size)
@@ -54,12 +62,37 @@ fn harness_with(state: ViewState, size: [f32; 2]) -> Option<Harness<'static, Vie
     Some(harness)
 }
 
+/// The viewer's data on `dataset`, with a model trained on it and the new face at 256².
+fn session_of(dataset: facefuse::dataset::Dataset) -> Session {
+    let model = facefuse::model::Model::train(
+        &dataset.training_subjects(),
+        &facefuse::model::TrainOptions::default(),
+    )
+    .unwrap();
+    Session { dataset, model, new_face_size: 256 }
+}
+
 fn harness() -> Option<Harness<'static, Viewer>> {
     harness_with(ViewState::default(), WINDOW)
 }
 
-fn frame(h: &mut Harness<'_, Viewer>) -> RgbaImage {
+/// Steps until every plan asked for is built (on the viewer's worker threads) and egui has
+/// settled.
+fn settle(h: &mut Harness<'_, Viewer>) {
+    let start = std::time::Instant::now();
+    loop {
+        h.run();
+        if !h.state().is_building() {
+            break;
+        }
+        assert!(start.elapsed().as_secs() < 300, "plans still building after 5 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
     h.run();
+}
+
+fn frame(h: &mut Harness<'_, Viewer>) -> RgbaImage {
+    settle(h);
     h.render().expect("render")
 }
 
@@ -156,7 +189,7 @@ fn changing_the_expression_changes_the_sample_images() {
     let nearest = info.distance.unwrap();
     // Keys 1–6 pick the expression too.
     h.key_press(egui::Key::Num1);
-    h.run();
+    settle(&mut h);
     assert_eq!(h.state().state.expression, Expression::Anger);
     assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Anger);
     h.state_mut().state.expression = Expression::Surprise;
@@ -297,6 +330,47 @@ fn exporting_writes_the_sequence_in_the_background() {
     assert_eq!(first.width(), 256);
 }
 
+/// Plans are built on worker threads: while one is under way the window goes on with the old
+/// face and says what is coming; then the new one takes its place.
+#[test]
+fn a_new_plan_builds_while_the_old_face_stays() {
+    let Some(mut h) = harness() else { return };
+    let happy = frame(&mut h);
+    h.state_mut().state.expression = Expression::Surprise;
+    h.step();
+    assert!(h.state().is_building());
+    assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Happy);
+    assert!(
+        h.query_by_label_contains("· surprise · fusion…").is_some(),
+        "the window does not say what is coming"
+    );
+    let during = h.render().unwrap();
+    let face = face_box(&h, 0);
+    assert_eq!(count_diff(&happy, &during, face, 0), 0, "the old face changed while building");
+    let surprise = frame(&mut h);
+    assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Surprise);
+    assert!(count_diff(&happy, &surprise, face, SAME) > 2_000);
+    assert!(h.query_by_label_contains("building").is_none());
+}
+
+/// A plan that cannot be built is asked for once, not every frame: a dataset without fear
+/// leaves the demo's fear cell empty, says so, and the viewer comes to rest.
+#[test]
+fn a_failing_demo_cell_is_reported_once() {
+    let mut dataset = facefuse::dataset::Dataset::builtin();
+    for s in &mut dataset.subjects {
+        s.expressions.remove(&Expression::Fear);
+    }
+    let state = ViewState { demo: true, ..ViewState::default() };
+    let Some(mut h) = harness_on(session_of(dataset), state, WINDOW) else { return };
+    settle(&mut h);
+    h.run_steps(5);
+    assert!(!h.state().is_building(), "the failed cell is asked for again");
+    let message = h.state().message().cloned().expect("a message");
+    assert!(message.error && message.text.starts_with("demo, fear: "), "{}", message.text);
+    assert_eq!(h.state().face_rects().len(), 5, "five expressions drawn");
+}
+
 /// The side panel shown from its cache is the side panel egui draws, pixel for pixel, and the
 /// cache follows a change of the controls (the expression buttons' highlight).
 #[test]
@@ -304,17 +378,22 @@ fn the_cached_side_panel_looks_as_drawn_and_follows_changes() {
     let (Some(mut cached), Some(mut drawn)) = (harness(), harness()) else { return };
     drawn.state_mut().cache_controls(false);
     let window = (0, 0, WINDOW[0] as u32, WINDOW[1] as u32);
-    for (n, expression) in [Expression::Happy, Expression::Fear].into_iter().enumerate() {
+    for expression in [Expression::Happy, Expression::Fear] {
+        let before = cached.state().controls_cache_stats();
         for h in [&mut cached, &mut drawn] {
             h.state_mut().state.expression = expression;
-            // Settle, then steady frames: the cache renders on the second frame that paints
-            // the panel the same, and shows the texture from then on.
-            h.run();
-            h.run_steps(3);
+            // The cache renders on the second frame that paints the panel the same.
+            settle(h);
+            h.run_steps(1);
         }
+        // Steady frames are shown from the texture, and nothing is rendered again.
+        let settled = cached.state().controls_cache_stats();
+        cached.run_steps(3);
+        drawn.run_steps(3);
         let stats = cached.state().controls_cache_stats();
-        assert_eq!(stats.rendered, n as u64 + 1, "{expression}: renders into the cache");
-        assert!(stats.shown >= 2 * (n as u64 + 1), "{expression}: shown {} times", stats.shown);
+        assert!(settled.rendered > before.rendered, "{expression}: the cache did not follow");
+        assert_eq!(stats.rendered, settled.rendered, "{expression}: rendered while steady");
+        assert_eq!(stats.shown, settled.shown + 3, "{expression}: steady frames not cached");
         let (a, b) = (cached.render().unwrap(), drawn.render().unwrap());
         // The harness leaves a border of the window transparent, where a real window shows its
         // clear colour (which the cache is drawn over): compared where the harness drew.
@@ -334,7 +413,7 @@ fn the_cached_side_panel_looks_as_drawn_and_follows_changes() {
 #[test]
 fn snapshot_of_the_default_view() {
     let Some(mut h) = harness_with(ViewState::default(), SNAPSHOT_WINDOW) else { return };
-    h.run();
+    settle(&mut h);
     // lavapipe against lavapipe is exact; other LLVM versions round text and filtering edges
     // slightly differently, hence a colour threshold and a few hundred pixels of slack (of
     // 269 000).
@@ -529,7 +608,6 @@ fn measure_frame_times() {
 /// A dataset with contempt (a CK+ import) gets a seventh expression button and key 7.
 #[test]
 fn contempt_shows_where_the_dataset_has_it() {
-    let Some(rs) = render_state() else { return };
     let mut dataset = facefuse::dataset::Dataset::builtin();
     // Contempt faces for every subject: their happy ones stand in (what is drawn does not
     // matter here, only that the model learns an expression the built-in six do not have).
@@ -537,28 +615,18 @@ fn contempt_shows_where_the_dataset_has_it() {
         let happy = s.expressions[&Expression::Happy].clone();
         s.expressions.insert(Expression::Contempt, happy);
     }
-    let model = facefuse::model::Model::train(
-        &dataset.training_subjects(),
-        &facefuse::model::TrainOptions::default(),
-    )
-    .unwrap();
-    assert!(model.expressions().contains(&Expression::Contempt));
-    let session = Session { dataset, model, new_face_size: 256 };
-    let viewer = Viewer::new(rs.clone(), session, ViewState::default());
-    let mut h = Harness::builder()
-        .with_size(WINDOW)
-        .with_pixels_per_point(1.0)
-        .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
-        .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer);
-    h.run();
+    let session = session_of(dataset);
+    assert!(session.model.expressions().contains(&Expression::Contempt));
+    let Some(mut h) = harness_on(session, ViewState::default(), WINDOW) else { return };
+    settle(&mut h);
     assert!(h.query_by_label("7 contempt").is_some(), "no contempt button");
     h.key_press(egui::Key::Num7);
-    h.run();
+    settle(&mut h);
     assert_eq!(h.state().state.expression, Expression::Contempt);
     assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Contempt);
     // The built-in faces have no contempt: no seventh button.
     let Some(mut plain) = harness() else { return };
-    plain.run();
+    settle(&mut plain);
     assert!(plain.query_by_label("7 contempt").is_none());
 }
 

@@ -2,7 +2,8 @@
 //!
 //! All state a user can change lives in [`ViewState`] (public, so tests set it directly). Each
 //! frame [`Viewer::ui`] first reconciles the plans with the state — a plan is rebuilt only when
-//! its target, expression, method or sample changed ([`PlanKey`]) — then draws. φ is not part of
+//! its target, expression, method or sample changed ([`PlanKey`]), on a worker thread, the old
+//! face staying on screen until the new one is there — then draws. φ is not part of
 //! any key: moving it changes the face's uniform and redraws its changing triangles, nothing else.
 
 use std::collections::HashMap;
@@ -18,12 +19,12 @@ use super::export_job::ExportJob;
 use super::gpu::{self, Slot};
 use super::overlay::{self, Overlays, ScreenFromImage};
 use super::panel_cache::PanelCache;
-use crate::aam::{self, AppearanceModel};
+use super::plans::Builder;
 use crate::expression::Expression;
+use crate::io;
 use crate::landmarks::pts::Origin;
-use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
+use crate::plan::{Method, PlanInfo, SynthesisPlan, Target};
 use crate::render::GpuContext;
-use crate::{io, synth};
 
 /// The face a plan is built for.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
@@ -160,7 +161,7 @@ const SCREENSHOT_PATIENCE: u64 = 600;
 /// screenshot of the window first.
 #[derive(Clone, Debug, Default)]
 pub struct AutoExit {
-    /// Close the window after this many frames.
+    /// Close the window this many frames after the plans are built.
     pub after_frames: Option<u64>,
     /// Save the window here (PNG) at that frame, then close.
     pub screenshot: Option<PathBuf>,
@@ -175,6 +176,8 @@ pub struct Outcome {
     pub screenshot_done: bool,
     /// Frame statistics at exit.
     pub stats: FrameStats,
+    /// How the side panel was drawn.
+    pub controls: super::panel_cache::CacheStats,
 }
 
 /// The viewer app: state, plans, and the UI.
@@ -184,14 +187,14 @@ pub struct Viewer {
     /// What the user chose.
     pub state: ViewState,
     targets: HashMap<TargetKey, (String, Target)>,
-    /// Appearance models of the `aam` method by the training subject they leave out (the
-    /// target, when it is one): trained once, on first use, for every expression after.
-    aams: HashMap<Option<String>, Arc<AppearanceModel>>,
     files: Vec<String>,
+    /// Plans under way, on worker threads.
+    builder: Builder,
     main: Option<Built>,
     compare: Option<Built>,
     demo: Vec<Option<Built>>,
-    failed: Option<PlanKey>,
+    /// The key that last failed in each slot: not asked for again until the state moves on.
+    failed: HashMap<Slot, PlanKey>,
     message: Option<Message>,
     image_path: String,
     landmarks_path: String,
@@ -213,20 +216,21 @@ pub struct Viewer {
 
 impl Viewer {
     /// A viewer on `session`'s data, drawing with `render_state`'s device (eframe's, or a test
-    /// harness's). The first plan is built on the first frame.
+    /// harness's). The first plan is started on the first frame.
     pub fn new(render_state: RenderState, session: Session, state: ViewState) -> Viewer {
         let outcome = Arc::new(Mutex::new(Outcome::default()));
+        let session = Arc::new(session);
         Viewer {
             render_state,
-            session: Arc::new(session),
+            builder: Builder::new(session.clone()),
+            session,
             state,
             targets: HashMap::new(),
-            aams: HashMap::new(),
             files: Vec::new(),
             main: None,
             compare: None,
             demo: (0..Expression::ALL.len()).map(|_| None).collect(),
-            failed: None,
+            failed: HashMap::new(),
             message: None,
             image_path: String::new(),
             landmarks_path: String::new(),
@@ -289,6 +293,11 @@ impl Viewer {
         self.compare.as_ref().map(|b| (b.plan.as_ref(), &b.info))
     }
 
+    /// Whether a plan is being built (on a worker thread; the window shows the old one).
+    pub fn is_building(&self) -> bool {
+        !self.builder.is_idle()
+    }
+
     /// The export in progress or finished, if any.
     pub fn export_job(&self) -> Option<&ExportJob> {
         self.export.as_ref()
@@ -337,39 +346,6 @@ impl Viewer {
         }
     }
 
-    /// The target of a key (rendered or loaded once, then cached).
-    fn target(&mut self, key: &TargetKey) -> Result<Target, String> {
-        if let Some((_, t)) = self.targets.get(key) {
-            return Ok(t.clone());
-        }
-        let (name, target) = match key {
-            TargetKey::NewFace => {
-                let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-                let size = self.session.new_face_size;
-                let target = Target {
-                    id: None,
-                    image: person.render(None, size),
-                    landmarks: person.landmarks_at(None, size),
-                };
-                (format!("{} (new face)", person.id()), target)
-            }
-            TargetKey::Subject(id) => {
-                let s = self
-                    .session
-                    .dataset
-                    .subject(id)
-                    .ok_or_else(|| format!("subject '{id}' is not in the dataset"))?;
-                let image = s.neutral.load_image().map_err(|e| e.to_string())?;
-                let target =
-                    Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() };
-                (id.clone(), target)
-            }
-            TargetKey::File(n) => return Err(format!("opened face {n} is gone")),
-        };
-        self.targets.insert(key.clone(), (name, target.clone()));
-        Ok(target)
-    }
-
     fn target_name(&self, key: &TargetKey) -> String {
         match (self.targets.get(key), key) {
             (Some((name, _)), _) => name.clone(),
@@ -379,131 +355,124 @@ impl Viewer {
         }
     }
 
-    /// The appearance model that leaves `leave_out` out, trained on first use.
-    fn aam(&mut self, leave_out: Option<String>) -> Result<Arc<AppearanceModel>, String> {
-        if let Some(aam) = self.aams.get(&leave_out) {
-            return Ok(aam.clone());
-        }
-        let start = Instant::now();
-        let session = &self.session;
-        let aam = aam::train_from_dataset(&session.model, &session.dataset, leave_out.as_deref())
-            .map_err(|e| e.to_string())?;
-        log::info!("trained the appearance model in {:.1} s", start.elapsed().as_secs_f64());
-        let aam = Arc::new(aam);
-        self.aams.insert(leave_out, aam.clone());
-        Ok(aam)
-    }
-
-    /// Builds the plan of `key` and uploads it to `slot`.
-    fn build(&mut self, ctx: &egui::Context, slot: Slot, key: PlanKey) -> Result<Built, String> {
-        let start = Instant::now();
-        let target = self.target(&key.target)?;
-        let session = self.session.clone();
-        let options = PlanOptions::new(key.method, key.expression);
-        let (plan, info) = match &key.sample {
-            SampleChoice::Subject(id) if key.method != Method::Warp => {
-                let sample = Sample::from_dataset(&session.dataset, id, key.expression)
-                    .map_err(|e| e.to_string())?;
-                let model = (key.method != Method::Eri).then_some(&session.model);
-                let (plan, mut info) = plan::build_with_sample(model, &target, &sample, &options)
-                    .map_err(|e| e.to_string())?;
-                info.sample = Some(id.clone());
-                info.distance = sample_distance(&session, &target, id);
-                (plan, info)
-            }
-            _ if key.method == Method::Aam => {
-                let aam = self.aam(target.id.clone())?;
-                aam::build_plan(&session.model, &aam, &target, &options)
-                    .map_err(|e| e.to_string())?
-            }
-            _ => plan::build(&session.model, &session.dataset, &target, &options)
-                .map_err(|e| e.to_string())?,
+    /// Starts the plan of `key` for `slot` unless the slot shows it, waits for it, or it failed.
+    fn want(&mut self, ctx: &egui::Context, slot: Slot, key: PlanKey) {
+        let shown = match slot {
+            Slot::Main => self.main.as_ref(),
+            Slot::Compare => self.compare.as_ref(),
+            Slot::Demo(i) => self.demo.get(i).and_then(Option::as_ref),
         };
-        gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
-        let thumbnail = (slot == Slot::Main && info.sample.is_some())
-            .then(|| texture(ctx, "sample", &plan.sample_expression));
-        for w in &info.warnings {
-            log::warn!("{} {} {}: {w}", self.target_name(&key.target), key.expression, key.method);
+        if shown.map(|b| &b.key) == Some(&key)
+            || self.builder.pending(slot) == Some(&key)
+            || self.failed.get(&slot) == Some(&key)
+        {
+            return;
         }
-        Ok(Built {
-            key,
-            plan: Arc::new(plan),
-            info,
-            build_ms: start.elapsed().as_secs_f64() * 1e3,
-            thumbnail,
-            heat: None,
-        })
+        let target = self.targets.get(&key.target).map(|(_, t)| t.clone());
+        self.builder.request(ctx, slot, key, target);
     }
 
-    /// Rebuilds whatever plan's key changed; on failure keeps the old face and says why.
-    fn sync(&mut self, ctx: &egui::Context) {
-        let want = self.main_key();
-        if self.main.as_ref().map(|b| &b.key) != Some(&want) && self.failed.as_ref() != Some(&want)
-        {
-            match self.build(ctx, Slot::Main, want.clone()) {
+    /// Uploads the plans done and puts them in their slots; on failure keeps the old face and
+    /// says why.
+    fn collect(&mut self, ctx: &egui::Context) {
+        for done in self.builder.finished() {
+            if let Some((name, target)) = done.target {
+                self.targets.entry(done.key.target.clone()).or_insert((name, target));
+            }
+            let (slot, key) = (done.slot, done.key);
+            let built = done.result.and_then(|(plan, info)| {
+                gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
+                let thumbnail = (slot == Slot::Main && info.sample.is_some())
+                    .then(|| texture(ctx, "sample", &plan.sample_expression));
+                for w in &info.warnings {
+                    let name = self.target_name(&key.target);
+                    log::warn!("{name} {} {}: {w}", key.expression, key.method);
+                }
+                Ok(Built {
+                    key: key.clone(),
+                    plan: Arc::new(plan),
+                    info,
+                    build_ms: done.build_ms,
+                    thumbnail,
+                    heat: None,
+                })
+            });
+            match built {
                 Ok(built) => {
-                    self.failed = None;
-                    if let Some(w) = built.info.warnings.first() {
-                        self.notice(format!("note: {w}"));
+                    self.failed.remove(&slot);
+                    match slot {
+                        Slot::Main => {
+                            if let Some(w) = built.info.warnings.first() {
+                                self.notice(format!("note: {w}"));
+                            }
+                            self.main = Some(built);
+                        }
+                        Slot::Compare => self.compare = Some(built),
+                        Slot::Demo(i) => self.demo[i] = Some(built),
                     }
-                    self.main = Some(built);
                 }
                 Err(e) => {
-                    self.error(format!(
-                        "cannot synthesize {} {} with {}: {e}",
-                        self.target_name(&want.target),
-                        want.expression,
-                        want.method
-                    ));
-                    self.failed = Some(want);
-                    // Back to what is on screen.
-                    if let Some(b) = &self.main {
-                        self.state.target = b.key.target.clone();
-                        self.state.expression = b.key.expression;
-                        self.state.method = b.key.method;
-                        self.state.sample = b.key.sample.clone();
-                    }
+                    self.failed.insert(slot, key.clone());
+                    self.plan_failed(slot, &key, &e);
                 }
             }
         }
-        let Some(main_key) = self.main.as_ref().map(|b| b.key.clone()) else { return };
+    }
+
+    fn plan_failed(&mut self, slot: Slot, key: &PlanKey, e: &str) {
+        match slot {
+            Slot::Main => {
+                let name = self.target_name(&key.target);
+                self.error(format!(
+                    "cannot synthesize {name} {} with {}: {e}",
+                    key.expression, key.method
+                ));
+                // Back to what is on screen.
+                if let Some(b) = &self.main {
+                    self.state.target = b.key.target.clone();
+                    self.state.expression = b.key.expression;
+                    self.state.method = b.key.method;
+                    self.state.sample = b.key.sample.clone();
+                }
+            }
+            Slot::Compare => {
+                self.error(format!("cannot compare with {}: {e}", key.method));
+                self.state.compare = None;
+            }
+            Slot::Demo(i) => {
+                self.error(format!("demo, {}: {e}", key.expression));
+                if self.demo[i].take().is_some() {
+                    gpu::release(&self.render_state, slot);
+                }
+            }
+        }
+    }
+
+    /// Asks for the plans the state needs, and frees the slots it no longer shows.
+    fn sync(&mut self, ctx: &egui::Context) {
+        self.collect(ctx);
+        let main_key = self.main_key();
+        self.want(ctx, Slot::Main, main_key.clone());
 
         match (self.state.compare, self.state.demo) {
             (Some(method), false) => {
                 let key = PlanKey { method, sample: SampleChoice::Auto, ..main_key.clone() };
-                if self.compare.as_ref().map(|b| &b.key) != Some(&key) {
-                    match self.build(ctx, Slot::Compare, key) {
-                        Ok(b) => self.compare = Some(b),
-                        Err(e) => {
-                            self.error(format!("cannot compare with {method}: {e}"));
-                            self.state.compare = None;
-                        }
-                    }
-                }
+                self.want(ctx, Slot::Compare, key);
             }
             _ => {
+                self.builder.forget(Slot::Compare);
                 if self.compare.take().is_some() {
                     gpu::release(&self.render_state, Slot::Compare);
                 }
             }
         }
 
-        if self.state.demo {
-            for (i, &expression) in Expression::ALL.iter().enumerate() {
+        for (i, &expression) in Expression::ALL.iter().enumerate() {
+            if self.state.demo {
                 let key = PlanKey { expression, sample: SampleChoice::Auto, ..main_key.clone() };
-                if self.demo[i].as_ref().map(|b| &b.key) == Some(&key) {
-                    continue;
-                }
-                match self.build(ctx, Slot::Demo(i), key) {
-                    Ok(b) => self.demo[i] = Some(b),
-                    Err(e) => {
-                        self.error(format!("demo, {expression}: {e}"));
-                        self.demo[i] = None;
-                    }
-                }
-            }
-        } else {
-            for i in 0..self.demo.len() {
+                self.want(ctx, Slot::Demo(i), key);
+            } else {
+                self.builder.forget(Slot::Demo(i));
                 if self.demo[i].take().is_some() {
                     gpu::release(&self.render_state, Slot::Demo(i));
                 }
@@ -567,7 +536,8 @@ impl Viewer {
         if let Some(last) = self.stats.last {
             let ms = (now - last).as_secs_f64() * 1e3;
             self.stats.interval_ms = smooth(self.stats.interval_ms, ms);
-            if self.auto_exit.after_frames.is_some() {
+            // Measured frames are those of a window with its faces, not of one waiting for them.
+            if self.auto_exit.after_frames.is_some() && self.builder.is_idle() {
                 self.stats.intervals.push(ms);
             }
         }
@@ -689,6 +659,10 @@ impl Viewer {
 
     fn auto_exit(&mut self, ctx: &egui::Context) {
         let Some(n) = self.auto_exit.after_frames else { return };
+        // Frames are counted once the plans are built (on worker threads, while frames go on).
+        if !self.builder.is_idle() {
+            return;
+        }
         self.frames += 1;
         let shot = self.auto_exit.screenshot.clone();
         if self.frames == n.max(1)
@@ -716,6 +690,7 @@ impl Viewer {
                         .push(format!("no screenshot arrived within {SCREENSHOT_PATIENCE} frames"));
                 }
                 o.stats = self.stats.clone();
+                o.controls = self.controls_cache.stats;
             }
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
@@ -972,10 +947,26 @@ impl Viewer {
             |ui| ui.set_min_size(Vec2::new(ui.available_width(), 22.0)),
         );
         let row = row.response.rect;
+        // A child that allocates nothing in `ui`: the row above is already reserved.
+        let layout = egui::Layout::left_to_right(egui::Align::Center);
+        let mut line = ui.new_child(egui::UiBuilder::new().max_rect(row).layout(layout));
+        let building = match self.builder.pending(Slot::Main) {
+            Some(next) => Some(format!(
+                "building {} · {} · {}…",
+                self.target_name(&next.target),
+                next.expression,
+                next.method
+            )),
+            None => match self.builder.waiting() {
+                0 => None,
+                1 => Some("building 1 more face…".to_string()),
+                n => Some(format!("building {n} more faces…")),
+            },
+        };
+        if let Some(text) = building {
+            line.label(RichText::new(text).weak());
+        }
         if let Some(m) = self.message.clone() {
-            // A child that allocates nothing in `ui`: the row above is already reserved.
-            let layout = egui::Layout::left_to_right(egui::Align::Center);
-            let mut line = ui.new_child(egui::UiBuilder::new().max_rect(row).layout(layout));
             let colour = if m.error {
                 Color32::from_rgb(255, 110, 100)
             } else {
@@ -1169,13 +1160,6 @@ pub(crate) fn read_face(image: &Path, landmarks_path: &Path) -> Result<Target, S
     let (img, shape) =
         io::read_face(image, landmarks_path, Origin::OneBased).map_err(|e| e.to_string())?;
     Ok(Target { id: None, image: img, landmarks: shape })
-}
-
-/// Paper eq. (5) distance of a picked sample, d_i = ‖c_target − c_i‖.
-fn sample_distance(session: &Session, target: &Target, id: &str) -> Option<f64> {
-    let fit = session.model.fit(&target.landmarks).ok()?;
-    let (_, s) = session.model.subject(id)?;
-    Some(fit.params.iter().zip(&s.neutral).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt())
 }
 
 fn save_screenshot(image: &egui::ColorImage, path: &Path) -> Result<(), String> {

@@ -2,24 +2,26 @@
 //!
 //! `facefuse view` opens a window on the built-in synthetic faces (or a dataset, a model file,
 //! a face from files): the face large in the middle, drawn by the export's own wgpu pipeline
-//! into a texture that egui shows ([`gpu`]), controls grouped in a side panel, the φ slider
-//! with play/pause below. Dragging φ writes one uniform; a plan is rebuilt only when the target,
-//! expression, method or sample changes ([`app`]). `facefuse demo` shows one face in all six
-//! expressions, driven by one slider.
+//! into a texture that egui shows ([`gpu`]), controls grouped in a side panel (shown from a
+//! texture while it does not change, [`panel_cache`]), the φ slider with play/pause below.
+//! Dragging φ writes one uniform; a plan is rebuilt only when the target, expression, method or
+//! sample changes ([`app`]), on a worker thread while the window goes on ([`plans`]).
+//! `facefuse demo` shows one face in all six expressions, driven by one slider.
 //!
 //! Keys: 1–6 pick the expression (anger, disgust, fear, happy, sadness, surprise; 7 contempt where
 //! the dataset has it), space plays.
 //! Bad files show a message in the window and leave the current face in place.
 //!
-//! For tests and measurements, `--exit-after-frames N` closes the window after N frames (with
-//! vsync off, so the frame-time report is the cost of a frame) and `--screenshot FILE` saves the
-//! window as a PNG first.
+//! For tests and measurements, `--exit-after-frames N` closes the window N frames after its plans
+//! are built (with vsync off, so the frame-time report is the cost of a frame) and
+//! `--screenshot FILE` saves the window as a PNG first.
 
 pub mod app;
 pub mod export_job;
 pub mod gpu;
 pub mod overlay;
 pub mod panel_cache;
+pub mod plans;
 
 use std::path::PathBuf;
 
@@ -69,7 +71,8 @@ pub struct ViewArgs {
     /// Show the landmarks, the mesh and the ratio image over the face.
     #[arg(long)]
     pub overlays: bool,
-    /// Close the window after N frames (tests, measurements); prints the frame times.
+    /// Close the window N frames after its plans are built (tests, measurements); prints the
+    /// frame times.
     #[arg(long, value_name = "N")]
     pub exit_after_frames: Option<u64>,
     /// The window's size in points, WIDTHxHEIGHT.
@@ -206,8 +209,10 @@ pub enum Mode {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RunReport {
     /// With `--exit-after-frames`: mean and 95th-percentile frame interval (ms) and the number of
-    /// frames, leaving out the first ten (start-up, first plan).
+    /// frames with the plans built, leaving out the first ten.
     pub frame_time: Option<(f64, f64, usize)>,
+    /// How often the side panel was shown from its cache, and rendered into it.
+    pub controls: panel_cache::CacheStats,
 }
 
 /// Opens the viewer (or the demo) and blocks until its window closes.
@@ -278,6 +283,7 @@ pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
         && let Ok(o) = outcome.lock()
     {
         report.frame_time = o.stats.summary(10);
+        report.controls = o.controls;
         if !o.errors.is_empty() {
             return Err(ViewerError::Run(o.errors.join("; ")));
         }

@@ -1,0 +1,220 @@
+//! Plans built on worker threads, so that the window keeps drawing, and φ keeps moving, while a
+//! new target, expression, method or sample is prepared: a plan takes 40–100 ms, and the first
+//! `aam` plan of a target seconds (it trains the appearance model).
+//!
+//! [`Builder::request`] starts a plan for a slot of the window; [`Builder::finished`] hands back
+//! the ones done that the slot still waits for (a plan asked for again, or for something else
+//! meanwhile, is dropped when it arrives). Uploading to the GPU stays with the UI thread, which
+//! owns the device's use by egui.
+
+use std::collections::HashMap;
+use std::panic::AssertUnwindSafe;
+use std::sync::{Arc, Mutex, OnceLock, mpsc};
+use std::time::Instant;
+
+use super::Session;
+use super::app::{PlanKey, SampleChoice, TargetKey};
+use super::gpu::Slot;
+use crate::aam::{self, AppearanceModel};
+use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
+use crate::synth;
+
+/// A plan done, for the slot that asked.
+pub struct Finished {
+    /// The slot it was asked for.
+    pub slot: Slot,
+    /// What it was built from.
+    pub key: PlanKey,
+    /// The target it was built for, with its display name (for the viewer to keep).
+    pub target: Option<(String, Target)>,
+    /// The plan and its information, or why there is none.
+    pub result: Result<(SynthesisPlan, PlanInfo), String>,
+    /// Milliseconds from the request to the plan.
+    pub build_ms: f64,
+}
+
+/// Appearance models of the `aam` method by the training subject they leave out (the target,
+/// when it is one): each trained once, by the first plan that needs it, while any other plan
+/// that needs it waits for that one.
+type AamCache = Mutex<HashMap<Option<String>, Arc<OnceLock<Result<Arc<AppearanceModel>, String>>>>>;
+
+/// Starts plans on worker threads and collects them.
+pub struct Builder {
+    session: Arc<Session>,
+    aams: Arc<AamCache>,
+    /// What each slot waits for.
+    pending: HashMap<Slot, PlanKey>,
+    send: mpsc::Sender<Finished>,
+    receive: mpsc::Receiver<Finished>,
+}
+
+impl Builder {
+    /// A builder for plans on `session`'s data.
+    pub fn new(session: Arc<Session>) -> Builder {
+        let (send, receive) = mpsc::channel();
+        Builder { session, aams: Arc::default(), pending: HashMap::new(), send, receive }
+    }
+
+    /// What `slot` waits for, if anything.
+    pub fn pending(&self, slot: Slot) -> Option<&PlanKey> {
+        self.pending.get(&slot)
+    }
+
+    /// How many plans are being built.
+    pub fn waiting(&self) -> usize {
+        self.pending.len()
+    }
+
+    /// Whether no plan is being built.
+    pub fn is_idle(&self) -> bool {
+        self.pending.is_empty()
+    }
+
+    /// Starts building `key` for `slot` (unless that is already under way), on `target` when the
+    /// viewer has it and otherwise on the target the key names. `ctx` is asked to repaint when
+    /// the plan is done.
+    pub fn request(
+        &mut self,
+        ctx: &egui::Context,
+        slot: Slot,
+        key: PlanKey,
+        target: Option<Target>,
+    ) {
+        if self.pending.get(&slot) == Some(&key) {
+            return;
+        }
+        self.pending.insert(slot, key.clone());
+        let (session, aams, send, ctx) =
+            (self.session.clone(), self.aams.clone(), self.send.clone(), ctx.clone());
+        let job = move || {
+            let start = Instant::now();
+            let wanted = key.clone();
+            let work = move || -> Result<_, String> {
+                let (made, target) = match target {
+                    Some(t) => (None, t),
+                    None => {
+                        let (name, t) = make_target(&session, &wanted.target)?;
+                        (Some(name), t)
+                    }
+                };
+                let plan = build(&session, &aams, &target, &wanted)?;
+                Ok((made.map(|name| (name, target)), plan))
+            };
+            let (target, result) = match std::panic::catch_unwind(AssertUnwindSafe(work)) {
+                Ok(Ok((made, plan))) => (made, Ok(plan)),
+                Ok(Err(e)) => (None, Err(e)),
+                Err(_) => (None, Err("building the plan failed unexpectedly (see the log)".into())),
+            };
+            let build_ms = start.elapsed().as_secs_f64() * 1e3;
+            // The viewer may be gone (its window closed); then nobody waits for this.
+            let _ = send.send(Finished { slot, key, target, result, build_ms });
+            ctx.request_repaint();
+        };
+        let spawned = std::thread::Builder::new().name("facefuse plan".into()).spawn(job);
+        if let Err(e) = spawned {
+            log::warn!("cannot start a thread for a plan: {e}");
+            self.pending.remove(&slot);
+        }
+    }
+
+    /// Stops waiting for `slot`'s plan (its result is dropped when it arrives).
+    pub fn forget(&mut self, slot: Slot) {
+        self.pending.remove(&slot);
+    }
+
+    /// The plans done since the last call that their slots still wait for.
+    pub fn finished(&mut self) -> Vec<Finished> {
+        let mut done = Vec::new();
+        while let Ok(f) = self.receive.try_recv() {
+            if self.pending.get(&f.slot) == Some(&f.key) {
+                self.pending.remove(&f.slot);
+                done.push(f);
+            }
+        }
+        done
+    }
+}
+
+/// The target a key names, rendered (the built-in new face) or loaded (a subject), with its
+/// display name. A face opened from files is always at hand in the viewer.
+pub fn make_target(session: &Session, key: &TargetKey) -> Result<(String, Target), String> {
+    match key {
+        TargetKey::NewFace => {
+            let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+            let size = session.new_face_size;
+            let target = Target {
+                id: None,
+                image: person.render(None, size),
+                landmarks: person.landmarks_at(None, size),
+            };
+            Ok((format!("{} (new face)", person.id()), target))
+        }
+        TargetKey::Subject(id) => {
+            let s = session
+                .dataset
+                .subject(id)
+                .ok_or_else(|| format!("subject '{id}' is not in the dataset"))?;
+            let image = s.neutral.load_image().map_err(|e| e.to_string())?;
+            Ok((
+                id.clone(),
+                Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() },
+            ))
+        }
+        TargetKey::File(n) => Err(format!("opened face {n} is gone")),
+    }
+}
+
+/// The plan of `key` on `target`.
+fn build(
+    session: &Session,
+    aams: &AamCache,
+    target: &Target,
+    key: &PlanKey,
+) -> Result<(SynthesisPlan, PlanInfo), String> {
+    let options = PlanOptions::new(key.method, key.expression);
+    match &key.sample {
+        SampleChoice::Subject(id) if key.method != Method::Warp => {
+            let sample = Sample::from_dataset(&session.dataset, id, key.expression)
+                .map_err(|e| e.to_string())?;
+            let model = (key.method != Method::Eri).then_some(&session.model);
+            let (plan, mut info) = plan::build_with_sample(model, target, &sample, &options)
+                .map_err(|e| e.to_string())?;
+            info.sample = Some(id.clone());
+            info.distance = sample_distance(session, target, id);
+            Ok((plan, info))
+        }
+        _ if key.method == Method::Aam => {
+            let aam = appearance_model(session, aams, target.id.clone())?;
+            aam::build_plan(&session.model, &aam, target, &options).map_err(|e| e.to_string())
+        }
+        _ => plan::build(&session.model, &session.dataset, target, &options)
+            .map_err(|e| e.to_string()),
+    }
+}
+
+/// The appearance model that leaves `leave_out` out, trained on first use.
+fn appearance_model(
+    session: &Session,
+    aams: &AamCache,
+    leave_out: Option<String>,
+) -> Result<Arc<AppearanceModel>, String> {
+    let cell = {
+        let mut map = aams.lock().map_err(|_| "the appearance models are unavailable")?;
+        map.entry(leave_out.clone()).or_default().clone()
+    };
+    cell.get_or_init(|| {
+        let start = Instant::now();
+        let aam = aam::train_from_dataset(&session.model, &session.dataset, leave_out.as_deref())
+            .map_err(|e| e.to_string())?;
+        log::info!("trained the appearance model in {:.1} s", start.elapsed().as_secs_f64());
+        Ok(Arc::new(aam))
+    })
+    .clone()
+}
+
+/// Paper eq. (5) distance of a picked sample, d_i = ‖c_target − c_i‖.
+fn sample_distance(session: &Session, target: &Target, id: &str) -> Option<f64> {
+    let fit = session.model.fit(&target.landmarks).ok()?;
+    let (_, s) = session.model.subject(id)?;
+    Some(fit.params.iter().zip(&s.neutral).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt())
+}
