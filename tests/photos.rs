@@ -245,6 +245,58 @@ fn a_jpeg_photo_exports_whole() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
 }
 
+/// A photo larger than the GPU's textures (a GPU opened with 1024-pixel textures): `--backend
+/// auto` renders it on the CPU, exactly as `--backend cpu` does, and says so; `--backend gpu`
+/// refuses with the sizes, writing nothing.
+#[test]
+fn a_photo_larger_than_the_gpu_takes_falls_back_to_the_cpu() {
+    if facefuse::render::context_for_tests().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let (img, shape) = photo();
+    let png = dir.path().join("photo.png");
+    img.save(&png).unwrap();
+    let pts = dir.path().join("photo.pts");
+    landmarks::write(&pts, &shape, Origin::OneBased).unwrap();
+    let export = |backend: &str, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_facefuse"))
+            .env(facefuse::render::MAX_TEXTURE_ENV, "1024")
+            .args(["export", "--target", png.to_str().unwrap()])
+            .args(["--target-landmarks", pts.to_str().unwrap()])
+            .args(["--expression", "surprise", "--phi", "1", "--backend", backend])
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let name = "photo_surprise_fusion_phi1.000.png";
+
+    let auto = export("auto", &dir.path().join("auto"));
+    assert!(auto.status.success(), "{}", stderr(&auto));
+    assert!(
+        stderr(&auto).contains(
+            "the target image is 1920×1080; the GPU takes 1 to 1024 pixels a side: photo renders on the CPU"
+        ),
+        "{}",
+        stderr(&auto)
+    );
+    let cpu = export("cpu", &dir.path().join("cpu"));
+    assert!(cpu.status.success(), "{}", stderr(&cpu));
+    let bytes = |d: &str| std::fs::read(dir.path().join(d).join(name)).unwrap();
+    assert!(bytes("auto") == bytes("cpu"), "auto's fallback differs from the CPU renderer");
+
+    let gpu = export("gpu", &dir.path().join("gpu"));
+    assert_eq!(gpu.status.code(), Some(1));
+    assert!(
+        stderr(&gpu)
+            .contains("the target image is 1920×1080; the GPU takes 1 to 1024 pixels a side"),
+        "{}",
+        stderr(&gpu)
+    );
+    assert!(!dir.path().join("gpu").exists(), "a failed export left output");
+}
+
 /// Faces small in the frame, cut by its edges, or in a corner: a plan is built for each and its
 /// φ = 1 frame differs from the photo only near the face.
 #[test]

@@ -19,6 +19,11 @@ pub enum Backend {
 /// it to `1`).
 pub const REQUIRE_GPU_ENV: &str = "FACEFUSE_REQUIRE_GPU";
 
+/// Environment variable that caps the texture side, in pixels, that the device is opened with:
+/// a GPU with smaller textures than this one's, to see what `--backend auto` does with a photo
+/// larger than a GPU takes (it renders that photo on the CPU).
+pub const MAX_TEXTURE_ENV: &str = "FACEFUSE_GPU_MAX_TEXTURE";
+
 /// A wgpu device and queue, and what they run on.
 ///
 /// `wgpu::Device` and `wgpu::Queue` are reference-counted handles, so a context is cheap to clone
@@ -81,7 +86,10 @@ impl GpuContext {
         let info = adapter.get_info();
         // Downlevel defaults run on GL ES 3 and every Vulkan driver; take the adapter's own
         // texture size limits so that large photos fit.
-        let limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
+        let mut limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
+        if let Some(cap) = std::env::var(MAX_TEXTURE_ENV).ok().and_then(|v| v.parse::<u32>().ok()) {
+            limits.max_texture_dimension_2d = limits.max_texture_dimension_2d.min(cap.max(1));
+        }
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("facefuse device"),

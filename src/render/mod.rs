@@ -23,7 +23,7 @@ use image::RgbaImage;
 use rayon::prelude::*;
 
 pub use blit::{BLIT_WGSL, Blitter};
-pub use device::{Backend, GpuContext, REQUIRE_GPU_ENV, context_for_tests};
+pub use device::{Backend, GpuContext, MAX_TEXTURE_ENV, REQUIRE_GPU_ENV, context_for_tests};
 pub use offscreen::{
     OFFSCREEN_FORMAT, OffscreenRenderer, PixelRect, READBACK_RING, RowLayout, encode_png,
 };
