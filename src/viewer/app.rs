@@ -451,8 +451,10 @@ impl Viewer {
     /// Asks for the plans the state needs, and frees the slots it no longer shows.
     fn sync(&mut self, ctx: &egui::Context) {
         self.collect(ctx);
-        let main_key = self.main_key();
-        self.want(ctx, Slot::Main, main_key.clone());
+        self.want(ctx, Slot::Main, self.main_key());
+        // The comparison and the demo follow the face on screen, so that a face that cannot be
+        // built is reported once, by the main view, and they never run ahead of it.
+        let Some(main_key) = self.main.as_ref().map(|b| b.key.clone()) else { return };
 
         match (self.state.compare, self.state.demo) {
             (Some(method), false) => {
