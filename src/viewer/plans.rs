@@ -218,3 +218,98 @@ fn sample_distance(session: &Session, target: &Target, id: &str) -> Option<f64> 
     let (_, s) = session.model.subject(id)?;
     Some(fit.params.iter().zip(&s.neutral).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expression::Expression;
+
+    fn key(expression: Expression, method: Method) -> PlanKey {
+        PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleChoice::Auto }
+    }
+
+    /// Waits for `n` plans, with a generous limit (debug builds on two cores).
+    fn wait(builder: &mut Builder, n: usize) -> Vec<Finished> {
+        let start = Instant::now();
+        let mut done = Vec::new();
+        while done.len() < n && !builder.is_idle() {
+            assert!(start.elapsed().as_secs() < 300, "plans not done after 5 minutes");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            done.extend(builder.finished());
+        }
+        done
+    }
+
+    #[test]
+    fn a_slot_gets_the_plan_it_waits_for_and_no_stale_one() {
+        let session = Arc::new(Session::builtin().unwrap());
+        let mut builder = Builder::new(session);
+        let ctx = egui::Context::default();
+        // Asked for happy, then surprise, before either is done: only surprise arrives.
+        builder.request(&ctx, Slot::Main, key(Expression::Happy, Method::Fusion), None);
+        builder.request(&ctx, Slot::Main, key(Expression::Surprise, Method::Fusion), None);
+        builder.request(&ctx, Slot::Compare, key(Expression::Surprise, Method::Eri), None);
+        assert_eq!(builder.waiting(), 2);
+        assert_eq!(builder.pending(Slot::Main), Some(&key(Expression::Surprise, Method::Fusion)));
+        let mut done = wait(&mut builder, 2);
+        assert!(builder.is_idle());
+        // The happy plan may finish last; it is dropped all the same.
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        done.extend(builder.finished());
+        done.sort_by_key(|f| f.slot != Slot::Main);
+        let got: Vec<_> = done.iter().map(|f| (f.slot, f.key.clone())).collect();
+        assert_eq!(
+            got,
+            [
+                (Slot::Main, key(Expression::Surprise, Method::Fusion)),
+                (Slot::Compare, key(Expression::Surprise, Method::Eri)),
+            ]
+        );
+        for f in &done {
+            let (plan, info) = f.result.as_ref().unwrap();
+            assert_eq!((info.expression, info.method), (f.key.expression, f.key.method));
+            assert_eq!(plan.size(), (256, 256));
+            // The built-in new face was made by the worker, for the viewer to keep.
+            let (name, target) = f.target.as_ref().unwrap();
+            assert_eq!(name, "s080 (new face)");
+            assert_eq!(target.image.dimensions(), (256, 256));
+        }
+    }
+
+    #[test]
+    fn a_failure_comes_back_as_a_message() {
+        let session = Arc::new(Session::builtin().unwrap());
+        let mut builder = Builder::new(session);
+        let ctx = egui::Context::default();
+        let missing = PlanKey {
+            target: TargetKey::Subject("s999".into()),
+            ..key(Expression::Fear, Method::Fusion)
+        };
+        builder.request(&ctx, Slot::Demo(2), missing.clone(), None);
+        let done = wait(&mut builder, 1);
+        assert_eq!(done.len(), 1);
+        assert_eq!((done[0].slot, &done[0].key), (Slot::Demo(2), &missing));
+        assert_eq!(
+            done[0].result.as_ref().err().map(String::as_str),
+            Some("subject 's999' is not in the dataset")
+        );
+    }
+
+    #[test]
+    fn an_appearance_model_is_trained_once_for_all_who_ask() {
+        let session = Session::builtin().unwrap();
+        let aams = AamCache::default();
+        // Two plans asking at once get the one model.
+        let (a, b) = std::thread::scope(|s| {
+            let one = s.spawn(|| appearance_model(&session, &aams, None));
+            let two = s.spawn(|| appearance_model(&session, &aams, None));
+            (one.join().unwrap().unwrap(), two.join().unwrap().unwrap())
+        });
+        assert!(Arc::ptr_eq(&a, &b));
+        assert!(Arc::ptr_eq(&a, &appearance_model(&session, &aams, None).unwrap()));
+        // Leaving a subject out is another model.
+        let without = appearance_model(&session, &aams, Some("s000".into())).unwrap();
+        assert!(!Arc::ptr_eq(&a, &without));
+        assert_eq!(aams.lock().unwrap().len(), 2);
+    }
+}
