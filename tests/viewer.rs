@@ -302,6 +302,32 @@ fn a_bad_file_shows_an_error_and_keeps_the_face() {
     assert_eq!(h.state().state.target, TargetKey::NewFace);
 }
 
+/// A face opened from files is read on a worker thread, then becomes the target.
+#[test]
+fn an_opened_face_becomes_the_target() {
+    let Some(mut h) = harness() else { return };
+    let before = frame(&mut h);
+    let dir = tempfile::tempdir().unwrap();
+    let person = facefuse::synth::subject(7, 3);
+    let image = dir.path().join("visitor.png");
+    person.render(None, 200).save(&image).unwrap();
+    let pts = dir.path().join("visitor.pts");
+    let origin = facefuse::landmarks::pts::Origin::OneBased;
+    facefuse::landmarks::write(&pts, &person.landmarks_at(None, 200), origin).unwrap();
+
+    h.state_mut().open_target(&image, &pts);
+    assert!(h.state().is_building(), "nothing under way");
+    let after = frame(&mut h);
+    assert_eq!(h.state().state.target, TargetKey::File(0));
+    let message = h.state().message().cloned().expect("a message");
+    assert_eq!((message.text.as_str(), message.error), ("opened visitor", false));
+    let (plan, info) = h.state().main_plan().unwrap();
+    assert_eq!(plan.size(), (200, 200));
+    assert!(info.sample.is_some());
+    let face = face_box(&h, 0);
+    assert!(count_diff(&before, &after, face, SAME) > 2_000, "the new face is not shown");
+}
+
 #[test]
 fn exporting_writes_the_sequence_in_the_background() {
     let Some(mut h) = harness() else { return };

@@ -188,8 +188,10 @@ pub struct Viewer {
     pub state: ViewState,
     targets: HashMap<TargetKey, (String, Target)>,
     files: Vec<String>,
-    /// Plans under way, on worker threads.
+    /// Plans under way, and faces being read, on worker threads.
     builder: Builder,
+    /// Faces to open (image, landmarks), asked for since the last frame.
+    to_open: Vec<(PathBuf, PathBuf)>,
     main: Option<Built>,
     compare: Option<Built>,
     demo: Vec<Option<Built>>,
@@ -223,6 +225,7 @@ impl Viewer {
         Viewer {
             render_state,
             builder: Builder::new(session.clone()),
+            to_open: Vec::new(),
             session,
             state,
             targets: HashMap::new(),
@@ -293,9 +296,10 @@ impl Viewer {
         self.compare.as_ref().map(|b| (b.plan.as_ref(), &b.info))
     }
 
-    /// Whether a plan is being built (on a worker thread; the window shows the old one).
+    /// Whether a plan is being built or a face read (on worker threads; the window shows the old
+    /// face meanwhile), or a face is waiting to be read.
     pub fn is_building(&self) -> bool {
-        !self.builder.is_idle()
+        !self.builder.is_idle() || !self.to_open.is_empty()
     }
 
     /// The export in progress or finished, if any.
@@ -313,18 +317,11 @@ impl Viewer {
     }
 
     /// Opens a face from an image and its landmark file (.pts 1-based, or .json) and makes it
-    /// the target. A file that cannot be read, or landmarks that do not fit the image, leave
-    /// the current face in place and show the problem.
+    /// the target once read (on a worker thread, from the next frame). A file that cannot be
+    /// read, or landmarks that do not fit the image, leave the current face in place and show
+    /// the problem.
     pub fn open_target(&mut self, image: &Path, landmarks_path: &Path) {
-        match read_face(image, landmarks_path) {
-            Ok(target) => {
-                let name =
-                    image.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
-                self.add_target(name.clone(), target);
-                self.notice(format!("opened {name}"));
-            }
-            Err(e) => self.error(e),
-        }
+        self.to_open.push((image.to_path_buf(), landmarks_path.to_path_buf()));
     }
 
     fn error(&mut self, text: impl Into<String>) {
@@ -370,6 +367,22 @@ impl Viewer {
         }
         let target = self.targets.get(&key.target).map(|(_, t)| t.clone());
         self.builder.request(ctx, slot, key, target);
+    }
+
+    /// Starts reading the faces asked for; makes those read the target, or says why not.
+    fn open_faces(&mut self, ctx: &egui::Context) {
+        for (image, landmarks) in std::mem::take(&mut self.to_open) {
+            self.builder.open(ctx, image, landmarks);
+        }
+        for opened in self.builder.opened() {
+            match opened.result {
+                Ok(target) => {
+                    self.add_target(opened.name.clone(), target);
+                    self.notice(format!("opened {}", opened.name));
+                }
+                Err(e) => self.error(e),
+            }
+        }
     }
 
     /// Uploads the plans done and puts them in their slots; on failure keeps the old face and
@@ -450,6 +463,7 @@ impl Viewer {
 
     /// Asks for the plans the state needs, and frees the slots it no longer shows.
     fn sync(&mut self, ctx: &egui::Context) {
+        self.open_faces(ctx);
         self.collect(ctx);
         self.want(ctx, Slot::Main, self.main_key());
         // The comparison and the demo follow the face on screen, so that a face that cannot be
@@ -959,6 +973,7 @@ impl Viewer {
                 next.expression,
                 next.method
             )),
+            None if self.builder.reading() > 0 => Some("reading the face…".to_string()),
             None => match self.builder.waiting() {
                 0 => None,
                 1 => Some("building 1 more face…".to_string()),

@@ -1,14 +1,16 @@
-//! Plans built on worker threads, so that the window keeps drawing, and φ keeps moving, while a
-//! new target, expression, method or sample is prepared: a plan takes 40–100 ms, and the first
-//! `aam` plan of a target seconds (it trains the appearance model).
+//! Plans, and faces opened from files, prepared on worker threads, so that the window keeps
+//! drawing, and φ keeps moving, meanwhile: a plan takes 40–100 ms, the first `aam` plan of a
+//! target seconds (it trains the appearance model), and a large photo takes a while to decode.
 //!
 //! [`Builder::request`] starts a plan for a slot of the window; [`Builder::finished`] hands back
 //! the ones done that the slot still waits for (a plan asked for again, or for something else
-//! meanwhile, is dropped when it arrives). Uploading to the GPU stays with the UI thread, which
-//! owns the device's use by egui.
+//! meanwhile, is dropped when it arrives). [`Builder::open`] and [`Builder::opened`] do the same
+//! for faces read from files. Uploading to the GPU stays with the UI thread, which owns the
+//! device's use by egui.
 
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
+use std::path::PathBuf;
 use std::sync::{Arc, Mutex, OnceLock, mpsc};
 use std::time::Instant;
 
@@ -33,6 +35,14 @@ pub struct Finished {
     pub build_ms: f64,
 }
 
+/// A face read from files: its name (the image's file stem) and the face, or why not.
+pub struct Opened {
+    /// The image's file stem.
+    pub name: String,
+    /// The face, or the problem, naming the file.
+    pub result: Result<Target, String>,
+}
+
 /// Appearance models of the `aam` method by the training subject they leave out (the target,
 /// when it is one): each trained once, by the first plan that needs it, while any other plan
 /// that needs it waits for that one.
@@ -46,13 +56,27 @@ pub struct Builder {
     pending: HashMap<Slot, PlanKey>,
     send: mpsc::Sender<Finished>,
     receive: mpsc::Receiver<Finished>,
+    /// Faces being read.
+    opening: usize,
+    send_opened: mpsc::Sender<Opened>,
+    receive_opened: mpsc::Receiver<Opened>,
 }
 
 impl Builder {
     /// A builder for plans on `session`'s data.
     pub fn new(session: Arc<Session>) -> Builder {
         let (send, receive) = mpsc::channel();
-        Builder { session, aams: Arc::default(), pending: HashMap::new(), send, receive }
+        let (send_opened, receive_opened) = mpsc::channel();
+        Builder {
+            session,
+            aams: Arc::default(),
+            pending: HashMap::new(),
+            send,
+            receive,
+            opening: 0,
+            send_opened,
+            receive_opened,
+        }
     }
 
     /// What `slot` waits for, if anything.
@@ -65,9 +89,46 @@ impl Builder {
         self.pending.len()
     }
 
-    /// Whether no plan is being built.
+    /// How many faces are being read.
+    pub fn reading(&self) -> usize {
+        self.opening
+    }
+
+    /// Whether no plan is being built and no face read.
     pub fn is_idle(&self) -> bool {
-        self.pending.is_empty()
+        self.pending.is_empty() && self.opening == 0
+    }
+
+    /// Starts reading a face from an image and its landmark file (as `facefuse export --target`
+    /// reads one); `ctx` is asked to repaint when it is read.
+    pub fn open(&mut self, ctx: &egui::Context, image: PathBuf, landmarks: PathBuf) {
+        let (send, ctx) = (self.send_opened.clone(), ctx.clone());
+        let job = move || {
+            let name =
+                image.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
+            let read = || super::app::read_face(&image, &landmarks);
+            let result = std::panic::catch_unwind(read).unwrap_or_else(|_| {
+                Err(format!("{}: reading it failed unexpectedly", image.display()))
+            });
+            let _ = send.send(Opened { name, result });
+            ctx.request_repaint();
+        };
+        match std::thread::Builder::new().name("facefuse open".into()).spawn(job) {
+            Ok(_) => self.opening += 1,
+            Err(e) => {
+                let _ = self.send_opened.send(Opened {
+                    name: "face".into(),
+                    result: Err(format!("cannot start a thread to read the face: {e}")),
+                });
+            }
+        }
+    }
+
+    /// The faces read since the last call.
+    pub fn opened(&mut self) -> Vec<Opened> {
+        let done: Vec<Opened> = self.receive_opened.try_iter().collect();
+        self.opening = self.opening.saturating_sub(done.len());
+        done
     }
 
     /// Starts building `key` for `slot` (unless that is already under way), on `target` when the
