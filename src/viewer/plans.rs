@@ -147,6 +147,7 @@ impl Builder {
         self.pending.insert(slot, key.clone());
         let (session, aams, send, ctx) =
             (self.session.clone(), self.aams.clone(), self.send.clone(), ctx.clone());
+        let asked = key.clone();
         let job = move || {
             let start = Instant::now();
             let wanted = key.clone();
@@ -173,8 +174,10 @@ impl Builder {
         };
         let spawned = std::thread::Builder::new().name("facefuse plan".into()).spawn(job);
         if let Err(e) = spawned {
-            log::warn!("cannot start a thread for a plan: {e}");
-            self.pending.remove(&slot);
+            // The plan's failure, so that the slot reports it and does not ask every frame.
+            let result = Err(format!("cannot start a thread for the plan: {e}"));
+            let _ =
+                self.send.send(Finished { slot, key: asked, target: None, result, build_ms: 0.0 });
         }
     }
 
