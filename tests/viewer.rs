@@ -379,6 +379,25 @@ fn a_new_plan_builds_while_the_old_face_stays() {
     assert!(h.query_by_label_contains("building").is_none());
 }
 
+/// Going back to a plan built lately shows it at once, without building it again.
+#[test]
+fn going_back_to_a_recent_plan_is_instant() {
+    let Some(mut h) = harness() else { return };
+    let happy = frame(&mut h);
+    h.state_mut().state.expression = Expression::Surprise;
+    let _ = frame(&mut h);
+    h.state_mut().state.method = Method::Eri;
+    let _ = frame(&mut h);
+    h.state_mut().state.expression = Expression::Happy;
+    h.state_mut().state.method = Method::Fusion;
+    h.step();
+    assert!(!h.state().is_building(), "the happy plan is built again");
+    let (_, info) = h.state().main_plan().unwrap();
+    assert_eq!((info.expression, info.method), (Expression::Happy, Method::Fusion));
+    let again = frame(&mut h);
+    assert_eq!(count_diff(&happy, &again, face_box(&h, 0), 0), 0, "not the same face");
+}
+
 /// A plan that cannot be built is asked for once, not every frame: a dataset without fear
 /// leaves the demo's fear cell empty, says so, and the viewer comes to rest.
 #[test]

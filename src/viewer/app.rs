@@ -113,6 +113,18 @@ pub struct Built {
     heat: Option<egui::TextureHandle>,
 }
 
+/// A plan built lately, kept for going back to it.
+struct Recent {
+    key: PlanKey,
+    plan: Arc<SynthesisPlan>,
+    info: PlanInfo,
+    build_ms: f64,
+}
+
+/// How many bytes of images the recent plans may hold (a 256² plan holds 0.75 MiB, a 512² one
+/// 3 MiB, one on a 1920×1080 photo about 24 MiB).
+const RECENT_BYTES: usize = 256 << 20;
+
 /// A line shown at the top of the window.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Message {
@@ -195,6 +207,8 @@ pub struct Viewer {
     main: Option<Built>,
     compare: Option<Built>,
     demo: Vec<Option<Built>>,
+    /// Plans built lately, the most recent last: going back to one is instant.
+    recent: Vec<Recent>,
     /// The key that last failed in each slot: not asked for again until the state moves on.
     failed: HashMap<Slot, PlanKey>,
     message: Option<Message>,
@@ -233,6 +247,7 @@ impl Viewer {
             main: None,
             compare: None,
             demo: (0..Expression::ALL.len()).map(|_| None).collect(),
+            recent: Vec::new(),
             failed: HashMap::new(),
             message: None,
             image_path: String::new(),
@@ -365,6 +380,13 @@ impl Viewer {
         {
             return;
         }
+        if let Some(i) = self.recent.iter().position(|r| r.key == key) {
+            // Built lately: shown at once (installing puts it back as the most recent).
+            let r = self.recent.remove(i);
+            self.builder.forget(slot);
+            self.install(ctx, slot, key, Ok((r.plan, r.info)), r.build_ms);
+            return;
+        }
         let target = self.targets.get(&key.target).map(|(_, t)| t.clone());
         self.builder.request(ctx, slot, key, target);
     }
@@ -385,50 +407,77 @@ impl Viewer {
         }
     }
 
-    /// Uploads the plans done and puts them in their slots; on failure keeps the old face and
-    /// says why.
+    /// Puts the plans done in their slots.
     fn collect(&mut self, ctx: &egui::Context) {
         for done in self.builder.finished() {
             if let Some((name, target)) = done.target {
                 self.targets.entry(done.key.target.clone()).or_insert((name, target));
             }
-            let (slot, key) = (done.slot, done.key);
-            let built = done.result.and_then(|(plan, info)| {
-                gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
-                let thumbnail = (slot == Slot::Main && info.sample.is_some())
-                    .then(|| texture(ctx, "sample", &plan.sample_expression));
-                for w in &info.warnings {
-                    let name = self.target_name(&key.target);
-                    log::warn!("{name} {} {}: {w}", key.expression, key.method);
-                }
-                Ok(Built {
-                    key: key.clone(),
-                    plan: Arc::new(plan),
-                    info,
-                    build_ms: done.build_ms,
-                    thumbnail,
-                    heat: None,
-                })
-            });
-            match built {
-                Ok(built) => {
-                    self.failed.remove(&slot);
-                    match slot {
-                        Slot::Main => {
-                            if let Some(w) = built.info.warnings.first() {
-                                self.notice(format!("note: {w}"));
-                            }
-                            self.main = Some(built);
-                        }
-                        Slot::Compare => self.compare = Some(built),
-                        Slot::Demo(i) => self.demo[i] = Some(built),
-                    }
-                }
-                Err(e) => {
-                    self.failed.insert(slot, key.clone());
-                    self.plan_failed(slot, &key, &e);
-                }
+            let result = done.result.map(|(plan, info)| (Arc::new(plan), info));
+            self.install(ctx, done.slot, done.key, result, done.build_ms);
+        }
+    }
+
+    /// Uploads a plan and puts it in its slot, and among the recent ones; on failure keeps the
+    /// old face and says why.
+    fn install(
+        &mut self,
+        ctx: &egui::Context,
+        slot: Slot,
+        key: PlanKey,
+        result: Result<(Arc<SynthesisPlan>, PlanInfo), String>,
+        build_ms: f64,
+    ) {
+        let built = result.and_then(|(plan, info)| {
+            gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
+            let thumbnail = (slot == Slot::Main && info.sample.is_some())
+                .then(|| texture(ctx, "sample", &plan.sample_expression));
+            for w in &info.warnings {
+                let name = self.target_name(&key.target);
+                log::warn!("{name} {} {}: {w}", key.expression, key.method);
             }
+            Ok(Built { key: key.clone(), plan, info, build_ms, thumbnail, heat: None })
+        });
+        let built = match built {
+            Ok(built) => built,
+            Err(e) => {
+                self.failed.insert(slot, key.clone());
+                self.plan_failed(slot, &key, &e);
+                return;
+            }
+        };
+        self.failed.remove(&slot);
+        self.remember(&built);
+        match slot {
+            Slot::Main => {
+                if let Some(w) = built.info.warnings.first() {
+                    self.notice(format!("note: {w}"));
+                }
+                self.main = Some(built);
+            }
+            Slot::Compare => self.compare = Some(built),
+            Slot::Demo(i) => self.demo[i] = Some(built),
+        }
+    }
+
+    /// Keeps `built` as the most recent plan, forgetting the oldest beyond [`RECENT_BYTES`].
+    fn remember(&mut self, built: &Built) {
+        self.recent.retain(|r| r.key != built.key);
+        self.recent.push(Recent {
+            key: built.key.clone(),
+            plan: built.plan.clone(),
+            info: built.info.clone(),
+            build_ms: built.build_ms,
+        });
+        let bytes = |r: &Recent| {
+            let p = &r.plan;
+            [&p.target, &p.sample_neutral, &p.sample_expression]
+                .map(|i| i.as_raw().len())
+                .iter()
+                .sum::<usize>()
+        };
+        while self.recent.len() > 1 && self.recent.iter().map(bytes).sum::<usize>() > RECENT_BYTES {
+            self.recent.remove(0);
         }
     }
 
