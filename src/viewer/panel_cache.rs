@@ -54,6 +54,8 @@ struct Held {
     shapes: Vec<ClippedShape>,
     /// The window's size in pixels, and pixels per point, it was rendered for.
     screen: ([u32; 2], f32),
+    /// Where the shapes paint, whole pixels: left, top, width, height.
+    region: [u32; 4],
     texture: wgpu::Texture,
     shown: wgpu::BindGroup,
 }
@@ -92,23 +94,30 @@ impl PanelCache {
         if !self.enabled {
             return result;
         }
-        let shapes: Vec<ClippedShape> = ctx.graphics(|g| {
-            g.get(layer).map_or_else(Vec::new, |l| l.all_entries().skip(start).cloned().collect())
-        });
         let ppp = ctx.pixels_per_point();
         let window = ctx.viewport_rect();
-        let Some(region) = region_in_pixels(&shapes, ppp, window) else { return result };
         let size = (window.size() * ppp).round();
         let screen = ([size.x as u32, size.y as u32], ppp);
 
-        let held = self.held.as_ref().is_some_and(|h| h.screen == screen && h.shapes == shapes);
+        // The steady case, every frame while φ moves: compared in place, nothing copied.
+        let held = self.held.as_ref().is_some_and(|h| {
+            h.screen == screen
+                && ctx.graphics(|g| {
+                    g.get(layer).is_some_and(|l| l.all_entries().skip(start).eq(h.shapes.iter()))
+                })
+        });
         if !held {
+            let shapes: Vec<ClippedShape> = ctx.graphics(|g| {
+                g.get(layer)
+                    .map_or_else(Vec::new, |l| l.all_entries().skip(start).cloned().collect())
+            });
+            let Some(region) = region_in_pixels(&shapes, ppp, window) else { return result };
             let steady = shapes == self.seen && !shapes.iter().any(|s| has_callback(&s.shape));
             self.seen = shapes;
             if !steady {
                 return result;
             }
-            match self.render(render_state, &ctx, screen, background) {
+            match self.render(render_state, &ctx, screen, region, background) {
                 Ok(h) => {
                     self.held = Some(h);
                     self.stats.rendered += 1;
@@ -124,7 +133,7 @@ impl PanelCache {
         }
         let (Some(held), Some(blitter)) = (&self.held, &self.blitter) else { return result };
         // The blit's viewport is the whole window (texel for pixel); its scissor, the part.
-        let [x, y, w, h] = region.map(|v| v as f32 / ppp);
+        let [x, y, w, h] = held.region.map(|v| v as f32 / ppp);
         let clip = egui::Rect::from_min_size(egui::pos2(x, y), egui::vec2(w, h));
         let callback = BlitCallback { blitter: blitter.clone(), shown: held.shown.clone() };
         ctx.graphics_mut(|g| {
@@ -145,6 +154,7 @@ impl PanelCache {
         render_state: &RenderState,
         ctx: &egui::Context,
         (size, ppp): ([u32; 2], f32),
+        region: [u32; 4],
         background: egui::Color32,
     ) -> Result<Held, String> {
         let (device, queue) = (&render_state.device, &render_state.queue);
@@ -202,7 +212,7 @@ impl PanelCache {
             return Err(error.to_string());
         }
         let shown = blitter.bind_as_is(device, &view);
-        Ok(Held { shapes: self.seen.clone(), screen: (size, ppp), texture, shown })
+        Ok(Held { shapes: self.seen.clone(), screen: (size, ppp), region, texture, shown })
     }
 }
 
