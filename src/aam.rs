@@ -13,13 +13,14 @@
 //!   parameters). Abboud runs one more PCA over the concatenated shape and texture parameters; a
 //!   mean displacement commutes with that linear map, so up to the truncation of the second PCA
 //!   the two are the same model, and this one reuses the ASM the other methods use.
-//! - **Plan.** The reconstructions t(0) and t(1), warped into the target's neutral geometry,
-//!   replace the face region of the photo (feathered by the frame's face mask). The plan's B is
-//!   the photo with t(0) in place, A = B, and A' the photo with t(1) in place; with a tiny ε and
-//!   a wide clamp the ratio step of the renderers gives B·(1 + φ(A'/A − 1)) = t(0) + φ·(t(1) −
-//!   t(0)): the texture interpolates linearly in φ, exactly as the parameters do, from one plan.
-//!   Geometry S(φ) is the global linear shape. Personal detail outside the model (moles) is lost
-//!   by design: that is the point of the comparison.
+//! - **Reconstructions** ([`reconstructions`]). t(0) and t(1), warped into the target's neutral
+//!   geometry, replace the face region of the photo (feathered by the frame's face mask). The
+//!   planner draws the method's plan between them (`crate::planner`): B is the photo with t(0)
+//!   in place, A = B, and A' the photo with t(1) in place; with a tiny ε and a wide clamp the
+//!   ratio step of the renderers gives B·(1 + φ(A'/A − 1)) = t(0) + φ·(t(1) − t(0)): the texture
+//!   interpolates linearly in φ, exactly as the parameters do, from one plan. Geometry S(φ) is
+//!   the global linear shape. Personal detail outside the model (moles) is lost by design: that
+//!   is the point of the comparison.
 
 use std::collections::BTreeMap;
 
@@ -30,14 +31,11 @@ use nalgebra::{DMatrix, DVector};
 use crate::dataset::Dataset;
 use crate::expression::Expression;
 use crate::landmarks::{Shape, ibug68};
+use crate::mesh::raster::rasterize;
 use crate::mesh::{FaceMesh, MeshError};
 use crate::model::Model;
-use crate::plan::{
-    Method, PlanError, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target, TextureOptions,
-    build_with_sample,
-};
 use crate::texture::color::{self, decode, encode};
-use crate::texture::cpu::sample_rgb;
+use crate::texture::sample::sample_rgb;
 
 /// Side of the shape-free frame: the 256 canonical frame at 80/256 (inter-ocular 20 px), enough
 /// for the smooth appearance an AAM keeps, and ten times fewer texels to decompose.
@@ -67,7 +65,7 @@ impl Default for AamOptions {
 }
 
 /// An appearance model that cannot be trained or used.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 pub enum AamError {
     /// The mean shape or a face cannot be meshed.
     #[error("appearance model mesh: {0}")]
@@ -128,7 +126,7 @@ pub struct ShapeFreeFrame {
     mesh: FaceMesh,
     /// Triangle index per texel (`u32::MAX`: none).
     triangle: Vec<u32>,
-    /// Face weight per texel ([`crate::plan::mask_weight`]).
+    /// Face weight per texel ([`crate::texture::mask::mask_weight`]).
     weight: Vec<f32>,
 }
 
@@ -158,9 +156,9 @@ impl ShapeFreeFrame {
         rasterize(&mesh.triangles, &mesh.vertices, size, size, |i, t, l| {
             triangle[i] = t as u32;
             let [a, b, c] = mesh.triangles[t].map(|v| mesh.mask[v as usize]);
-            weight[i] = crate::plan::mask_weight(
+            weight[i] = crate::texture::mask::mask_weight(
                 a * l[0] + b * l[1] + c * l[2],
-                crate::plan::DEFAULT_FEATHER,
+                crate::texture::mask::DEFAULT_FEATHER,
             );
         });
         Ok(ShapeFreeFrame { size, mesh, triangle, weight })
@@ -292,51 +290,6 @@ fn affine(from: [Vec2; 3], to: [Vec2; 3]) -> Option<[Vec2; 3]> {
     let m1 = f1 * inv[1].x + f2 * inv[1].y;
     let t = to[0] - (m0 * from[0].x + m1 * from[0].y);
     Some([m0, m1, t])
-}
-
-/// Calls `f(pixel index, triangle index, barycentrics)` for every pixel centre of a `width`×
-/// `height` image covered by a triangle of `positions` (the first triangle wins a pixel).
-pub(crate) fn rasterize(
-    triangles: &[[u32; 3]],
-    positions: &[Vec2],
-    width: u32,
-    height: u32,
-    mut f: impl FnMut(usize, usize, [f32; 3]),
-) {
-    let (w, h) = (width as i64, height as i64);
-    let mut covered = vec![false; (width * height) as usize];
-    for (t, tri) in triangles.iter().enumerate() {
-        let Some(v) =
-            tri.iter().map(|&i| positions.get(i as usize).copied()).collect::<Option<Vec<_>>>()
-        else {
-            continue;
-        };
-        let area2 = (v[1] - v[0]).perp_dot(v[2] - v[0]);
-        if !area2.is_finite() || area2.abs() < 1e-9 {
-            continue;
-        }
-        let lo = v[0].min(v[1]).min(v[2]);
-        let hi = v[0].max(v[1]).max(v[2]);
-        let (x0, x1) = ((lo.x.ceil() as i64).max(0), (hi.x.floor() as i64).min(w - 1));
-        let (y0, y1) = ((lo.y.ceil() as i64).max(0), (hi.y.floor() as i64).min(h - 1));
-        const TOLERANCE: f32 = -1e-5;
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let i = (y * w + x) as usize;
-                if covered[i] {
-                    continue;
-                }
-                let p = Vec2::new(x as f32, y as f32);
-                let l1 = (p - v[0]).perp_dot(v[2] - v[0]) / area2;
-                let l2 = (v[1] - v[0]).perp_dot(p - v[0]) / area2;
-                let l0 = 1.0 - l1 - l2;
-                if l0 >= TOLERANCE && l1 >= TOLERANCE && l2 >= TOLERANCE {
-                    covered[i] = true;
-                    f(i, t, [l0, l1, l2]);
-                }
-            }
-        }
-    }
 }
 
 /// The appearance model: shape-free frame, texture PCA, and the expression displacements ᾱ_e.
@@ -538,57 +491,23 @@ fn paste(
     Ok(out)
 }
 
-/// The AAM plan of a target (see the module docs): geometry from the global linear shape model,
-/// texture t(0) → t(1) from the appearance model, one plan for every φ. `options.method` should
-/// be [`Method::Aam`]; σ and the ratio constants of `options` are replaced by the AAM's own.
-pub fn build_plan(
-    model: &Model,
+/// The faces an AAM plan is drawn between (see the module docs): the photo with the model's
+/// reconstructions t(0) and t(1) pasted into its face region, in the target's neutral
+/// geometry. A grey photo gets grey reconstructions (the appearance model is trained in colour).
+pub fn reconstructions(
     aam: &AppearanceModel,
-    target: &Target,
-    options: &PlanOptions,
-) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
-    let e = options.expression;
-    let (t0, t1) = aam.expression_textures(&target.image, &target.landmarks, e)?;
-    let mut b = paste(&aam.frame, &target.image, &t0, &target.landmarks)?;
-    let mut b1 = paste(&aam.frame, &target.image, &t1, &target.landmarks)?;
-    if color::is_grayscale(&target.image) {
-        // A grey photo gets a grey reconstruction (the appearance model is trained in colour).
-        (b, b1) = (color::to_grayscale(&b), color::to_grayscale(&b1));
-    }
-    let pasted =
-        Target { id: target.id.clone(), image: b.clone(), landmarks: target.landmarks.clone() };
-    let sample = Sample {
-        id: "aam".into(),
-        neutral: b,
-        neutral_landmarks: target.landmarks.clone(),
-        expression: b1,
-        expression_landmarks: target.landmarks.clone(),
-    };
-    let texture = TextureOptions {
-        epsilon: AAM_EPSILON,
-        ratio_min: AAM_RATIO_CLAMP.0,
-        ratio_max: AAM_RATIO_CLAMP.1,
-        ..options.texture
-    };
-    let linear = PlanOptions { method: Method::Linear, sigma: 0.0, texture, ..options.clone() };
-    let (mut plan, mut info) = build_with_sample(Some(model), &pasted, &sample, &linear)?;
-    plan.texture = texture;
-    info.method = Method::Aam;
-    info.sample = None;
-    Ok((plan, info))
-}
-
-/// [`build_plan`] with an appearance model trained on the fly ([`train_from_dataset`], leaving
-/// the target out): the slow path of `plan::build`. An evaluation trains once per fold, the
-/// viewer once per target, instead.
-pub fn build_plan_from_dataset(
-    model: &Model,
-    dataset: &Dataset,
-    target: &Target,
-    options: &PlanOptions,
-) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
-    let aam = train_from_dataset(model, dataset, target.id.as_deref())?;
-    build_plan(model, &aam, target, options)
+    photo: &RgbaImage,
+    landmarks: &Shape,
+    e: Expression,
+) -> Result<(RgbaImage, RgbaImage), AamError> {
+    let (t0, t1) = aam.expression_textures(photo, landmarks, e)?;
+    let b0 = paste(&aam.frame, photo, &t0, landmarks)?;
+    let b1 = paste(&aam.frame, photo, &t1, landmarks)?;
+    Ok(if color::is_grayscale(photo) {
+        (color::to_grayscale(&b0), color::to_grayscale(&b1))
+    } else {
+        (b0, b1)
+    })
 }
 
 /// The appearance model of the subjects the shape `model` was trained on, less `leave_out` (a
@@ -598,7 +517,7 @@ pub fn train_from_dataset(
     model: &Model,
     dataset: &Dataset,
     leave_out: Option<&str>,
-) -> Result<AppearanceModel, PlanError> {
+) -> Result<AppearanceModel, AamError> {
     let mut loaded = Vec::new();
     for p in model.subjects() {
         if Some(p.id.as_str()) == leave_out {
@@ -625,7 +544,7 @@ pub fn train_from_dataset(
             })
         })
         .collect();
-    Ok(AppearanceModel::train(model, &subjects, &AamOptions::default())?)
+    AppearanceModel::train(model, &subjects, &AamOptions::default())
 }
 
 #[cfg(test)]
@@ -640,18 +559,5 @@ mod tests {
         for (p, q) in from.iter().zip(&to) {
             assert!((m0 * p.x + m1 * p.y + t - *q).length() < 1e-5);
         }
-    }
-
-    #[test]
-    fn rasterize_covers_each_pixel_of_a_square_once() {
-        let pos = [
-            Vec2::new(-0.5, -0.5),
-            Vec2::new(9.5, -0.5),
-            Vec2::new(9.5, 9.5),
-            Vec2::new(-0.5, 9.5),
-        ];
-        let mut hits = vec![0; 100];
-        rasterize(&[[0, 1, 2], [0, 2, 3]], &pos, 10, 10, |i, _, _| hits[i] += 1);
-        assert!(hits.iter().all(|&h| h == 1));
     }
 }

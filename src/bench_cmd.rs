@@ -6,9 +6,9 @@ use anyhow::{Context as _, Result};
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
-use facefuse::plan::{self, Method, PlanOptions, SynthesisPlan, Target};
+use facefuse::plan::{Method, PlanOptions, SynthesisPlan, Target};
 use facefuse::render::{GpuContext, OffscreenRenderer};
-use facefuse::{export, io, synth, texture};
+use facefuse::{export, io, planner, render, synth};
 use serde_json::json;
 
 use crate::cli::BenchArgs;
@@ -56,7 +56,7 @@ fn cpu_frame_ms(plan: &SynthesisPlan, n: usize) -> Result<f64> {
     let mut phi = 0.0f32;
     median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(texture::cpu::render(plan, phi));
+        std::hint::black_box(render::cpu::render(plan, phi));
         Ok(())
     })
 }
@@ -72,7 +72,8 @@ fn gpu_frame_ms(r: &mut OffscreenRenderer, n: usize) -> Result<f64> {
 }
 
 fn plan_for(model: &Model, dataset: &Dataset, target: &Target) -> Result<SynthesisPlan> {
-    Ok(plan::build(model, dataset, target, &PlanOptions::new(Method::Fusion, Expression::Happy))?.0)
+    let options = PlanOptions::new(Method::Fusion, Expression::Happy);
+    Ok(planner::build(model, dataset, target, &options)?.0)
 }
 
 fn plan_at(model: &Model, dataset: &Dataset, size: u32, index: usize) -> Result<SynthesisPlan> {

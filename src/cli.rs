@@ -2,9 +2,14 @@
 
 use std::path::PathBuf;
 
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
+use facefuse::expression::Expression;
 use facefuse::landmarks::pts::Origin;
+use facefuse::plan::Method;
+use facefuse::render::Backend;
 use facefuse::synth;
+use facefuse::viewer::{self, ViewOptions};
 
 /// Synthesize facial expression sequences from one neutral face: Active Shape Model shape,
 /// Expression Ratio Image texture, and a shape-nearest training sample that ties them together.
@@ -36,11 +41,137 @@ pub enum Command {
     /// Measure training, rendering (GPU and CPU reference), export throughput and batches.
     Bench(BenchArgs),
     /// Cross-validate every method against the ground truth and write a report folder.
-    Eval(Box<facefuse::eval::EvalArgs>),
+    Eval(Box<EvalArgs>),
     /// Open the viewer: the face under a φ slider, methods, samples, overlays, export.
-    View(Box<facefuse::viewer::ViewArgs>),
+    View(Box<ViewArgs>),
     /// The expression slider demo: one face in all six expressions, one slider.
-    Demo(Box<facefuse::viewer::DemoArgs>),
+    Demo(Box<DemoArgs>),
+}
+
+/// A parser for a library enum of named values (`--method fusion`), so that the library needs no
+/// clap: `--help` lists the names, and any other word is refused with them.
+fn one_of<T: Copy + Send + Sync + 'static>(
+    all: &'static [T],
+    name: fn(T) -> &'static str,
+) -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(all.iter().map(|&v| name(v))).try_map(move |word: String| {
+        all.iter()
+            .copied()
+            .find(|&v| name(v) == word)
+            .ok_or_else(|| format!("unknown value {word}"))
+    })
+}
+
+/// `facefuse view`: the viewer.
+#[derive(Clone, Debug, Args)]
+pub struct ViewArgs {
+    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces.
+    #[arg(long, value_name = "DIR")]
+    pub dataset: Option<PathBuf>,
+    /// A trained model file (default: train on the dataset at start, which takes milliseconds).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Open this face image (PNG or JPEG) as the target, with --target-landmarks.
+    #[arg(long, value_name = "IMG", requires = "target_landmarks")]
+    pub target: Option<PathBuf>,
+    /// The target's 68 landmarks (.pts, 1-based, or .json).
+    #[arg(long, value_name = "PTS", requires = "target")]
+    pub target_landmarks: Option<PathBuf>,
+    /// Side in pixels of the built-in new face (s080), the default target.
+    #[arg(long, value_name = "PX", default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(*viewer::FACE_SIZES.start() as i64..=*viewer::FACE_SIZES.end() as i64))]
+    pub face_size: u32,
+    /// The expression shown first.
+    #[arg(long, default_value = "happy")]
+    pub expression: Expression,
+    /// The method shown first.
+    #[arg(long, default_value = "fusion", value_parser = one_of(&Method::EVERY, Method::name))]
+    pub method: Method,
+    /// Show a second method beside the first (paper figs. 3 and 4).
+    #[arg(long, value_name = "METHOD", value_parser = one_of(&Method::EVERY, Method::name))]
+    pub compare: Option<Method>,
+    /// Start with φ playing (ping-pong).
+    #[arg(long)]
+    pub play: bool,
+    /// Start at this φ in [0, 1].
+    #[arg(long, default_value_t = 1.0, value_name = "X")]
+    pub phi: f32,
+    /// Show the landmarks, the mesh and the ratio image over the face.
+    #[arg(long)]
+    pub overlays: bool,
+    /// Close the window N frames after its plans are built (tests, measurements); prints the
+    /// frame times.
+    #[arg(long, value_name = "N")]
+    pub exit_after_frames: Option<u64>,
+    /// The window's size in points, WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "1280x800", value_parser = parse_window_size)]
+    pub window_size: (u32, u32),
+    /// With --exit-after-frames: save the window as PNG at that frame, then close.
+    #[arg(long, value_name = "FILE", requires = "exit_after_frames")]
+    pub screenshot: Option<PathBuf>,
+}
+
+impl From<ViewArgs> for ViewOptions {
+    fn from(a: ViewArgs) -> ViewOptions {
+        ViewOptions {
+            target: a.target.zip(a.target_landmarks),
+            dataset: a.dataset,
+            model: a.model,
+            face_size: a.face_size,
+            expression: a.expression,
+            method: a.method,
+            compare: a.compare,
+            play: a.play,
+            phi: a.phi,
+            overlays: a.overlays,
+            exit_after_frames: a.exit_after_frames,
+            window_size: a.window_size,
+            screenshot: a.screenshot,
+        }
+    }
+}
+
+/// Parses `--window-size` (`1280x800`).
+fn parse_window_size(text: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("'{text}' is not a window size like 1280x800");
+    let (w, h) = text.split_once(['x', 'X', '×']).ok_or_else(bad)?;
+    let (w, h): (u32, u32) =
+        (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
+    let (min_w, min_h) = viewer::MIN_WINDOW;
+    if w < min_w || h < min_h || w > 16_384 || h > 16_384 {
+        return Err(format!("window size {w}x{h} is outside {min_w}x{min_h} … 16384x16384"));
+    }
+    Ok((w, h))
+}
+
+/// `facefuse demo`: one face in all six expressions at once, one slider.
+#[derive(Clone, Debug, Args)]
+pub struct DemoArgs {
+    /// The viewer's options.
+    #[command(flatten)]
+    pub view: ViewArgs,
+}
+
+/// `facefuse eval`.
+#[derive(Debug, Clone, Args)]
+pub struct EvalArgs {
+    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces.
+    #[arg(long, value_name = "DIR")]
+    pub dataset: Option<PathBuf>,
+    /// Number of cross-validation folds over subjects (at least 2).
+    #[arg(long, value_name = "K", default_value_t = facefuse::eval::DEFAULT_FOLDS)]
+    pub folds: usize,
+    /// Evaluate the first N subjects only (default: all).
+    #[arg(long, value_name = "N")]
+    pub subjects: Option<usize>,
+    /// Image side of the built-in dataset, pixels (ignored with --dataset).
+    #[arg(long, value_name = "PX", default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=1024))]
+    pub size: u32,
+    /// Report folder (must be absent or empty unless --force).
+    #[arg(long, value_name = "REPORT_DIR")]
+    pub out: PathBuf,
+    /// Replace a non-empty report folder.
+    #[arg(long)]
+    pub force: bool,
 }
 
 /// `facefuse bench`.
@@ -63,8 +194,8 @@ pub struct BenchArgs {
     #[arg(long, default_value = "1920x1080", value_parser = parse_size)]
     pub photo: (u32, u32),
     /// Renderer: auto, gpu or cpu (cpu measures the reference only).
-    #[arg(long, value_enum, default_value = "auto")]
-    pub backend: facefuse::render::Backend,
+    #[arg(long, default_value = "auto", value_parser = one_of(&Backend::ALL, Backend::name))]
+    pub backend: Backend,
 }
 
 /// Where the training data comes from.
@@ -121,8 +252,8 @@ pub struct ExportArgs {
     pub targets: Option<PathBuf>,
     /// Renderer: auto (the GPU, or the CPU reference with a warning when no adapter exists), gpu
     /// (fail without an adapter), cpu (the reference renderer).
-    #[arg(long, value_enum, default_value = "auto")]
-    pub backend: facefuse::render::Backend,
+    #[arg(long, default_value = "auto", value_parser = one_of(&Backend::ALL, Backend::name))]
+    pub backend: Backend,
     /// Expressions, comma-separated (anger, disgust, fear, happy, sadness, surprise, contempt),
     /// or "all": every expression the model has (default: happy,surprise, as the paper's
     /// figure 5). Contempt needs a dataset with contempt faces, such as a CK+ import.
@@ -136,8 +267,8 @@ pub struct ExportArgs {
     pub phi: Option<f32>,
     /// Synthesis method: fusion (the paper), eri (one fixed sample, Liu 2001), linear (global
     /// linear shape, eq. 1), warp (shape only, no ratio image).
-    #[arg(long, value_enum, default_value = "fusion")]
-    pub method: facefuse::plan::Method,
+    #[arg(long, default_value = "fusion", value_parser = one_of(&Method::EVERY, Method::name))]
+    pub method: Method,
     /// The fixed sample of --method eri (a subject id; default: the most average face).
     #[arg(long, value_name = "ID")]
     pub eri_sample: Option<String>,
@@ -155,7 +286,7 @@ pub struct ExportArgs {
     #[arg(long, value_name = "PTS", requires = "sample_neutral")]
     pub sample_expression_landmarks: Option<PathBuf>,
     /// Origin of .pts coordinates: 1 (iBUG, Matlab) or 0 (dlib).
-    #[arg(long, value_enum, default_value = "1")]
+    #[arg(long, default_value = "1", value_parser = one_of(&Origin::ALL, Origin::name))]
     pub landmarks_origin: Origin,
     /// Gaussian prefilter σ of the sample images, in target pixels.
     #[arg(long, value_name = "PX", default_value_t = facefuse::plan::DEFAULT_SIGMA)]
@@ -287,7 +418,7 @@ pub struct CkplusImportArgs {
     #[command(flatten)]
     pub output: ImportOutput,
     /// Origin of the landmark files' pixel coordinates: 0 (the default; CK+ documents none) or 1.
-    #[arg(long, value_enum, default_value = "0")]
+    #[arg(long, default_value = "0", value_parser = one_of(&Origin::ALL, Origin::name))]
     pub landmarks_origin: Origin,
 }
 
@@ -299,7 +430,7 @@ pub struct ListImportArgs {
     #[command(flatten)]
     pub output: ImportOutput,
     /// Origin of .pts coordinates: 1 (iBUG, Matlab) or 0 (dlib). JSON landmarks are 0-based.
-    #[arg(long, value_enum, default_value = "1")]
+    #[arg(long, default_value = "1", value_parser = one_of(&Origin::ALL, Origin::name))]
     pub landmarks_origin: Origin,
 }
 
@@ -312,7 +443,7 @@ pub struct InspectArgs {
     #[arg(long)]
     pub json: bool,
     /// Origin of .pts coordinates: 1 (iBUG, Matlab) or 0 (dlib).
-    #[arg(long, value_enum, default_value = "1")]
+    #[arg(long, default_value = "1", value_parser = one_of(&Origin::ALL, Origin::name))]
     pub landmarks_origin: Origin,
 }
 
@@ -350,4 +481,45 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
         .ok_or_else(|| format!("expected WIDTHxHEIGHT, like 1920x1080, not '{text}'"))?;
     let number = |v: &str| v.trim().parse::<u32>().map_err(|e| format!("'{v}' in '{text}': {e}"));
     Ok((number(w)?, number(h)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bare_view_is_the_viewer_s_defaults() {
+        let Cli { command: Some(Command::View(args)) } = Cli::parse_from(["facefuse", "view"])
+        else {
+            panic!("not the view command")
+        };
+        assert_eq!(ViewOptions::from(*args), ViewOptions::default());
+    }
+
+    #[test]
+    fn named_values_parse_and_others_are_refused_with_the_names() {
+        let cli = Cli::parse_from(["facefuse", "view", "--method", "eri", "--compare", "aam"]);
+        let Some(Command::View(args)) = cli.command else { panic!("not the view command") };
+        assert_eq!((args.method, args.compare), (Method::Eri, Some(Method::Aam)));
+        let err = Cli::try_parse_from(["facefuse", "view", "--method", "paper"]).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("'paper'") && text.contains("fusion, eri, linear, warp, aam"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn window_sizes_parse_and_bad_ones_say_why() {
+        assert_eq!(parse_window_size("960x640"), Ok((960, 640)));
+        assert_eq!(parse_window_size("1920×1080"), Ok((1920, 1080)));
+        assert_eq!(
+            parse_window_size("big"),
+            Err("'big' is not a window size like 1280x800".into())
+        );
+        assert_eq!(
+            parse_window_size("300x200"),
+            Err("window size 300x200 is outside 720x480 … 16384x16384".into())
+        );
+    }
 }

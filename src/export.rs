@@ -5,6 +5,8 @@ use std::path::{Path, PathBuf};
 
 use image::RgbaImage;
 
+use crate::render::{FrameRenderer, RenderError};
+
 /// φ_i = i / (n − 1), i = 0 … n − 1 (the paper's figure 5: n = 6). One frame is φ = 1.
 pub fn phis(num_frames: usize) -> Vec<f32> {
     match num_frames {
@@ -69,24 +71,87 @@ pub struct SequenceOutputs {
 }
 
 /// Writes the sheet and GIF of a finished sequence into `dir` (frames are written as they come,
-/// by the caller). Returns the paths written.
-pub fn write_extras(
+/// by [`write_sequence`]). Returns the paths written.
+fn write_extras(
     dir: &Path,
     stem: &str,
     frames: &[RgbaImage],
     outputs: SequenceOutputs,
-) -> std::io::Result<Vec<PathBuf>> {
+) -> Result<Vec<PathBuf>, ExportError> {
     let mut written = Vec::new();
+    let failed = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| ExportError::Write { path, source }
+    };
     if outputs.sheet && frames.len() > 1 {
         let path = dir.join(sheet_name(stem));
-        crate::io::write_png(&path, &sheet(frames))?;
+        crate::io::write_png(&path, &sheet(frames)).map_err(failed(&path))?;
         written.push(path);
     }
     if outputs.gif && frames.len() > 1 {
         let path = dir.join(gif_name(stem));
-        crate::io::write_atomic(&path, &gif(frames)?)?;
+        let bytes = gif(frames).map_err(failed(&path))?;
+        crate::io::write_atomic(&path, &bytes).map_err(failed(&path))?;
         written.push(path);
     }
+    Ok(written)
+}
+
+/// A sequence that could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// Rendering failed.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// A file could not be written.
+    #[error("writing {}: {source}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// Renders the frames of `phis` with `renderer` and writes the sequence `stem` into `dir`: each
+/// frame as a PNG named by its φ, in order, as soon as it is rendered (PNG encoding runs on the
+/// rayon pool while later frames render), then the sheet and GIF `outputs` asks for. `tick` is
+/// called once per frame written. Returns the files written, frames first. `facefuse export` and
+/// the viewer's export write sequences through here.
+pub fn write_sequence(
+    renderer: &mut FrameRenderer<'_>,
+    dir: &Path,
+    stem: &str,
+    phis: &[f32],
+    outputs: SequenceOutputs,
+    tick: &mut dyn FnMut(),
+) -> Result<Vec<PathBuf>, ExportError> {
+    let keep = (outputs.sheet || outputs.gif) && phis.len() > 1;
+    let mut frames = Vec::with_capacity(if keep { phis.len() } else { 0 });
+    let mut written = Vec::with_capacity(phis.len() + 2);
+    let mut failure = None;
+    renderer.render_sequence(
+        phis,
+        |_, frame| (crate::io::encode_png(&frame), keep.then_some(frame)),
+        |i, (png, frame)| {
+            if failure.is_some() {
+                return;
+            }
+            let path = dir.join(frame_name(stem, phis[i]));
+            match png.and_then(|bytes| crate::io::write_atomic(&path, &bytes)) {
+                Ok(()) => {
+                    written.push(path);
+                    frames.extend(frame);
+                    tick();
+                }
+                Err(source) => failure = Some(ExportError::Write { path, source }),
+            }
+        },
+    )?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    written.extend(write_extras(dir, stem, &frames, outputs)?);
     Ok(written)
 }
 

@@ -1,13 +1,15 @@
 //! `facefuse export`: targets × expressions → sequences on disk.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use anyhow::{Context as _, Result, bail};
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, ResidualRule};
-use facefuse::plan::{self, PlanOptions, Sample, Target, TextureOptions};
-use facefuse::render::{Backend, FrameRenderer, GpuContext, RenderError};
+use facefuse::plan::{PlanOptions, Sample, Target, TextureOptions};
+use facefuse::planner::{PlanCaches, Planner, SampleChoice};
+use facefuse::render::{FrameRenderer, GpuContext};
 use facefuse::shape::asm::ModeChoice;
 use facefuse::{export, io, synth};
 
@@ -99,7 +101,7 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
         return batch(list)?
             .into_iter()
             .map(|(img, pts)| {
-                let (image, landmarks) = io::read_face(&img, &pts, args.landmarks_origin)?;
+                let (image, landmarks) = facefuse::face::read(&img, &pts, args.landmarks_origin)?;
                 let stem =
                     img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
                 Ok(NamedTarget {
@@ -110,7 +112,7 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
             .collect();
     }
     if let (Some(img), Some(pts)) = (&args.target, &args.target_landmarks) {
-        let (image, landmarks) = io::read_face(img, pts, args.landmarks_origin)?;
+        let (image, landmarks) = facefuse::face::read(img, pts, args.landmarks_origin)?;
         let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
         return Ok(vec![NamedTarget { name, target: Target { id: None, image, landmarks } }]);
     }
@@ -178,8 +180,8 @@ fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
     ) else {
         return Ok(None);
     };
-    let (neutral, neutral_landmarks) = io::read_face(a, al, args.landmarks_origin)?;
-    let (expression, expression_landmarks) = io::read_face(b, bl, args.landmarks_origin)?;
+    let (neutral, neutral_landmarks) = facefuse::face::read(a, al, args.landmarks_origin)?;
+    let (expression, expression_landmarks) = facefuse::face::read(b, bl, args.landmarks_origin)?;
     let id = format!("{} ({e})", a.display());
     Ok(Some(Sample { id, neutral, neutral_landmarks, expression, expression_landmarks }))
 }
@@ -208,6 +210,8 @@ pub fn run(args: ExportArgs) -> Result<()> {
         bail!("{source} has no {missing} faces (its expressions: {})", names.join(", "));
     }
     let expressions = expressions.unwrap_or(trained);
+    let caches = PlanCaches::default();
+    let planner = Planner::new(&model, &dataset, &caches);
     let targets = targets(&args, &dataset)?;
     let phis = match args.phi {
         Some(phi) => vec![phi],
@@ -236,13 +240,11 @@ pub fn run(args: ExportArgs) -> Result<()> {
             options.residual =
                 if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
             options.eri_sample = args.eri_sample.clone();
-            let (plan, info) = match explicit_sample(&args, e)? {
-                Some(sample) => {
-                    let model = (args.method != plan::Method::Eri).then_some(&model);
-                    plan::build_with_sample(model, &t.target, &sample, &options)?
-                }
-                None => plan::build(&model, &dataset, &t.target, &options)?,
+            let sample = match explicit_sample(&args, e)? {
+                Some(sample) => SampleChoice::Given(Arc::new(sample)),
+                None => SampleChoice::Auto,
             };
+            let (plan, info) = planner.plan(&t.target, &options, &sample)?;
             log::info!(
                 "{} {e} {}: sample {:?} (d = {:?})",
                 t.name,
@@ -260,47 +262,16 @@ pub fn run(args: ExportArgs) -> Result<()> {
                 io::write_atomic(&path, text.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
-            let keep = (outputs.sheet || outputs.gif) && phis.len() > 1;
-            let mut frames = Vec::with_capacity(if keep { phis.len() } else { 0 });
-            let mut failure: Option<anyhow::Error> = None;
-            let mut renderer = match FrameRenderer::with_context(gpu.as_ref(), &plan) {
-                // A photo larger than the GPU's textures: `auto` falls back to the CPU.
-                Err(e @ RenderError::TextureSize { .. }) if args.backend == Backend::Auto => {
-                    log::warn!("{e}: {} renders on the CPU", t.name);
-                    FrameRenderer::Cpu(&plan)
-                }
-                r => r?,
-            };
-            // PNG encoding runs on the rayon pool while the next frames render; files are
-            // written in order as they come.
-            renderer.render_sequence(
+            let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend)?;
+            let files = export::write_sequence(
+                &mut renderer,
+                staged.path(),
+                &stem,
                 &phis,
-                |_, frame| (io::encode_png(&frame), keep.then_some(frame)),
-                |i, (png, frame)| {
-                    if failure.is_some() {
-                        return;
-                    }
-                    let path = staged.path().join(export::frame_name(&stem, phis[i]));
-                    let result = png.and_then(|bytes| io::write_atomic(&path, &bytes));
-                    match result {
-                        Ok(()) => {
-                            written += 1;
-                            bar.inc(1);
-                            frames.extend(frame);
-                        }
-                        Err(e) => {
-                            failure = Some(
-                                anyhow::Error::new(e)
-                                    .context(format!("writing {}", path.display())),
-                            )
-                        }
-                    }
-                },
+                outputs,
+                &mut || bar.inc(1),
             )?;
-            if let Some(e) = failure {
-                return Err(e);
-            }
-            written += export::write_extras(staged.path(), &stem, &frames, outputs)?.len();
+            written += files.len();
         }
     }
     bar.finish_and_clear();

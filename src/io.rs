@@ -36,7 +36,7 @@ pub const MAX_IMAGE_SIDE: u32 = 16_384;
 pub const MAX_IMAGE_BYTES: u64 = 1 << 30;
 
 /// An image that could not be read.
-#[derive(Debug, thiserror::Error)]
+#[derive(Clone, Debug, thiserror::Error)]
 #[error("image {path}: {problem}")]
 pub struct ImageError {
     /// The file.
@@ -93,65 +93,6 @@ pub fn image_dimensions(path: &Path) -> Result<(u32, u32), ImageError> {
         });
     }
     Ok((w, h))
-}
-
-/// Checks that every landmark is finite and inside a `width`×`height` image (pixel centres run
-/// from 0 to size − 1, so the image covers [−0.5, size − 0.5]).
-pub fn check_inside(
-    shape: &crate::landmarks::Shape,
-    width: u32,
-    height: u32,
-) -> Result<(), String> {
-    for (i, p) in shape.points.iter().enumerate() {
-        if !p.is_finite() {
-            return Err(format!("point {i} is not finite"));
-        }
-        let inside =
-            p.x >= -0.5 && p.y >= -0.5 && p.x <= width as f32 - 0.5 && p.y <= height as f32 - 0.5;
-        if !inside {
-            return Err(format!(
-                "point {i} ({}, {}) lies outside the {width}×{height} image",
-                p.x, p.y
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// A face given as files (an image and its landmarks) that cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum FaceFileError {
-    /// The image cannot be read.
-    #[error(transparent)]
-    Image(#[from] ImageError),
-    /// The landmark file cannot be read.
-    #[error(transparent)]
-    Landmarks(#[from] crate::landmarks::LandmarkError),
-    /// The landmarks do not fit the image or the 68-point scheme.
-    #[error("landmarks {path}: {problem}")]
-    Invalid {
-        /// The landmark file.
-        path: PathBuf,
-        /// What is wrong.
-        problem: String,
-    },
-}
-
-/// Reads a face for synthesis: the image and its 68 landmarks, every point inside the image.
-pub fn read_face(
-    image: &Path,
-    landmarks: &Path,
-    origin: crate::landmarks::pts::Origin,
-) -> Result<(image::RgbaImage, crate::landmarks::Shape), FaceFileError> {
-    let img = read_image(image)?;
-    let shape = crate::landmarks::read(landmarks, origin)?;
-    let invalid =
-        |problem: String| FaceFileError::Invalid { path: landmarks.to_path_buf(), problem };
-    crate::landmarks::ibug68::require(&shape, "synthesis").map_err(|e| invalid(e.to_string()))?;
-    crate::shape::check_shape(&shape, None).map_err(|p| invalid(format!("the face {p}")))?;
-    check_inside(&shape, img.width(), img.height())
-        .map_err(|p| invalid(format!("{p} {}", image.display())))?;
-    Ok((img, shape))
 }
 
 /// Encodes an RGBA image as PNG and writes it atomically.

@@ -27,15 +27,11 @@ fn main() -> ExitCode {
         Some(cli::Command::Inspect(args)) => inspect(args),
         Some(cli::Command::Export(args)) => export_cmd::run(*args),
         Some(cli::Command::Bench(args)) => bench_cmd::run(args),
-        Some(cli::Command::Eval(args)) => {
-            facefuse::eval::command(&args).map(|s| println!("{s}")).map_err(Into::into)
-        }
-        Some(cli::Command::View(args)) => view(&args, viewer::Mode::View),
-        Some(cli::Command::Demo(args)) => view(&args.view, viewer::Mode::Demo),
+        Some(cli::Command::Eval(args)) => eval(&args),
+        Some(cli::Command::View(args)) => view(&(*args).into(), viewer::Mode::View),
+        Some(cli::Command::Demo(args)) => view(&args.view.into(), viewer::Mode::Demo),
         // `facefuse` alone: the viewer with its defaults.
-        None if viewer::has_display() => viewer::ViewArgs::defaults()
-            .map_err(anyhow::Error::from)
-            .and_then(|args| view(&args, viewer::Mode::View)),
+        None if viewer::has_display() => view(&viewer::ViewOptions::default(), viewer::Mode::View),
         None => {
             eprintln!("{}", viewer::headless_hint());
             return ExitCode::from(2);
@@ -70,7 +66,30 @@ fn quiet_mesa_runtime_dir() {
     }
 }
 
-fn view(args: &viewer::ViewArgs, mode: viewer::Mode) -> Result<()> {
+/// `facefuse eval`: the report folder is staged, so that nothing appears unless all is written.
+fn eval(args: &cli::EvalArgs) -> Result<()> {
+    let staged = io::StagedDir::new(&args.out, args.force)?;
+    let mut dataset = match &args.dataset {
+        Some(dir) => Dataset::open(dir)?,
+        None => Dataset::synthetic(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS, args.size, &[]),
+    };
+    if let Some(n) = args.subjects {
+        dataset.subjects.truncate(n);
+    }
+    let options = facefuse::eval::EvalOptions { folds: args.folds, ..Default::default() };
+    let bar = progress_bar(0, "evaluating");
+    let (summary, seconds) =
+        facefuse::eval::write(&dataset, &options, staged.path(), &|done, total| {
+            bar.set_length(total);
+            bar.set_position(done);
+        })?;
+    bar.finish_and_clear();
+    let out = staged.commit()?;
+    println!("{summary}\nwrote {} in {seconds:.1} s", out.display());
+    Ok(())
+}
+
+fn view(args: &viewer::ViewOptions, mode: viewer::Mode) -> Result<()> {
     let report = viewer::run(args, mode)?;
     if let Some((mean, p95, n)) = report.frame_time {
         println!("frame time: mean {mean:.2} ms, p95 {p95:.2} ms over {n} frames");

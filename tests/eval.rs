@@ -11,6 +11,7 @@ use facefuse::expression::Expression;
 use facefuse::landmarks::Shape;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::plan::{self, Method, PlanOptions, Target};
+use facefuse::planner;
 use glam::Vec2;
 
 /// Fixed seed of the small datasets (not the built-in one, so that these tests see other faces).
@@ -187,13 +188,17 @@ fn the_aam_plan_interpolates_its_texture_and_keeps_the_photo_outside_the_face() 
         image: photo.clone(),
         landmarks: s.neutral.landmarks.clone(),
     };
-    let (p, info) =
-        plan::build(&model, &dataset, &target, &PlanOptions::new(Method::Aam, Expression::Happy))
-            .unwrap();
+    let (p, info) = planner::build(
+        &model,
+        &dataset,
+        &target,
+        &PlanOptions::new(Method::Aam, Expression::Happy),
+    )
+    .unwrap();
     assert_eq!(info.method, Method::Aam);
-    let f0 = facefuse::texture::cpu::render(&p, 0.0);
-    let f5 = facefuse::texture::cpu::render(&p, 0.5);
-    let f1 = facefuse::texture::cpu::render(&p, 1.0);
+    let f0 = facefuse::render::cpu::render(&p, 0.0);
+    let f5 = facefuse::render::cpu::render(&p, 0.5);
+    let f1 = facefuse::render::cpu::render(&p, 1.0);
     // Outside the ring the output is the photo.
     assert_eq!(f1.get_pixel(0, 0), photo.get_pixel(0, 0));
     // The face is the model's, not the photo's, even at φ = 0.
@@ -344,9 +349,11 @@ fn an_appearance_model_trained_once_gives_the_plans_of_the_per_call_path() {
     };
     for e in [Expression::Happy, Expression::Surprise] {
         let options = PlanOptions::new(Method::Aam, e);
-        let (once, _) = facefuse::aam::build_plan(&model, &aam, &target, &options).unwrap();
-        let (per_call, _) =
-            facefuse::aam::build_plan_from_dataset(&model, &dataset, &target, &options).unwrap();
+        let caches = planner::PlanCaches::default();
+        let given = planner::Planner::new(&model, &dataset, &caches).with_appearance_model(&aam);
+        let auto = planner::SampleChoice::Auto;
+        let (once, _) = given.plan(&target, &options, &auto).unwrap();
+        let (per_call, _) = planner::build(&model, &dataset, &target, &options).unwrap();
         assert!(once.target == per_call.target, "{e}: B differs");
         assert!(once.sample_neutral == per_call.sample_neutral, "{e}: A differs");
         assert!(once.sample_expression == per_call.sample_expression, "{e}: A' differs");
@@ -354,8 +361,8 @@ fn an_appearance_model_trained_once_gives_the_plans_of_the_per_call_path() {
         assert_eq!(once.pos1, per_call.pos1);
         assert_eq!(once.mesh.triangles, per_call.mesh.triangles);
         assert!(
-            facefuse::texture::cpu::render(&once, 0.7)
-                == facefuse::texture::cpu::render(&per_call, 0.7)
+            facefuse::render::cpu::render(&once, 0.7)
+                == facefuse::render::cpu::render(&per_call, 0.7)
         );
     }
 }
@@ -384,7 +391,7 @@ fn gpu_frames_give_the_measures_of_the_cpu_reference() {
     for e in Expression::ALL {
         for method in [Method::Fusion, Method::Aam] {
             let (plan, _) =
-                plan::build(&model, &dataset, &target, &PlanOptions::new(method, e)).unwrap();
+                planner::build(&model, &dataset, &target, &PlanOptions::new(method, e)).unwrap();
             let face = &s.expressions[&e];
             let truth = face.load_image().unwrap();
             // The face's bounding box as the region.
@@ -404,7 +411,7 @@ fn gpu_frames_give_the_measures_of_the_cpu_reference() {
             let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
             for phi in [0.4, 1.0] {
                 let g = gpu.render_to_image(phi).unwrap();
-                let c = facefuse::texture::cpu::render(&plan, phi);
+                let c = facefuse::render::cpu::render(&plan, phi);
                 let dp = (metrics::psnr(&g, &truth, Some(&region))
                     - metrics::psnr(&c, &truth, Some(&region)))
                 .abs();

@@ -1,12 +1,13 @@
-//! GPU output against the CPU reference renderer (`texture::cpu::render`), on whatever adapter
+//! GPU output against the CPU reference renderer (`render::cpu::render`), on whatever adapter
 //! exists (lavapipe here and in CI). Without an adapter these tests skip loudly, unless
 //! `FACEFUSE_REQUIRE_GPU=1` (CI), where they fail.
 
+use facefuse::planner;
+use facefuse::render::cpu;
 use facefuse::render::{
     Backend, FrameRenderer, GpuContext, OffscreenRenderer, context_for_tests, render_frames,
     testing::test_plan,
 };
-use facefuse::texture::cpu;
 use image::RgbaImage;
 
 /// Mean absolute difference per channel (RGBA bytes), GPU against CPU: 0.5/255. Measured on
@@ -245,7 +246,7 @@ fn bad_plans_are_errors_not_panics() {
 #[allow(clippy::expect_used, clippy::unwrap_used, reason = "test")]
 fn every_method_matches_the_cpu_on_real_faces() {
     use facefuse::expression::Expression;
-    use facefuse::plan::{self, Method, PlanOptions, Target};
+    use facefuse::plan::{Method, PlanOptions, Target};
     use facefuse::synth;
     let Some(ctx) = context_for_tests() else { return };
     let dataset = facefuse::dataset::Dataset::builtin();
@@ -267,7 +268,7 @@ fn every_method_matches_the_cpu_on_real_faces() {
     let odd = Target { id: None, image, landmarks };
     for target in [&square, &odd] {
         for method in Method::ALL {
-            let (plan, _) = plan::build(
+            let (plan, _) = planner::build(
                 &model,
                 &dataset,
                 target,
@@ -300,7 +301,7 @@ fn every_method_matches_the_cpu_on_real_faces() {
 #[allow(clippy::expect_used, clippy::unwrap_used, reason = "test")]
 fn frames_from_the_dirty_rect_equal_the_whole_target() {
     use facefuse::expression::Expression;
-    use facefuse::plan::{self, Method, PlanOptions, Target};
+    use facefuse::plan::{Method, PlanOptions, Target};
     use facefuse::synth;
     let Some(ctx) = context_for_tests() else { return };
     let dataset = facefuse::dataset::Dataset::builtin();
@@ -316,9 +317,14 @@ fn frames_from_the_dirty_rect_equal_the_whole_target() {
         };
         let (image, landmarks) = person.render_posed(None, &pose);
         let target = Target { id: None, image, landmarks };
-        plan::build(&model, &dataset, &target, &PlanOptions::new(Method::Fusion, Expression::Happy))
-            .unwrap()
-            .0
+        planner::build(
+            &model,
+            &dataset,
+            &target,
+            &PlanOptions::new(Method::Fusion, Expression::Happy),
+        )
+        .unwrap()
+        .0
     };
     let cases = [
         ("test plan 301×219", test_plan(301, 219), None),

@@ -12,9 +12,10 @@ use facefuse::dataset::{Dataset, normalize};
 use facefuse::expression::Expression;
 use facefuse::landmarks::{self, Shape, ibug68, pts::Origin};
 use facefuse::model::{Model, TrainOptions};
-use facefuse::plan::{self, Method, PlanInfo, PlanOptions, SynthesisPlan, Target};
+use facefuse::plan::{Method, PlanInfo, PlanOptions, SynthesisPlan, Target};
+use facefuse::planner;
+use facefuse::render::cpu;
 use facefuse::synth::{self, Pose};
-use facefuse::texture::cpu;
 use glam::Vec2;
 use image::RgbaImage;
 
@@ -51,7 +52,7 @@ fn photo() -> (RgbaImage, Shape) {
 }
 
 fn build(target: &Target, method: Method, e: Expression) -> (SynthesisPlan, PlanInfo) {
-    plan::build(&MODEL, &DATASET, target, &PlanOptions::new(method, e)).unwrap()
+    planner::build(&MODEL, &DATASET, target, &PlanOptions::new(method, e)).unwrap()
 }
 
 /// The pixels (x, y) where two images of one size differ in any channel.
@@ -174,7 +175,7 @@ fn a_grey_photo_stays_grey() {
     image::DynamicImage::ImageRgba8(img).into_luma8().save(&path).unwrap();
     let lm = dir.path().join("grey.pts");
     landmarks::write(&lm, &shape, Origin::OneBased).unwrap();
-    let (image, landmarks) = facefuse::io::read_face(&path, &lm, Origin::OneBased).unwrap();
+    let (image, landmarks) = facefuse::face::read(&path, &lm, Origin::OneBased).unwrap();
     let target = Target { id: None, image: image.clone(), landmarks };
     for method in [Method::Fusion, Method::Eri] {
         let (plan, _) = build(&target, method, Expression::Happy);
@@ -313,7 +314,7 @@ fn faces_small_or_at_the_border() {
         let target = Target { id: None, image: img.clone(), landmarks: shape };
         for e in [Expression::Happy, Expression::Surprise] {
             let built =
-                plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e));
+                planner::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e));
             let (plan, _) =
                 built.unwrap_or_else(|err| panic!("{canvas:?} ×{scale} {offset}: {e}: {err}"));
             let out = cpu::render(&plan, 1.0);

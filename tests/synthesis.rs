@@ -8,9 +8,10 @@ use facefuse::landmarks::ibug68;
 use facefuse::mesh::FaceMesh;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::plan::{self, Method, PlanOptions, Sample, SynthesisPlan, Target};
+use facefuse::planner;
+use facefuse::render::cpu;
 use facefuse::synth;
 use facefuse::texture::color::decode;
-use facefuse::texture::cpu;
 use glam::Vec2;
 use image::RgbaImage;
 use std::sync::LazyLock;
@@ -43,7 +44,7 @@ fn new_face(index: usize) -> (synth::Subject, Target) {
 }
 
 fn plan_for(target: &Target, method: Method, e: Expression) -> SynthesisPlan {
-    plan::build(&MODEL, &DATASET, target, &PlanOptions::new(method, e)).unwrap().0
+    planner::build(&MODEL, &DATASET, target, &PlanOptions::new(method, e)).unwrap().0
 }
 
 fn max_diff(a: &RgbaImage, b: &RgbaImage) -> i32 {
@@ -102,7 +103,15 @@ fn outside_the_ring_the_photo_is_untouched() {
 }
 
 fn sample_of(id: &str, e: Expression) -> Sample {
-    Sample::from_dataset(&DATASET, id, e).unwrap()
+    let subject = DATASET.subject(id).unwrap();
+    let face = &subject.expressions[&e];
+    Sample {
+        id: id.to_string(),
+        neutral: subject.neutral.load_image().unwrap(),
+        neutral_landmarks: subject.neutral.landmarks.clone(),
+        expression: face.load_image().unwrap(),
+        expression_landmarks: face.landmarks.clone(),
+    }
 }
 
 #[test]
@@ -314,10 +323,11 @@ fn fusion_picks_samples_by_shape_eri_does_not() {
     for i in 0..6 {
         let (_, target) = new_face(i);
         let (_, info) =
-            plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e)).unwrap();
+            planner::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e))
+                .unwrap();
         fusion.insert(info.sample.unwrap());
         let (_, info) =
-            plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Eri, e)).unwrap();
+            planner::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Eri, e)).unwrap();
         eri.insert(info.sample.unwrap());
     }
     assert!(fusion.len() >= 4, "fusion samples: {fusion:?}");
@@ -334,9 +344,13 @@ fn a_training_subject_is_never_its_own_sample() {
             landmarks: s.neutral.landmarks.clone(),
         };
         for method in [Method::Fusion, Method::Eri] {
-            let (_, info) =
-                plan::build(&MODEL, &DATASET, &target, &PlanOptions::new(method, Expression::Fear))
-                    .unwrap();
+            let (_, info) = planner::build(
+                &MODEL,
+                &DATASET,
+                &target,
+                &PlanOptions::new(method, Expression::Fear),
+            )
+            .unwrap();
             assert_ne!(info.sample.as_deref(), Some(id));
         }
     }

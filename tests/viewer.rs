@@ -69,7 +69,7 @@ fn session_of(dataset: facefuse::dataset::Dataset) -> Session {
         &facefuse::model::TrainOptions::default(),
     )
     .unwrap();
-    Session { dataset, model, new_face_size: 256 }
+    Session::new(dataset, model, 256)
 }
 
 fn harness() -> Option<Harness<'static, Viewer>> {
@@ -695,7 +695,7 @@ fn aam_plans_match_the_export() {
         image: person.render(None, 256),
         landmarks: person.landmarks_at(None, 256),
     };
-    let (fresh, _) = facefuse::plan::build(
+    let (fresh, _) = facefuse::planner::build(
         &session.model,
         &session.dataset,
         &target,

@@ -418,7 +418,7 @@ impl Loader<'_> {
                 .map_err(|e| err(format!("{}: {e}", landmark_path.display())))?;
         }
         let (w, h) = crate::io::image_dimensions(&image_path).map_err(|e| err(e.to_string()))?;
-        crate::io::check_inside(&shape, w, h)
+        crate::landmarks::check_inside(&shape, w, h)
             .map_err(|p| err(format!("{}: {p}", landmark_path.display())))?;
         let (landmarks, canonical_from_image) = match self.manifest.frame {
             Frame::Canonical => (shape, None),

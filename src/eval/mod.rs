@@ -23,7 +23,7 @@
 //!   blend is at the image level: k plans rendered and their outputs averaged in the log domain,
 //!   weighted by [`crate::model::Model::select_samples`]), and the prefilter σ.
 //!
-//! Frames are rendered by the CPU reference renderer ([`crate::texture::cpu`]), the golden
+//! Frames are rendered by the CPU reference renderer ([`crate::render::cpu`]), the golden
 //! reference of the GPU one (which differs from it by about a tenth of an 8-bit code on average,
 //! tests/gpu.rs, and gives the same measures to a few hundredths of a dB, tests/eval.rs): the
 //! numbers do not depend on a GPU or its driver, nor on the number of threads (the work is parallel
@@ -54,13 +54,13 @@ use crate::dataset::{Dataset, DatasetError, Face, ImageSource, Subject};
 use crate::expression::Expression;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
+use crate::model::select::SelectTarget;
 use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, TrainOptions};
 use crate::plan::{self, Method, PlanError, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
 use crate::sheet::GridLabels;
 use crate::synth::Mark;
 use crate::texture::color::{decode, encode};
 use crate::texture::prefilter::gaussian_blur;
-use crate::texture::select::SelectTarget;
 
 pub use report::{Aggregate, Diversity, RawRecords, Report, ShapeAggregate, write_report};
 
@@ -80,29 +80,6 @@ pub const MIN_MARK_CONTRAST: f64 = 0.03;
 const LOG_OFFSET: f32 = 0.01;
 /// Side of the diversity measure's shape-free frame.
 const DIVERSITY_FRAME: u32 = 64;
-
-/// `facefuse eval`.
-#[derive(Debug, Clone, clap::Args)]
-pub struct EvalArgs {
-    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces.
-    #[arg(long, value_name = "DIR")]
-    pub dataset: Option<PathBuf>,
-    /// Number of cross-validation folds over subjects (at least 2).
-    #[arg(long, value_name = "K", default_value_t = DEFAULT_FOLDS)]
-    pub folds: usize,
-    /// Evaluate the first N subjects only (default: all).
-    #[arg(long, value_name = "N")]
-    pub subjects: Option<usize>,
-    /// Image side of the built-in dataset, pixels (ignored with --dataset).
-    #[arg(long, value_name = "PX", default_value_t = crate::synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=1024))]
-    pub size: u32,
-    /// Report folder (must be absent or empty unless --force).
-    #[arg(long, value_name = "REPORT_DIR")]
-    pub out: PathBuf,
-    /// Replace a non-empty report folder.
-    #[arg(long)]
-    pub force: bool,
-}
 
 /// What to evaluate beyond the folds.
 #[derive(Clone, Debug, PartialEq)]
@@ -688,7 +665,7 @@ fn face_region(mesh: &FaceMesh, neutral: &Shape, truth: &Shape, w: u32, h: u32) 
         .collect();
     let pos = mesh.with_landmarks(&moved);
     let mut region = vec![false; (w * h) as usize];
-    crate::aam::rasterize(&mesh.triangles, &pos, w, h, |i, t, l| {
+    crate::mesh::raster::rasterize(&mesh.triangles, &pos, w, h, |i, t, l| {
         let [a, b, c] = mesh.triangles[t].map(|v| mesh.mask[v as usize]);
         region[i] =
             plan::mask_weight(a * l[0] + b * l[1] + c * l[2], plan::DEFAULT_FEATHER) >= FULL_WEIGHT;
@@ -802,7 +779,10 @@ impl FoldCtx<'_> {
     ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
         let options = PlanOptions::new(method, e);
         if method == Method::Aam {
-            return crate::aam::build_plan(&self.model, &self.aam, target, &options);
+            let caches = crate::planner::PlanCaches::default();
+            return crate::planner::Planner::new(&self.model, self.dataset, &caches)
+                .with_appearance_model(&self.aam)
+                .plan(target, &options, &crate::planner::SampleChoice::Auto);
         }
         // σ is scaled by the sample-to-target face size, as plan::build does; the blur happens
         // here (cached per sample) and the plan gets σ = 0.
@@ -996,7 +976,7 @@ fn evaluate_subject(
                 .par_iter()
                 .map(|&phi| match truths.iter().find(|t| t.phi == phi) {
                     Some(t) if !whole_frame(phi) => render_measured(&plan, phi, t, &plan, size),
-                    _ => crate::texture::cpu::render(&plan, phi),
+                    _ => crate::render::cpu::render(&plan, phi),
                 })
                 .collect();
             for (phi, out) in phis.iter().zip(&outs) {
@@ -1054,7 +1034,7 @@ fn evaluate_subject(
                     .map_err(plan_err(Method::Fusion, e))?;
                 // Measured through the fusion plan's warp (`measure` below).
                 let out = if ctx.options.whole_frames {
-                    crate::texture::cpu::render(&plan, 1.0)
+                    crate::render::cpu::render(&plan, 1.0)
                 } else {
                     render_measured(&plan, 1.0, truth, fusion_plan, size)
                 };
@@ -1081,7 +1061,7 @@ fn evaluate_subject(
                     .plan(&target, e, Method::Fusion, &nearest.id, sigma)
                     .map_err(plan_err(Method::Fusion, e))?;
                 let out = if ctx.options.whole_frames {
-                    crate::texture::cpu::render(&plan, 1.0)
+                    crate::render::cpu::render(&plan, 1.0)
                 } else {
                     render_measured(&plan, 1.0, truth, &plan, size)
                 };
@@ -1113,7 +1093,7 @@ fn render_measured(
         size,
         plan.size(),
     );
-    crate::texture::cpu::render_within(plan, phi, c.x0..c.x1, c.y0..c.y1)
+    crate::render::cpu::render_within(plan, phi, c.x0..c.x1, c.y0..c.y1)
 }
 
 /// Weighted geometric mean of images in linear light: exp(Σ wᵢ ln(outᵢ)), the log-domain blend
@@ -1219,40 +1199,19 @@ fn figures_from(
     };
 }
 
-/// `facefuse eval` from its arguments: loads the dataset, evaluates with a progress bar on
-/// stderr, writes the report folder atomically, and returns a summary for the terminal.
-pub fn command(args: &EvalArgs) -> Result<String, EvalError> {
-    let staged = crate::io::StagedDir::new(&args.out, args.force)?;
-    let mut dataset = match &args.dataset {
-        Some(dir) => Dataset::open(dir)?,
-        None => Dataset::synthetic(
-            crate::synth::BUILTIN_SEED,
-            crate::synth::BUILTIN_SUBJECTS,
-            args.size,
-            &[],
-        ),
-    };
-    if let Some(n) = args.subjects {
-        dataset.subjects.truncate(n);
-    }
-    let options = EvalOptions { folds: args.folds, ..EvalOptions::default() };
+/// Evaluates `dataset` and writes the report (report.md, report.json, the figures) into `dir`;
+/// `progress(done, total)` is called as (subject, expression) pairs finish. Returns the summary
+/// for the terminal and the run time in seconds.
+pub fn write(
+    dataset: &Dataset,
+    options: &EvalOptions,
+    dir: &std::path::Path,
+    progress: &(dyn Fn(u64, u64) + Sync),
+) -> Result<(String, f64), EvalError> {
     let start = std::time::Instant::now();
-    let bar = indicatif::ProgressBar::new(0);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "evaluating [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    let (measurements, figures, folds) = evaluate(&dataset, &options, &|done, total| {
-        bar.set_length(total);
-        bar.set_position(done);
-    })?;
-    bar.finish_and_clear();
+    let (measurements, figures, folds) = evaluate(dataset, options, progress)?;
     let seconds = start.elapsed().as_secs_f64();
-    let report = Report::new(&dataset, &options, folds, measurements, seconds);
-    write_report(&report, &figures, staged.path())?;
-    let out = staged.commit()?;
-    Ok(format!("{}\nwrote {} in {seconds:.1} s", report.summary(), out.display()))
+    let report = Report::new(dataset, options, folds, measurements, seconds);
+    write_report(&report, &figures, dir)?;
+    Ok((report.summary(), seconds))
 }

@@ -149,6 +149,25 @@ pub fn read(path: &std::path::Path, origin: pts::Origin) -> Result<Shape, Landma
     }
 }
 
+/// Checks that every landmark is finite and inside a `width`×`height` image (pixel centres run
+/// from 0 to size − 1, so the image covers [−0.5, size − 0.5]).
+pub fn check_inside(shape: &Shape, width: u32, height: u32) -> Result<(), String> {
+    for (i, p) in shape.points.iter().enumerate() {
+        if !p.is_finite() {
+            return Err(format!("point {i} is not finite"));
+        }
+        let inside =
+            p.x >= -0.5 && p.y >= -0.5 && p.x <= width as f32 - 0.5 && p.y <= height as f32 - 0.5;
+        if !inside {
+            return Err(format!(
+                "point {i} ({}, {}) lies outside the {width}×{height} image",
+                p.x, p.y
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Writes a landmark file by extension (`.pts` with `origin`, or `.json`), atomically: a
 /// temporary file in the same folder, renamed over the target.
 pub fn write(

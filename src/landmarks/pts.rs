@@ -26,20 +26,29 @@ use super::Shape;
 pub const MAX_POINTS: usize = 10_000;
 
 /// Where pixel coordinates start in a landmark file.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Origin {
     /// The centre of the top-left pixel is (1, 1): iBUG/300-W annotations, Matlab. The default.
     #[default]
     #[serde(rename = "1")]
-    #[value(name = "1")]
     OneBased,
     /// The centre of the top-left pixel is (0, 0): dlib, face_alignment, OpenCV.
     #[serde(rename = "0")]
-    #[value(name = "0")]
     ZeroBased,
 }
 
 impl Origin {
+    /// Both origins, in the order of the docs.
+    pub const ALL: [Origin; 2] = [Origin::OneBased, Origin::ZeroBased];
+
+    /// The name on the command line and in files: `1` or `0`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Origin::OneBased => "1",
+            Origin::ZeroBased => "0",
+        }
+    }
+
     /// Offset subtracted on reading and added on writing.
     pub fn offset(self) -> f64 {
         match self {

@@ -7,7 +7,6 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use super::{SynthesisPlan, TextureOptions};
-use crate::dataset::Dataset;
 use crate::expression::Expression;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::{FaceMesh, MeshError};
@@ -15,21 +14,10 @@ use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, ShapePair}
 use crate::shape::procrustes::align_similarity;
 use crate::texture::color;
 use crate::texture::prefilter::gaussian_blur;
-use crate::texture::select::SelectTarget;
 
 /// A synthesis method: a name users can pass.
 #[derive(
-    Clone,
-    Copy,
-    Debug,
-    PartialEq,
-    Eq,
-    Hash,
-    PartialOrd,
-    Ord,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
@@ -165,7 +153,7 @@ pub enum PlanError {
         /// The problem.
         source: MeshError,
     },
-    /// A sample named by id is not in the dataset or lacks the expression.
+    /// A sample is not in the dataset, lacks the expression, or does not fit the target.
     #[error("sample '{id}': {problem}")]
     Sample {
         /// The id.
@@ -185,82 +173,17 @@ pub enum PlanError {
 /// that the last triangle does not end exactly degenerate.
 const FOLD_BACKOFF: f32 = 0.95;
 
-/// Builds the plan of `options.method` for `target`, choosing samples from `dataset` (whose
-/// subjects the `model` was trained on).
-pub fn build(
-    model: &Model,
-    dataset: &Dataset,
-    target: &Target,
-    options: &PlanOptions,
-) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
-    let e = options.expression;
-    if options.method == Method::Aam {
-        return crate::aam::build_plan_from_dataset(model, dataset, target, options);
-    }
-    if options.method == Method::Warp {
-        // No ratio image: no sample to choose or load.
+impl Sample {
+    /// No sample: what `warp` is built with (its ratio is 1 everywhere).
+    pub fn none() -> Sample {
         let none = RgbaImage::new(1, 1);
-        let nobody = Sample {
+        Sample {
             id: String::new(),
             neutral: none.clone(),
             neutral_landmarks: Shape::default(),
             expression: none,
             expression_landmarks: Shape::default(),
-        };
-        let (plan, mut info) = build_with_sample(Some(model), target, &nobody, options)?;
-        info.sample = None;
-        return Ok((plan, info));
-    }
-    let fit = model.fit(&target.landmarks)?;
-    let select = SelectTarget { id: target.id.as_deref(), params: &fit.params };
-    let (sample_id, distance) = match options.method {
-        Method::Eri | Method::Aam => {
-            (eri_sample(model, e, target.id.as_deref(), options.eri_sample.as_deref())?, None)
         }
-        Method::Fusion | Method::Linear | Method::Warp => {
-            let s = model.select_sample(e, &select)?;
-            (s.id, Some(s.distance))
-        }
-    };
-    let sample = Sample::from_dataset(dataset, &sample_id, e)?;
-    let (plan, mut info) = build_with_sample(Some(model), target, &sample, options)?;
-    info.distance = distance;
-    Ok((plan, info))
-}
-
-/// The fixed `eri` sample: the one asked for, or the training subject (other than the target)
-/// whose neutral parameters are nearest the mean shape (all zeros).
-fn eri_sample(
-    model: &Model,
-    e: Expression,
-    target: Option<&str>,
-    asked: Option<&str>,
-) -> Result<String, PlanError> {
-    if let Some(id) = asked {
-        return Ok(id.to_string());
-    }
-    let zeros = vec![0.0; model.shape_model().num_modes()];
-    Ok(model.select_sample(e, &SelectTarget { id: target, params: &zeros })?.id)
-}
-
-impl Sample {
-    /// The neutral and `e` images of a dataset subject.
-    pub fn from_dataset(dataset: &Dataset, id: &str, e: Expression) -> Result<Sample, PlanError> {
-        let subject = dataset.subject(id).ok_or_else(|| PlanError::Sample {
-            id: id.to_string(),
-            problem: format!("no such subject in {}", dataset.name),
-        })?;
-        let face = subject.expressions.get(&e).ok_or_else(|| PlanError::Sample {
-            id: id.to_string(),
-            problem: format!("has no {e} image"),
-        })?;
-        Ok(Sample {
-            id: id.to_string(),
-            neutral: subject.neutral.load_image()?,
-            neutral_landmarks: subject.neutral.landmarks.clone(),
-            expression: face.load_image()?,
-            expression_landmarks: face.landmarks.clone(),
-        })
     }
 }
 

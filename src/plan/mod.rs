@@ -1,6 +1,6 @@
 //! [`SynthesisPlan`]: everything a renderer needs to draw one target in one expression at any φ,
 //! as plain data (no GPU types). Both renderers draw from it: the wgpu pipeline (the product) and
-//! [`crate::texture::cpu`] (its golden reference).
+//! [`crate::render::cpu`] (its golden reference).
 //!
 //! Per vertex: the position at φ = 0 and φ = 1 in output pixels (S(0), S(1); the output is the
 //! target image's own frame), and where that vertex sits in the target neutral B and in the sample
@@ -10,6 +10,7 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use crate::mesh::FaceMesh;
+pub use crate::texture::mask::{DEFAULT_FEATHER, mask_weight};
 
 /// ε of the ratio (DESIGN.md: in both numerator and denominator), in linear light. Hair, brows
 /// and pupils are around 0.01–0.05 linear; ε = 0.02 keeps their ratio near 1 instead of letting a
@@ -22,19 +23,6 @@ pub const DEFAULT_RATIO_CLAMP: (f32, f32) = (0.2, 5.0);
 /// canonical face (64 px), enough to hide landmark jitter of a pixel or two while keeping
 /// wrinkles (2–4 px wide there).
 pub const DEFAULT_SIGMA: f32 = 1.5;
-/// Mask feather: outside the face's outline (jaw, forehead) the mask m falls from 1 to 0 over
-/// this fraction of the way to the ring ([`mask_weight`]). A short fall keeps the ratio off the
-/// sample's hair, ears and background, whose edges do not line up with the target's (a long one
-/// printed the sample's hairline and ears faintly onto the target).
-pub const DEFAULT_FEATHER: f32 = 0.35;
-
-/// The face mask m from the interpolated vertex weight w (1 on the face, 0 on the ring):
-/// m = clamp(1 − (1 − w) / feather, 0, 1). Mirrors `fs_main` in face.wgsl.
-#[inline]
-pub fn mask_weight(w: f32, feather: f32) -> f32 {
-    (1.0 - (1.0 - w) / feather).clamp(0.0, 1.0)
-}
-
 /// The texture options of a plan: the constants of the ratio maths.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct TextureOptions {
@@ -98,9 +86,7 @@ impl SynthesisPlan {
 
 mod build;
 
-pub use build::{
-    Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build, build_with_sample,
-};
+pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build_with_sample};
 
 impl SynthesisPlan {
     /// The mesh as JSON, so that any other tool can reproduce the warp: the triangles as index

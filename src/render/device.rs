@@ -4,15 +4,29 @@
 use super::RenderError;
 
 /// Which renderer to use (`--backend auto|gpu|cpu`).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Backend {
     /// The GPU if an adapter exists, else the CPU reference renderer (with a warning).
     #[default]
     Auto,
     /// The GPU; no adapter is an error.
     Gpu,
-    /// The CPU reference renderer (texture::cpu), no wgpu at all.
+    /// The CPU reference renderer (render::cpu), no wgpu at all.
     Cpu,
+}
+
+impl Backend {
+    /// Every backend, in the order of the docs.
+    pub const ALL: [Backend; 3] = [Backend::Auto, Backend::Gpu, Backend::Cpu];
+
+    /// The name on the command line (`--backend auto|gpu|cpu`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Gpu => "gpu",
+            Backend::Cpu => "cpu",
+        }
+    }
 }
 
 /// Environment variable that makes GPU tests fail, instead of skip, when no adapter exists (CI sets

@@ -3,7 +3,7 @@
 //! A [`SynthesisPlan`] is uploaded once — three `Rgba8UnormSrgb` textures (B, G_σ*A, G_σ*A'),
 //! the mesh's vertices and indices — and drawn by `shaders/face.wgsl`, whose vertex shader lerps
 //! S(0)→S(1) by φ, so a change of φ writes one uniform. The fragment maths is that of
-//! [`crate::texture::cpu`], the golden reference and the fallback where no adapter exists.
+//! [`crate::render::cpu`], the golden reference and the fallback where no adapter exists.
 //!
 //! - [`GpuContext`]: adapter and device, chosen by [`Backend`].
 //! - [`FaceRenderer`]: pipeline + uploaded plan, `prepare`/`paint` into any render pass and any
@@ -13,6 +13,7 @@
 //! - [`FrameRenderer`] / [`render_frames`]: GPU or CPU reference by [`Backend`].
 
 mod blit;
+pub mod cpu;
 mod device;
 mod offscreen;
 mod pipeline;
@@ -32,7 +33,6 @@ pub use pipeline::{
 };
 
 use crate::plan::SynthesisPlan;
-use crate::texture::cpu;
 
 /// A rendering problem.
 #[derive(Debug, thiserror::Error)]
@@ -117,7 +117,7 @@ pub enum RenderError {
 pub enum FrameRenderer<'a> {
     /// wgpu, offscreen.
     Gpu(Box<OffscreenRenderer>),
-    /// [`crate::texture::cpu::render`].
+    /// [`crate::render::cpu::render`].
     Cpu(&'a SynthesisPlan),
 }
 
@@ -141,6 +141,24 @@ impl<'a> FrameRenderer<'a> {
             Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::new(ctx, plan)?)),
             None => FrameRenderer::Cpu(plan),
         })
+    }
+
+    /// The renderer for `plan` on `context` (`None`: the CPU reference), falling back to the CPU
+    /// reference, with a warning, for a plan whose images are larger than the GPU's textures when
+    /// `backend` is [`Backend::Auto`] ([`Backend::Gpu`] fails then). Every sequence written
+    /// (`facefuse export`, the viewer's export) gets its renderer here, by the same rule.
+    pub fn for_plan(
+        context: Option<&GpuContext>,
+        plan: &'a SynthesisPlan,
+        backend: Backend,
+    ) -> Result<FrameRenderer<'a>, RenderError> {
+        match FrameRenderer::with_context(context, plan) {
+            Err(e @ RenderError::TextureSize { .. }) if backend == Backend::Auto => {
+                log::warn!("{e}: rendering it on the CPU reference renderer instead");
+                Ok(FrameRenderer::Cpu(plan))
+            }
+            result => result,
+        }
     }
 
     /// Whether frames come from the GPU.

@@ -338,7 +338,7 @@ impl OffscreenRenderer {
     }
 
     /// Records and submits frame `frame` into readback slot `slot`: the changing triangles drawn
-    /// over the target (which holds B elsewhere, as `texture::cpu::render` starts from B), the
+    /// over the target (which holds B elsewhere, as `render::cpu::render` starts from B), the
     /// dirty rectangle of the target copied into the slot's buffer; then asks for the mapping.
     fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> Result<InFlight, RenderError> {
         let (device, queue) = (&self.ctx.device, &self.ctx.queue);

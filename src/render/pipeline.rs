@@ -243,7 +243,7 @@ impl FaceRenderer {
                     sample_count: 1,
                     dimension: wgpu::TextureDimension::D2,
                     // sRGB: the sampler decodes to linear light before filtering (DESIGN.md
-                    // "Colour"), as `texture::cpu::sample_linear` does.
+                    // "Colour"), as `texture::sample::sample_linear` does.
                     format: wgpu::TextureFormat::Rgba8UnormSrgb,
                     usage: wgpu::TextureUsages::TEXTURE_BINDING | extra,
                     view_formats: &[],

@@ -250,10 +250,10 @@ mod tests {
                 for e in Expression::EVERY {
                     let shape =
                         person.landmarks(Some((e, 1.0))).map(|p| pose.canvas_from_canonical(p));
-                    assert!(crate::io::check_inside(&shape, CANVAS.0, CANVAS.1).is_ok());
+                    assert!(crate::landmarks::check_inside(&shape, CANVAS.0, CANVAS.1).is_ok());
                     // The larger-image fault really leaves the image.
                     let big = shape.map(|p| p * 1.6);
-                    assert!(crate::io::check_inside(&big, CANVAS.0, CANVAS.1).is_err());
+                    assert!(crate::landmarks::check_inside(&big, CANVAS.0, CANVAS.1).is_err());
                 }
             }
         }

@@ -1,6 +1,7 @@
-//! Texture: sample selection (paper eq. 5).
+//! Texture: the image side of the ratio maths: sRGB/linear conversion, the Gaussian prefilter,
+//! bilinear sampling in linear light, and the face mask.
 
 pub mod color;
-pub mod cpu;
+pub mod mask;
 pub mod prefilter;
-pub mod select;
+pub mod sample;

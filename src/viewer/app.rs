@@ -1224,7 +1224,7 @@ pub(crate) fn read_face(image: &Path, landmarks_path: &Path) -> Result<Target, S
         return Err("give both an image and its landmark file".into());
     }
     let (img, shape) =
-        io::read_face(image, landmarks_path, Origin::OneBased).map_err(|e| e.to_string())?;
+        crate::face::read(image, landmarks_path, Origin::OneBased).map_err(|e| e.to_string())?;
     Ok(Target { id: None, image: img, landmarks: shape })
 }
 

@@ -9,7 +9,7 @@ use std::sync::{Arc, Mutex};
 use crate::export::{self, SequenceOutputs};
 use crate::io;
 use crate::plan::SynthesisPlan;
-use crate::render::{FrameRenderer, GpuContext, OffscreenRenderer};
+use crate::render::{Backend, FrameRenderer, GpuContext};
 
 /// A running or finished export.
 #[derive(Debug)]
@@ -72,40 +72,12 @@ fn write_sequence(
     tick: &(dyn Fn() + Sync),
 ) -> Result<PathBuf, String> {
     let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
+    let mut renderer =
+        FrameRenderer::for_plan(gpu.as_ref(), plan, Backend::Auto).map_err(|e| e.to_string())?;
+    let outputs = SequenceOutputs { sheet: true, gif: true };
     let phis = export::phis(num_frames);
-    let mut renderer = match gpu.map(|ctx| OffscreenRenderer::new(&ctx, plan)) {
-        Some(Ok(r)) => FrameRenderer::Gpu(Box::new(r)),
-        Some(Err(e)) => {
-            log::warn!("export on the GPU failed ({e}); using the CPU reference renderer");
-            FrameRenderer::Cpu(plan)
-        }
-        None => FrameRenderer::Cpu(plan),
-    };
-    let mut frames = Vec::with_capacity(phis.len());
-    let mut first_error = None;
-    renderer
-        .render_sequence(
-            &phis,
-            |i, frame| {
-                let path = staged.path().join(export::frame_name(stem, phis[i]));
-                let written = io::write_png(&path, &frame)
-                    .map_err(|e| format!("writing {}: {e}", path.display()));
-                tick();
-                (frame, written)
-            },
-            |_, (frame, written)| {
-                if let Err(e) = written {
-                    first_error.get_or_insert(e);
-                }
-                frames.push(frame);
-            },
-        )
+    export::write_sequence(&mut renderer, staged.path(), stem, &phis, outputs, &mut || tick())
         .map_err(|e| e.to_string())?;
-    if let Some(e) = first_error {
-        return Err(e);
-    }
-    export::write_extras(staged.path(), stem, &frames, SequenceOutputs { sheet: true, gif: true })
-        .map_err(|e| format!("writing the sheet and GIF: {e}"))?;
     staged.commit().map_err(|e| e.to_string())
 }
 

@@ -34,90 +34,66 @@ use crate::dataset::{Dataset, DatasetError};
 use crate::expression::Expression;
 use crate::model::{Model, ModelError, ModelFileError, TrainOptions};
 use crate::plan::Method;
+use crate::planner::{PlanCaches, Planner};
 
-/// `facefuse view`: the viewer.
-#[derive(Clone, Debug, clap::Args)]
-pub struct ViewArgs {
-    /// Dataset folder (or its manifest.json). Default: the built-in synthetic faces.
-    #[arg(long, value_name = "DIR")]
+/// What the viewer opens with (`facefuse view`'s options, with their defaults).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewOptions {
+    /// Dataset folder (or its manifest.json); `None`: the built-in synthetic faces.
     pub dataset: Option<PathBuf>,
-    /// A trained model file (default: train on the dataset at start, which takes milliseconds).
-    #[arg(long, value_name = "FILE")]
+    /// A trained model file; `None`: train on the dataset at start.
     pub model: Option<PathBuf>,
-    /// Open this face image (PNG or JPEG) as the target, with --target-landmarks.
-    #[arg(long, value_name = "IMG", requires = "target_landmarks")]
-    pub target: Option<PathBuf>,
-    /// The target's 68 landmarks (.pts, 1-based, or .json).
-    #[arg(long, value_name = "PTS", requires = "target")]
-    pub target_landmarks: Option<PathBuf>,
-    /// Side in pixels of the built-in new face (s080), the default target.
-    #[arg(long, value_name = "PX", default_value_t = crate::synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=2048))]
+    /// A face to open as the target: its image and 68-landmark file.
+    pub target: Option<(PathBuf, PathBuf)>,
+    /// Side in pixels of the built-in new face, the default target.
     pub face_size: u32,
     /// The expression shown first.
-    #[arg(long, default_value = "happy")]
     pub expression: Expression,
     /// The method shown first.
-    #[arg(long, value_enum, default_value = "fusion")]
     pub method: Method,
-    /// Show a second method beside the first (paper figs. 3 and 4).
-    #[arg(long, value_enum, value_name = "METHOD")]
+    /// A second method shown beside the first.
     pub compare: Option<Method>,
     /// Start with φ playing (ping-pong).
-    #[arg(long)]
     pub play: bool,
     /// Start at this φ in [0, 1].
-    #[arg(long, default_value_t = 1.0, value_name = "X")]
     pub phi: f32,
     /// Show the landmarks, the mesh and the ratio image over the face.
-    #[arg(long)]
     pub overlays: bool,
-    /// Close the window N frames after its plans are built (tests, measurements); prints the
-    /// frame times.
-    #[arg(long, value_name = "N")]
+    /// Close the window this many frames after its plans are built (tests, measurements).
     pub exit_after_frames: Option<u64>,
-    /// The window's size in points, WIDTHxHEIGHT.
-    #[arg(long, value_name = "WxH", default_value = "1280x800", value_parser = parse_window_size)]
+    /// The window's size in points.
     pub window_size: (u32, u32),
-    /// With --exit-after-frames: save the window as PNG at that frame, then close.
-    #[arg(long, value_name = "FILE", requires = "exit_after_frames")]
+    /// With `exit_after_frames`: save the window as PNG at that frame, then close.
     pub screenshot: Option<PathBuf>,
+}
+
+impl Default for ViewOptions {
+    /// A bare `facefuse view`: the built-in new face, happy, fusion, at φ = 1.
+    fn default() -> Self {
+        ViewOptions {
+            dataset: None,
+            model: None,
+            target: None,
+            face_size: crate::synth::CANONICAL_SIZE,
+            expression: Expression::Happy,
+            method: Method::Fusion,
+            compare: None,
+            play: false,
+            phi: 1.0,
+            overlays: false,
+            exit_after_frames: None,
+            window_size: DEFAULT_WINDOW,
+            screenshot: None,
+        }
+    }
 }
 
 /// The smallest window the controls fit in, points.
 pub const MIN_WINDOW: (u32, u32) = (720, 480);
-
-/// Parses `--window-size` (`1280x800`).
-fn parse_window_size(text: &str) -> Result<(u32, u32), String> {
-    let bad = || format!("'{text}' is not a window size like 1280x800");
-    let (w, h) = text.split_once(['x', 'X', '×']).ok_or_else(bad)?;
-    let (w, h): (u32, u32) =
-        (w.trim().parse().map_err(|_| bad())?, h.trim().parse().map_err(|_| bad())?);
-    if w < MIN_WINDOW.0 || h < MIN_WINDOW.1 || w > 16_384 || h > 16_384 {
-        return Err(format!(
-            "window size {w}x{h} is outside {}x{} … 16384x16384",
-            MIN_WINDOW.0, MIN_WINDOW.1
-        ));
-    }
-    Ok((w, h))
-}
-
-impl ViewArgs {
-    /// The options of a bare `facefuse view` (what `facefuse` with no subcommand opens).
-    pub fn defaults() -> Result<ViewArgs, clap::Error> {
-        use clap::{Args as _, FromArgMatches as _};
-        let matches =
-            ViewArgs::augment_args(clap::Command::new("view")).try_get_matches_from(["view"])?;
-        ViewArgs::from_arg_matches(&matches)
-    }
-}
-
-/// `facefuse demo`: one face in all six expressions at once, one slider.
-#[derive(Clone, Debug, clap::Args)]
-pub struct DemoArgs {
-    /// The viewer's options.
-    #[command(flatten)]
-    pub view: ViewArgs,
-}
+/// The window's size unless asked otherwise, points.
+pub const DEFAULT_WINDOW: (u32, u32) = (1280, 800);
+/// Sides of the built-in new face the viewer takes, pixels.
+pub const FACE_SIZES: std::ops::RangeInclusive<u32> = 64..=2048;
 
 /// The viewer's data: the dataset samples come from and the model trained on it.
 #[derive(Debug)]
@@ -128,18 +104,30 @@ pub struct Session {
     pub model: Model,
     /// Side of the built-in new face, pixels.
     pub new_face_size: u32,
+    /// What the plans of this session share (appearance models).
+    caches: PlanCaches,
 }
 
 impl Session {
+    /// A session on `dataset` and the `model` trained on it.
+    pub fn new(dataset: Dataset, model: Model, new_face_size: u32) -> Session {
+        Session { dataset, model, new_face_size, caches: PlanCaches::default() }
+    }
+
+    /// The planner of this session's plans.
+    pub fn planner(&self) -> Planner<'_> {
+        Planner::new(&self.model, &self.dataset, &self.caches)
+    }
+
     /// The built-in dataset and a model trained on it.
     pub fn builtin() -> Result<Session, ViewerError> {
         let dataset = Dataset::builtin();
         let model = Model::train(&dataset.training_subjects(), &TrainOptions::default())?;
-        Ok(Session { dataset, model, new_face_size: crate::synth::CANONICAL_SIZE })
+        Ok(Session::new(dataset, model, crate::synth::CANONICAL_SIZE))
     }
 
     /// The data `args` name.
-    pub fn from_args(args: &ViewArgs) -> Result<Session, ViewerError> {
+    pub fn from_options(args: &ViewOptions) -> Result<Session, ViewerError> {
         let dataset = match &args.dataset {
             Some(dir) => Dataset::open(dir)?,
             None => Dataset::builtin(),
@@ -148,7 +136,7 @@ impl Session {
             Some(path) => Model::load(path)?,
             None => Model::train(&dataset.training_subjects(), &TrainOptions::default())?,
         };
-        Ok(Session { dataset, model, new_face_size: args.face_size })
+        Ok(Session::new(dataset, model, args.face_size))
     }
 }
 
@@ -216,13 +204,13 @@ pub struct RunReport {
 }
 
 /// Opens the viewer (or the demo) and blocks until its window closes.
-pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
+pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
     if !has_display() {
         return Err(ViewerError::NoDisplay);
     }
-    let session = Session::from_args(args)?;
-    let target = match (&args.target, &args.target_landmarks) {
-        (Some(i), Some(l)) => {
+    let session = Session::from_options(args)?;
+    let target = match &args.target {
+        Some((i, l)) => {
             let name = i.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
             Some((name, app::read_face(i, l).map_err(ViewerError::Target)?))
         }
@@ -289,33 +277,4 @@ pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
         }
     }
     Ok(report)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bare_view_defaults_to_the_built_in_face() {
-        let args = ViewArgs::defaults().unwrap();
-        assert_eq!(args.expression, Expression::Happy);
-        assert_eq!(args.method, Method::Fusion);
-        assert_eq!(args.face_size, crate::synth::CANONICAL_SIZE);
-        assert!(args.target.is_none() && args.exit_after_frames.is_none());
-        assert_eq!(args.window_size, (1280, 800));
-    }
-
-    #[test]
-    fn window_sizes_parse_and_bad_ones_say_why() {
-        assert_eq!(parse_window_size("960x640"), Ok((960, 640)));
-        assert_eq!(parse_window_size("1920×1080"), Ok((1920, 1080)));
-        assert_eq!(
-            parse_window_size("big"),
-            Err("'big' is not a window size like 1280x800".into())
-        );
-        assert_eq!(
-            parse_window_size("300x200"),
-            Err("window size 300x200 is outside 720x480 … 16384x16384".into())
-        );
-    }
 }

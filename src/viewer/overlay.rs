@@ -4,7 +4,7 @@
 //!
 //! The heat map is computed on the CPU once per plan, not per frame: it is a picture of the
 //! plan, not part of the render path. It uses the CPU reference renderer
-//! ([`crate::texture::cpu`]) on a copy of the plan whose B is a flat grey of 0.2 in linear
+//! ([`crate::render::cpu`]) on a copy of the plan whose B is a flat grey of 0.2 in linear
 //! light: at φ = 1, out = 0.2·R, and 0.2 × the default upper clamp 5 = 1, so every R the plan
 //! can produce is recovered as out / 0.2 without clipping.
 
@@ -13,8 +13,8 @@ use glam::Vec2;
 use image::{Rgba, RgbaImage};
 
 use crate::plan::SynthesisPlan;
+use crate::render::cpu;
 use crate::texture::color::{decode, encode};
-use crate::texture::cpu;
 
 /// Which overlays are shown.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

@@ -11,15 +11,14 @@
 use std::collections::HashMap;
 use std::panic::AssertUnwindSafe;
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex, OnceLock, mpsc};
+use std::sync::{Arc, mpsc};
 use std::time::Instant;
 
 use super::Session;
 use super::app::{PlanKey, SampleChoice, TargetKey};
 use super::gpu::Slot;
-use crate::aam::{self, AppearanceModel};
-use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
-use crate::synth;
+use crate::plan::{PlanInfo, PlanOptions, SynthesisPlan, Target};
+use crate::{planner, synth};
 
 /// A plan done, for the slot that asked.
 pub struct Finished {
@@ -43,15 +42,9 @@ pub struct Opened {
     pub result: Result<Target, String>,
 }
 
-/// Appearance models of the `aam` method by the training subject they leave out (the target,
-/// when it is one): each trained once, by the first plan that needs it, while any other plan
-/// that needs it waits for that one.
-type AamCache = Mutex<HashMap<Option<String>, Arc<OnceLock<Result<Arc<AppearanceModel>, String>>>>>;
-
 /// Starts plans on worker threads and collects them.
 pub struct Builder {
     session: Arc<Session>,
-    aams: Arc<AamCache>,
     /// What each slot waits for.
     pending: HashMap<Slot, PlanKey>,
     send: mpsc::Sender<Finished>,
@@ -69,7 +62,6 @@ impl Builder {
         let (send_opened, receive_opened) = mpsc::channel();
         Builder {
             session,
-            aams: Arc::default(),
             pending: HashMap::new(),
             send,
             receive,
@@ -145,8 +137,7 @@ impl Builder {
             return;
         }
         self.pending.insert(slot, key.clone());
-        let (session, aams, send, ctx) =
-            (self.session.clone(), self.aams.clone(), self.send.clone(), ctx.clone());
+        let (session, send, ctx) = (self.session.clone(), self.send.clone(), ctx.clone());
         let asked = key.clone();
         let job = move || {
             let start = Instant::now();
@@ -159,7 +150,7 @@ impl Builder {
                         (Some(name), t)
                     }
                 };
-                let plan = build(&session, &aams, &target, &wanted)?;
+                let plan = build(&session, &target, &wanted)?;
                 Ok((made.map(|name| (name, target)), plan))
             };
             let (target, result) = match std::panic::catch_unwind(AssertUnwindSafe(work)) {
@@ -231,62 +222,22 @@ pub fn make_target(session: &Session, key: &TargetKey) -> Result<(String, Target
 /// The plan of `key` on `target`.
 fn build(
     session: &Session,
-    aams: &AamCache,
     target: &Target,
     key: &PlanKey,
 ) -> Result<(SynthesisPlan, PlanInfo), String> {
-    let options = PlanOptions::new(key.method, key.expression);
-    match &key.sample {
-        SampleChoice::Subject(id) if key.method != Method::Warp => {
-            let sample = Sample::from_dataset(&session.dataset, id, key.expression)
-                .map_err(|e| e.to_string())?;
-            let model = (key.method != Method::Eri).then_some(&session.model);
-            let (plan, mut info) = plan::build_with_sample(model, target, &sample, &options)
-                .map_err(|e| e.to_string())?;
-            info.sample = Some(id.clone());
-            info.distance = sample_distance(session, target, id);
-            Ok((plan, info))
-        }
-        _ if key.method == Method::Aam => {
-            let aam = appearance_model(session, aams, target.id.clone())?;
-            aam::build_plan(&session.model, &aam, target, &options).map_err(|e| e.to_string())
-        }
-        _ => plan::build(&session.model, &session.dataset, target, &options)
-            .map_err(|e| e.to_string()),
-    }
-}
-
-/// The appearance model that leaves `leave_out` out, trained on first use.
-fn appearance_model(
-    session: &Session,
-    aams: &AamCache,
-    leave_out: Option<String>,
-) -> Result<Arc<AppearanceModel>, String> {
-    let cell = {
-        let mut map = aams.lock().map_err(|_| "the appearance models are unavailable")?;
-        map.entry(leave_out.clone()).or_default().clone()
+    let sample = match &key.sample {
+        SampleChoice::Subject(id) => planner::SampleChoice::Subject(id.clone()),
+        SampleChoice::Auto => planner::SampleChoice::Auto,
     };
-    cell.get_or_init(|| {
-        let start = Instant::now();
-        let aam = aam::train_from_dataset(&session.model, &session.dataset, leave_out.as_deref())
-            .map_err(|e| e.to_string())?;
-        log::info!("trained the appearance model in {:.1} s", start.elapsed().as_secs_f64());
-        Ok(Arc::new(aam))
-    })
-    .clone()
-}
-
-/// Paper eq. (5) distance of a picked sample, d_i = ‖c_target − c_i‖.
-fn sample_distance(session: &Session, target: &Target, id: &str) -> Option<f64> {
-    let fit = session.model.fit(&target.landmarks).ok()?;
-    let (_, s) = session.model.subject(id)?;
-    Some(fit.params.iter().zip(&s.neutral).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt())
+    let options = PlanOptions::new(key.method, key.expression);
+    session.planner().plan(target, &options, &sample).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::expression::Expression;
+    use crate::plan::Method;
 
     fn key(expression: Expression, method: Method) -> PlanKey {
         PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleChoice::Auto }
@@ -362,18 +313,18 @@ mod tests {
     #[test]
     fn an_appearance_model_is_trained_once_for_all_who_ask() {
         let session = Session::builtin().unwrap();
-        let aams = AamCache::default();
+        let planner = session.planner();
         // Two plans asking at once get the one model.
         let (a, b) = std::thread::scope(|s| {
-            let one = s.spawn(|| appearance_model(&session, &aams, None));
-            let two = s.spawn(|| appearance_model(&session, &aams, None));
+            let one = s.spawn(|| planner.appearance_model(None));
+            let two = s.spawn(|| planner.appearance_model(None));
             (one.join().unwrap().unwrap(), two.join().unwrap().unwrap())
         });
         assert!(Arc::ptr_eq(&a, &b));
-        assert!(Arc::ptr_eq(&a, &appearance_model(&session, &aams, None).unwrap()));
+        assert!(Arc::ptr_eq(&a, &planner.appearance_model(None).unwrap()));
         // Leaving a subject out is another model.
-        let without = appearance_model(&session, &aams, Some("s000".into())).unwrap();
+        let without = planner.appearance_model(Some("s000")).unwrap();
         assert!(!Arc::ptr_eq(&a, &without));
-        assert_eq!(aams.lock().unwrap().len(), 2);
+        assert_eq!(session.caches.num_appearance_models(), 2);
     }
 }

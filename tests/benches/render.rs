@@ -7,8 +7,8 @@ use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
+use facefuse::render::cpu;
 use facefuse::render::{GpuContext, OffscreenRenderer, testing::test_plan};
-use facefuse::texture::cpu;
 
 const SIZES: [u32; 2] = [512, 1024];
 /// Frames of the streamed sequence (the paper's figure 5 has 6; exports are longer).

@@ -160,7 +160,7 @@ pub(crate) fn normalized_face(
             ibug68::NUM_POINTS
         ));
     }
-    crate::io::check_inside(&shape, width, height).map_err(|p| {
+    crate::landmarks::check_inside(&shape, width, height).map_err(|p| {
         let name = image
             .file_name()
             .map_or(image.display().to_string(), |n| n.to_string_lossy().into_owned());
@@ -168,7 +168,7 @@ pub(crate) fn normalized_face(
     })?;
     let canonical_from_image: Affine2 = normalize::canonical_from_image(&shape)?;
     let landmarks = shape.map(|p| canonical_from_image.transform_point2(p));
-    crate::io::check_inside(&landmarks, CANONICAL_SIZE, CANONICAL_SIZE)
+    crate::landmarks::check_inside(&landmarks, CANONICAL_SIZE, CANONICAL_SIZE)
         .map_err(|p| format!("normalized by its eye centres, {p} of the canonical frame"))?;
     Ok(Face {
         landmarks,

@@ -7,40 +7,20 @@
 //!   centres in linear light with clamp to edge, as a GPU samples an `Rgba8UnormSrgb` texture;
 //! - R = clamp((a' + ε) / (a + ε), r_min, r_max) per channel;
 //! - R = mix(1, R, m), m = clamp(1 − (1 − w) / feather, 0, 1), w the interpolated vertex mask
-//!   weight ([`crate::plan::mask_weight`]);
+//!   weight ([`crate::texture::mask::mask_weight`]);
 //! - out = b · ((R − 1)·φ + 1), encoded to sRGB (paper eq. 4).
 //!
 //! Pixel centres are at integer coordinates (DESIGN.md), so the sample position for pixel (i, j)
 //! is (i, j) itself. Rows are rendered in parallel (rayon).
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec3};
 use image::RgbaImage;
 use rayon::prelude::*;
 
-use super::color::Codec;
+use crate::mesh::raster::RasterTriangle;
 use crate::plan::{SynthesisPlan, TextureOptions};
-
-/// Bilinear sample of an sRGB image at pixel coordinates `p`, in linear light (alpha linear in
-/// the byte), clamping to the edge.
-#[inline]
-pub fn sample_linear(image: &RgbaImage, p: Vec2) -> [f32; 4] {
-    let (rgb, alpha) = sample(&Codec::get(), image, p, true);
-    [rgb.x, rgb.y, rgb.z, alpha]
-}
-
-/// [`sample_linear`] without alpha: the colour of A and A', which is all the ratio reads.
-#[inline]
-pub fn sample_rgb(image: &RgbaImage, p: Vec2) -> Vec3 {
-    sample(&Codec::get(), image, p, false).0
-}
-
-/// Floor of a finite float as an integer, without a libm call (the baseline x86-64 target has no
-/// rounding instruction, and this sits in the inner loop).
-#[inline]
-fn floor_i32(v: f32) -> i32 {
-    let t = v as i32;
-    t - ((v < t as f32) as i32)
-}
+use crate::texture::color::Codec;
+use crate::texture::sample::sample;
 
 /// `v.round().clamp(0.0, 255.0) as u8` (half away from zero), without the libm call of `round`:
 /// the fraction `v − trunc(v)` is exact in floating point, so the comparison with 0.5 is too.
@@ -51,50 +31,13 @@ fn round_to_u8(v: f32) -> u8 {
     r.clamp(0, 255) as u8
 }
 
-/// The four bytes of the texel at byte offset `i` (the offsets are clamped into the image).
-#[inline(always)]
-fn texel(raw: &[u8], i: usize) -> [u8; 4] {
-    match raw.get(i..i + 4) {
-        Some(&[r, g, b, a]) => [r, g, b, a],
-        _ => [0; 4],
-    }
-}
-
-#[inline(always)]
-fn sample(codec: &Codec, image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
-    let (w, h) = (image.width() as i32, image.height() as i32);
-    let (xi, yi) = (floor_i32(p.x), floor_i32(p.y));
-    let (fx, fy) = (p.x - xi as f32, p.y - yi as f32);
-    let raw = image.as_raw();
-    let stride = w as usize * 4;
-    let (x0, x1) = (xi.clamp(0, w - 1) as usize * 4, (xi + 1).clamp(0, w - 1) as usize * 4);
-    let (r0, r1) =
-        (yi.clamp(0, h - 1) as usize * stride, (yi + 1).clamp(0, h - 1) as usize * stride);
-    // Each texel read once, as four bytes; the table borrowed once (`Codec`).
-    let (a, b, c, d) =
-        (texel(raw, r0 + x0), texel(raw, r0 + x1), texel(raw, r1 + x0), texel(raw, r1 + x1));
-    // Four lanes at once, each the scalar lerp of its channel (the same operations, so the same
-    // bits as a channel-by-channel lerp); the alpha lane only where it is wanted.
-    let linear = |t: [u8; 4]| {
-        let alpha = if with_alpha { codec.alpha(t[3]) } else { 0.0 };
-        Vec4::new(codec.decode(t[0]), codec.decode(t[1]), codec.decode(t[2]), alpha)
-    };
-    let (a, b, c, d) = (linear(a), linear(b), linear(c), linear(d));
-    let (fx, fy) = (Vec4::splat(fx), Vec4::splat(fy));
-    let top = a + (b - a) * fx;
-    let bottom = c + (d - c) * fx;
-    let v = top + (bottom - top) * fy;
-    let (rgb, alpha) = (v.truncate(), if with_alpha { v.w } else { 1.0 });
-    (rgb, alpha)
-}
-
 /// The ratio modulation for one fragment: returns linear RGB of the output given the linear
 /// samples b, a, a', the mask weight w and φ. The same expression, in the same order, as
 /// `fs_main` in face.wgsl.
 #[inline]
 pub fn modulate(b: Vec3, a: Vec3, a2: Vec3, w: f32, phi: f32, plan: &SynthesisPlan) -> Vec3 {
     let t = &plan.texture;
-    modulate_masked(b, a, a2, crate::plan::mask_weight(w, t.feather), phi, t)
+    modulate_masked(b, a, a2, crate::texture::mask::mask_weight(w, t.feather), phi, t)
 }
 
 /// [`modulate`] with the mask m = `mask_weight(w, feather)` already computed.
@@ -109,10 +52,7 @@ fn modulate_masked(b: Vec3, a: Vec3, a2: Vec3, m: f32, phi: f32, t: &TextureOpti
 /// A triangle prepared for scan conversion, with its vertices' positions in B, A and A' and
 /// their mask weights gathered (no indexing per pixel).
 struct Tri {
-    v: [Vec2; 3],
-    inv_area2: f32,
-    y_min: i64,
-    y_max: i64,
+    raster: RasterTriangle,
     /// Every vertex is a fixed anchor with mask 0 and sits where it sits in B: the triangle shows
     /// B unchanged (outside the ring).
     identity: bool,
@@ -156,18 +96,10 @@ pub fn render_within(
         .filter_map(|&t| {
             let idx = t.map(|i| i as usize);
             let gather = |v: &[Vec2]| idx.map(|i| v.get(i).copied().unwrap_or(Vec2::ZERO));
-            let v = gather(&pos);
-            let area2 = (v[1] - v[0]).perp_dot(v[2] - v[0]);
-            if area2.is_nan() || area2.abs() <= 1e-12 {
-                return None;
-            }
-            let ys = v.map(|p| p.y);
+            let raster = RasterTriangle::new(gather(&pos))?;
             let identity = idx.iter().all(|&i| mesh.mask[i] == 0.0 && pos[i] == plan.target_pos[i]);
             Some(Tri {
-                v,
-                inv_area2: 1.0 / area2,
-                y_min: ys.iter().copied().fold(f32::MAX, f32::min).ceil() as i64,
-                y_max: ys.iter().copied().fold(f32::MIN, f32::max).floor() as i64,
+                raster,
                 identity,
                 target: gather(&plan.target_pos),
                 neutral: gather(&plan.sample_neutral_pos),
@@ -186,8 +118,8 @@ pub fn render_within(
         }
         let yf = y as f32;
         let mut covered = vec![false; w as usize];
-        for tri in tris.iter().filter(|t| t.y_min <= y as i64 && y as i64 <= t.y_max) {
-            let Some((x0, x1)) = span(tri, yf, w) else { continue };
+        for tri in tris.iter().filter(|t| t.raster.spans_row(y as i64)) {
+            let Some((x0, x1)) = tri.raster.span(yf, w) else { continue };
             let (x0, x1) = (x0.max(col0), x1.min(col1 - 1));
             for (x, (px, covered)) in
                 row.chunks_exact_mut(4).zip(covered.iter_mut()).enumerate().take(x1 + 1).skip(x0)
@@ -196,12 +128,13 @@ pub fn render_within(
                     continue;
                 }
                 let p = Vec2::new(x as f32, yf);
-                let Some(l) = barycentric(tri, p) else { continue };
+                let Some(l) = tri.raster.barycentric(p) else { continue };
                 *covered = true;
                 if tri.identity {
                     continue; // `out` already holds B's pixel.
                 }
-                let m = crate::plan::mask_weight(interpolate(&tri.mask, l), texture.feather);
+                let m =
+                    crate::texture::mask::mask_weight(interpolate(&tri.mask, l), texture.feather);
                 let (b, alpha) = sample(&codec, &plan.target, interpolate(&tri.target, l), true);
                 let rgb = if m <= 0.0 {
                     b
@@ -224,43 +157,6 @@ pub fn render_within(
         }
     });
     out
-}
-
-/// Barycentric coordinates of `p`, if it lies inside the triangle (with a small tolerance, so that
-/// pixel centres exactly on a shared edge are claimed by one of the two triangles).
-#[inline]
-fn barycentric(tri: &Tri, p: Vec2) -> Option<[f32; 3]> {
-    const TOLERANCE: f32 = -1e-5;
-    let [a, b, c] = tri.v;
-    let l1 = (p - a).perp_dot(c - a) * tri.inv_area2;
-    let l2 = (b - a).perp_dot(p - a) * tri.inv_area2;
-    let l0 = 1.0 - l1 - l2;
-    (l0 >= TOLERANCE && l1 >= TOLERANCE && l2 >= TOLERANCE).then_some([l0, l1, l2])
-}
-
-/// The pixel range of row `y` that the triangle may cover (a conservative span from its edges).
-fn span(tri: &Tri, y: f32, width: u32) -> Option<(usize, usize)> {
-    let (mut lo, mut hi) = (f32::MAX, f32::MIN);
-    for k in 0..3 {
-        let (p, q) = (tri.v[k], tri.v[(k + 1) % 3]);
-        if (p.y <= y && y <= q.y) || (q.y <= y && y <= p.y) {
-            let x = if (q.y - p.y).abs() < 1e-12 {
-                lo = lo.min(p.x.min(q.x));
-                hi = hi.max(p.x.max(q.x));
-                continue;
-            } else {
-                p.x + (y - p.y) * (q.x - p.x) / (q.y - p.y)
-            };
-            lo = lo.min(x);
-            hi = hi.max(x);
-        }
-    }
-    if lo > hi {
-        return None;
-    }
-    let x0 = (lo - 0.001).ceil().max(0.0);
-    let x1 = (hi + 0.001).floor().min(width as f32 - 1.0);
-    (x0 <= x1).then_some((x0 as usize, x1 as usize))
 }
 
 #[cfg(test)]

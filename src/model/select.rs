@@ -74,6 +74,12 @@ pub enum SelectError {
     ZeroK,
 }
 
+/// Paper eq. (5): d = ‖a − b‖, the Euclidean distance of two parameter vectors (of equal
+/// length; a longer one is cut to the shorter).
+pub fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+}
+
 /// All candidates with their distances, nearest first (stable: ties keep subject order).
 fn ranked(
     subjects: &[SubjectParams],
@@ -95,8 +101,7 @@ fn ranked(
                 expected: target.params.len(),
             });
         }
-        let distance =
-            s.neutral.iter().zip(target.params).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        let distance = distance(&s.neutral, target.params);
         out.push(Selection { id: s.id.clone(), index, distance });
     }
     if out.is_empty() {

@@ -19,6 +19,8 @@ use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation as _};
 
 use crate::landmarks::{Shape, ibug68};
 
+pub mod raster;
+
 /// Head motion between a sample's neutral and expression images below this fraction of the
 /// inter-ocular distance (about 3 px on a 256-pixel canonical face) is taken as none
 /// ([`FaceMesh::vertices_following`]).

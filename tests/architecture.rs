@@ -1,0 +1,303 @@
+//! The house rules of `src/`, checked from the sources (docs/design.md "Module map"):
+//!
+//! - the top-level modules of the library form no import cycle: the module map reads as the data
+//!   flow, each module using only those before it;
+//! - wgpu (and egui-wgpu) appear only under `src/render/`; clap only in the binary;
+//! - no source file is over [`MAX_FILE_LINES`] lines before its tests, no function over
+//!   [`MAX_FN_LINES`] lines outside tests.
+//!
+//! Dependencies are read from the code, comments and strings left out: every `crate::a` path and
+//! every name inside `use crate::{…}`.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// Lines of a source file before its `#[cfg(test)]` module: a file longer than this holds more
+/// than one room's work.
+const MAX_FILE_LINES: usize = 800;
+/// Lines of a function outside tests: longer ones mix steps that deserve names.
+const MAX_FN_LINES: usize = 120;
+
+/// Every `.rs` file under `dir`, sorted.
+fn rust_files(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            out.extend(rust_files(&path));
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
+    out.sort();
+    out
+}
+
+fn src() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
+}
+
+/// The code of a file with comments, string and char literals blanked to spaces (newlines kept,
+/// so line numbers stay).
+fn code_only(text: &str) -> String {
+    let b = text.as_bytes();
+    let mut out = String::with_capacity(text.len());
+    let mut i = 0;
+    let blank = |out: &mut String, s: &str| {
+        out.extend(s.chars().map(|c| if c == '\n' { '\n' } else { ' ' }));
+    };
+    while i < b.len() {
+        let rest = &text[i..];
+        if rest.starts_with("//") {
+            let end = rest.find('\n').unwrap_or(rest.len());
+            blank(&mut out, &rest[..end]);
+            i += end;
+        } else if rest.starts_with("/*") {
+            let end = rest.find("*/").map_or(rest.len(), |e| e + 2);
+            blank(&mut out, &rest[..end]);
+            i += end;
+        } else if rest.starts_with("r#\"") || rest.starts_with("r\"") {
+            let hashes = rest[1..].chars().take_while(|&c| c == '#').count();
+            let close = format!("\"{}", "#".repeat(hashes));
+            let body = 2 + hashes;
+            let end = rest[body..].find(&close).map_or(rest.len(), |e| body + e + close.len());
+            blank(&mut out, &rest[..end]);
+            i += end;
+        } else if rest.starts_with('"') {
+            let mut j = 1;
+            while j < rest.len() {
+                match rest.as_bytes()[j] {
+                    b'\\' => j += 2,
+                    b'"' => break,
+                    _ => j += 1,
+                }
+            }
+            let end = (j + 1).min(rest.len());
+            blank(&mut out, &rest[..end]);
+            i += end;
+        } else if let Some(len) = char_literal(rest) {
+            blank(&mut out, &rest[..len]);
+            i += len;
+        } else {
+            let c = rest.chars().next().unwrap();
+            out.push(c);
+            i += c.len_utf8();
+        }
+    }
+    out
+}
+
+/// The length of a char literal at the start of `s` ('x', '\n', '\u{..}'), not a lifetime.
+fn char_literal(s: &str) -> Option<usize> {
+    let mut chars = s.char_indices();
+    chars.next().filter(|&(_, c)| c == '\'')?;
+    let (_, c) = chars.next()?;
+    if c == '\\' {
+        let end = s[2..].find('\'')?;
+        return Some(2 + end + 1);
+    }
+    let (k, close) = chars.next()?;
+    (close == '\'').then_some(k + 1)
+}
+
+/// The part of a file before its `#[cfg(test)]` module.
+fn before_tests(text: &str) -> &str {
+    text.find("\n#[cfg(test)]").map_or(text, |i| &text[..i])
+}
+
+/// The top-level module a file of the library belongs to (`render` for src/render/cpu.rs).
+fn top_module(path: &Path) -> String {
+    let rel = path.strip_prefix(src()).unwrap();
+    let first = rel.components().next().unwrap().as_os_str().to_string_lossy().into_owned();
+    first.trim_end_matches(".rs").to_string()
+}
+
+/// The files of the binary: main.rs and the modules it declares.
+fn binary_files() -> BTreeSet<PathBuf> {
+    let main = std::fs::read_to_string(src().join("main.rs")).unwrap();
+    let mut files: BTreeSet<PathBuf> = code_only(&main)
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("mod ")?.strip_suffix(';').map(str::to_string))
+        .map(|m| src().join(format!("{m}.rs")))
+        .collect();
+    files.insert(src().join("main.rs"));
+    files
+}
+
+/// Names used after `crate::` in `code`: `crate::a::b` gives `a`, `crate::{a, b::c}` gives `a`
+/// and `b`.
+fn crate_paths(code: &str) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    let ident = |s: &str| s.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+    for (i, _) in code.match_indices("crate::") {
+        let rest = code[i + "crate::".len()..].trim_start();
+        if let Some(inner) = rest.strip_prefix('{') {
+            let (mut depth, mut start) = (0usize, 0usize);
+            for (k, c) in inner.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => {
+                        out.insert(ident(inner[start..k].trim()));
+                        break;
+                    }
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => {
+                        out.insert(ident(inner[start..k].trim()));
+                        start = k + 1;
+                    }
+                    _ => {}
+                }
+            }
+        } else {
+            out.insert(ident(rest));
+        }
+    }
+    out.remove("");
+    out
+}
+
+/// Library module → the library modules it uses.
+fn module_graph() -> BTreeMap<String, BTreeSet<String>> {
+    let binary = binary_files();
+    let library: Vec<PathBuf> = rust_files(&src())
+        .into_iter()
+        .filter(|p| !binary.contains(p) && p.file_name().is_some_and(|n| n != "lib.rs"))
+        .collect();
+    let modules: BTreeSet<String> = library.iter().map(|p| top_module(p)).collect();
+    let mut graph: BTreeMap<String, BTreeSet<String>> =
+        modules.iter().map(|m| (m.clone(), BTreeSet::new())).collect();
+    for path in &library {
+        let from = top_module(path);
+        let code = code_only(&std::fs::read_to_string(path).unwrap());
+        for to in crate_paths(&code) {
+            if to != from && modules.contains(&to) {
+                graph.get_mut(&from).unwrap().insert(to);
+            }
+        }
+    }
+    graph
+}
+
+/// A cycle through `start`, if there is one: the modules in order.
+fn cycle_from(graph: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Option<Vec<String>> {
+    fn walk(
+        graph: &BTreeMap<String, BTreeSet<String>>,
+        start: &str,
+        path: &mut Vec<String>,
+        seen: &mut BTreeSet<String>,
+    ) -> bool {
+        let here = path.last().unwrap().clone();
+        for next in &graph[&here] {
+            if next == start {
+                return true;
+            }
+            if seen.insert(next.clone()) {
+                path.push(next.clone());
+                if walk(graph, start, path, seen) {
+                    return true;
+                }
+                path.pop();
+            }
+        }
+        false
+    }
+    let mut path = vec![start.to_string()];
+    walk(graph, start, &mut path, &mut BTreeSet::new()).then_some(path)
+}
+
+#[test]
+fn the_parser_reads_paths_and_skips_comments_and_strings() {
+    let code = code_only(
+        "use crate::{io, mesh::{FaceMesh, x}, plan};\n// crate::eval\nlet s = \"crate::viewer\";\n\
+         let c = '{'; fn f<'a>(x: &'a str) { crate::shape::check(x) } /* crate::aam */",
+    );
+    let got: Vec<String> = crate_paths(&code).into_iter().collect();
+    assert_eq!(got, ["io", "mesh", "plan", "shape"]);
+    assert_eq!(code.lines().count(), 3);
+}
+
+#[test]
+fn the_top_level_modules_form_no_cycle() {
+    let graph = module_graph();
+    assert!(graph.len() > 10, "found only {:?}", graph.keys());
+    let cycles: Vec<String> =
+        graph.keys().filter_map(|m| cycle_from(&graph, m)).map(|c| c.join(" → ")).collect();
+    assert!(cycles.is_empty(), "import cycles (each back to its start): {cycles:#?}");
+    // The foundations use nothing else of the crate.
+    for leaf in ["io", "expression", "sheet"] {
+        assert!(graph[leaf].is_empty(), "{leaf} uses {:?}", graph[leaf]);
+    }
+}
+
+#[test]
+fn wgpu_is_only_in_render_and_clap_only_in_the_binary() {
+    let binary = binary_files();
+    let mut wrong = Vec::new();
+    for path in rust_files(&src()) {
+        let code = code_only(&std::fs::read_to_string(&path).unwrap());
+        let rel = path.strip_prefix(src()).unwrap().display().to_string();
+        let uses = |name: &str| {
+            code.match_indices(name).any(|(i, _)| {
+                let before = code[..i].chars().next_back();
+                let after = code[i + name.len()..].chars().next();
+                !before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == '.')
+                    && (after == Some(':') || after == Some(';'))
+            })
+        };
+        if !rel.starts_with("render/") && (uses("wgpu") || uses("egui_wgpu")) {
+            wrong.push(format!("{rel} uses wgpu"));
+        }
+        if !binary.contains(&path) && uses("clap") {
+            wrong.push(format!("{rel} uses clap"));
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}
+
+#[test]
+fn no_file_and_no_function_is_too_long() {
+    let mut long = Vec::new();
+    for path in rust_files(&src()) {
+        let text = std::fs::read_to_string(&path).unwrap();
+        let code = code_only(before_tests(&text));
+        let rel = path.strip_prefix(src()).unwrap().display().to_string();
+        let lines: Vec<&str> = code.lines().collect();
+        if lines.len() > MAX_FILE_LINES {
+            long.push(format!("{rel}: {} lines before its tests", lines.len()));
+        }
+        for (start, line) in lines.iter().enumerate() {
+            let t = line.trim_start();
+            let is_fn = ["fn ", "pub fn ", "pub(crate) fn ", "pub(super) fn ", "const fn "]
+                .iter()
+                .any(|p| t.starts_with(p));
+            if !is_fn {
+                continue;
+            }
+            // The body: from the first `{` to its match (a `;` first: a declaration).
+            let mut depth = 0i64;
+            let mut opened = false;
+            for (k, l) in lines[start..].iter().enumerate() {
+                for c in l.chars() {
+                    match c {
+                        '{' => (depth, opened) = (depth + 1, true),
+                        '}' => depth -= 1,
+                        ';' if !opened && depth == 0 => break,
+                        _ => {}
+                    }
+                }
+                if opened && depth == 0 {
+                    if k + 1 > MAX_FN_LINES {
+                        long.push(format!("{rel}:{}: a function of {} lines", start + 1, k + 1));
+                    }
+                    break;
+                }
+                if !opened && l.contains(';') {
+                    break;
+                }
+            }
+        }
+    }
+    assert!(long.is_empty(), "{long:#?}");
+}
