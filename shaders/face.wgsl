@@ -1,7 +1,7 @@
-// The face pipeline: DESIGN.md "Texture" (paper eq. 4, Liu et al. 2001) evaluated per fragment.
+// The face pipeline: docs/design.md "Texture" (paper eq. 4, Liu et al. 2001) evaluated per fragment.
 // `src/texture/cpu.rs` is the reference: the same expressions, in the same order.
 //
-// Conventions (DESIGN.md): pixel (i, j) has its centre at (i, j); the texture coordinate of image
+// Conventions (docs/design.md): pixel (i, j) has its centre at (i, j); the texture coordinate of image
 // point (x, y) is ((x + 0.5) / W, (y + 0.5) / H). All ratio arithmetic is in linear light: the
 // three textures are `Rgba8UnormSrgb` (decoded before filtering) and so is the offscreen target
 // (encoded on store). A non-sRGB target sets `ENCODE_SRGB` and the shader encodes itself.

@@ -2,7 +2,7 @@
 //! shape-free textures — and a linear expression model in parameter space (paper eq. 1).
 //!
 //! - **Shape-free frame.** The ASM mean shape is placed, by the similarity that puts its eye
-//!   centres on the canonical eyes (DESIGN.md), in a [`DEFAULT_FRAME_SIZE`]² frame (the 256
+//!   centres on the canonical eyes (docs/design.md), in a [`DEFAULT_FRAME_SIZE`]² frame (the 256
 //!   canonical frame scaled down, so that training stays fast) and triangulated with
 //!   [`FaceMesh`]. Every face is warped into it piecewise-affinely (with an n×n box supersample,
 //!   n the downscale rounded up, so that the reduction does not alias), in linear light.
@@ -40,7 +40,7 @@ use crate::texture::sample::sample_rgb;
 /// Side of the shape-free frame: the 256 canonical frame at 80/256 (inter-ocular 20 px), enough
 /// for the smooth appearance an AAM keeps, and ten times fewer texels to decompose.
 pub const DEFAULT_FRAME_SIZE: u32 = 80;
-/// Fraction of the texture variance kept, as for the ASM (DESIGN.md).
+/// Fraction of the texture variance kept, as for the ASM (docs/design.md).
 pub const DEFAULT_VARIANCE: f64 = 0.98;
 /// ε of the AAM plan's ratio: small enough that B·A'/A reproduces A' within an 8-bit step on
 /// skin (linear ≥ 0.05), and still above 0 so that black reads as no change.

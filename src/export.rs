@@ -1,4 +1,4 @@
-//! Sequences on disk (DESIGN.md "Sequences and export"): frames as PNG named by φ, a contact
+//! Sequences on disk (docs/design.md "Sequences and export"): frames as PNG named by φ, a contact
 //! sheet (one row of frames, as the paper's figure 5), and an animated GIF.
 
 use std::path::{Path, PathBuf};

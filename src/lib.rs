@@ -3,7 +3,7 @@
 //!
 //! Shape comes from an Active Shape Model ([`shape`], [`expression`]); texture from Expression
 //! Ratio Images ([`texture`]); the training sample nearest in shape ties the two together. The
-//! conventions (pixels, colour, landmark files) are those of DESIGN.md and are stated once, in the
+//! conventions (pixels, colour, landmark files) are those of docs/design.md and are stated once, in the
 //! module that owns them.
 
 #![warn(missing_docs)]

@@ -215,7 +215,7 @@ fn the_parser_reads_paths_and_skips_comments_and_strings() {
     );
     let got: Vec<String> = crate_paths(&code).into_iter().collect();
     assert_eq!(got, ["io", "mesh", "plan", "shape"]);
-    assert_eq!(code.lines().count(), 3);
+    assert_eq!(code.lines().count(), 4, "{code:?}");
 }
 
 #[test]
@@ -256,6 +256,36 @@ fn wgpu_is_only_in_render_and_clap_only_in_the_binary() {
     assert!(wrong.is_empty(), "{wrong:#?}");
 }
 
+/// Lines of the function whose signature starts `lines`: from there to the `}` that closes its
+/// body; `None` for a declaration without a body (a `;` outside brackets before any `{`).
+fn fn_length(lines: &[&str]) -> Option<usize> {
+    let (mut braces, mut brackets) = (0i64, 0i64);
+    let mut opened = false;
+    for (k, line) in lines.iter().enumerate() {
+        for c in line.chars() {
+            match c {
+                '{' => (braces, opened) = (braces + 1, true),
+                '}' => braces -= 1,
+                '(' | '[' => brackets += 1,
+                ')' | ']' => brackets -= 1,
+                ';' if !opened && brackets == 0 => return None,
+                _ => {}
+            }
+            if opened && braces == 0 {
+                return Some(k + 1);
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn function_lengths_are_counted_from_signature_to_closing_brace() {
+    let f = ["fn f(a: [u8; 2]) -> u8 {", "    if a[0] > 1 { a[1] } else { 0 }", "}", "fn g();"];
+    assert_eq!(fn_length(&f), Some(3));
+    assert_eq!(fn_length(&f[3..]), None);
+}
+
 #[test]
 fn no_file_and_no_function_is_too_long() {
     let mut long = Vec::new();
@@ -275,27 +305,10 @@ fn no_file_and_no_function_is_too_long() {
             if !is_fn {
                 continue;
             }
-            // The body: from the first `{` to its match (a `;` first: a declaration).
-            let mut depth = 0i64;
-            let mut opened = false;
-            for (k, l) in lines[start..].iter().enumerate() {
-                for c in l.chars() {
-                    match c {
-                        '{' => (depth, opened) = (depth + 1, true),
-                        '}' => depth -= 1,
-                        ';' if !opened && depth == 0 => break,
-                        _ => {}
-                    }
-                }
-                if opened && depth == 0 {
-                    if k + 1 > MAX_FN_LINES {
-                        long.push(format!("{rel}:{}: a function of {} lines", start + 1, k + 1));
-                    }
-                    break;
-                }
-                if !opened && l.contains(';') {
-                    break;
-                }
+            if let Some(len) = fn_length(&lines[start..])
+                && len > MAX_FN_LINES
+            {
+                long.push(format!("{rel}:{}: a function of {len} lines", start + 1));
             }
         }
     }

@@ -1,4 +1,4 @@
-//! The CPU synthesis path end to end on synthetic faces: the properties DESIGN.md promises.
+//! The CPU synthesis path end to end on synthetic faces: the properties docs/design.md promises.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
 

@@ -141,7 +141,7 @@ fn moving_phi_changes_the_face_and_only_the_face() {
     assert!(changed > 2_000, "only {changed} face pixels changed between φ = 0 and 1");
 
     // Outside the ring nothing changes. The ring encloses the landmarks with a margin of about a
-    // fifth of the face and the forehead up to 0.6 of its height above the brows (DESIGN.md
+    // fifth of the face and the forehead up to 0.6 of its height above the brows (docs/design.md
     // "Mesh"); this box is wider still, so any change outside it is a bug.
     let (lo0, hi0) = info.shapes.at(0.0).bounds().unwrap();
     let (lo1, hi1) = info.shapes.at(1.0).bounds().unwrap();

@@ -27,7 +27,7 @@
 //! }
 //! ```
 //!
-//! - `landmark_scheme`: `"ibug68"` (68 points, the regions of DESIGN.md) or `"custom"` (any
+//! - `landmark_scheme`: `"ibug68"` (68 points, the regions of docs/design.md) or `"custom"` (any
 //!   count, the same for every face; features that need named regions then refuse).
 //! - `pts_origin`: `"1"` (iBUG, the default) or `"0"` (dlib); JSON landmark files are always 0-based.
 //! - `frame`: `"canonical"` (faces already 256×256 with the eye centres on the canonical pixels) or

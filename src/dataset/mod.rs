@@ -530,104 +530,7 @@ impl Dataset {
         let per_subject = self
             .subjects
             .par_iter()
-            .map(
-                |s| -> Result<
-                    (Option<manifest::SubjectEntry>, Vec<import::Skipped>),
-                    DatasetError,
-                > {
-                    let sub = dir.join(&s.id);
-                    std::fs::create_dir_all(&sub)
-                        .map_err(|source| DatasetError::Write { path: sub.clone(), source })?;
-                    let put = |stem: &str, face: &Face| -> Result<FaceEntry, PutError> {
-                        progress();
-                        let img = face.load_image().map_err(PutError::Unreadable)?;
-                        let mut entry = write_face(&sub, stem, &face.landmarks, &img)
-                            .map_err(PutError::Write)?;
-                        entry.image = format!("{}/{}", s.id, entry.image);
-                        entry.landmarks = format!("{}/{}", s.id, entry.landmarks);
-                        Ok(entry)
-                    };
-                    let mut skipped = Vec::new();
-                    // Ok(None): the face was left out (and recorded, with `consequence`).
-                    let mut attempt =
-                        |stem: &str,
-                         face: &Face,
-                         consequence: &str|
-                         -> Result<Option<FaceEntry>, DatasetError> {
-                            match put(stem, face) {
-                                Ok(entry) => Ok(Some(entry)),
-                                Err(PutError::Write(e)) => Err(e),
-                                Err(PutError::Unreadable(e)) => match on_unreadable {
-                                    OnUnreadable::Fail => Err(DatasetError::Entry {
-                                        root: dir.to_path_buf(),
-                                        subject: s.id.clone(),
-                                        problem: e.to_string(),
-                                    }),
-                                    OnUnreadable::Skip => {
-                                        skipped.push(import::Skipped {
-                                            path: e.path.clone(),
-                                            reason: format!("{}{consequence}", e.problem),
-                                        });
-                                        Ok(None)
-                                    }
-                                },
-                            }
-                        };
-                    let rest =
-                        s.expressions.len() + s.intensities.values().map(Vec::len).sum::<usize>();
-                    let Some(neutral) = attempt(
-                        "neutral",
-                        &s.neutral,
-                        &format!("; subject {} is left out: it is its neutral face", s.id),
-                    )?
-                    else {
-                        (0..rest).for_each(|_| progress());
-                        // Nothing was written into it.
-                        let _ = std::fs::remove_dir(&sub);
-                        return Ok((None, skipped));
-                    };
-                    let mut expressions = BTreeMap::new();
-                    for (e, face) in &s.expressions {
-                        let consequence = match s.intensities.get(e) {
-                            Some(list) if !list.is_empty() => {
-                                format!("; {e} is left out for {}: it is its peak", s.id)
-                            }
-                            _ => String::new(),
-                        };
-                        if let Some(entry) = attempt(e.name(), face, &consequence)? {
-                            expressions.insert(e.name().to_string(), entry);
-                        }
-                    }
-                    let mut intensities = BTreeMap::new();
-                    for (e, list) in &s.intensities {
-                        if s.expressions.contains_key(e) && !expressions.contains_key(e.name()) {
-                            (0..list.len()).for_each(|_| progress());
-                            continue;
-                        }
-                        let phis: Vec<f32> = list.iter().map(|(phi, _)| *phi).collect();
-                        let mut items = Vec::new();
-                        for ((phi, face), stem) in list.iter().zip(intensity_stems(*e, &phis)) {
-                            if let Some(entry) = attempt(&stem, face, "")? {
-                                items.push(manifest::IntensityEntry {
-                                    phi: *phi,
-                                    image: entry.image,
-                                    landmarks: entry.landmarks,
-                                });
-                            }
-                        }
-                        if !items.is_empty() {
-                            intensities.insert(e.name().to_string(), items);
-                        }
-                    }
-                    let entry = manifest::SubjectEntry {
-                        id: s.id.clone(),
-                        neutral,
-                        expressions,
-                        intensities,
-                    };
-                    Ok((Some(entry), skipped))
-                },
-            )
+            .map(|s| write_subject(dir, s, progress, on_unreadable))
             .collect::<Result<Vec<_>, DatasetError>>()?;
         let mut subjects = Vec::with_capacity(per_subject.len());
         let mut skipped = Vec::new();
@@ -652,6 +555,97 @@ impl Dataset {
             .map_err(|source| DatasetError::Write { path, source })?;
         Ok((manifest, skipped))
     }
+}
+
+/// Writes one subject's faces into `dir/ID/`: its manifest entry, `None` when its neutral face
+/// is unreadable and skipped (then nothing of it is written), and what was left out.
+fn write_subject(
+    dir: &Path,
+    s: &Subject,
+    progress: &(dyn Fn() + Sync),
+    on_unreadable: OnUnreadable,
+) -> Result<(Option<manifest::SubjectEntry>, Vec<import::Skipped>), DatasetError> {
+    let sub = dir.join(&s.id);
+    std::fs::create_dir_all(&sub)
+        .map_err(|source| DatasetError::Write { path: sub.clone(), source })?;
+    let put = |stem: &str, face: &Face| -> Result<FaceEntry, PutError> {
+        progress();
+        let img = face.load_image().map_err(PutError::Unreadable)?;
+        let mut entry = write_face(&sub, stem, &face.landmarks, &img).map_err(PutError::Write)?;
+        entry.image = format!("{}/{}", s.id, entry.image);
+        entry.landmarks = format!("{}/{}", s.id, entry.landmarks);
+        Ok(entry)
+    };
+    let mut skipped = Vec::new();
+    // Ok(None): the face was left out (and recorded, with `consequence`).
+    let mut attempt =
+        |stem: &str, face: &Face, consequence: &str| -> Result<Option<FaceEntry>, DatasetError> {
+            match put(stem, face) {
+                Ok(entry) => Ok(Some(entry)),
+                Err(PutError::Write(e)) => Err(e),
+                Err(PutError::Unreadable(e)) => match on_unreadable {
+                    OnUnreadable::Fail => Err(DatasetError::Entry {
+                        root: dir.to_path_buf(),
+                        subject: s.id.clone(),
+                        problem: e.to_string(),
+                    }),
+                    OnUnreadable::Skip => {
+                        skipped.push(import::Skipped {
+                            path: e.path.clone(),
+                            reason: format!("{}{consequence}", e.problem),
+                        });
+                        Ok(None)
+                    }
+                },
+            }
+        };
+    let rest = s.expressions.len() + s.intensities.values().map(Vec::len).sum::<usize>();
+    let Some(neutral) = attempt(
+        "neutral",
+        &s.neutral,
+        &format!("; subject {} is left out: it is its neutral face", s.id),
+    )?
+    else {
+        (0..rest).for_each(|_| progress());
+        // Nothing was written into it.
+        let _ = std::fs::remove_dir(&sub);
+        return Ok((None, skipped));
+    };
+    let mut expressions = BTreeMap::new();
+    for (e, face) in &s.expressions {
+        let consequence = match s.intensities.get(e) {
+            Some(list) if !list.is_empty() => {
+                format!("; {e} is left out for {}: it is its peak", s.id)
+            }
+            _ => String::new(),
+        };
+        if let Some(entry) = attempt(e.name(), face, &consequence)? {
+            expressions.insert(e.name().to_string(), entry);
+        }
+    }
+    let mut intensities = BTreeMap::new();
+    for (e, list) in &s.intensities {
+        if s.expressions.contains_key(e) && !expressions.contains_key(e.name()) {
+            (0..list.len()).for_each(|_| progress());
+            continue;
+        }
+        let phis: Vec<f32> = list.iter().map(|(phi, _)| *phi).collect();
+        let mut items = Vec::new();
+        for ((phi, face), stem) in list.iter().zip(intensity_stems(*e, &phis)) {
+            if let Some(entry) = attempt(&stem, face, "")? {
+                items.push(manifest::IntensityEntry {
+                    phi: *phi,
+                    image: entry.image,
+                    landmarks: entry.landmarks,
+                });
+            }
+        }
+        if !items.is_empty() {
+            intensities.insert(e.name().to_string(), items);
+        }
+    }
+    let entry = manifest::SubjectEntry { id: s.id.clone(), neutral, expressions, intensities };
+    Ok((Some(entry), skipped))
 }
 
 impl Dataset {

@@ -1,4 +1,4 @@
-//! The canonical frame (paper §3, DESIGN.md): a similarity transform that puts the eye centres
+//! The canonical frame (paper §3, docs/design.md): a similarity transform that puts the eye centres
 //! (means of points 36–41 and 42–47) on fixed pixels of a 256×256 frame. Training data is
 //! normalized into it when a dataset's faces are not already there.
 

@@ -10,7 +10,7 @@
 //! ```
 //!
 //! CK+ ships the 68 points of its AAM tracker, in the iBUG-68 order, in the pixels of the frame of
-//! the same name. The coordinates are read as **0-based** pixels (DESIGN.md: pixel (i, j) has
+//! the same name. The coordinates are read as **0-based** pixels (docs/design.md: pixel (i, j) has
 //! centre (i, j)) unless the caller passes [`Origin::OneBased`]: CK+ documents no origin, and at a
 //! face of 250 px a one-pixel shift is within the tracker's own error.
 //!

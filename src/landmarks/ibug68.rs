@@ -1,4 +1,4 @@
-//! The iBUG 68-point scheme (DESIGN.md): jaw 0–16, brows 17–21 and 22–26, nose bridge 27–30,
+//! The iBUG 68-point scheme (docs/design.md): jaw 0–16, brows 17–21 and 22–26, nose bridge 27–30,
 //! lower nose 31–35, eyes 36–41 and 42–47, outer lips 48–59, inner lips 60–67. Index 36 is on the
 //! image-left side.
 

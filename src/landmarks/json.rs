@@ -1,4 +1,4 @@
-//! facefuse's JSON form of a landmark set, 0-based pixel coordinates (DESIGN.md convention):
+//! facefuse's JSON form of a landmark set, 0-based pixel coordinates (docs/design.md convention):
 //!
 //! ```json
 //! { "format": "facefuse-landmarks", "version": 1, "points": [[123.5, 201.25], …] }

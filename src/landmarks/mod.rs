@@ -2,7 +2,7 @@
 //! ([`pts`] for iBUG/300-W `.pts`, [`json`] for facefuse's JSON form, [`ckplus`] for the
 //! landmark and emotion files of the CK+ dataset).
 //!
-//! Coordinates follow DESIGN.md: x = column, y = row, origin at the centre of the top-left pixel.
+//! Coordinates follow docs/design.md: x = column, y = row, origin at the centre of the top-left pixel.
 
 pub mod ckplus;
 pub mod ibug68;
@@ -12,7 +12,7 @@ pub mod pts;
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
-/// A set of landmark points in image pixels (DESIGN.md pixel convention).
+/// A set of landmark points in image pixels (docs/design.md pixel convention).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(transparent)]
 pub struct Shape {

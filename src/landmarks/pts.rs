@@ -12,7 +12,7 @@
 //! On disk the coordinates are 1-based (the Matlab convention of the iBUG annotations; menpo
 //! subtracts 1 on import, and so do we): [`Origin::OneBased`] is the default. dlib-style files
 //! hold 0-based pixel coordinates: [`Origin::ZeroBased`]. In memory every shape is 0-based
-//! (DESIGN.md pixel convention). The writer adds the origin back.
+//! (docs/design.md pixel convention). The writer adds the origin back.
 
 use std::fmt::Write as _;
 

@@ -1,4 +1,4 @@
-//! The face mesh (DESIGN.md "Mesh"): a constrained Delaunay triangulation (spade) of the target's
+//! The face mesh (docs/design.md "Mesh"): a constrained Delaunay triangulation (spade) of the target's
 //! landmarks, forehead anchors, a ring of fixed anchors around the face, and 8 border anchors (the
 //! image corners and edge midpoints), with the feature contours (jaw, brows, eyes, lips) and the
 //! ring as constraint edges, so that no triangle crosses a lip and no triangle reaches from the
@@ -35,11 +35,11 @@ const FOREHEAD_ABOVE: [usize; 6] = [17, 19, 21, 22, 24, 26];
 /// hairline of the sample and print a halo on the target's hair.
 const FOREHEAD_ROWS: [f32; 2] = [0.3, FOREHEAD_HEIGHT];
 /// How far the forehead reaches above the brows, as a fraction of the brow-to-chin height
-/// (DESIGN.md: "up to about 0.6 of the face's height above the brows").
+/// (docs/design.md: "up to about 0.6 of the face's height above the brows").
 pub const FOREHEAD_HEIGHT: f32 = 0.6;
 /// Number of ring anchors before any are dropped at the image border (every 15°).
 pub const RING_SIZE: usize = 24;
-/// Ring margin as a fraction of the face's size (DESIGN.md: "about a fifth of its size").
+/// Ring margin as a fraction of the face's size (docs/design.md: "about a fifth of its size").
 pub const RING_MARGIN: f32 = 0.2;
 /// Number of border anchors.
 pub const NUM_BORDER: usize = 8;
@@ -431,7 +431,7 @@ impl FaceMesh {
     }
 
     /// Target positions with the landmarks replaced by `landmarks` and every anchor kept where it
-    /// is on the target: the shape S(φ) of DESIGN.md, whose ring does not move.
+    /// is on the target: the shape S(φ) of docs/design.md, whose ring does not move.
     pub fn with_landmarks(&self, landmarks: &[Vec2]) -> Vec<Vec2> {
         let mut v = self.vertices.clone();
         let n = self.num_landmarks.min(landmarks.len());

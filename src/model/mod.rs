@@ -4,7 +4,7 @@
 //! JSON ([`Model::save`], [`Model::load`]).
 //!
 //! It also maps a parameter line to landmarks in the target's image ([`shape_pair`]), with the
-//! residual rule of DESIGN.md "Expression shape model".
+//! residual rule of docs/design.md "Expression shape model".
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -44,7 +44,7 @@ const MODEL_FILE_MODE: u32 = 0o644;
 pub const SUMMARY_MODES: usize = 20;
 
 /// One training subject: a neutral shape and any of the seven expressions, in the canonical frame
-/// (DESIGN.md pixel convention).
+/// (docs/design.md pixel convention).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TrainingSubject {
     /// Unique id (used to keep a target out of its own sample selection).
@@ -111,7 +111,7 @@ pub enum ExpressionMethod {
     GlobalLinear,
 }
 
-/// How the target's own shape detail is treated (DESIGN.md "Expression shape model").
+/// How the target's own shape detail is treated (docs/design.md "Expression shape model").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ResidualRule {
@@ -144,7 +144,7 @@ impl ShapePair {
 }
 
 /// Maps a parameter line to landmarks in the target's image: S_model(φ) = pose(x̄ + P·c(φ)), then
-/// the residual rule (DESIGN.md): with [`ResidualRule::Keep`], S(0) is `target` bit for bit and
+/// the residual rule (docs/design.md): with [`ResidualRule::Keep`], S(0) is `target` bit for bit and
 /// S(1) = S_target + S_model(1) − S_model(0) (computed in f64); with [`ResidualRule::Drop`],
 /// S(φ) = S_model(φ).
 pub fn shape_pair(

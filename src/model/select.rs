@@ -1,4 +1,4 @@
-//! Paper eq. (5): shape-based sample selection, DESIGN.md "Sample selection".
+//! Paper eq. (5): shape-based sample selection, docs/design.md "Sample selection".
 //!
 //! d_i = ‖c_target − c_i‖ (Euclidean) over the ASM parameters of the *neutral* faces. Candidates
 //! are training subjects that have both a neutral and an `e` shape, never the target itself
@@ -127,7 +127,7 @@ pub fn nearest(
 /// The `k` nearest candidates by eq. (5), nearest first (fewer if fewer exist), weighted by
 /// normalized inverse distance: w_i = (1/max(d_i, [`DISTANCE_FLOOR`])) / Σ_j (1/max(d_j, …)).
 /// Nearer samples weigh more, the weights sum to 1, and k = 1 gives weight 1. Meant for blending
-/// expression ratios in the log domain (DESIGN.md "Sample selection").
+/// expression ratios in the log domain (docs/design.md "Sample selection").
 pub fn k_nearest(
     subjects: &[SubjectParams],
     expression: Expression,

@@ -196,39 +196,14 @@ pub fn build_with_sample(
     options: &PlanOptions,
 ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
     let e = options.expression;
-    let shapes = match (options.method, model) {
-        (Method::Fusion | Method::Warp, Some(m)) => {
-            m.shape_pair(&target.landmarks, e, ExpressionMethod::TwoStep, options.residual)?
-        }
-        (Method::Linear, Some(m)) => {
-            m.shape_pair(&target.landmarks, e, ExpressionMethod::GlobalLinear, options.residual)?
-        }
-        _ => transfer_displacement(target, sample)?,
-    };
+    let shapes = shapes(model, target, sample, options)?;
     let (w, h) = target.image.dimensions();
-    let mesh_err = |what: &str| {
-        let what = what.to_string();
-        move |source| PlanError::Mesh { what: what.clone(), source }
-    };
     let mut mesh = FaceMesh::build(&target.landmarks, w, h).map_err(mesh_err("target face"))?;
     let mut warnings = Vec::new();
-
-    // S(φ) of every vertex: the mesh's own target vertices (inner lips separated) moved by the
-    // landmark displacement S(φ) − S_target, anchors fixed.
-    let moved = |s: &Shape| -> Vec<Vec2> {
-        let lm: Vec<Vec2> = mesh.vertices[..mesh.num_landmarks]
-            .iter()
-            .zip(s.points.iter().zip(&target.landmarks.points))
-            .map(|(&v, (&p, &t))| v + (p - t))
-            .collect();
-        mesh.with_landmarks(&lm)
-    };
-    let pos0 = moved(&shapes.s0);
-    let mut pos1 = moved(&shapes.s1);
-
-    let warp_only = options.method == Method::Warp;
+    let pos0 = moved(&mesh, target, &shapes.s0);
+    let mut pos1 = moved(&mesh, target, &shapes.s1);
     let what = format!("sample '{}'", sample.id);
-    let sample_positions = if warp_only {
+    let sample_positions = if options.method == Method::Warp {
         None
     } else {
         let a_pos = mesh
@@ -239,7 +214,6 @@ pub fn build_with_sample(
             .map_err(mesh_err(&format!("{what} {e}")))?;
         Some((a_pos, e_pos))
     };
-
     // The triangulation is Delaunay on the target's neutral face; another shape (the target's
     // expression, the sample's faces) may fold a thin triangle. Flip such edges where that makes
     // every shape positive, and report it.
@@ -254,52 +228,11 @@ pub fn build_with_sample(
         );
     }
     mesh.check(&pos0, "synthesized shape at φ = 0").map_err(mesh_err("target face"))?;
-    let mut extent = 1.0;
-    if mesh.check(&pos1, "synthesized shape at φ = 1").is_err() {
-        extent = mesh.fold_free_extent(&pos0, &pos1) * FOLD_BACKOFF;
-        pos1 = pos0.iter().zip(&pos1).map(|(&a, &b)| a + (b - a) * extent).collect();
-        mesh.check(&pos1, "synthesized shape at φ = 1").map_err(mesh_err("target face"))?;
-        let msg = format!(
-            "the {e} shape would fold the mesh at full intensity; kept {:.0} % of it",
-            extent * 100.0
-        );
-        log::warn!("{msg}");
-        warnings.push(msg);
-    }
-
-    let (a_img, a_pos, e_img, e_pos, texture) = match sample_positions {
-        None => {
-            // R = 1 everywhere: a clamp of [1, 1] makes the ratio exactly 1 in both renderers.
-            let one = RgbaImage::from_pixel(1, 1, image::Rgba([255, 255, 255, 255]));
-            let zeros = vec![Vec2::ZERO; mesh.num_vertices()];
-            let texture = TextureOptions { ratio_min: 1.0, ratio_max: 1.0, ..options.texture };
-            (one.clone(), zeros.clone(), one, zeros, texture)
-        }
-        Some((mut a_pos, mut e_pos)) => {
-            for (pos, name) in [(&mut a_pos, "neutral"), (&mut e_pos, e.name())] {
-                let moves = mesh.unfold(pos);
-                if moves > 0 {
-                    let msg = format!(
-                        "{what} {name}: moved {moves} landmark(s) that folded the mesh back inside their contour"
-                    );
-                    log::warn!("{msg}");
-                    warnings.push(msg);
-                }
-            }
-            mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
-            mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
-            let scale =
-                face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
-            let sigma = options.sigma * scale;
-            let (mut a_img, mut e_img) =
-                (gaussian_blur(&sample.neutral, sigma), gaussian_blur(&sample.expression, sigma));
-            if color::is_grayscale(&target.image) {
-                // A grey photo: the ratio of the samples' luminance, the same in every channel,
-                // so that the face stays grey (a colour ratio would tint it).
-                (a_img, e_img) = (color::to_grayscale(&a_img), color::to_grayscale(&e_img));
-                log::info!("the target is grey: the ratio image is taken in grey");
-            }
-            (a_img, a_pos, e_img, e_pos, options.texture)
+    let extent = keep_unfolded(&mesh, &pos0, &mut pos1, e, &mut warnings)?;
+    let textures = match sample_positions {
+        None => SampleTextures::none(&mesh, options),
+        Some(positions) => {
+            SampleTextures::of(&mesh, target, sample, positions, options, &mut warnings)?
         }
     };
     let plan = SynthesisPlan {
@@ -307,12 +240,12 @@ pub fn build_with_sample(
         mesh,
         pos0,
         pos1,
-        sample_neutral_pos: a_pos,
-        sample_expression_pos: e_pos,
+        sample_neutral_pos: textures.neutral_pos,
+        sample_expression_pos: textures.expression_pos,
         target: target.image.clone(),
-        sample_neutral: a_img,
-        sample_expression: e_img,
-        texture,
+        sample_neutral: textures.neutral,
+        sample_expression: textures.expression,
+        texture: textures.options,
     };
     let info = PlanInfo {
         method: options.method,
@@ -324,6 +257,133 @@ pub fn build_with_sample(
         shapes,
     };
     Ok((plan, info))
+}
+
+/// A mesh problem of the face `what`, as a plan error.
+fn mesh_err(what: &str) -> impl Fn(MeshError) -> PlanError + '_ {
+    move |source| PlanError::Mesh { what: what.to_string(), source }
+}
+
+/// S(0) and S(1) of the landmarks: the model's line for the method, or the sample's own
+/// displacement.
+fn shapes(
+    model: Option<&Model>,
+    target: &Target,
+    sample: &Sample,
+    options: &PlanOptions,
+) -> Result<ShapePair, PlanError> {
+    let (e, residual) = (options.expression, options.residual);
+    Ok(match (options.method, model) {
+        (Method::Fusion | Method::Warp, Some(m)) => {
+            m.shape_pair(&target.landmarks, e, ExpressionMethod::TwoStep, residual)?
+        }
+        (Method::Linear, Some(m)) => {
+            m.shape_pair(&target.landmarks, e, ExpressionMethod::GlobalLinear, residual)?
+        }
+        _ => transfer_displacement(target, sample)?,
+    })
+}
+
+/// Every vertex of the mesh in shape `s`: the mesh's own target vertices (inner lips
+/// separated) moved by the landmark displacement s − S_target, anchors fixed.
+fn moved(mesh: &FaceMesh, target: &Target, s: &Shape) -> Vec<Vec2> {
+    let lm: Vec<Vec2> = mesh.vertices[..mesh.num_landmarks]
+        .iter()
+        .zip(s.points.iter().zip(&target.landmarks.points))
+        .map(|(&v, (&p, &t))| v + (p - t))
+        .collect();
+    mesh.with_landmarks(&lm)
+}
+
+/// Pulls S(1) back towards S(0) where it would fold a triangle, keeping the most of the
+/// expression that folds none, and says so. Returns the part kept.
+fn keep_unfolded(
+    mesh: &FaceMesh,
+    pos0: &[Vec2],
+    pos1: &mut Vec<Vec2>,
+    e: Expression,
+    warnings: &mut Vec<String>,
+) -> Result<f32, PlanError> {
+    if mesh.check(pos1, "synthesized shape at φ = 1").is_ok() {
+        return Ok(1.0);
+    }
+    let extent = mesh.fold_free_extent(pos0, pos1) * FOLD_BACKOFF;
+    *pos1 = pos0.iter().zip(pos1.iter()).map(|(&a, &b)| a + (b - a) * extent).collect();
+    mesh.check(pos1, "synthesized shape at φ = 1").map_err(mesh_err("target face"))?;
+    let msg = format!(
+        "the {e} shape would fold the mesh at full intensity; kept {:.0} % of it",
+        extent * 100.0
+    );
+    log::warn!("{msg}");
+    warnings.push(msg);
+    Ok(extent)
+}
+
+/// The sample side of a plan: G_σ*A and G_σ*A' with the mesh's vertices in them, and the ratio
+/// constants.
+struct SampleTextures {
+    neutral: RgbaImage,
+    neutral_pos: Vec<Vec2>,
+    expression: RgbaImage,
+    expression_pos: Vec<Vec2>,
+    options: TextureOptions,
+}
+
+impl SampleTextures {
+    /// R = 1 everywhere (`warp`): a clamp of [1, 1] makes the ratio exactly 1 in both renderers.
+    fn none(mesh: &FaceMesh, options: &PlanOptions) -> SampleTextures {
+        let one = RgbaImage::from_pixel(1, 1, image::Rgba([255, 255, 255, 255]));
+        let zeros = vec![Vec2::ZERO; mesh.num_vertices()];
+        SampleTextures {
+            neutral: one.clone(),
+            neutral_pos: zeros.clone(),
+            expression: one,
+            expression_pos: zeros,
+            options: TextureOptions { ratio_min: 1.0, ratio_max: 1.0, ..options.texture },
+        }
+    }
+
+    /// The sample's images prefiltered by σ (scaled by the sample-to-target face size), grey
+    /// for a grey target, with the vertices unfolded where a landmark folded the mesh.
+    fn of(
+        mesh: &FaceMesh,
+        target: &Target,
+        sample: &Sample,
+        (mut a_pos, mut e_pos): (Vec<Vec2>, Vec<Vec2>),
+        options: &PlanOptions,
+        warnings: &mut Vec<String>,
+    ) -> Result<SampleTextures, PlanError> {
+        let (e, what) = (options.expression, format!("sample '{}'", sample.id));
+        for (pos, name) in [(&mut a_pos, "neutral"), (&mut e_pos, e.name())] {
+            let moves = mesh.unfold(pos);
+            if moves > 0 {
+                let msg = format!(
+                    "{what} {name}: moved {moves} landmark(s) that folded the mesh back inside their contour"
+                );
+                log::warn!("{msg}");
+                warnings.push(msg);
+            }
+        }
+        mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
+        mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
+        let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
+        let sigma = options.sigma * scale;
+        let (mut a_img, mut e_img) =
+            (gaussian_blur(&sample.neutral, sigma), gaussian_blur(&sample.expression, sigma));
+        if color::is_grayscale(&target.image) {
+            // A grey photo: the ratio of the samples' luminance, the same in every channel,
+            // so that the face stays grey (a colour ratio would tint it).
+            (a_img, e_img) = (color::to_grayscale(&a_img), color::to_grayscale(&e_img));
+            log::info!("the target is grey: the ratio image is taken in grey");
+        }
+        Ok(SampleTextures {
+            neutral: a_img,
+            neutral_pos: a_pos,
+            expression: e_img,
+            expression_pos: e_pos,
+            options: options.texture,
+        })
+    }
 }
 
 /// Inter-ocular distance, the face size that scales σ.

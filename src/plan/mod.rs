@@ -12,7 +12,7 @@ use image::RgbaImage;
 use crate::mesh::FaceMesh;
 pub use crate::texture::mask::{DEFAULT_FEATHER, mask_weight};
 
-/// ε of the ratio (DESIGN.md: in both numerator and denominator), in linear light. Hair, brows
+/// ε of the ratio (docs/design.md: in both numerator and denominator), in linear light. Hair, brows
 /// and pupils are around 0.01–0.05 linear; ε = 0.02 keeps their ratio near 1 instead of letting a
 /// small absolute change become a black blotch.
 pub const DEFAULT_EPSILON: f32 = 0.02;

@@ -1,4 +1,4 @@
-//! The CPU reference renderer: the fragment maths of DESIGN.md per pixel, exactly as
+//! The CPU reference renderer: the fragment maths of docs/design.md per pixel, exactly as
 //! `shaders/face.wgsl` evaluates it, so that the GPU output can be checked against it (and used
 //! where no GPU adapter exists).
 //!
@@ -10,7 +10,7 @@
 //!   weight ([`crate::texture::mask::mask_weight`]);
 //! - out = b · ((R − 1)·φ + 1), encoded to sRGB (paper eq. 4).
 //!
-//! Pixel centres are at integer coordinates (DESIGN.md), so the sample position for pixel (i, j)
+//! Pixel centres are at integer coordinates (docs/design.md), so the sample position for pixel (i, j)
 //! is (i, j) itself. Rows are rendered in parallel (rayon).
 
 use glam::{Vec2, Vec3};

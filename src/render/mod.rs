@@ -1,4 +1,4 @@
-//! The GPU renderer (DESIGN.md "Rendering"): the only module that uses wgpu.
+//! The GPU renderer (docs/design.md "Rendering"): the only module that uses wgpu.
 //!
 //! A [`SynthesisPlan`] is uploaded once — three `Rgba8UnormSrgb` textures (B, G_σ*A, G_σ*A'),
 //! the mesh's vertices and indices — and drawn by `shaders/face.wgsl`, whose vertex shader lerps

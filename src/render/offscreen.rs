@@ -20,7 +20,7 @@ use crate::plan::SynthesisPlan;
 /// and earlier frames are encoded.
 pub const READBACK_RING: usize = 3;
 
-/// The colour format of offscreen frames: sRGB, so the hardware encodes on store (DESIGN.md).
+/// The colour format of offscreen frames: sRGB, so the hardware encodes on store (docs/design.md).
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 
 /// Row layout of a readback: `padded` bytes per row in the buffer, `unpadded` in the image.
@@ -77,7 +77,7 @@ impl PixelRect {
     }
 
     /// The pixels of a `width`×`height` image (at least 1×1) whose centres can lie within
-    /// `bounds` (min, max in output pixels; DESIGN.md: pixel (i, j) has its centre at (i, j)),
+    /// `bounds` (min, max in output pixels; docs/design.md: pixel (i, j) has its centre at (i, j)),
     /// with one pixel of margin for a rasterizer that snaps vertices to its sub-pixel grid.
     /// `None` bounds (nothing is drawn) give the top-left pixel: every frame copies something,
     /// so that its readback has a buffer to wait for. Non-finite bounds give the whole image.

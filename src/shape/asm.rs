@@ -1,4 +1,4 @@
-//! The ASM point distribution model (Cootes & Taylor 1995; DESIGN.md "Shape"): a mean shape x̄
+//! The ASM point distribution model (Cootes & Taylor 1995; docs/design.md "Shape"): a mean shape x̄
 //! and modes P such that a shape is x = x̄ + P·b, b = Pᵀ(x − x̄). The paper's ASM parameters c are
 //! b. Shapes are interleaved f64 vectors (see [`crate::shape`]).
 //!
@@ -26,7 +26,7 @@ pub enum ModeChoice {
 }
 
 impl Default for ModeChoice {
-    /// `Variance(0.98)`, DESIGN.md's default (the paper kept 42 modes for 87 points).
+    /// `Variance(0.98)`, docs/design.md's default (the paper kept 42 modes for 87 points).
     fn default() -> Self {
         ModeChoice::Variance(0.98)
     }
@@ -52,7 +52,7 @@ pub struct PointDistributionModel {
 }
 
 impl PointDistributionModel {
-    /// Builds the model from shapes in image pixels: GPA (DESIGN.md conventions), then PCA.
+    /// Builds the model from shapes in image pixels: GPA (docs/design.md conventions), then PCA.
     pub fn build(shapes: &[Shape], choice: ModeChoice) -> Result<Self, ShapeError> {
         let num_points = shapes.first().ok_or(ShapeError::NoShapes)?.num_points();
         for (index, s) in shapes.iter().enumerate() {

@@ -193,6 +193,34 @@ pub(crate) struct Details {
     pub wrinkles: Vec<Wrinkle>,
 }
 
+/// The intensity of each expression in a face's detail: φ for the face's own expression, 0 for
+/// the others.
+struct Levels {
+    happy: f32,
+    disgust: f32,
+    surprise: f32,
+    fear: f32,
+    anger: f32,
+    sad: f32,
+}
+
+impl Levels {
+    fn of(expr: Option<(Expression, f32)>) -> Levels {
+        let is = |x: Expression| match expr {
+            Some((e, phi)) if e == x => phi,
+            _ => 0.0,
+        };
+        Levels {
+            happy: is(Expression::Happy),
+            disgust: is(Expression::Disgust),
+            surprise: is(Expression::Surprise),
+            fear: is(Expression::Fear),
+            anger: is(Expression::Anger),
+            sad: is(Expression::Sadness),
+        }
+    }
+}
+
 /// Builds the detail for landmarks `p` (the expression's) of the face `g` with neutral
 /// landmarks `n`, at expression `expr` (intensity already clamped to [0, 1]).
 pub(crate) fn details(
@@ -202,22 +230,21 @@ pub(crate) fn details(
     expr: Option<(Expression, f32)>,
 ) -> Details {
     let mut out = Details::default();
+    let levels = Levels::of(expr);
+    relief(&mut out, g, n, p, &levels);
+    tones(&mut out, g, p, &levels);
+    fixed_wrinkles(&mut out.wrinkles, g, p, &levels);
+    feature_wrinkles(&mut out.wrinkles, g, p, &levels);
+    brow_wrinkles(&mut out.wrinkles, g, p, &levels);
+    out
+}
+
+/// Relief: the nose, cheeks (raised by a smile, with their shadow), brows, chin and lips.
+fn relief(out: &mut Details, g: &Geometry, n: &[Vec2; 68], p: &[Vec2; 68], l: &Levels) {
+    let Levels { happy, disgust, sad, .. } = *l;
     let w = g.fw / 145.0;
-    let m = g.mw / 52.0;
     let a = g.age;
     let eye_c = [n[36..42].iter().sum::<Vec2>() / 6.0, n[42..48].iter().sum::<Vec2>() / 6.0];
-    let (e, phi) = match expr {
-        Some((e, phi)) => (Some(e), phi),
-        None => (None, 0.0),
-    };
-    let is = |x: Expression| if e == Some(x) { phi } else { 0.0 };
-    let happy = is(Expression::Happy);
-    let disgust = is(Expression::Disgust);
-    let surprise = is(Expression::Surprise);
-    let fear = is(Expression::Fear);
-    let anger = is(Expression::Anger);
-    let sad = is(Expression::Sadness);
-
     // --- Relief -----------------------------------------------------------------------------
     let b = &mut out.bumps;
     b.push(Bump { a: p[27], b: p[30] + Vec2::new(0.0, -3.0), sigma: 0.17 * g.nw, amp: 0.2 * g.nl });
@@ -252,7 +279,12 @@ pub(crate) fn details(
     b.push(Bump { a: p[49], b: p[53], sigma: 2.5, amp: 1.5 });
     b.push(Bump { a: p[58], b: p[56], sigma: 0.35 * g.ll, amp: 2.0 });
     b.push(Bump::point(p[57] + Vec2::new(0.0, 0.6 * g.ll + 2.0), 3.5, -2.0 - 2.0 * sad));
+}
 
+/// Tones: shadows under the eyes, at the mouth corners and on the dimpled chin.
+fn tones(out: &mut Details, g: &Geometry, p: &[Vec2; 68], l: &Levels) {
+    let Levels { sad, .. } = *l;
+    let a = g.age;
     // --- Tones --------------------------------------------------------------------------------
     for (lo, s) in [(&p[40..42], 0.0f32), (&p[46..48], 0.0)] {
         let c = (lo[0] + lo[1]) * 0.5 + Vec2::new(s, 4.0);
@@ -265,9 +297,16 @@ pub(crate) fn details(
         // Chin dimpling from the raised chin boss.
         out.tones.push(Tone { c: p[8] + Vec2::new(0.0, -10.0), sigma: 5.0, gain: -0.08 * sad });
     }
+}
 
+/// Wrinkles every face has, deepened by some expressions: lid and alar creases, the nasolabial
+/// folds.
+fn fixed_wrinkles(wr: &mut Vec<Wrinkle>, g: &Geometry, p: &[Vec2; 68], l: &Levels) {
+    let Levels { happy, disgust, anger, .. } = *l;
+    let w = g.fw / 145.0;
+    let m = g.mw / 52.0;
+    let a = g.age;
     // --- Wrinkles -------------------------------------------------------------------------------
-    let wr = &mut out.wrinkles;
     // Permanent: lid creases and alar creases.
     for idx in [[36usize, 37, 38, 39], [42, 43, 44, 45]] {
         let off = Vec2::new(0.0, -(0.42 * g.eh + 1.4));
@@ -301,7 +340,13 @@ pub(crate) fn details(
         let mid = top.lerp(bottom, 0.5) + Vec2::new(bulge * s, 0.0);
         wr.push(Wrinkle::new(bezier(top, mid, bottom, 8), 1.3 + 0.6 * a, naso));
     }
+}
 
+/// Wrinkles around the eyes and nose: crow's feet and lower-lid folds (happy), nose creases
+/// (disgust).
+fn feature_wrinkles(wr: &mut Vec<Wrinkle>, g: &Geometry, p: &[Vec2; 68], l: &Levels) {
+    let Levels { happy, disgust, .. } = *l;
+    let a = g.age;
     if happy > 0.0 {
         // Crow's feet: four rays at each outer corner, the outer two fading in with age.
         let len = 6.0 + 4.0 * a;
@@ -343,7 +388,13 @@ pub(crate) fn details(
             wr.push(Wrinkle::new(pts, 0.9, disgust * (0.15 + 0.1 * a)));
         }
     }
+}
 
+/// Wrinkles of the brows and forehead: forehead lines (surprise, fear), glabellar lines (anger,
+/// fear, sadness), marionette lines (sadness).
+fn brow_wrinkles(wr: &mut Vec<Wrinkle>, g: &Geometry, p: &[Vec2; 68], l: &Levels) {
+    let Levels { surprise, fear, anger, sad, .. } = *l;
+    let a = g.age;
     // Forehead lines (surprise: wide; fear: central, shorter).
     let forehead = surprise + fear;
     if forehead > 0.0 {
@@ -425,7 +476,6 @@ pub(crate) fn details(
             wr.push(Wrinkle::new(pts, 1.0, sad * 0.12 * (1.0 + a)));
         }
     }
-    out
 }
 
 #[cfg(test)]

@@ -319,8 +319,14 @@ pub(crate) fn displacement(
     for (di, j) in d.iter_mut().zip(noise.jitter.iter()) {
         *di = *di * noise.gain + *j;
     }
-    // An inner-lip corner stays inside the outer lip: a strong smile lifts the outer corner more
-    // than its neighbours, which could carry the inner corner across the outer contour.
+    keep_inner_corners_inside(p, &mut d);
+    d
+}
+
+/// An inner-lip corner stays inside the outer lip: a strong smile lifts the outer corner more
+/// than its neighbours, which could carry the inner corner across the outer contour. Moves the
+/// inner corners of displacement `d` (of neutral landmarks `p`) back inside.
+fn keep_inner_corners_inside(p: &[Vec2; 68], d: &mut [Vec2; 68]) {
     for (inner, corner, upper, lower) in [(60, 48, 49, 59), (64, 54, 53, 55)] {
         for other in [upper, lower] {
             let (a, b) = (p[corner] + d[corner], p[other] + d[other]);
@@ -339,7 +345,6 @@ pub(crate) fn displacement(
             }
         }
     }
-    d
 }
 
 /// How far (pixels) an inner-lip corner stays inside the outer lip's corner segments.

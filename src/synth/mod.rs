@@ -2,7 +2,7 @@
 //! the neutral face and the six basic expressions at any intensity (and contempt, which only the
 //! CK+-layout writer [`ckplus`] uses: the built-in dataset keeps the six).
 //!
-//! No public expression database may be shipped (DESIGN.md, "Synthetic data"), so facefuse makes
+//! No public expression database may be shipped (docs/design.md, "Synthetic data"), so facefuse makes
 //! its own. A [`Subject`] is drawn from `(seed, index)` and renders itself; the built-in dataset is
 //! [`builtin_subjects`] ([`BUILTIN_SUBJECTS`] subjects of [`BUILTIN_SEED`], 7 images each).
 //!
@@ -10,7 +10,7 @@
 //!
 //! Landmarks live in a 256 × 256 frame ([`CANONICAL_SIZE`], the paper's §3 normalization) with the
 //! neutral eye centres (means of points 36–41 and 42–47) exactly on [`CANONICAL_LEFT_EYE`] and
-//! [`CANONICAL_RIGHT_EYE`]; pixel centres follow DESIGN.md (pixel `(i, j)` has centre `(i, j)`).
+//! [`CANONICAL_RIGHT_EYE`]; pixel centres follow docs/design.md (pixel `(i, j)` has centre `(i, j)`).
 //! Faces are 130–160 px wide with the chin at `y ≈ 205–220`. The jaw, brows and a forehead of 0.6
 //! face heights (brows to chin) above the brows fit in the frame for every subject (tested); a
 //! fifth-of-a-face margin fits at the sides and below, but not above that forehead line, where

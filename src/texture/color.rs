@@ -1,6 +1,6 @@
 //! sRGB ↔ linear light with the exact transfer functions (IEC 61966-2-1), as a GPU applies them
 //! to `Rgba8UnormSrgb` textures and targets. All ratio arithmetic happens in linear light
-//! (DESIGN.md "Colour").
+//! (docs/design.md "Colour").
 
 use std::sync::LazyLock;
 

@@ -1,4 +1,4 @@
-//! The Gaussian prefilter G_σ of the sample images A and A' (DESIGN.md), in linear light.
+//! The Gaussian prefilter G_σ of the sample images A and A' (docs/design.md), in linear light.
 //!
 //! Liu et al. smooth the ratio's inputs so that small misalignments and sensor noise do not turn
 //! into speckle in R. The filter runs on the CPU once per plan; both renderers then sample the same

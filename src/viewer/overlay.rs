@@ -59,7 +59,7 @@ fn heat_colour(ln_r: f32) -> Rgba<u8> {
 }
 
 /// Maps the plan's output pixels onto a screen rectangle: pixel centre (i, j) sits at the centre
-/// of the (i, j)-th cell of `rect` (DESIGN.md pixel convention).
+/// of the (i, j)-th cell of `rect` (docs/design.md pixel convention).
 #[derive(Clone, Copy, Debug)]
 pub struct ScreenFromImage {
     /// The rectangle the face is drawn in, points.
