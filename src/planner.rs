@@ -329,6 +329,8 @@ impl<'a> Planner<'a> {
         let linear = PlanOptions { method: Method::Linear, sigma: 0.0, texture, ..options.clone() };
         let (mut plan, mut info) = build_with_sample(Some(self.model), &pasted, &sample, &linear)?;
         plan.texture = texture;
+        // The reconstructions' ratio is an exact texture change, inside the mouth too.
+        plan.mouth = None;
         info.method = Method::Aam;
         info.sample = None;
         Ok((plan, info))

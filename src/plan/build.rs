@@ -6,6 +6,7 @@ use std::fmt;
 use glam::Vec2;
 use image::RgbaImage;
 
+use super::mouth::{self, MouthFill, MouthInterior};
 use super::{SynthesisPlan, TextureOptions};
 use crate::expression::Expression;
 use crate::landmarks::{Shape, ibug68};
@@ -235,6 +236,7 @@ pub fn build_with_sample(
             SampleTextures::of(&mesh, target, sample, positions, options, &mut warnings)?
         }
     };
+    let mouth = mouth_interior(&mesh, target, sample, &pos1, &textures, options);
     let plan = SynthesisPlan {
         target_pos: mesh.vertices.clone(),
         mesh,
@@ -246,6 +248,7 @@ pub fn build_with_sample(
         sample_neutral: textures.neutral,
         sample_expression: textures.expression,
         texture: textures.options,
+        mouth,
     };
     let info = PlanInfo {
         method: options.method,
@@ -257,6 +260,43 @@ pub fn build_with_sample(
         shapes,
     };
     Ok((plan, info))
+}
+
+/// The mouth interior of the plan ([`super::mouth`]): the triangles inside the inner lips of
+/// S(1) and whether they take the target's own mouth (`warp`, a mouth already open) or the
+/// sample's, gain-matched to the target's skin.
+fn mouth_interior(
+    mesh: &FaceMesh,
+    target: &Target,
+    sample: &Sample,
+    pos1: &[Vec2],
+    textures: &SampleTextures,
+    options: &PlanOptions,
+) -> Option<MouthInterior> {
+    let triangles = mouth::interior_triangles(mesh, pos1);
+    if triangles.is_empty() {
+        return None;
+    }
+    let fill = if options.method == Method::Warp || mouth::is_open(&target.landmarks.points) {
+        MouthFill::Own
+    } else {
+        let grey = color::is_grayscale(&target.image);
+        let (neutral, expression) = if grey {
+            (color::to_grayscale(&sample.neutral), color::to_grayscale(&sample.expression))
+        } else {
+            (sample.neutral.clone(), sample.expression.clone())
+        };
+        let gain = mouth::skin_gain(
+            mesh,
+            &target.image,
+            &mesh.vertices,
+            &neutral,
+            &textures.neutral_pos,
+            grey,
+        );
+        MouthFill::Sample { image: expression, gain }
+    };
+    Some(MouthInterior { triangles, fill })
 }
 
 /// A mesh problem of the face `what`, as a plan error.

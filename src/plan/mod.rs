@@ -10,6 +10,7 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use crate::mesh::FaceMesh;
+use mouth::MouthInterior;
 pub use crate::texture::mask::{DEFAULT_FEATHER, mask_weight};
 
 /// ε of the ratio (docs/design.md: in both numerator and denominator), in linear light. Hair, brows
@@ -70,6 +71,8 @@ pub struct SynthesisPlan {
     pub sample_expression: RgbaImage,
     /// Ratio constants.
     pub texture: TextureOptions,
+    /// The mouth interior's own rule (`None`: the ratio everywhere, as for `aam`).
+    pub mouth: Option<MouthInterior>,
 }
 
 impl SynthesisPlan {
@@ -85,6 +88,7 @@ impl SynthesisPlan {
 }
 
 mod build;
+pub mod mouth;
 
 pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build_with_sample};
 

@@ -18,6 +18,7 @@ use image::RgbaImage;
 use rayon::prelude::*;
 
 use crate::mesh::raster::RasterTriangle;
+use crate::plan::mouth::MouthFill;
 use crate::plan::{SynthesisPlan, TextureOptions};
 use crate::texture::color::Codec;
 use crate::texture::sample::sample;
@@ -60,6 +61,8 @@ struct Tri {
     neutral: [Vec2; 3],
     expression: [Vec2; 3],
     mask: [f32; 3],
+    /// Inside the inner lips: the plan's mouth rule instead of the ratio.
+    mouth: bool,
 }
 
 /// Σ λᵢ·pᵢ, in the order the GPU's interpolation is mirrored by (λ0 p0 + λ1 p1) + λ2 p2.
@@ -90,10 +93,13 @@ pub fn render_within(
     let (col0, col1) = (cols.start as usize, (cols.end.min(w) as usize));
     let pos = plan.positions(phi);
     let mesh = &plan.mesh;
+    let mouth = plan.mouth.as_ref();
+    let in_mouth = |k: usize| mouth.is_some_and(|m| m.triangles.contains(&k));
     let tris: Vec<Tri> = mesh
         .triangles
         .iter()
-        .filter_map(|&t| {
+        .enumerate()
+        .filter_map(|(k, &t)| {
             let idx = t.map(|i| i as usize);
             let gather = |v: &[Vec2]| idx.map(|i| v.get(i).copied().unwrap_or(Vec2::ZERO));
             let raster = RasterTriangle::new(gather(&pos))?;
@@ -105,6 +111,7 @@ pub fn render_within(
                 neutral: gather(&plan.sample_neutral_pos),
                 expression: gather(&plan.sample_expression_pos),
                 mask: idx.map(|i| mesh.mask[i]),
+                mouth: in_mouth(k),
             })
         })
         .collect();
@@ -136,7 +143,16 @@ pub fn render_within(
                 let m =
                     crate::texture::mask::mask_weight(interpolate(&tri.mask, l), texture.feather);
                 let (b, alpha) = sample(&codec, &plan.target, interpolate(&tri.target, l), true);
-                let rgb = if m <= 0.0 {
+                let rgb = if tri.mouth {
+                    match mouth.map(|m| &m.fill) {
+                        // out = g ⊙ a″, A′ unfiltered (`fs_mouth` in face.wgsl).
+                        Some(MouthFill::Sample { image, gain }) => {
+                            let a2 = sample(&codec, image, interpolate(&tri.expression, l), false);
+                            Vec3::from_array(*gain) * a2.0
+                        }
+                        _ => b,
+                    }
+                } else if m <= 0.0 {
                     b
                 } else {
                     let a =

@@ -139,5 +139,6 @@ pub fn test_plan(width: u32, height: u32) -> SynthesisPlan {
         sample_neutral: sample_image(sw, sh, false),
         sample_expression: sample_image(sw, sh, true),
         texture: TextureOptions::default(),
+        mouth: None,
     }
 }
