@@ -1,12 +1,17 @@
-//! The viewer's state and its egui UI: [`Viewer`].
+//! The viewer's egui UI: [`Viewer`].
 //!
 //! All state a user can change lives in [`ViewState`] (public, so tests set it directly). Each
 //! frame [`Viewer::ui`] first reconciles the plans with the state — a plan is rebuilt only when
 //! its target, expression, method or sample changed ([`PlanKey`]), on a worker thread, the old
 //! face staying on screen until the new one is there — then draws. φ is not part of
 //! any key: moving it changes the face's uniform and redraws its changing triangles, nothing else.
+//!
+//! What to build, show and keep is decided by [`PlanSlots`], which holds no GPU or egui
+//! objects; this module does what it decides: it starts builds ([`Builder`]), uploads plans
+//! ([`gpu::upload`]) and draws.
 
-use std::collections::HashMap;
+mod controls;
+
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -16,180 +21,53 @@ use egui_wgpu::RenderState;
 
 use super::Session;
 use super::export_job::ExportJob;
+use super::forms::{self, Dropped, ExportForm, OpenForm};
+use super::frames::{AutoExit, Countdown, FrameStats, Outcome, SCREENSHOT_PATIENCE};
 use super::gpu::{self, Slot};
-use super::overlay::{self, Overlays, ScreenFromImage};
-use super::panel_cache::PanelCache;
+use super::keys::PlanKey;
+use super::overlay::{self, ScreenFromImage};
+use super::panel_cache::{CacheStats, PanelCache};
 use super::plans::Builder;
-use crate::expression::Expression;
+use super::slots::{Built, Next, PlanSlots};
+use super::state::{Message, Playback, ViewState};
+use super::targets::Targets;
 use crate::io;
-use crate::landmarks::pts::Origin;
-use crate::plan::{Method, PlanInfo, SynthesisPlan, Target};
+use crate::plan::{PlanInfo, SynthesisPlan, Target};
 use crate::render::GpuContext;
 
-/// The face a plan is built for.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
-pub enum TargetKey {
-    /// The built-in face outside the training set (`facefuse export`'s default).
-    NewFace,
-    /// A dataset subject (never its own sample).
-    Subject(String),
-    /// The n-th face opened from files.
-    File(usize),
-}
-
-/// Where the ratio image comes from.
-#[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
-pub enum SampleChoice {
-    /// The method's own choice: the shape-nearest subject (paper eq. 5), or eri's fixed one.
-    #[default]
-    Auto,
-    /// This dataset subject's neutral and expression images.
-    Subject(String),
-}
-
-/// Everything the user can change.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ViewState {
-    /// The face.
-    pub target: TargetKey,
-    /// The expression.
-    pub expression: Expression,
-    /// The synthesis method.
-    pub method: Method,
-    /// The sample.
-    pub sample: SampleChoice,
-    /// Expression intensity φ in [0, 1].
-    pub phi: f32,
-    /// Whether φ plays (ping-pong).
-    pub playing: bool,
-    /// Overlays over the main face.
-    pub overlays: Overlays,
-    /// A second method drawn beside the first at the same φ (paper figs. 3 and 4).
-    pub compare: Option<Method>,
-    /// The expression slider demo: the face in all six expressions, one slider.
-    pub demo: bool,
-}
-
-impl Default for ViewState {
-    fn default() -> Self {
-        ViewState {
-            target: TargetKey::NewFace,
-            expression: Expression::Happy,
-            method: Method::Fusion,
-            sample: SampleChoice::Auto,
-            phi: 1.0,
-            playing: false,
-            overlays: Overlays::default(),
-            compare: None,
-            demo: false,
-        }
-    }
-}
-
-/// What a plan is built from; a plan is rebuilt exactly when its key changes.
-#[derive(Clone, Debug, PartialEq, Eq, Hash)]
-pub struct PlanKey {
-    /// The face.
-    pub target: TargetKey,
-    /// The expression.
-    pub expression: Expression,
-    /// The method.
-    pub method: Method,
-    /// The sample.
-    pub sample: SampleChoice,
-}
-
-/// A plan uploaded to a slot, with what the UI shows about it.
-pub struct Built {
-    /// What it was built from.
-    pub key: PlanKey,
-    /// The plan.
-    pub plan: Arc<SynthesisPlan>,
-    /// Its sample, distance and warnings.
-    pub info: PlanInfo,
-    /// How long building and uploading took, milliseconds.
-    pub build_ms: f64,
-    thumbnail: Option<egui::TextureHandle>,
-    heat: Option<egui::TextureHandle>,
-}
-
-/// A plan built lately, kept for going back to it.
-struct Recent {
-    key: PlanKey,
-    plan: Arc<SynthesisPlan>,
-    info: PlanInfo,
-    build_ms: f64,
-}
-
-/// How many bytes of images the recent plans may hold (a 256² plan holds 0.75 MiB, a 512² one
-/// 3 MiB, one on a 1920×1080 photo about 24 MiB).
-const RECENT_BYTES: usize = 256 << 20;
-
-/// A line shown at the top of the window.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Message {
-    /// The text.
-    pub text: String,
-    /// An error (red) or a notice.
-    pub error: bool,
-}
-
-/// Frame-time statistics (the time between two `ui` calls, and the time spent in one).
-#[derive(Clone, Debug, Default)]
-pub struct FrameStats {
-    last: Option<Instant>,
-    /// Smoothed frame interval, milliseconds.
-    pub interval_ms: f64,
-    /// Smoothed time in [`Viewer::ui`], milliseconds.
-    pub ui_ms: f64,
-    /// Every frame interval since start, milliseconds (for `--exit-after-frames` reports).
-    pub intervals: Vec<f64>,
-}
-
-impl FrameStats {
-    /// Mean and 95th percentile of the recorded intervals, skipping the first `skip` (start-up).
-    pub fn summary(&self, skip: usize) -> Option<(f64, f64, usize)> {
-        let mut v: Vec<f64> = self.intervals.iter().skip(skip).copied().collect();
-        if v.is_empty() {
-            return None;
-        }
-        let mean = v.iter().sum::<f64>() / v.len() as f64;
-        v.sort_by(f64::total_cmp);
-        let p95 = v[((v.len() as f64 * 0.95) as usize).min(v.len() - 1)];
-        Some((mean, p95, v.len()))
-    }
-}
-
-/// Seconds for φ to travel 0 → 1 while playing.
-const PLAY_SECONDS: f32 = 1.2;
 /// Side panel width, points.
 const PANEL_WIDTH: f32 = 290.0;
 /// Sample thumbnail side, points.
 const THUMBNAIL: f32 = 96.0;
-/// Frames to wait for a requested screenshot before giving up.
-const SCREENSHOT_PATIENCE: u64 = 600;
 
-/// Run-to-exit options for tests: exit after a number of frames, optionally saving a
-/// screenshot of the window first.
-#[derive(Clone, Debug, Default)]
-pub struct AutoExit {
-    /// Close the window this many frames after the plans are built.
-    pub after_frames: Option<u64>,
-    /// Save the window here (PNG) at that frame, then close.
-    pub screenshot: Option<PathBuf>,
+/// The main face's egui textures: its sample's thumbnail, and the ratio heat map once that
+/// overlay is on. Made for the plan on screen, and again when another takes its place.
+#[derive(Default)]
+struct MainTextures {
+    /// The plan they show.
+    plan: Option<Arc<SynthesisPlan>>,
+    thumbnail: Option<egui::TextureHandle>,
+    heat: Option<egui::TextureHandle>,
 }
 
-/// What an auto-exiting run ended with, read by [`super::run`] after the window closes.
-#[derive(Debug, Default)]
-pub struct Outcome {
-    /// Errors that make the run fail (a screenshot that could not be written).
-    pub errors: Vec<String>,
-    /// Set once the screenshot is written.
-    pub screenshot_done: bool,
-    /// Frame statistics at exit.
-    pub stats: FrameStats,
-    /// How the side panel was drawn.
-    pub controls: super::panel_cache::CacheStats,
+impl MainTextures {
+    /// Makes the textures follow `main`, the main face's plan.
+    fn follow(&mut self, ctx: &egui::Context, main: Option<&Built>) {
+        let same = match (&self.plan, main) {
+            (Some(p), Some(b)) => Arc::ptr_eq(p, &b.plan),
+            (None, None) => true,
+            _ => false,
+        };
+        if same {
+            return;
+        }
+        *self = MainTextures::default();
+        if let Some(b) = main {
+            self.plan = Some(b.plan.clone());
+            self.thumbnail =
+                b.info.sample.is_some().then(|| texture(ctx, "sample", &b.plan.sample_expression));
+        }
+    }
 }
 
 /// The viewer app: state, plans, and the UI.
@@ -198,31 +76,23 @@ pub struct Viewer {
     session: Arc<Session>,
     /// What the user chose.
     pub state: ViewState,
-    targets: HashMap<TargetKey, (String, Target)>,
-    files: Vec<String>,
+    /// The faces made or opened so far.
+    targets: Targets,
     /// Plans under way, and faces being read, on worker threads.
     builder: Builder,
     /// Faces to open (image, landmarks), asked for since the last frame.
     to_open: Vec<(PathBuf, PathBuf)>,
-    main: Option<Built>,
-    compare: Option<Built>,
-    demo: Vec<Option<Built>>,
-    /// Plans built lately, the most recent last: going back to one is instant.
-    recent: Vec<Recent>,
-    /// The key that last failed in each slot: not asked for again until the state moves on.
-    failed: HashMap<Slot, PlanKey>,
+    /// The plans shown, wanted, failed and built lately.
+    slots: PlanSlots,
+    textures: MainTextures,
     message: Option<Message>,
-    image_path: String,
-    landmarks_path: String,
-    pending_drop: Option<PathBuf>,
-    export_dir: String,
-    export_frames: usize,
+    open_form: OpenForm,
+    export_form: ExportForm,
     export: Option<ExportJob>,
-    play_direction: f32,
+    playback: Playback,
     /// Frame times.
     pub stats: FrameStats,
-    auto_exit: AutoExit,
-    frames: u64,
+    countdown: Countdown,
     show_timings: bool,
     face_rects: Vec<egui::Rect>,
     /// The side panel, shown from a texture while it does not change.
@@ -234,43 +104,34 @@ impl Viewer {
     /// A viewer on `session`'s data, drawing with `render_state`'s device (eframe's, or a test
     /// harness's). The first plan is started on the first frame.
     pub fn new(render_state: RenderState, session: Session, state: ViewState) -> Viewer {
-        let outcome = Arc::new(Mutex::new(Outcome::default()));
         let session = Arc::new(session);
         Viewer {
             render_state,
             builder: Builder::new(session.clone()),
-            to_open: Vec::new(),
             session,
             state,
-            targets: HashMap::new(),
-            files: Vec::new(),
-            main: None,
-            compare: None,
-            demo: (0..Expression::ALL.len()).map(|_| None).collect(),
-            recent: Vec::new(),
-            failed: HashMap::new(),
+            targets: Targets::default(),
+            to_open: Vec::new(),
+            slots: PlanSlots::default(),
+            textures: MainTextures::default(),
             message: None,
-            image_path: String::new(),
-            landmarks_path: String::new(),
-            pending_drop: None,
-            export_dir: std::env::temp_dir().join("facefuse-export").display().to_string(),
-            export_frames: 6,
+            open_form: OpenForm::default(),
+            export_form: ExportForm::default(),
             export: None,
-            play_direction: 1.0,
+            playback: Playback::default(),
             stats: FrameStats::default(),
-            auto_exit: AutoExit::default(),
-            frames: 0,
+            countdown: Countdown::default(),
             show_timings: true,
             face_rects: Vec::new(),
             controls_cache: PanelCache::default(),
-            outcome,
+            outcome: Arc::default(),
         }
     }
 
     /// Makes the viewer close itself (and screenshot) as `auto_exit` says; returns where the
     /// outcome will be.
     pub fn set_auto_exit(&mut self, auto_exit: AutoExit) -> Arc<Mutex<Outcome>> {
-        self.auto_exit = auto_exit;
+        self.countdown = Countdown::new(auto_exit);
         self.outcome.clone()
     }
 
@@ -286,12 +147,12 @@ impl Viewer {
     }
 
     /// How often the side panel was shown from its cache, and rendered into it.
-    pub fn controls_cache_stats(&self) -> super::panel_cache::CacheStats {
+    pub fn controls_cache_stats(&self) -> CacheStats {
         self.controls_cache.stats
     }
 
     /// The rectangles (points) the faces were drawn in last frame: the main face first, then the
-    /// comparison; in the demo, the six cells in [`Expression::ALL`] order.
+    /// comparison; in the demo, the six cells in [`crate::expression::Expression::ALL`] order.
     pub fn face_rects(&self) -> &[egui::Rect] {
         &self.face_rects
     }
@@ -303,12 +164,12 @@ impl Viewer {
 
     /// The main plan and what it was built from, once built.
     pub fn main_plan(&self) -> Option<(&SynthesisPlan, &PlanInfo)> {
-        self.main.as_ref().map(|b| (b.plan.as_ref(), &b.info))
+        self.slots.main().map(|b| (b.plan.as_ref(), &b.info))
     }
 
     /// The comparison plan, when comparing.
     pub fn compare_plan(&self) -> Option<(&SynthesisPlan, &PlanInfo)> {
-        self.compare.as_ref().map(|b| (b.plan.as_ref(), &b.info))
+        self.slots.compare().map(|b| (b.plan.as_ref(), &b.info))
     }
 
     /// Whether a plan is being built or a face read (on worker threads; the window shows the old
@@ -324,11 +185,8 @@ impl Viewer {
 
     /// Adds a face and makes it the target.
     pub fn add_target(&mut self, name: String, target: Target) {
-        let n = self.files.len();
-        self.files.push(name.clone());
-        self.targets.insert(TargetKey::File(n), (name, target));
-        self.state.target = TargetKey::File(n);
-        self.state.sample = SampleChoice::Auto;
+        let key = self.targets.add_file(name, target);
+        self.state.set_target(key);
     }
 
     /// Opens a face from an image and its landmark file (.pts 1-based, or .json) and makes it
@@ -349,48 +207,6 @@ impl Viewer {
         self.message = Some(Message { text: text.into(), error: false });
     }
 
-    fn main_key(&self) -> PlanKey {
-        PlanKey {
-            target: self.state.target.clone(),
-            expression: self.state.expression,
-            method: self.state.method,
-            sample: self.state.sample.clone(),
-        }
-    }
-
-    fn target_name(&self, key: &TargetKey) -> String {
-        match (self.targets.get(key), key) {
-            (Some((name, _)), _) => name.clone(),
-            (None, TargetKey::NewFace) => "new face".into(),
-            (None, TargetKey::Subject(id)) => id.clone(),
-            (None, TargetKey::File(n)) => format!("file {n}"),
-        }
-    }
-
-    /// Starts the plan of `key` for `slot` unless the slot shows it, waits for it, or it failed.
-    fn want(&mut self, ctx: &egui::Context, slot: Slot, key: PlanKey) {
-        let shown = match slot {
-            Slot::Main => self.main.as_ref(),
-            Slot::Compare => self.compare.as_ref(),
-            Slot::Demo(i) => self.demo.get(i).and_then(Option::as_ref),
-        };
-        if shown.map(|b| &b.key) == Some(&key)
-            || self.builder.pending(slot) == Some(&key)
-            || self.failed.get(&slot) == Some(&key)
-        {
-            return;
-        }
-        if let Some(i) = self.recent.iter().position(|r| r.key == key) {
-            // Built lately: shown at once (installing puts it back as the most recent).
-            let r = self.recent.remove(i);
-            self.builder.forget(slot);
-            self.install(ctx, slot, key, Ok((r.plan, r.info)), r.build_ms);
-            return;
-        }
-        let target = self.targets.get(&key.target).map(|(_, t)| t.clone());
-        self.builder.request(ctx, slot, key, target);
-    }
-
     /// Starts reading the faces asked for; makes those read the target, or says why not.
     fn open_faces(&mut self, ctx: &egui::Context) {
         for (image, landmarks) in std::mem::take(&mut self.to_open) {
@@ -407,140 +223,95 @@ impl Viewer {
         }
     }
 
-    /// Puts the plans done in their slots.
-    fn collect(&mut self, ctx: &egui::Context) {
+    /// Puts the plans done in the slots that still want them.
+    fn collect(&mut self) {
         for done in self.builder.finished() {
             if let Some((name, target)) = done.target {
-                self.targets.entry(done.key.target.clone()).or_insert((name, target));
+                self.targets.keep(done.key.target.clone(), name, target);
             }
-            let result = done.result.map(|(plan, info)| (Arc::new(plan), info));
-            self.install(ctx, done.slot, done.key, result, done.build_ms);
-        }
-    }
-
-    /// Uploads a plan and puts it in its slot, and among the recent ones; on failure keeps the
-    /// old face and says why.
-    fn install(
-        &mut self,
-        ctx: &egui::Context,
-        slot: Slot,
-        key: PlanKey,
-        result: Result<(Arc<SynthesisPlan>, PlanInfo), String>,
-        build_ms: f64,
-    ) {
-        let built = result.and_then(|(plan, info)| {
-            gpu::upload(&self.render_state, slot, &plan).map_err(|e| e.to_string())?;
-            let thumbnail = (slot == Slot::Main && info.sample.is_some())
-                .then(|| texture(ctx, "sample", &plan.sample_expression));
-            for w in &info.warnings {
-                let name = self.target_name(&key.target);
-                log::warn!("{name} {} {}: {w}", key.expression, key.method);
+            if !self.slots.wants(done.slot, &done.key) {
+                continue;
             }
-            Ok(Built { key: key.clone(), plan, info, build_ms, thumbnail, heat: None })
-        });
-        let built = match built {
-            Ok(built) => built,
-            Err(e) => {
-                self.failed.insert(slot, key.clone());
-                self.plan_failed(slot, &key, &e);
-                return;
-            }
-        };
-        self.failed.remove(&slot);
-        self.remember(&built);
-        match slot {
-            Slot::Main => {
-                if let Some(w) = built.info.warnings.first() {
-                    self.notice(format!("note: {w}"));
+            match done.result {
+                Ok((plan, info)) => {
+                    let built = Built {
+                        key: done.key,
+                        plan: Arc::new(plan),
+                        info,
+                        build_ms: done.build_ms,
+                    };
+                    self.show(done.slot, built);
                 }
-                self.main = Some(built);
+                Err(e) => self.plan_failed(done.slot, &done.key, &e),
             }
-            Slot::Compare => self.compare = Some(built),
-            Slot::Demo(i) => self.demo[i] = Some(built),
         }
     }
 
-    /// Keeps `built` as the most recent plan, forgetting the oldest beyond [`RECENT_BYTES`].
-    fn remember(&mut self, built: &Built) {
-        self.recent.retain(|r| r.key != built.key);
-        self.recent.push(Recent {
-            key: built.key.clone(),
-            plan: built.plan.clone(),
-            info: built.info.clone(),
-            build_ms: built.build_ms,
-        });
-        let bytes = |r: &Recent| {
-            let p = &r.plan;
-            [&p.target, &p.sample_neutral, &p.sample_expression]
-                .map(|i| i.as_raw().len())
-                .iter()
-                .sum::<usize>()
-        };
-        while self.recent.len() > 1 && self.recent.iter().map(bytes).sum::<usize>() > RECENT_BYTES {
-            self.recent.remove(0);
+    /// Uploads a plan and puts it in its slot; on failure keeps the old face and says why.
+    fn show(&mut self, slot: Slot, built: Built) {
+        if let Err(e) = gpu::upload(&self.render_state, slot, &built.plan) {
+            self.plan_failed(slot, &built.key, &e.to_string());
+            return;
         }
+        let key = &built.key;
+        for w in &built.info.warnings {
+            log::warn!("{} {} {}: {w}", self.targets.name(&key.target), key.expression, key.method);
+        }
+        if slot == Slot::Main
+            && let Some(w) = built.info.warnings.first()
+        {
+            self.notice(format!("note: {w}"));
+        }
+        self.slots.show(slot, built);
     }
 
     fn plan_failed(&mut self, slot: Slot, key: &PlanKey, e: &str) {
-        match slot {
-            Slot::Main => {
-                let name = self.target_name(&key.target);
-                self.error(format!(
-                    "cannot synthesize {name} {} with {}: {e}",
-                    key.expression, key.method
-                ));
-                // Back to what is on screen.
-                if let Some(b) = &self.main {
-                    self.state.target = b.key.target.clone();
-                    self.state.expression = b.key.expression;
-                    self.state.method = b.key.method;
-                    self.state.sample = b.key.sample.clone();
-                }
-            }
-            Slot::Compare => {
-                self.error(format!("cannot compare with {}: {e}", key.method));
-                self.state.compare = None;
-            }
-            Slot::Demo(i) => {
-                self.error(format!("demo, {}: {e}", key.expression));
-                if self.demo[i].take().is_some() {
-                    gpu::release(&self.render_state, slot);
-                }
-            }
+        let text = match slot {
+            Slot::Main => format!(
+                "cannot synthesize {} {} with {}: {e}",
+                self.targets.name(&key.target),
+                key.expression,
+                key.method
+            ),
+            Slot::Compare => format!("cannot compare with {}: {e}", key.method),
+            Slot::Demo(_) => format!("demo, {}: {e}", key.expression),
+        };
+        self.error(text);
+        if self.slots.fail(slot, key, &mut self.state) {
+            gpu::release(&self.render_state, slot);
         }
     }
 
     /// Asks for the plans the state needs, and frees the slots it no longer shows.
     fn sync(&mut self, ctx: &egui::Context) {
         self.open_faces(ctx);
-        self.collect(ctx);
-        self.want(ctx, Slot::Main, self.main_key());
-        // The comparison and the demo follow the face on screen, so that a face that cannot be
-        // built is reported once, by the main view, and they never run ahead of it.
-        let Some(main_key) = self.main.as_ref().map(|b| b.key.clone()) else { return };
-
-        match (self.state.compare, self.state.demo) {
-            (Some(method), false) => {
-                let key = PlanKey { method, sample: SampleChoice::Auto, ..main_key.clone() };
-                self.want(ctx, Slot::Compare, key);
-            }
-            _ => {
-                self.builder.forget(Slot::Compare);
-                if self.compare.take().is_some() {
-                    gpu::release(&self.render_state, Slot::Compare);
-                }
-            }
+        self.collect();
+        self.advance(ctx, Slot::Main, Some(self.state.plan_key()));
+        for (slot, key) in self.slots.followers(&self.state) {
+            self.advance(ctx, slot, key);
         }
+        self.textures.follow(ctx, self.slots.main());
+    }
 
-        for (i, &expression) in Expression::ALL.iter().enumerate() {
-            if self.state.demo {
-                let key = PlanKey { expression, sample: SampleChoice::Auto, ..main_key.clone() };
-                self.want(ctx, Slot::Demo(i), key);
-            } else {
-                self.builder.forget(Slot::Demo(i));
-                if self.demo[i].take().is_some() {
-                    gpu::release(&self.render_state, Slot::Demo(i));
-                }
+    /// Does what `slot` needs to show `key`, or frees it (`None`).
+    fn advance(&mut self, ctx: &egui::Context, slot: Slot, key: Option<PlanKey>) {
+        let Some(key) = key else {
+            self.builder.forget(slot);
+            if self.slots.clear(slot) {
+                gpu::release(&self.render_state, slot);
+            }
+            return;
+        };
+        match self.slots.next(slot, &key, self.builder.pending(slot)) {
+            Next::Nothing => {}
+            Next::Cancel => self.builder.forget(slot),
+            Next::Recent(built) => {
+                self.builder.forget(slot);
+                self.show(slot, built);
+            }
+            Next::Build(key) => {
+                let target = self.targets.get(&key.target).cloned();
+                self.builder.request(ctx, slot, key, target);
             }
         }
     }
@@ -549,21 +320,18 @@ impl Viewer {
     pub fn ui(&mut self, ui: &mut egui::Ui) {
         let start = Instant::now();
         let ctx = ui.ctx().clone();
-        self.frame_time(&ctx);
+        // Measured frames are those of a window with its faces, not of one waiting for them.
+        let measuring = self.countdown.is_running();
+        self.stats.frame(start, measuring && self.builder.is_idle());
+        if measuring {
+            ctx.request_repaint();
+        }
         self.handle_input(&ctx);
         self.sync(&ctx);
         self.poll_export();
         if self.state.playing {
-            let dt = ctx.input(|i| i.stable_dt).min(0.1);
-            let mut phi = self.state.phi + self.play_direction * dt / PLAY_SECONDS;
-            if phi >= 1.0 {
-                phi = 1.0;
-                self.play_direction = -1.0;
-            } else if phi <= 0.0 {
-                phi = 0.0;
-                self.play_direction = 1.0;
-            }
-            self.state.phi = phi;
+            let dt = ctx.input(|i| i.stable_dt);
+            self.state.phi = self.playback.advance(self.state.phi, dt);
             ctx.request_repaint();
         }
 
@@ -592,24 +360,7 @@ impl Viewer {
             .show(ui, |ui| self.faces(ui));
 
         self.auto_exit(&ctx);
-        let ui_ms = start.elapsed().as_secs_f64() * 1e3;
-        self.stats.ui_ms = smooth(self.stats.ui_ms, ui_ms);
-    }
-
-    fn frame_time(&mut self, ctx: &egui::Context) {
-        let now = Instant::now();
-        if let Some(last) = self.stats.last {
-            let ms = (now - last).as_secs_f64() * 1e3;
-            self.stats.interval_ms = smooth(self.stats.interval_ms, ms);
-            // Measured frames are those of a window with its faces, not of one waiting for them.
-            if self.auto_exit.after_frames.is_some() && self.builder.is_idle() {
-                self.stats.intervals.push(ms);
-            }
-        }
-        self.stats.last = Some(now);
-        if self.auto_exit.after_frames.is_some() {
-            ctx.request_repaint();
-        }
+        self.stats.ui_took(start.elapsed().as_secs_f64() * 1e3);
     }
 
     fn handle_input(&mut self, ctx: &egui::Context) {
@@ -632,7 +383,7 @@ impl Viewer {
         ];
         for (key, e) in keys.into_iter().zip(self.session.model.expressions()) {
             if ctx.input(|i| i.key_pressed(key)) {
-                self.set_expression(e);
+                self.state.set_expression(e);
             }
         }
         if ctx.input(|i| i.key_pressed(egui::Key::Space)) {
@@ -640,43 +391,18 @@ impl Viewer {
         }
     }
 
-    fn set_expression(&mut self, e: Expression) {
-        if self.state.expression != e {
-            self.state.expression = e;
-            // A picked sample may lack this expression; the nearest one never does.
-            self.state.sample = SampleChoice::Auto;
-        }
-    }
-
     /// Files dropped on the window: an image and a landmark file, together or one after the
     /// other.
     fn dropped(&mut self, paths: Vec<PathBuf>) {
-        let mut image = None;
-        let mut marks = None;
-        for p in paths.into_iter().chain(self.pending_drop.take()) {
-            if is_landmark_file(&p) {
-                marks.get_or_insert(p);
-            } else {
-                image.get_or_insert(p);
-            }
-        }
-        match (image, marks) {
-            (Some(i), Some(l)) => {
-                self.image_path = i.display().to_string();
-                self.landmarks_path = l.display().to_string();
-                self.open_target(&i, &l);
-            }
-            (Some(i), None) => {
-                self.image_path = i.display().to_string();
+        match self.open_form.dropped(paths) {
+            Dropped::Open { image, landmarks } => self.open_target(&image, &landmarks),
+            Dropped::NeedLandmarks(i) => {
                 self.notice(format!("{}: now drop its landmarks (.pts or .json)", i.display()));
-                self.pending_drop = Some(i);
             }
-            (None, Some(l)) => {
-                self.landmarks_path = l.display().to_string();
+            Dropped::NeedImage(l) => {
                 self.notice(format!("{}: now drop the face image", l.display()));
-                self.pending_drop = Some(l);
             }
-            (None, None) => {}
+            Dropped::Nothing => {}
         }
     }
 
@@ -690,8 +416,8 @@ impl Viewer {
     }
 
     fn start_export(&mut self, ctx: &egui::Context, force: bool) {
-        let out = PathBuf::from(self.export_dir.trim());
-        self.export_to(ctx, out, self.export_frames.max(2), force);
+        let out = self.export_form.out();
+        self.export_to(ctx, out, self.export_form.num_frames, force);
     }
 
     /// Starts exporting the main face's sequence (`num_frames` frames, a sheet and a GIF) into
@@ -701,10 +427,8 @@ impl Viewer {
         if self.export.is_some() {
             return;
         }
-        let Some(main) = &self.main else { return };
-        let k = &main.key;
-        let stem =
-            format!("{}_{}_{}", file_safe(&self.target_name(&k.target)), k.expression, k.method);
+        let Some(main) = self.slots.main() else { return };
+        let stem = forms::export_stem(&self.targets.name(&main.key.target), &main.key);
         let rs = &self.render_state;
         let gpu = Some(GpuContext::from_device(
             rs.device.clone(),
@@ -723,16 +447,9 @@ impl Viewer {
     }
 
     fn auto_exit(&mut self, ctx: &egui::Context) {
-        let Some(n) = self.auto_exit.after_frames else { return };
-        // Frames are counted once the plans are built (on worker threads, while frames go on).
-        if !self.builder.is_idle() {
-            return;
-        }
-        self.frames += 1;
-        let shot = self.auto_exit.screenshot.clone();
-        if self.frames == n.max(1)
-            && let Some(path) = shot.clone()
-        {
+        let written = self.outcome.lock().map(|o| o.screenshot_done).unwrap_or(true);
+        let tick = self.countdown.tick(self.builder.is_idle(), written);
+        if let Some(path) = tick.screenshot {
             let outcome = self.outcome.clone();
             ctx.send_viewport_cmd(egui::ViewportCommand::Screenshot(
                 egui::ScreenshotCallback::new(move |image| {
@@ -746,11 +463,9 @@ impl Viewer {
                 }),
             ));
         }
-        let done = self.outcome.lock().map(|o| o.screenshot_done).unwrap_or(true);
-        let waited = self.frames >= n.max(1) + SCREENSHOT_PATIENCE;
-        if self.frames >= n.max(1) && (shot.is_none() || done || waited) {
+        if tick.close {
             if let Ok(mut o) = self.outcome.lock() {
-                if shot.is_some() && !done {
+                if tick.screenshot_missing {
                     o.errors
                         .push(format!("no screenshot arrived within {SCREENSHOT_PATIENCE} frames"));
                 }
@@ -758,207 +473,6 @@ impl Viewer {
                 o.controls = self.controls_cache.stats;
             }
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
-        }
-    }
-
-    fn controls(&mut self, ui: &mut egui::Ui) {
-        ui.add_space(4.0);
-        ui.heading(RichText::new("facefuse").strong());
-        ui.label(RichText::new("expression synthesis from one neutral face").small().weak());
-        ui.add_space(6.0);
-
-        section(ui, "Target", |ui| self.target_controls(ui));
-        section(ui, "Expression", |ui| {
-            egui::Grid::new("expressions").num_columns(3).spacing([4.0, 4.0]).show(ui, |ui| {
-                // The six, and contempt where the dataset has it (a CK+ import).
-                for (i, e) in self.session.model.expressions().into_iter().enumerate() {
-                    let label = format!("{} {}", i + 1, e.name());
-                    let button = egui::Button::selectable(self.state.expression == e, label)
-                        .min_size(Vec2::new(84.0, 24.0));
-                    if ui.add(button).on_hover_text(format!("key {}", i + 1)).clicked() {
-                        self.set_expression(e);
-                    }
-                    if i % 3 == 2 {
-                        ui.end_row();
-                    }
-                }
-            });
-        });
-        section(ui, "Method", |ui| {
-            ui.horizontal_wrapped(|ui| {
-                for m in Method::EVERY {
-                    ui.selectable_value(&mut self.state.method, m, m.name())
-                        .on_hover_text(method_help(m));
-                }
-            });
-            ui.label(RichText::new(method_help(self.state.method)).small().weak());
-        });
-        section(ui, "Sample", |ui| self.sample_controls(ui));
-        section(ui, "View", |ui| {
-            ui.horizontal(|ui| {
-                ui.checkbox(&mut self.state.overlays.landmarks, "landmarks");
-                ui.checkbox(&mut self.state.overlays.mesh, "mesh");
-                ui.checkbox(&mut self.state.overlays.ratio, "ratio R");
-            });
-            ui.horizontal(|ui| {
-                let mut on = self.state.compare.is_some();
-                ui.add_enabled_ui(!self.state.demo, |ui| {
-                    if ui.checkbox(&mut on, "compare with").changed() {
-                        self.state.compare = on.then_some(default_compare(self.state.method));
-                    }
-                    let mut m = self.state.compare.unwrap_or(default_compare(self.state.method));
-                    egui::ComboBox::from_id_salt("compare method")
-                        .selected_text(m.name())
-                        .width(80.0)
-                        .show_ui(ui, |ui| {
-                            for other in Method::EVERY {
-                                ui.selectable_value(&mut m, other, other.name());
-                            }
-                        })
-                        .response
-                        .on_hover_text("the method shown beside the first, at the same φ");
-                    if on {
-                        self.state.compare = Some(m);
-                    }
-                });
-            });
-            ui.checkbox(&mut self.state.demo, "all six expressions (demo)");
-        });
-        section(ui, "Export", |ui| self.export_controls(ui));
-    }
-
-    fn target_controls(&mut self, ui: &mut egui::Ui) {
-        let current = self.target_name(&self.state.target);
-        let mut choice = self.state.target.clone();
-        egui::ComboBox::from_id_salt("target")
-            .selected_text(current)
-            .width(PANEL_WIDTH - 40.0)
-            .height(320.0)
-            .show_ui(ui, |ui| {
-                ui.selectable_value(&mut choice, TargetKey::NewFace, "s080 (new face)");
-                for (n, name) in self.files.iter().enumerate() {
-                    ui.selectable_value(&mut choice, TargetKey::File(n), name.as_str());
-                }
-                for s in &self.session.dataset.subjects {
-                    ui.selectable_value(
-                        &mut choice,
-                        TargetKey::Subject(s.id.clone()),
-                        s.id.as_str(),
-                    );
-                }
-            })
-            .response
-            .on_hover_text("target face: the new built-in face, an opened one, or a subject");
-        if choice != self.state.target {
-            self.state.target = choice;
-            self.state.sample = SampleChoice::Auto;
-        }
-        ui.add_space(2.0);
-        ui.label(RichText::new("or open a face (or drop both files here):").small().weak());
-        let w = PANEL_WIDTH - 40.0;
-        ui.add(
-            egui::TextEdit::singleline(&mut self.image_path)
-                .hint_text("image .png/.jpg")
-                .desired_width(w),
-        );
-        ui.add(
-            egui::TextEdit::singleline(&mut self.landmarks_path)
-                .hint_text("landmarks .pts/.json")
-                .desired_width(w),
-        );
-        if ui.button("Open").clicked() {
-            let (i, l) =
-                (PathBuf::from(self.image_path.trim()), PathBuf::from(self.landmarks_path.trim()));
-            self.open_target(&i, &l);
-        }
-    }
-
-    fn sample_controls(&mut self, ui: &mut egui::Ui) {
-        if let Some(main) = &self.main {
-            ui.horizontal(|ui| {
-                if let Some(t) = &main.thumbnail {
-                    ui.add(
-                        egui::Image::new(t)
-                            .fit_to_exact_size(Vec2::splat(THUMBNAIL))
-                            .corner_radius(4.0),
-                    );
-                }
-                ui.vertical(|ui| {
-                    match &main.info.sample {
-                        Some(id) => ui.label(RichText::new(id).strong()),
-                        None => ui.label("none (warp: R = 1)"),
-                    };
-                    if let Some(d) = main.info.distance {
-                        ui.label(format!("d = {d:.4}"))
-                            .on_hover_text("paper eq. (5): ‖c_target − c_i‖");
-                    } else if main.key.method == Method::Eri {
-                        ui.label("fixed sample (eri)");
-                    }
-                    if self.show_timings {
-                        let text = format!("plan {:.0} ms", main.build_ms);
-                        ui.label(RichText::new(text).small().weak());
-                    }
-                });
-            });
-        }
-        let e = self.state.expression;
-        let label = match &self.state.sample {
-            SampleChoice::Auto => "auto (nearest)".to_string(),
-            SampleChoice::Subject(id) => id.clone(),
-        };
-        let mut choice = self.state.sample.clone();
-        let target_id = match &self.state.target {
-            TargetKey::Subject(id) => Some(id.clone()),
-            _ => None,
-        };
-        egui::ComboBox::from_id_salt("sample")
-            .selected_text(label)
-            .width(PANEL_WIDTH - 40.0)
-            .height(320.0)
-            .show_ui(ui, |ui| {
-                ui.selectable_value(&mut choice, SampleChoice::Auto, "auto (nearest)");
-                for s in &self.session.dataset.subjects {
-                    if s.expressions.contains_key(&e) && Some(&s.id) != target_id.as_ref() {
-                        ui.selectable_value(
-                            &mut choice,
-                            SampleChoice::Subject(s.id.clone()),
-                            s.id.as_str(),
-                        );
-                    }
-                }
-            })
-            .response
-            .on_hover_text("sample: the nearest by shape (paper eq. 5), or any subject");
-        self.state.sample = choice;
-    }
-
-    fn export_controls(&mut self, ui: &mut egui::Ui) {
-        ui.add(
-            egui::TextEdit::singleline(&mut self.export_dir)
-                .hint_text("output folder")
-                .desired_width(PANEL_WIDTH - 40.0),
-        );
-        ui.horizontal(|ui| {
-            ui.add(egui::DragValue::new(&mut self.export_frames).range(2..=240).suffix(" frames"));
-            let busy = self.export.is_some();
-            let ctx = ui.ctx().clone();
-            if ui
-                .add_enabled(!busy, egui::Button::new("Export"))
-                .on_hover_text("frames, sheet and GIF; the folder must be absent or empty")
-                .clicked()
-            {
-                self.start_export(&ctx, false);
-            }
-            if ui
-                .add_enabled(!busy, egui::Button::new("Replace"))
-                .on_hover_text("export, replacing the folder")
-                .clicked()
-            {
-                self.start_export(&ctx, true);
-            }
-        });
-        if let Some(job) = &self.export {
-            ui.add(egui::ProgressBar::new(job.progress()).show_percentage());
         }
     }
 
@@ -1018,7 +532,7 @@ impl Viewer {
         let building = match self.builder.pending(Slot::Main) {
             Some(next) => Some(format!(
                 "building {} · {} · {}…",
-                self.target_name(&next.target),
+                self.targets.name(&next.target),
                 next.expression,
                 next.method
             )),
@@ -1046,33 +560,30 @@ impl Viewer {
         let phi = self.state.phi;
         if self.state.demo {
             let cells: Vec<Cell> = self
-                .demo
-                .iter()
-                .enumerate()
-                .filter_map(|(i, b)| {
-                    b.as_ref().map(|b| Cell {
-                        slot: Slot::Demo(i),
-                        title: b.key.expression.name().to_string(),
-                        size: b.plan.size(),
-                    })
+                .slots
+                .demo()
+                .map(|(i, b)| Cell {
+                    slot: Slot::Demo(i),
+                    title: b.key.expression.name().to_string(),
+                    size: b.plan.size(),
                 })
                 .collect();
             self.face_rects = grid(ui, &cells, 3, phi);
             return;
         }
-        let Some(main) = &self.main else {
+        let Some(main) = self.slots.main() else {
             self.face_rects.clear();
             ui.centered_and_justified(|ui| ui.label("building the first plan…"));
             return;
         };
         let title = format!(
             "{} · {} · {}",
-            self.target_name(&main.key.target),
+            self.targets.name(&main.key.target),
             main.key.expression,
             main.key.method
         );
         let mut cells = vec![Cell { slot: Slot::Main, title, size: main.plan.size() }];
-        if let Some(c) = &self.compare {
+        if let Some(c) = self.slots.compare() {
             cells.push(Cell {
                 slot: Slot::Compare,
                 title: format!("{} · {}", c.key.expression, c.key.method),
@@ -1089,11 +600,11 @@ impl Viewer {
         let phi = self.state.phi;
         let overlays = self.state.overlays;
         let ctx = ui.ctx().clone();
-        let Some(main) = &mut self.main else { return };
+        let Some(main) = self.slots.main() else { return };
         let t = ScreenFromImage::new(rect, main.plan.size());
         let painter = ui.painter_at(rect);
         if overlays.ratio {
-            let heat = main.heat.get_or_insert_with(|| {
+            let heat = self.textures.heat.get_or_insert_with(|| {
                 texture(&ctx, "ratio", &overlay::ratio_heat_map(&main.plan))
             });
             painter.image(
@@ -1166,66 +677,10 @@ fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui
     rects
 }
 
-fn section(ui: &mut egui::Ui, title: &str, add: impl FnOnce(&mut egui::Ui)) {
-    egui::Frame::group(ui.style()).inner_margin(8.0).show(ui, |ui| {
-        ui.set_width(PANEL_WIDTH - 30.0);
-        ui.label(RichText::new(title).strong());
-        ui.add_space(2.0);
-        add(ui);
-    });
-    ui.add_space(4.0);
-}
-
-fn smooth(old: f64, new: f64) -> f64 {
-    if old == 0.0 { new } else { old * 0.9 + new * 0.1 }
-}
-
-fn default_compare(m: Method) -> Method {
-    if m == Method::Eri { Method::Fusion } else { Method::Eri }
-}
-
-fn method_help(m: Method) -> &'static str {
-    match m {
-        Method::Fusion => {
-            "the paper: per-face shape (eqs. 2–3) + ratio image of the shape-nearest sample"
-        }
-        Method::Eri => "Liu 2001: one fixed sample for every face, its displacement as geometry",
-        Method::Linear => "global linear shape (eq. 1) with the fusion texture",
-        Method::Warp => "fusion shape, no ratio image (R = 1): geometry alone",
-        Method::Aam => {
-            "Abboud 2004: appearance model texture (loses personal detail by design); trains on first use"
-        }
-    }
-}
-
-fn is_landmark_file(p: &Path) -> bool {
-    p.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("pts") || e.eq_ignore_ascii_case("json"))
-}
-
-fn file_safe(name: &str) -> String {
-    let stem = name.split_whitespace().next().unwrap_or("face");
-    stem.chars()
-        .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })
-        .collect()
-}
-
 fn texture(ctx: &egui::Context, name: &str, image: &image::RgbaImage) -> egui::TextureHandle {
     let size = [image.width() as usize, image.height() as usize];
     let colour = egui::ColorImage::from_rgba_unmultiplied(size, image.as_raw());
     ctx.load_texture(name, colour, egui::TextureOptions::LINEAR)
-}
-
-/// Reads a face the way `facefuse export --target` does: the image, its 68 landmarks (1-based
-/// .pts or JSON), all inside the image.
-pub(crate) fn read_face(image: &Path, landmarks_path: &Path) -> Result<Target, String> {
-    if image.as_os_str().is_empty() || landmarks_path.as_os_str().is_empty() {
-        return Err("give both an image and its landmark file".into());
-    }
-    let (img, shape) =
-        io::read_face(image, landmarks_path, Origin::OneBased).map_err(|e| e.to_string())?;
-    Ok(Target { id: None, image: img, landmarks: shape })
 }
 
 fn save_screenshot(image: &egui::ColorImage, path: &Path) -> Result<(), String> {

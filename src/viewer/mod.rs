@@ -5,7 +5,7 @@
 //! into a texture that egui shows ([`gpu`]), controls grouped in a side panel (shown from a
 //! texture while it does not change, [`panel_cache`]), the φ slider with play/pause below.
 //! Dragging φ writes one uniform; a plan is rebuilt only when the target, expression, method or
-//! sample changes ([`app`]), on a worker thread while the window goes on ([`plans`]).
+//! sample changes ([`slots`]), on a worker thread while the window goes on ([`plans`]).
 //! `facefuse demo` shows one face in all six expressions, driven by one slider.
 //!
 //! Keys: 1–6 pick the expression (anger, disgust, fear, happy, sadness, surprise; 7 contempt where
@@ -18,17 +18,24 @@
 
 pub mod app;
 pub mod export_job;
+pub mod forms;
+pub mod frames;
 pub mod gpu;
+pub mod keys;
 pub mod overlay;
 pub mod panel_cache;
 pub mod plans;
+pub mod slots;
+pub mod state;
+pub mod targets;
 
 use std::path::PathBuf;
 
-pub use app::{
-    AutoExit, FrameStats, Message, Outcome, PlanKey, SampleChoice, TargetKey, ViewState, Viewer,
-};
+pub use app::Viewer;
+pub use frames::{AutoExit, FrameStats, Outcome};
+pub use keys::{PlanKey, SampleChoice, TargetKey};
 pub use overlay::Overlays;
+pub use state::{Message, ViewState};
 
 use crate::dataset::{Dataset, DatasetError};
 use crate::expression::Expression;
@@ -224,7 +231,7 @@ pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
     let target = match (&args.target, &args.target_landmarks) {
         (Some(i), Some(l)) => {
             let name = i.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
-            Some((name, app::read_face(i, l).map_err(ViewerError::Target)?))
+            Some((name, targets::read_face(i, l).map_err(ViewerError::Target)?))
         }
         _ => None,
     };

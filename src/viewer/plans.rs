@@ -15,11 +15,11 @@ use std::sync::{Arc, Mutex, OnceLock, mpsc};
 use std::time::Instant;
 
 use super::Session;
-use super::app::{PlanKey, SampleChoice, TargetKey};
 use super::gpu::Slot;
+use super::keys::{PlanKey, SampleChoice};
+use super::targets::{make_target, read_face};
 use crate::aam::{self, AppearanceModel};
 use crate::plan::{self, Method, PlanInfo, PlanOptions, Sample, SynthesisPlan, Target};
-use crate::synth;
 
 /// A plan done, for the slot that asked.
 pub struct Finished {
@@ -106,7 +106,7 @@ impl Builder {
         let job = move || {
             let name =
                 image.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
-            let read = || super::app::read_face(&image, &landmarks);
+            let read = || read_face(&image, &landmarks);
             let result = std::panic::catch_unwind(read).unwrap_or_else(|_| {
                 Err(format!("{}: reading it failed unexpectedly", image.display()))
             });
@@ -199,35 +199,6 @@ impl Builder {
     }
 }
 
-/// The target a key names, rendered (the built-in new face) or loaded (a subject), with its
-/// display name. A face opened from files is always at hand in the viewer.
-pub fn make_target(session: &Session, key: &TargetKey) -> Result<(String, Target), String> {
-    match key {
-        TargetKey::NewFace => {
-            let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-            let size = session.new_face_size;
-            let target = Target {
-                id: None,
-                image: person.render(None, size),
-                landmarks: person.landmarks_at(None, size),
-            };
-            Ok((format!("{} (new face)", person.id()), target))
-        }
-        TargetKey::Subject(id) => {
-            let s = session
-                .dataset
-                .subject(id)
-                .ok_or_else(|| format!("subject '{id}' is not in the dataset"))?;
-            let image = s.neutral.load_image().map_err(|e| e.to_string())?;
-            Ok((
-                id.clone(),
-                Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() },
-            ))
-        }
-        TargetKey::File(n) => Err(format!("opened face {n} is gone")),
-    }
-}
-
 /// The plan of `key` on `target`.
 fn build(
     session: &Session,
@@ -287,6 +258,7 @@ fn sample_distance(session: &Session, target: &Target, id: &str) -> Option<f64> 
 mod tests {
     use super::*;
     use crate::expression::Expression;
+    use crate::viewer::keys::TargetKey;
 
     fn key(expression: Expression, method: Method) -> PlanKey {
         PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleChoice::Auto }
