@@ -12,7 +12,7 @@
 // sRGB targets; a constant removes the dead side at pipeline creation.
 override ENCODE_SRGB: bool = false;
 
-// Mirrors `FaceUniforms` in src/render/pipeline.rs (32 bytes, no implicit padding).
+// Mirrors `FaceUniforms` in src/render/pipeline.rs (48 bytes, no implicit padding).
 struct FaceUniforms {
     // Expression intensity in [0, 1].
     phi: f32,
@@ -26,6 +26,9 @@ struct FaceUniforms {
     // Mask feather in (0, 1].
     feather: f32,
     pad: u32,
+    // g of the mouth interior: target skin over sample skin, linear light (`fs_mouth`).
+    mouth_gain: vec3<f32>,
+    pad2: f32,
 }
 
 @group(0) @binding(0) var<uniform> u: FaceUniforms;
@@ -33,6 +36,8 @@ struct FaceUniforms {
 @group(0) @binding(2) var t_neutral: texture_2d<f32>;
 @group(0) @binding(3) var t_expression: texture_2d<f32>;
 @group(0) @binding(4) var s_linear: sampler;
+// A′ unfiltered (grey for a grey target), the same size as t_expression: the mouth interior.
+@group(0) @binding(5) var t_mouth: texture_2d<f32>;
 
 struct VertexInput {
     // S(0) and S(1), output pixels.
@@ -132,4 +137,14 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     // out = b · ((R − 1)·φ + 1).
     let rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
     return target_colour(rgb, b4.a);
+}
+
+// Inside the inner lips of a target whose mouth is closed (docs/design.md "Mouth interior"): the
+// sample's own mouth, A′ unfiltered at Σλ·p_A′, times the skin gain g: out = g ⊙ a″, alpha of B.
+// The renderer draws with it only the plan's interior triangles (src/plan/mouth.rs).
+@fragment
+fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
+    let b4 = sample_b(in);
+    let a2 = textureSampleLevel(t_mouth, s_linear, in.uv_a2, 0.0).rgb;
+    return target_colour(u.mouth_gain * a2, b4.a);
 }

@@ -7,6 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use facefuse::expression::Expression;
 use facefuse::landmarks::pts::Origin;
 use facefuse::plan::Method;
+use facefuse::plan::mouth::MouthChoice;
 use facefuse::render::Backend;
 use facefuse::synth;
 use facefuse::viewer::{self, ViewOptions};
@@ -269,6 +270,10 @@ pub struct ExportArgs {
     /// linear shape, eq. 1), warp (shape only, no ratio image).
     #[arg(long, default_value = "fusion", value_parser = one_of(&Method::EVERY, Method::name))]
     pub method: Method,
+    /// The mouth interior: auto (the sample's mouth for a closed mouth, the target's own for one
+    /// already open, so that φ = 0 stays the photo), own, or sample.
+    #[arg(long, default_value = "auto", value_parser = one_of(&MouthChoice::ALL, MouthChoice::name))]
+    pub mouth: MouthChoice,
     /// The fixed sample of --method eri (a subject id; default: the most average face).
     #[arg(long, value_name = "ID")]
     pub eri_sample: Option<String>,

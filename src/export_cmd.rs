@@ -240,6 +240,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
             options.residual =
                 if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
             options.eri_sample = args.eri_sample.clone();
+            options.mouth = args.mouth;
             let sample = match explicit_sample(&args, e)? {
                 Some(sample) => SampleChoice::Given(Arc::new(sample)),
                 None => SampleChoice::Auto,

@@ -6,7 +6,7 @@ use std::fmt;
 use glam::Vec2;
 use image::RgbaImage;
 
-use super::mouth::{self, MouthFill, MouthInterior};
+use super::mouth::{self, MouthChoice, MouthFill, MouthInterior};
 use super::{SynthesisPlan, TextureOptions};
 use crate::expression::Expression;
 use crate::landmarks::{Shape, ibug68};
@@ -78,6 +78,8 @@ pub struct PlanOptions {
     /// The fixed sample of `eri` (a training subject id); `None`: the default, the training
     /// subject nearest the mean shape (the most average face), the same for every target.
     pub eri_sample: Option<String>,
+    /// Which mouth the interior takes.
+    pub mouth: MouthChoice,
 }
 
 impl PlanOptions {
@@ -90,6 +92,7 @@ impl PlanOptions {
             texture: TextureOptions::default(),
             residual: ResidualRule::Keep,
             eri_sample: None,
+            mouth: MouthChoice::Auto,
         }
     }
 }
@@ -277,8 +280,16 @@ fn mouth_interior(
     if triangles.is_empty() {
         return None;
     }
-    let fill = if options.method == Method::Warp || mouth::is_open(&target.landmarks.points) {
-        MouthFill::Own
+    let own = match options.mouth {
+        MouthChoice::Auto => mouth::is_open(&target.landmarks.points),
+        MouthChoice::Own => true,
+        MouthChoice::Sample => false,
+    };
+    let ceiling = mouth::skin_ceiling(mesh, &target.image, &mesh.vertices).unwrap_or(1.0);
+    let fill = if options.method == Method::Warp || own {
+        let ratio =
+            mouth::interior_scale(mesh, &triangles, &target.image, &mesh.vertices, 1.0, ceiling);
+        MouthFill::Own { ratio }
     } else {
         let grey = color::is_grayscale(&target.image);
         let (neutral, expression) = if grey {
@@ -286,15 +297,17 @@ fn mouth_interior(
         } else {
             (sample.neutral.clone(), sample.expression.clone())
         };
-        let gain = mouth::skin_gain(
+        let gain =
+            mouth::skin_gain(mesh, &target.image, &mesh.vertices, &neutral, &textures.neutral_pos);
+        let scale = mouth::interior_scale(
             mesh,
-            &target.image,
-            &mesh.vertices,
-            &neutral,
-            &textures.neutral_pos,
-            grey,
+            &triangles,
+            &expression,
+            &textures.expression_pos,
+            gain,
+            ceiling,
         );
-        MouthFill::Sample { image: expression, gain }
+        MouthFill::Sample { image: expression, gain: [gain * scale; 3] }
     };
     Some(MouthInterior { triangles, fill })
 }

@@ -10,8 +10,8 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use crate::mesh::FaceMesh;
-use mouth::MouthInterior;
 pub use crate::texture::mask::{DEFAULT_FEATHER, mask_weight};
+use mouth::MouthInterior;
 
 /// ε of the ratio (docs/design.md: in both numerator and denominator), in linear light. Hair, brows
 /// and pupils are around 0.01–0.05 linear; ε = 0.02 keeps their ratio near 1 instead of letting a

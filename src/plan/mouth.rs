@@ -7,8 +7,11 @@
 //!   interior's position in A′, carried to the target's exposure and colour balance by a gain
 //!   measured once per plan ([`skin_gain`]), out = g ⊙ a″ — opaque at every φ (the interior
 //!   itself is a sliver at small φ and opens with the shape, so nothing fades in half-transparent);
-//! - a target whose mouth is already open keeps **its own**: its interior warped, R = 1, so that
-//!   φ = 0 is still the photo and its own teeth are never divided by the sample's lips;
+//! - a target whose mouth is already open keeps **its own**: its interior warped, so that φ = 0
+//!   is still the photo and its own teeth are never divided by the sample's lips;
+//! - either way the interior is no brighter at φ = 1 than the target's brightest skin
+//!   ([`skin_ceiling`], [`interior_scale`]): the sample's mouth is scaled down to it, the
+//!   target's own by a ratio that reaches that scale at φ = 1, which leaves φ = 0 the photo;
 //! - `warp` (R = 1 everywhere) keeps its own; `aam` has no interior rule (its ratio is an exact
 //!   texture change).
 //!
@@ -33,17 +36,49 @@ const GAIN_LIMIT: f32 = 4.0;
 /// nose); eyes, brows and lips are not skin, and the forehead anchors may fall on hair.
 const SKIN_LANDMARKS: [std::ops::Range<usize>; 2] = [ibug68::JAW, 27..36];
 
+/// Which mouth a plan's interior takes (`--mouth`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum MouthChoice {
+    /// The sample's for a closed mouth, the target's own for one already open ([`is_open`]).
+    #[default]
+    Auto,
+    /// The target's own, warped, whatever its mouth (the interior of a closed mouth is then its
+    /// lip line, stretched).
+    Own,
+    /// The sample's, even where the target's mouth is open (φ = 0 then shows the sample's mouth
+    /// in the target's opening, not the photo).
+    Sample,
+}
+
+impl MouthChoice {
+    /// Every choice, in the order of the docs.
+    pub const ALL: [MouthChoice; 3] = [MouthChoice::Auto, MouthChoice::Own, MouthChoice::Sample];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            MouthChoice::Auto => "auto",
+            MouthChoice::Own => "own",
+            MouthChoice::Sample => "sample",
+        }
+    }
+}
+
 /// What fills the mouth interior.
 #[derive(Clone, Debug, PartialEq)]
 pub enum MouthFill {
-    /// The target's own pixels there, warped (R = 1).
-    Own,
+    /// The target's own pixels there, warped, times a ratio R that reaches `ratio` at φ = 1:
+    /// out = b·((R − 1)·φ + 1), so φ = 0 is the photo.
+    Own {
+        /// R at φ = 1: 1, or less where the target's own teeth are brighter than its skin.
+        ratio: f32,
+    },
     /// The sample's mouth: `image` (A′ unfiltered, grey for a grey target) read at the vertices'
-    /// positions in A′, times `gain` per channel in linear light.
+    /// positions in A′, times `gain`, in linear light: out = gain ⊙ a″.
     Sample {
         /// A′ as loaded, without the prefilter.
         image: RgbaImage,
-        /// g: target skin over sample skin, linear light, per channel.
+        /// The exposure gain ([`skin_gain`]) and the ceiling's scale, per channel.
         gain: [f32; 3],
     },
 }
@@ -55,6 +90,76 @@ pub struct MouthInterior {
     pub triangles: Vec<usize>,
     /// What they show.
     pub fill: MouthFill,
+}
+
+/// The luminance weights of linear Rec. 709 / sRGB primaries.
+pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+
+/// The quantile of the skin's luminance that is its brightest: the 99.5th percentile keeps a
+/// few specular pixels of the nose or a stray hair from setting it.
+const CEILING_QUANTILE: f32 = 0.995;
+/// The quantile of the interior's luminance that the ceiling is put on: at most 1 % of the
+/// mouth, its brightest glints, stays above the skin.
+const INTERIOR_QUANTILE: f32 = 0.99;
+
+/// The target's brightest skin, linear luminance: the [`CEILING_QUANTILE`] of the pixels of B
+/// in the triangles of the cheeks, chin and nose (as [`skin_gain`] measures skin). `None` where
+/// the mesh has no such triangle.
+pub fn skin_ceiling(mesh: &FaceMesh, target: &RgbaImage, target_pos: &[Vec2]) -> Option<f32> {
+    let tris: Vec<[u32; 3]> =
+        mesh.triangles.iter().copied().filter(|t| t.iter().all(|&i| is_skin(i))).collect();
+    quantile(luminances(&tris, target, target_pos), CEILING_QUANTILE)
+}
+
+/// The scale that brings the mouth interior down to the skin's brightness: the interior is
+/// `triangles` of the mesh at `positions` in `image`, times `gain`; its [`INTERIOR_QUANTILE`]
+/// luminance is put on `ceiling` where it is brighter. Teeth lie in the mouth's shade; a scale of
+/// the whole interior keeps the gaps and shading between them, where a clamp per pixel flattened
+/// bright teeth into a patch. 1 when nothing is brighter (or the interior has no pixel).
+pub fn interior_scale(
+    mesh: &FaceMesh,
+    triangles: &[usize],
+    image: &RgbaImage,
+    positions: &[Vec2],
+    gain: f32,
+    ceiling: f32,
+) -> f32 {
+    let tris: Vec<[u32; 3]> = triangles.iter().map(|&t| mesh.triangles[t]).collect();
+    match quantile(luminances(&tris, image, positions), INTERIOR_QUANTILE) {
+        Some(y) if y * gain > ceiling => ceiling / (y * gain),
+        _ => 1.0,
+    }
+}
+
+/// Linear luminances of `image`'s pixels covered by `triangles` at `positions`.
+fn luminances(triangles: &[[u32; 3]], image: &RgbaImage, positions: &[Vec2]) -> Vec<f32> {
+    let (w, h) = image.dimensions();
+    let raw = image.as_raw();
+    let codec = crate::texture::color::Codec::get();
+    let mut y = Vec::new();
+    crate::mesh::raster::rasterize(triangles, positions, w, h, |i, _, _| {
+        let c = Vec3::new(
+            codec.decode(raw[4 * i]),
+            codec.decode(raw[4 * i + 1]),
+            codec.decode(raw[4 * i + 2]),
+        );
+        y.push(c.dot(Vec3::from_array(LUMINANCE)));
+    });
+    y
+}
+
+/// The `q` quantile of some values (`None` for none).
+fn quantile(mut values: Vec<f32>, q: f32) -> Option<f32> {
+    if values.is_empty() {
+        return None;
+    }
+    let k = ((values.len() - 1) as f32 * q).round() as usize;
+    Some(*values.select_nth_unstable_by(k, f32::total_cmp).1)
+}
+
+/// Whether vertex `i` is a landmark of skin for the measures: jaw or nose.
+fn is_skin(i: u32) -> bool {
+    SKIN_LANDMARKS.iter().any(|r| r.contains(&(i as usize)))
 }
 
 /// The mesh's triangles inside the inner lips of `positions` (a shape of the mesh, such as
@@ -85,19 +190,18 @@ pub fn is_open(landmarks: &[Vec2]) -> bool {
     polygon_area(lips) >= OPEN_MOUTH_AREA * iod * iod
 }
 
-/// g = (robust mean of the target's skin) / (robust mean of the sample's skin), per channel in
-/// linear light: the medians of B and of A at the same points of the cheeks, chin and nose, read
-/// through the mesh's correspondence (`target_pos` in B, `sample_pos` in A). A grey target
-/// takes the ratio of luminances in every channel.
+/// g = (robust mean of the target's skin) / (robust mean of the sample's skin), in linear
+/// luminance: the medians of B and of A at the same points of the cheeks, chin and nose, read
+/// through the mesh's correspondence (`target_pos` in B, `sample_pos` in A). One gain for every
+/// channel: it matches the two photos' exposure. Between two people a ratio per channel measures
+/// their skin tones, not the photos' colour balance, and tinted the sample's teeth.
 pub fn skin_gain(
     mesh: &FaceMesh,
     target: &RgbaImage,
     target_pos: &[Vec2],
     sample: &RgbaImage,
     sample_pos: &[Vec2],
-    grey: bool,
-) -> [f32; 3] {
-    let skin = |i: u32| SKIN_LANDMARKS.iter().any(|r| r.contains(&(i as usize)));
+) -> f32 {
     // The centroid and the points halfway from it to each vertex.
     const POINTS: [[f32; 3]; 4] = [
         [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
@@ -105,37 +209,27 @@ pub fn skin_gain(
         [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
         [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
     ];
+    let luminance = |c: Vec3| c.dot(Vec3::from_array(LUMINANCE));
     let (mut b, mut a) = (Vec::new(), Vec::new());
-    for t in mesh.triangles.iter().filter(|t| t.iter().all(|&i| skin(i))) {
+    for t in mesh.triangles.iter().filter(|t| t.iter().all(|&i| is_skin(i))) {
         let at = |pos: &[Vec2], l: [f32; 3]| {
             let p = t.map(|i| pos.get(i as usize).copied().unwrap_or(Vec2::ZERO));
             p[0] * l[0] + p[1] * l[1] + p[2] * l[2]
         };
         for l in POINTS {
-            b.push(sample_rgb(target, at(target_pos, l)));
-            a.push(sample_rgb(sample, at(sample_pos, l)));
+            b.push(luminance(sample_rgb(target, at(target_pos, l))));
+            a.push(luminance(sample_rgb(sample, at(sample_pos, l))));
         }
     }
-    if b.is_empty() {
-        return [1.0; 3];
+    match (median(b), median(a)) {
+        (Some(b), Some(a)) => (b / a.max(1e-4)).clamp(1.0 / GAIN_LIMIT, GAIN_LIMIT),
+        _ => 1.0,
     }
-    let luminance = |c: Vec3| c.dot(Vec3::new(0.2126, 0.7152, 0.0722));
-    let gain = |num: f32, den: f32| (num / den.max(1e-4)).clamp(1.0 / GAIN_LIMIT, GAIN_LIMIT);
-    if grey {
-        let (lb, la) = (median(b.iter().map(|&c| luminance(c))), median(a.iter().map(|&c| luminance(c))));
-        return [gain(lb, la); 3];
-    }
-    std::array::from_fn(|k| gain(median(b.iter().map(|c| c[k])), median(a.iter().map(|c| c[k]))))
 }
 
-/// The median of some values (the upper one of an even count).
-fn median(values: impl Iterator<Item = f32>) -> f32 {
-    let mut v: Vec<f32> = values.filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return 0.0;
-    }
-    let mid = v.len() / 2;
-    *v.select_nth_unstable_by(mid, f32::total_cmp).1
+/// The median of some values (the upper one of an even count; `None` for none).
+fn median(values: Vec<f32>) -> Option<f32> {
+    quantile(values.into_iter().filter(|v| v.is_finite()).collect(), 0.5)
 }
 
 /// The area of a simple polygon (shoelace), whatever its winding.
@@ -167,6 +261,7 @@ mod tests {
         assert_eq!(polygon_area(&square), 8.0);
         assert!(inside(&square, Vec2::new(1.0, 1.0)));
         assert!(!inside(&square, Vec2::new(5.0, 1.0)));
-        assert_eq!(median([3.0, 1.0, 2.0, f32::NAN].into_iter()), 2.0);
+        assert_eq!(median(vec![3.0, 1.0, 2.0, f32::NAN]), Some(2.0));
+        assert_eq!(quantile(vec![], 0.5), None);
     }
 }

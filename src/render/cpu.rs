@@ -143,14 +143,15 @@ pub fn render_within(
                 let m =
                     crate::texture::mask::mask_weight(interpolate(&tri.mask, l), texture.feather);
                 let (b, alpha) = sample(&codec, &plan.target, interpolate(&tri.target, l), true);
-                let rgb = if tri.mouth {
-                    match mouth.map(|m| &m.fill) {
+                let rgb = if let (true, Some(mouth)) = (tri.mouth, mouth) {
+                    match &mouth.fill {
                         // out = g ⊙ a″, A′ unfiltered (`fs_mouth` in face.wgsl).
-                        Some(MouthFill::Sample { image, gain }) => {
+                        MouthFill::Sample { image, gain } => {
                             let a2 = sample(&codec, image, interpolate(&tri.expression, l), false);
                             Vec3::from_array(*gain) * a2.0
                         }
-                        _ => b,
+                        // out = b·((R − 1)·φ + 1) (`fs_own_mouth`).
+                        MouthFill::Own { ratio } => b * ((Vec3::splat(*ratio) - 1.0) * phi + 1.0),
                     }
                 } else if m <= 0.0 {
                     b

@@ -1,0 +1,178 @@
+//! The mouth interior (docs/design.md "Mouth interior") on the built-in faces and on a real
+//! photo (tests/fixtures/astronaut: NASA's public-domain portrait in scikit-image, smiling with
+//! the lips parted, 68 landmarks made once with dlib and checked by eye).
+//!
+//! What a user sees inside an opening mouth at φ = 1: not blue-green (the ratio of the sample's
+//! teeth to its lips applied to the target's lips gave teal teeth), and not brighter than the
+//! photo's own skin. Measured in CIELab over the pixels of the plan's interior triangles at S(1).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
+
+use std::path::Path;
+use std::sync::LazyLock;
+
+use facefuse::dataset::Dataset;
+use facefuse::expression::Expression;
+use facefuse::landmarks::pts::Origin;
+use facefuse::mesh::raster::rasterize;
+use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::mouth::{MouthChoice, MouthFill};
+use facefuse::plan::{Method, PlanOptions, SynthesisPlan, Target};
+use facefuse::planner;
+use facefuse::render::cpu;
+use facefuse::synth;
+use image::RgbaImage;
+
+static DATASET: LazyLock<Dataset> = LazyLock::new(Dataset::builtin);
+static MODEL: LazyLock<Model> =
+    LazyLock::new(|| Model::train(&DATASET.training_subjects(), &TrainOptions::default()).unwrap());
+
+/// The expressions whose mouth opens.
+const OPENING: [Expression; 4] =
+    [Expression::Happy, Expression::Surprise, Expression::Fear, Expression::Disgust];
+/// At most this share of the interior may be blue-green (the bound: 1 %).
+const MAX_BLUE_GREEN: f64 = 0.01;
+/// At most this share of the interior may be brighter than the brightest skin (3 %).
+const MAX_BRIGHTER: f64 = 0.03;
+/// Blue-green in CIELab: a* and b* both below −3 (a neutral grey or white has both near 0).
+const TINT: f32 = -3.0;
+
+/// CIELab (D65) of an sRGB byte triple.
+fn lab(p: [u8; 3]) -> [f32; 3] {
+    let lin = |c: u8| {
+        let v = c as f32 / 255.0;
+        if v <= 0.04045 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
+    };
+    let [r, g, b] = p.map(lin);
+    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
+    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
+    let f = |t: f32| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+}
+
+/// Pixel indices of the plan's mouth interior at φ = 1.
+fn interior(plan: &SynthesisPlan) -> Vec<usize> {
+    let mouth = plan.mouth.as_ref().expect("the plan has a mouth interior");
+    let tris: Vec<[u32; 3]> = mouth.triangles.iter().map(|&t| plan.mesh.triangles[t]).collect();
+    let (w, h) = plan.size();
+    let mut pixels = Vec::new();
+    rasterize(&tris, &plan.pos1, w, h, |i, _, _| pixels.push(i));
+    pixels
+}
+
+/// L* of the photo's brightest skin: the 99.5th percentile over the face's cheeks, chin and
+/// nose (the triangles of jaw and nose landmarks, as the mouth's gain measures skin).
+fn brightest_skin(plan: &SynthesisPlan) -> f32 {
+    let skin = |i: u32| (i as usize) < 17 || (27..36).contains(&(i as usize));
+    let tris: Vec<[u32; 3]> =
+        plan.mesh.triangles.iter().copied().filter(|t| t.iter().all(|&i| skin(i))).collect();
+    let (w, h) = plan.size();
+    let raw = plan.target.as_raw();
+    let mut l = Vec::new();
+    rasterize(&tris, &plan.target_pos, w, h, |i, _, _| {
+        l.push(lab([raw[4 * i], raw[4 * i + 1], raw[4 * i + 2]])[0]);
+    });
+    assert!(l.len() > 100, "only {} skin pixels", l.len());
+    l.sort_by(f32::total_cmp);
+    l[(l.len() as f32 * 0.995) as usize]
+}
+
+/// The shares of the interior of `frame` that are blue-green and brighter than the skin.
+fn mouth_measures(plan: &SynthesisPlan, frame: &RgbaImage) -> (f64, f64, usize) {
+    let pixels = interior(plan);
+    assert!(pixels.len() > 20, "the interior has only {} pixels", pixels.len());
+    let skin = brightest_skin(plan);
+    let raw = frame.as_raw();
+    let (mut tinted, mut brighter) = (0usize, 0usize);
+    for &i in &pixels {
+        let [l, a, b] = lab([raw[4 * i], raw[4 * i + 1], raw[4 * i + 2]]);
+        tinted += usize::from(a < TINT && b < TINT);
+        // Half a unit of L* for the 8-bit rounding of the frame.
+        brighter += usize::from(l > skin + 0.5);
+    }
+    let n = pixels.len() as f64;
+    (tinted as f64 / n, brighter as f64 / n, pixels.len())
+}
+
+fn check(name: &str, plan: &SynthesisPlan) {
+    let frame = cpu::render(plan, 1.0);
+    let (tinted, brighter, n) = mouth_measures(plan, &frame);
+    assert!(
+        tinted <= MAX_BLUE_GREEN,
+        "{name}: {:.1} % of {n} mouth pixels blue-green",
+        tinted * 100.0
+    );
+    assert!(
+        brighter <= MAX_BRIGHTER,
+        "{name}: {:.1} % of {n} brighter than skin",
+        brighter * 100.0
+    );
+}
+
+fn astronaut(file: &str) -> Target {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
+    let (image, landmarks) =
+        facefuse::face::read(&dir.join(file), &dir.join("astronaut.pts"), Origin::OneBased)
+            .unwrap();
+    Target { id: None, image, landmarks }
+}
+
+fn plan(target: &Target, method: Method, e: Expression, mouth: MouthChoice) -> SynthesisPlan {
+    let options = PlanOptions { mouth, ..PlanOptions::new(method, e) };
+    planner::build(&MODEL, &DATASET, target, &options).unwrap().0
+}
+
+#[test]
+fn a_closed_mouth_opens_onto_the_sample_s_mouth_not_a_tinted_ratio() {
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let size = synth::CANONICAL_SIZE;
+    let target = Target {
+        id: None,
+        image: person.render(None, size),
+        landmarks: person.landmarks_at(None, size),
+    };
+    for method in [Method::Fusion, Method::Eri] {
+        for e in OPENING {
+            let plan = plan(&target, method, e, MouthChoice::Auto);
+            let mouth = plan.mouth.as_ref().unwrap();
+            let MouthFill::Sample { gain, .. } = &mouth.fill else {
+                panic!("{method} {e}: a closed mouth takes the sample's, got {:?}", mouth.fill)
+            };
+            assert!(gain.iter().all(|g| (0.25..=4.0).contains(g)), "{gain:?}");
+            check(&format!("built-in {method} {e}"), &plan);
+        }
+    }
+}
+
+#[test]
+fn a_photo_s_open_mouth_keeps_its_own_teeth_in_colour_and_grey() {
+    for file in ["astronaut.png", "astronaut_grey.png"] {
+        let target = astronaut(file);
+        for e in OPENING {
+            let plan = plan(&target, Method::Fusion, e, MouthChoice::Auto);
+            let fill = &plan.mouth.as_ref().unwrap().fill;
+            assert!(matches!(fill, MouthFill::Own { .. }), "{file} {e}: {fill:?}");
+            check(&format!("{file} {e}"), &plan);
+            // φ = 0 is the photo, its own open mouth included.
+            assert!(cpu::render(&plan, 0.0) == plan.target, "{file} {e}: φ = 0 is not the photo");
+        }
+    }
+}
+
+#[test]
+fn the_sample_s_mouth_in_a_photo_is_matched_to_its_skin_and_a_grey_photo_stays_grey() {
+    for file in ["astronaut.png", "astronaut_grey.png"] {
+        let target = astronaut(file);
+        for e in OPENING {
+            let plan = plan(&target, Method::Fusion, e, MouthChoice::Sample);
+            assert!(matches!(plan.mouth.as_ref().unwrap().fill, MouthFill::Sample { .. }));
+            check(&format!("{file} {e}, the sample's mouth"), &plan);
+            if file.contains("grey") {
+                let frame = cpu::render(&plan, 1.0);
+                assert!(frame.pixels().all(|p| p[0] == p[1] && p[1] == p[2]), "{e}: not grey");
+            }
+        }
+    }
+}
