@@ -118,8 +118,18 @@ impl<'a> Planner<'a> {
         self.model
     }
 
-    /// The plan of `options.method` for `target`, with the ratio image `sample` names.
+    /// The plan of `options.method` for `target`, with the ratio image `sample` names. A turned
+    /// face whose mesh folds against a sample is reported by its turn ([`PlanError::Turned`]).
     pub fn plan(
+        &self,
+        target: &Target,
+        options: &PlanOptions,
+        sample: &SampleChoice,
+    ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+        self.plan_any(target, options, sample).map_err(|e| explain_turn(e, target))
+    }
+
+    fn plan_any(
         &self,
         target: &Target,
         options: &PlanOptions,
@@ -334,6 +344,33 @@ impl<'a> Planner<'a> {
         info.method = Method::Aam;
         info.sample = None;
         Ok((plan, info))
+    }
+}
+
+/// Turns below this, degrees, are not named in a failure: a mesh that folds on a nearly
+/// frontal face is a problem of its landmarks, which the mesh's own message names.
+const NAMED_TURN: f32 = 20.0;
+/// The turn up to which faces synthesize, degrees, as [`ibug68::yaw_degrees`] reads it: the
+/// built-in face turned in a 2-D approximation (tests/mouth.rs) builds every plan up to a
+/// reading of 25° and fails from 30°, a real photo's far side may fold sooner.
+pub const TURN_LIMIT: f32 = 25.0;
+
+/// A mesh that folds on a face turned more than [`NAMED_TURN`] is the turn's doing: say so in
+/// degrees.
+fn explain_turn(e: PlanError, target: &Target) -> PlanError {
+    let PlanError::Mesh { what, .. } = &e else { return e };
+    let what = match what.strip_prefix("sample '").and_then(|w| w.split('\'').next()) {
+        Some(sample) => format!("the frontal sample '{sample}'"),
+        None => "its own shape".to_string(),
+    };
+    match ibug68::yaw_degrees(&target.landmarks) {
+        Ok(yaw) if yaw.abs() > NAMED_TURN => PlanError::Turned {
+            degrees: yaw.abs(),
+            side: if yaw > 0.0 { "image's right" } else { "image's left" },
+            what,
+            limit: TURN_LIMIT,
+        },
+        _ => e,
     }
 }
 

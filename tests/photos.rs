@@ -322,3 +322,48 @@ fn faces_small_or_at_the_border() {
         }
     }
 }
+
+/// The built-in face's landmarks turned by `theta` degrees on a cylinder through the face's
+/// contour (a 2-D approximation of yaw: x = R sin(β + θ) for a point at azimuth β).
+fn turned(target: &Target, theta: f32) -> Target {
+    let p = &target.landmarks.points;
+    let mid = p[27].x;
+    let r = 0.5 * (p[16].x - p[0].x) * 1.02;
+    let points = p
+        .iter()
+        .map(|q| {
+            let beta = ((q.x - mid) / r).clamp(-1.0, 1.0).asin();
+            glam::Vec2::new(mid + r * (beta + theta.to_radians()).sin(), q.y)
+        })
+        .collect();
+    Target { landmarks: facefuse::landmarks::Shape::new(points), ..target.clone() }
+}
+
+#[test]
+fn a_turned_face_works_or_is_refused_by_its_turn() {
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let size = synth::CANONICAL_SIZE;
+    let target = Target {
+        id: None,
+        image: person.render(None, size),
+        landmarks: person.landmarks_at(None, size),
+    };
+    for e in [Expression::Happy, Expression::Surprise, Expression::Anger] {
+        for method in [Method::Fusion, Method::Eri] {
+            let options = PlanOptions::new(method, e);
+            // 20° (read as about 17°) builds.
+            planner::build(&MODEL, &DATASET, &turned(&target, 20.0), &options).unwrap();
+            // 50° folds the mesh; the message says how far the face is turned, and how far
+            // facefuse goes, never a triangle.
+            let err = planner::build(&MODEL, &DATASET, &turned(&target, 50.0), &options)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.starts_with("the face is turned about 44° to the image's right")
+                    && err.contains("faces turned up to about 25°")
+                    && !err.contains("triangle"),
+                "{method} {e}: {err}"
+            );
+        }
+    }
+}

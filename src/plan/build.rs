@@ -157,6 +157,23 @@ pub enum PlanError {
         /// The problem.
         source: MeshError,
     },
+    /// A face turned far from the camera whose mesh folds (against a frontal sample, or its
+    /// own landmarks crossing): said in degrees, not by triangle.
+    #[error(
+        "the face is turned about {degrees:.0}° to the {side} (estimated from its landmarks), and \
+         at that turn {what} folds the face's mesh: facefuse synthesizes faces turned up to \
+         about {limit:.0}°; a more frontal photo of the face will work"
+    )]
+    Turned {
+        /// The estimated yaw, degrees (unsigned).
+        degrees: f32,
+        /// Which way, in the image: "image's left" or "image's right".
+        side: &'static str,
+        /// Which face folded: "its own shape" or "the frontal sample 'ID'".
+        what: String,
+        /// The turn below which faces are expected to work, degrees.
+        limit: f32,
+    },
     /// A sample is not in the dataset, lacks the expression, or does not fit the target.
     #[error("sample '{id}': {problem}")]
     Sample {
