@@ -416,6 +416,24 @@ fn a_failing_demo_cell_is_reported_once() {
     assert_eq!(h.state().face_rects().len(), 5, "five expressions drawn");
 }
 
+/// A face whose first plan fails is still shown: the photo itself (φ = 0) under the reason, not
+/// an empty window.
+#[test]
+fn a_face_whose_plan_fails_shows_the_photo_and_the_reason() {
+    let mut dataset = facefuse::dataset::Dataset::builtin();
+    for s in &mut dataset.subjects {
+        s.expressions.remove(&Expression::Fear);
+    }
+    let state = ViewState { expression: Expression::Fear, ..ViewState::default() };
+    let Some(mut h) = harness_on(session_of(dataset), state, WINDOW) else { return };
+    let shown = frame(&mut h);
+    let message = h.state().message().cloned().expect("a message");
+    assert!(message.error && message.text.contains("fear"), "{}", message.text);
+    let faces = shown.pixels().filter(|p| skin(p)).count();
+    let total = (shown.width() * shown.height()) as usize;
+    assert!(faces > total / 20, "only {faces} of {total} pixels show the face");
+}
+
 /// The side panel shown from its cache is the side panel egui draws, pixel for pixel, and the
 /// cache follows a change of the controls (the expression buttons' highlight).
 #[test]
@@ -512,7 +530,7 @@ fn start_xvfb() -> Option<Xvfb> {
 /// Whether a pixel looks like the synthetic faces' skin: warm (r > g > b), neither dark nor
 /// white.
 fn skin(p: &image::Rgba<u8>) -> bool {
-    let [r, g, b, _] = p.0;
+    let [r, g, b, _] = p.0.map(u16::from);
     r > 110 && r < 250 && r > g + 15 && g > b && g > 50
 }
 

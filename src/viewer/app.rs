@@ -24,7 +24,7 @@ use super::export_job::ExportJob;
 use super::forms::{self, Dropped, ExportForm, OpenForm};
 use super::frames::{AutoExit, Countdown, FrameStats, Outcome, SCREENSHOT_PATIENCE};
 use super::gpu::{self, Slot};
-use super::keys::PlanKey;
+use super::keys::{PlanKey, TargetKey};
 use super::overlay::{self, ScreenFromImage};
 use super::panel_cache::{CacheStats, PanelCache};
 use super::plans::Builder;
@@ -85,6 +85,8 @@ pub struct Viewer {
     /// The plans shown, wanted, failed and built lately.
     slots: PlanSlots,
     textures: MainTextures,
+    /// The photo shown while no face is built, for the target it is of.
+    photo: Option<(TargetKey, egui::TextureHandle)>,
     message: Option<Message>,
     open_form: OpenForm,
     export_form: ExportForm,
@@ -114,6 +116,7 @@ impl Viewer {
             to_open: Vec::new(),
             slots: PlanSlots::default(),
             textures: MainTextures::default(),
+            photo: None,
             message: None,
             open_form: OpenForm::default(),
             export_form: ExportForm::default(),
@@ -573,7 +576,7 @@ impl Viewer {
         }
         let Some(main) = self.slots.main() else {
             self.face_rects.clear();
-            ui.centered_and_justified(|ui| ui.label("building the first plan…"));
+            self.photo_alone(ui);
             return;
         };
         let title = format!(
@@ -594,6 +597,36 @@ impl Viewer {
         if let Some(&rect) = self.face_rects.first() {
             self.paint_overlays(ui, rect);
         }
+    }
+
+    /// No face built yet, or the first one failed: the photo itself (φ = 0) when the viewer has
+    /// it, under the line above that says what is being built or what went wrong.
+    fn photo_alone(&mut self, ui: &mut egui::Ui) {
+        let key = self.state.target.clone();
+        let Some(target) = self.targets.get(&key) else {
+            ui.centered_and_justified(|ui| ui.label("building the first plan…"));
+            return;
+        };
+        if self.photo.as_ref().is_none_or(|(k, _)| *k != key) {
+            let texture = texture(ui.ctx(), "photo", &target.image);
+            self.photo = Some((key.clone(), texture));
+        }
+        let Some((_, texture)) = &self.photo else { return };
+        let area = ui.available_rect_before_wrap();
+        let (w, h) = target.image.dimensions();
+        let scale = (area.width() / w as f32).min(area.height() / h as f32).max(0.01);
+        let rect =
+            egui::Rect::from_center_size(area.center(), egui::vec2(w as f32, h as f32) * scale);
+        let uv = egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0));
+        ui.painter().image(texture.id(), rect, uv, Color32::WHITE);
+        ui.painter().text(
+            egui::pos2(rect.center().x, rect.min.y - 4.0),
+            egui::Align2::CENTER_BOTTOM,
+            format!("{} · the photo (φ = 0)", self.targets.name(&key)),
+            egui::FontId::proportional(14.0),
+            ui.visuals().text_color(),
+        );
+        ui.allocate_rect(area, egui::Sense::hover());
     }
 
     fn paint_overlays(&mut self, ui: &mut egui::Ui, rect: egui::Rect) {

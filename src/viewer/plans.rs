@@ -143,22 +143,23 @@ impl Builder {
         let job = move || {
             let start = Instant::now();
             let wanted = key.clone();
-            let work = move || -> Result<_, String> {
+            // The face made here comes back even when its plan fails, so that the viewer can
+            // show the photo with the reason.
+            let work = move || -> (Option<(String, Target)>, Result<_, String>) {
                 let (made, target) = match target {
                     Some(t) => (None, t),
-                    None => {
-                        let (name, t) = make_target(&session, &wanted.target)?;
-                        (Some(name), t)
-                    }
+                    None => match make_target(&session, &wanted.target) {
+                        Ok((name, t)) => (Some(name), t),
+                        Err(e) => return (None, Err(e)),
+                    },
                 };
-                let plan = build(&session, &target, &wanted)?;
-                Ok((made.map(|name| (name, target)), plan))
+                let plan = build(&session, &target, &wanted);
+                (made.map(|name| (name, target)), plan)
             };
-            let (target, result) = match std::panic::catch_unwind(AssertUnwindSafe(work)) {
-                Ok(Ok((made, plan))) => (made, Ok(plan)),
-                Ok(Err(e)) => (None, Err(e)),
-                Err(_) => (None, Err("building the plan failed unexpectedly (see the log)".into())),
-            };
+            let (target, result) =
+                std::panic::catch_unwind(AssertUnwindSafe(work)).unwrap_or_else(|_| {
+                    (None, Err("building the plan failed unexpectedly (see the log)".into()))
+                });
             let build_ms = start.elapsed().as_secs_f64() * 1e3;
             // The viewer may be gone (its window closed); then nobody waits for this.
             let _ = send.send(Finished { slot, key, target, result, build_ms });
