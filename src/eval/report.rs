@@ -7,7 +7,10 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{EvalError, EvalOptions, Figures, Fold, METHODS, Measurements, PHIS};
+use super::{
+    EvalError, EvalOptions, Figures, Fold, METHODS, Measurements, PHIS, SampleRecord, ShapeRecord,
+    TextureRecord,
+};
 use crate::dataset::Dataset;
 use crate::expression::Expression;
 use crate::model::ExpressionMethod;
@@ -113,15 +116,15 @@ pub struct Report {
 #[derive(Clone, Debug, Serialize)]
 pub struct RawRecords {
     /// Texture and identity.
-    pub texture: Vec<super::TextureRecord>,
+    pub texture: Vec<TextureRecord>,
     /// Shape.
-    pub shape: Vec<super::ShapeRecord>,
+    pub shape: Vec<ShapeRecord>,
     /// Samples chosen.
-    pub samples: Vec<super::SampleRecord>,
+    pub samples: Vec<SampleRecord>,
 }
 
 fn aggregate(
-    records: &[&super::TextureRecord],
+    records: &[&TextureRecord],
     method: &str,
     expression: Option<Expression>,
     phi: Option<f32>,
@@ -161,92 +164,14 @@ impl Report {
         seconds: f64,
     ) -> Report {
         let methods: Vec<String> = METHODS.iter().map(|m| m.name().to_string()).collect();
-        let pick =
-            |method: &str, e: Option<Expression>, phi: Option<f32>| -> Vec<&super::TextureRecord> {
-                m.texture
-                    .iter()
-                    .filter(|r| {
-                        r.method == method
-                            && e.is_none_or(|e| r.expression == e)
-                            && phi.is_none_or(|p| r.phi == p)
-                    })
-                    .collect()
-            };
         let headline = methods
             .iter()
-            .map(|name| aggregate(&pick(name, None, None), name, None, None))
+            .map(|name| aggregate(&pick(&m.texture, name, None, None), name, None, None))
             .collect();
-        let mut texture = Vec::new();
-        for name in &methods {
-            for e in Expression::ALL {
-                for phi in PHIS {
-                    let recs = pick(name, Some(e), Some(phi));
-                    if !recs.is_empty() {
-                        texture.push(aggregate(&recs, name, Some(e), Some(phi)));
-                    }
-                }
-            }
-        }
-        let mut ablations = Vec::new();
-        for k in &options.ks {
-            let name = format!("fusion-k{k}");
-            ablations.push(aggregate(&pick(&name, None, Some(1.0)), &name, None, Some(1.0)));
-        }
-        for s in &options.sigmas {
-            let name = format!("fusion-sigma{s}");
-            ablations.push(aggregate(&pick(&name, None, Some(1.0)), &name, None, Some(1.0)));
-        }
-        let mut shape = Vec::new();
-        let shape_agg = |e: Option<Expression>, phi: Option<f32>| -> Option<ShapeAggregate> {
-            let sel = |model: ExpressionMethod| -> Vec<&super::ShapeRecord> {
-                m.shape
-                    .iter()
-                    .filter(|r| {
-                        r.model == model
-                            && e.is_none_or(|e| r.expression == e)
-                            && phi.is_none_or(|p| r.phi == p)
-                    })
-                    .collect()
-            };
-            let (a, b) = (sel(ExpressionMethod::TwoStep), sel(ExpressionMethod::GlobalLinear));
-            if a.is_empty() || b.is_empty() {
-                return None;
-            }
-            let mean = |v: &[&super::ShapeRecord], f: &dyn Fn(&super::ShapeRecord) -> f64| {
-                v.iter().map(|r| f(r)).sum::<f64>() / v.len() as f64
-            };
-            Some(ShapeAggregate {
-                expression: e,
-                phi,
-                two_step_px: mean(&a, &|r| r.rmse_px),
-                global_linear_px: mean(&b, &|r| r.rmse_px),
-                two_step_iod_percent: mean(&a, &|r| r.rmse_iod_percent),
-                global_linear_iod_percent: mean(&b, &|r| r.rmse_iod_percent),
-                n: a.len(),
-            })
-        };
-        shape.extend(shape_agg(None, None));
-        for e in Expression::ALL {
-            shape.extend(shape_agg(Some(e), None));
-        }
-        for e in Expression::ALL {
-            for phi in PHIS {
-                shape.extend(shape_agg(Some(e), Some(phi)));
-            }
-        }
-        let truth: BTreeMap<Expression, f64> =
-            m.diversity.iter().filter(|d| d.1 == "truth").map(|d| (d.0, d.2)).collect();
-        let diversity = m
-            .diversity
-            .iter()
-            .map(|(e, method, v, n)| Diversity {
-                expression: *e,
-                method: method.clone(),
-                mean_pairwise_rms: *v,
-                relative_to_truth: truth.get(e).filter(|t| **t > 0.0).map(|t| v / t),
-                targets: *n,
-            })
-            .collect();
+        let texture = texture_aggregates(&m.texture, &methods);
+        let ablations = ablation_aggregates(&m.texture, options);
+        let shape = shape_aggregates(&m.shape);
+        let diversity = diversities(&m.diversity);
         Report {
             format: "facefuse-eval",
             version: 1,
@@ -295,8 +220,21 @@ impl Report {
         s
     }
 
+    /// report.md: one section after the other.
     fn markdown(&self) -> String {
         let mut s = String::new();
+        self.md_headline(&mut s);
+        self.md_shape(&mut s);
+        self.md_texture_per_expression(&mut s);
+        self.md_texture_per_phi(&mut s);
+        self.md_diversity(&mut s);
+        self.md_ablations_and_notes(&mut s);
+        self.md_figures(&mut s);
+        s
+    }
+
+    /// The title, what was evaluated and how it is measured, and the headline table.
+    fn md_headline(&self, s: &mut String) {
         let _ = writeln!(s, "# facefuse evaluation\n");
         let _ = writeln!(
             s,
@@ -315,7 +253,11 @@ impl Report {
             s,
             "## Headline (all expressions, all φ)\n\n| method | PSNR dB | SSIM | identity % | n |\n|---|---|---|---|---|"
         );
-        aggregate_rows(&mut s, &self.headline);
+        aggregate_rows(s, &self.headline);
+    }
+
+    /// The shape table per expression.
+    fn md_shape(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\n## Shape: landmark RMSE, two-step (eq. 3) vs global linear (eq. 1)\n\n| expression | two-step px | global-linear px | two-step % IOD | global-linear % IOD |\n|---|---|---|---|---|"
@@ -331,12 +273,21 @@ impl Report {
                 a.global_linear_iod_percent
             );
         }
-        let _ = writeln!(s, "\n## Texture per expression at φ = 1 (PSNR dB / SSIM / identity %)\n");
-        let _ = write!(s, "| expression |");
+    }
+
+    /// A table's header row of one column per method, and its rule.
+    fn md_method_columns(&self, s: &mut String, first: &str) {
+        let _ = write!(s, "| {first} |");
         for m in &self.methods {
             let _ = write!(s, " {m} |");
         }
         let _ = writeln!(s, "\n|---|{}", "---|".repeat(self.methods.len()));
+    }
+
+    /// Texture per expression (rows) and method (columns) at φ = 1.
+    fn md_texture_per_expression(&self, s: &mut String) {
+        let _ = writeln!(s, "\n## Texture per expression at φ = 1 (PSNR dB / SSIM / identity %)\n");
+        self.md_method_columns(s, "expression");
         for e in Expression::ALL {
             let _ = write!(s, "| {} |", e.name());
             for m in &self.methods {
@@ -361,12 +312,12 @@ impl Report {
             }
             let _ = writeln!(s);
         }
+    }
+
+    /// Texture per φ (rows) and method (columns), over every expression.
+    fn md_texture_per_phi(&self, s: &mut String) {
         let _ = writeln!(s, "\n## Texture per φ (all expressions; PSNR dB / SSIM)\n");
-        let _ = write!(s, "| φ |");
-        for m in &self.methods {
-            let _ = write!(s, " {m} |");
-        }
-        let _ = writeln!(s, "\n|---|{}", "---|".repeat(self.methods.len()));
+        self.md_method_columns(s, "φ");
         for phi in &self.phis {
             let _ = write!(s, "| {phi} |");
             for m in &self.methods {
@@ -384,6 +335,10 @@ impl Report {
             }
             let _ = writeln!(s);
         }
+    }
+
+    /// The batch-diversity table.
+    fn md_diversity(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\n## Batch diversity (paper fig. 4)\n\nMean pairwise RMS difference between targets of the expression change ln L(out) − ln L(neutral) at φ = 1, in a common shape-free frame; 'relative' is the ratio to the ground truth's diversity (1 = as varied as real faces).\n\n| expression | method | diversity | relative | targets |\n|---|---|---|---|---|"
@@ -399,17 +354,25 @@ impl Report {
                 d.targets
             );
         }
+    }
+
+    /// The ablation table, and the notes on what was not measured.
+    fn md_ablations_and_notes(&self, s: &mut String) {
         let _ = writeln!(
             s,
             "\n## Ablations (fusion, φ = 1, all expressions)\n\nk: the k eq.-(5)-nearest samples, each rendered with its own plan and the outputs averaged in the log domain with the `select_samples` weights (the plan holds one sample). σ: the prefilter of A and A'.\n\n| setting | PSNR dB | SSIM | identity % | n |\n|---|---|---|---|---|"
         );
-        aggregate_rows(&mut s, &self.ablations);
+        aggregate_rows(s, &self.ablations);
         if !self.notes.is_empty() {
             let _ = writeln!(s, "\n## Notes\n");
             for n in &self.notes {
                 let _ = writeln!(s, "- {n}");
             }
         }
+    }
+
+    /// What each figure file shows.
+    fn md_figures(&self, s: &mut String) {
         let rows: Vec<String> = std::iter::once("ground truth".to_string())
             .chain(self.methods.iter().cloned())
             .collect();
@@ -420,8 +383,119 @@ impl Report {
             Expression::ALL.iter().map(|e| e.name()).collect::<Vec<_>>().join(", "),
             rows.join(", ")
         );
-        s
     }
+}
+
+/// The texture records of `method`, in expression `e` and at φ where given.
+fn pick<'a>(
+    records: &'a [TextureRecord],
+    method: &str,
+    e: Option<Expression>,
+    phi: Option<f32>,
+) -> Vec<&'a TextureRecord> {
+    records
+        .iter()
+        .filter(|r| {
+            r.method == method
+                && e.is_none_or(|e| r.expression == e)
+                && phi.is_none_or(|p| r.phi == p)
+        })
+        .collect()
+}
+
+/// Per method, expression and φ, where there are records.
+fn texture_aggregates(records: &[TextureRecord], methods: &[String]) -> Vec<Aggregate> {
+    let mut texture = Vec::new();
+    for name in methods {
+        for e in Expression::ALL {
+            for phi in PHIS {
+                let recs = pick(records, name, Some(e), Some(phi));
+                if !recs.is_empty() {
+                    texture.push(aggregate(&recs, name, Some(e), Some(phi)));
+                }
+            }
+        }
+    }
+    texture
+}
+
+/// Per ablation setting at φ = 1, over every expression: each k, then each σ.
+fn ablation_aggregates(records: &[TextureRecord], options: &EvalOptions) -> Vec<Aggregate> {
+    let names = options
+        .ks
+        .iter()
+        .map(|k| format!("fusion-k{k}"))
+        .chain(options.sigmas.iter().map(|s| format!("fusion-sigma{s}")));
+    names
+        .map(|name| aggregate(&pick(records, &name, None, Some(1.0)), &name, None, Some(1.0)))
+        .collect()
+}
+
+/// Shape over everything, per expression, and per expression and φ, where both models have
+/// records.
+fn shape_aggregates(records: &[ShapeRecord]) -> Vec<ShapeAggregate> {
+    let mut shape = Vec::new();
+    shape.extend(shape_aggregate(records, None, None));
+    for e in Expression::ALL {
+        shape.extend(shape_aggregate(records, Some(e), None));
+    }
+    for e in Expression::ALL {
+        for phi in PHIS {
+            shape.extend(shape_aggregate(records, Some(e), Some(phi)));
+        }
+    }
+    shape
+}
+
+/// Means of both shape models in expression `e` and at φ where given (`None`: a model has no
+/// record there).
+fn shape_aggregate(
+    records: &[ShapeRecord],
+    e: Option<Expression>,
+    phi: Option<f32>,
+) -> Option<ShapeAggregate> {
+    let sel = |model: ExpressionMethod| -> Vec<&ShapeRecord> {
+        records
+            .iter()
+            .filter(|r| {
+                r.model == model
+                    && e.is_none_or(|e| r.expression == e)
+                    && phi.is_none_or(|p| r.phi == p)
+            })
+            .collect()
+    };
+    let (a, b) = (sel(ExpressionMethod::TwoStep), sel(ExpressionMethod::GlobalLinear));
+    if a.is_empty() || b.is_empty() {
+        return None;
+    }
+    let mean = |v: &[&ShapeRecord], f: &dyn Fn(&ShapeRecord) -> f64| {
+        v.iter().map(|r| f(r)).sum::<f64>() / v.len() as f64
+    };
+    Some(ShapeAggregate {
+        expression: e,
+        phi,
+        two_step_px: mean(&a, &|r| r.rmse_px),
+        global_linear_px: mean(&b, &|r| r.rmse_px),
+        two_step_iod_percent: mean(&a, &|r| r.rmse_iod_percent),
+        global_linear_iod_percent: mean(&b, &|r| r.rmse_iod_percent),
+        n: a.len(),
+    })
+}
+
+/// The diversity measures, each with its ratio to the ground truth's in the same expression.
+fn diversities(measured: &[(Expression, String, f64, usize)]) -> Vec<Diversity> {
+    let truth: BTreeMap<Expression, f64> =
+        measured.iter().filter(|d| d.1 == "truth").map(|d| (d.0, d.2)).collect();
+    measured
+        .iter()
+        .map(|(e, method, v, n)| Diversity {
+            expression: *e,
+            method: method.clone(),
+            mean_pairwise_rms: *v,
+            relative_to_truth: truth.get(e).filter(|t| **t > 0.0).map(|t| v / t),
+            targets: *n,
+        })
+        .collect()
 }
 
 /// One table row per aggregate: method, PSNR, SSIM, identity, count.
@@ -550,6 +624,11 @@ pub fn write_report(report: &Report, figures: &Figures, dir: &Path) -> Result<()
         let labels = figures.fig5_labels.get(i).unwrap_or(&none);
         write_grid(dir, &format!("fig5_{}.png", e.name()), rows, labels)?;
     }
+    write_charts(report, dir)
+}
+
+/// Writes the bar charts of the headline and of the shape error per expression into `dir`.
+fn write_charts(report: &Report, dir: &Path) -> Result<(), EvalError> {
     let methods: Vec<String> = report.headline.iter().map(|a| a.method.clone()).collect();
     let one = |f: &dyn Fn(&Aggregate) -> Option<f64>| {
         vec![(
