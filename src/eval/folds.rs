@@ -118,9 +118,11 @@ impl<'a> FoldCtx<'a> {
         sigma: f32,
     ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
         let options = PlanOptions { sigma, ..PlanOptions::new(method, e) };
-        Planner::new(&self.model, self.dataset, &self.caches)
-            .with_appearance_model(&self.aam)
-            .plan(target, &options, &SampleChoice::Subject(sample_id.to_string()))
+        Planner::new(&self.model, self.dataset, &self.caches).with_appearance_model(&self.aam).plan(
+            target,
+            &options,
+            &SampleChoice::Subject(sample_id.to_string()),
+        )
     }
 }
 

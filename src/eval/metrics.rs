@@ -17,6 +17,67 @@ pub fn landmark_rmse(a: &Shape, b: &Shape) -> Option<f64> {
     Some((sum / a.num_points() as f64).sqrt())
 }
 
+/// An open mouth has at least this many pixels inside the inner lips to be measured: fewer is
+/// a lip line, where a mouth figure would average noise.
+pub const MIN_MOUTH_PIXELS: usize = 20;
+
+/// The pixels of a `size` image inside the inner lips (60–67) of `landmarks`, as a region for
+/// [`psnr`]; `None` where the mouth is closed (fewer than [`MIN_MOUTH_PIXELS`]) or the shape has
+/// no 68-point lips.
+pub fn mouth_region(landmarks: &Shape, (w, h): (u32, u32)) -> Option<Vec<bool>> {
+    let lips = landmarks.points.get(crate::landmarks::ibug68::INNER_LIPS)?;
+    let lo = lips.iter().fold(Vec2::splat(f32::MAX), |a, &p| a.min(p));
+    let hi = lips.iter().fold(Vec2::splat(f32::MIN), |a, &p| a.max(p));
+    let mut region = vec![false; (w * h) as usize];
+    let mut count = 0;
+    let (y0, y1) =
+        (lo.y.ceil().max(0.0) as u32, (hi.y.floor().max(0.0) as u32).min(h.saturating_sub(1)));
+    let (x0, x1) =
+        (lo.x.ceil().max(0.0) as u32, (hi.x.floor().max(0.0) as u32).min(w.saturating_sub(1)));
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let p = Vec2::new(x as f32, y as f32);
+            // Even-odd rule over the polygon's edges.
+            let mut inside = false;
+            for k in 0..lips.len() {
+                let (a, b) = (lips[k], lips[(k + 1) % lips.len()]);
+                if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x)
+                {
+                    inside = !inside;
+                }
+            }
+            if inside {
+                region[(y * w + x) as usize] = true;
+                count += 1;
+            }
+        }
+    }
+    (count >= MIN_MOUTH_PIXELS).then_some(region)
+}
+
+/// The mean CIE76 colour difference ΔE*ab (D65) of `a` and `b` over `region`: about 2.3 is a
+/// just-noticeable difference; teal teeth against white ones are tens.
+pub fn mean_delta_e(a: &RgbaImage, b: &RgbaImage, region: &[bool]) -> f64 {
+    let lab = |p: &[u8]| {
+        let lin = |c: u8| crate::texture::color::decode(c) as f64;
+        let (r, g, b) = (lin(p[0]), lin(p[1]), lin(p[2]));
+        let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
+        let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+        let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
+        let f = |t: f64| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
+        [116.0 * f(y) - 16.0, 500.0 * (f(x) - f(y)), 200.0 * (f(y) - f(z))]
+    };
+    let (mut sum, mut n) = (0.0, 0usize);
+    for ((p, q), _) in
+        a.as_raw().chunks_exact(4).zip(b.as_raw().chunks_exact(4)).zip(region).filter(|(_, r)| **r)
+    {
+        let (u, v) = (lab(p), lab(q));
+        sum += ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt();
+        n += 1;
+    }
+    if n == 0 { f64::NAN } else { sum / n as f64 }
+}
+
 /// PSNR in dB of `a` against `b` over the pixels where `region` is true (all if `None`), on the
 /// 8-bit sRGB codes of R, G and B (peak 255), as image codecs report it. Identical images give
 /// `f64::INFINITY` (written as `null` in report.json); an empty region gives NaN.

@@ -218,6 +218,11 @@ pub struct TextureRecord {
     pub mark_contrast_truth: Option<f64>,
     /// Number of visible marks.
     pub num_marks: usize,
+    /// PSNR inside the ground truth's inner lips, dB, at φ = 1 where its mouth is open
+    /// ([`metrics::mouth_region`]; `null` elsewhere).
+    pub mouth_psnr: Option<f64>,
+    /// Mean CIE76 colour difference ΔE*ab there.
+    pub mouth_delta_e: Option<f64>,
 }
 
 /// One shape measurement.

@@ -58,6 +58,19 @@ pub struct ShapeAggregate {
     pub n: usize,
 }
 
+/// One method's mouth interior at φ = 1, over the expressions whose true mouth is open.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct MouthAggregate {
+    /// Method name.
+    pub method: String,
+    /// Mean PSNR inside the true inner lips, dB (`null`: none measured or all identical).
+    pub psnr: Option<f64>,
+    /// Mean colour difference ΔE*ab there.
+    pub delta_e: Option<f64>,
+    /// Records measured.
+    pub n: usize,
+}
+
 /// Batch diversity of one method in one expression.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Diversity {
@@ -104,6 +117,8 @@ pub struct Report {
     pub shape: Vec<ShapeAggregate>,
     /// Batch diversity.
     pub diversity: Vec<Diversity>,
+    /// The mouth interior per method at φ = 1.
+    pub mouth: Vec<MouthAggregate>,
     /// Notes on what was skipped.
     pub notes: Vec<String>,
     /// Wall time of the evaluation, seconds.
@@ -172,6 +187,7 @@ impl Report {
         let ablations = ablation_aggregates(&m.texture, options);
         let shape = shape_aggregates(&m.shape);
         let diversity = diversities(&m.diversity);
+        let mouth = methods.iter().map(|name| mouth_aggregate(&m.texture, name)).collect();
         Report {
             format: "facefuse-eval",
             version: 1,
@@ -187,6 +203,7 @@ impl Report {
             ablations,
             shape,
             diversity,
+            mouth,
             notes: m.notes,
             seconds,
             records: RawRecords { texture: m.texture, shape: m.shape, samples: m.samples },
@@ -228,6 +245,7 @@ impl Report {
         self.md_texture_per_expression(&mut s);
         self.md_texture_per_phi(&mut s);
         self.md_diversity(&mut s);
+        self.md_mouth(&mut s);
         self.md_ablations_and_notes(&mut s);
         self.md_figures(&mut s);
         s
@@ -356,6 +374,25 @@ impl Report {
         }
     }
 
+    /// The mouth interior's table.
+    fn md_mouth(&self, s: &mut String) {
+        let _ = writeln!(
+            s,
+            "\n## Mouth interior\n\nInside the ground truth's inner lips (points 60–67) at φ = 1, where its mouth is open (at least {} pixels): PSNR and the mean colour difference ΔE*ab (CIE76; about 2.3 is just noticeable).\n\n| method | PSNR dB | ΔE*ab | n |\n|---|---|---|---|",
+            super::metrics::MIN_MOUTH_PIXELS
+        );
+        for m in &self.mouth {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} |",
+                m.method,
+                opt(m.psnr, 2),
+                opt(m.delta_e, 2),
+                m.n
+            );
+        }
+    }
+
     /// The ablation table, and the notes on what was not measured.
     fn md_ablations_and_notes(&self, s: &mut String) {
         let _ = writeln!(
@@ -378,7 +415,7 @@ impl Report {
             .collect();
         let _ = writeln!(
             s,
-            "\n## Figures\n\nEach picture is labelled with what its rows and columns are.\n\n- `fig3.png`: the first subject; rows: {}; columns: neutral, then {} at φ = 1.\n- `fig4.png`: the first four subjects (rows); columns: neutral, {} — happy at φ = 1.\n- `fig5_happy.png`, `fig5_surprise.png`: rows as fig. 3, columns φ = 0, 0.2, … 1.\n- `psnr.svg`, `ssim.svg`, `identity.svg`, `shape.svg`: bar charts.",
+            "\n## Figures\n\nEach picture is labelled with what its rows and columns are.\n\n- `fig3.png`: the first subject; rows: {}; columns: neutral, then {} at φ = 1.\n- `fig4.png`: the first four subjects (rows); columns: neutral, {} — happy at φ = 1.\n- `fig5_happy.png`, `fig5_surprise.png`: rows as fig. 3, columns φ = 0, 0.2, … 1.\n- `psnr.svg`, `ssim.svg`, `identity.svg`, `shape.svg`, `mouth.svg`, `mouth_delta_e.svg`: bar charts.",
             rows.join(", "),
             Expression::ALL.iter().map(|e| e.name()).collect::<Vec<_>>().join(", "),
             rows.join(", ")
@@ -401,6 +438,19 @@ fn pick<'a>(
                 && phi.is_none_or(|p| r.phi == p)
         })
         .collect()
+}
+
+/// The mouth measures of `method`'s records, averaged where finite.
+fn mouth_aggregate(records: &[TextureRecord], method: &str) -> MouthAggregate {
+    let mean = |v: Vec<f64>| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
+    let mine: Vec<&TextureRecord> =
+        records.iter().filter(|r| r.method == method && r.mouth_delta_e.is_some()).collect();
+    MouthAggregate {
+        method: method.to_string(),
+        psnr: mean(mine.iter().filter_map(|r| r.mouth_psnr).filter(|p| p.is_finite()).collect()),
+        delta_e: mean(mine.iter().filter_map(|r| r.mouth_delta_e).collect()),
+        n: mine.len(),
+    }
 }
 
 /// Per method, expression and φ, where there are records.
@@ -661,6 +711,35 @@ fn write_charts(report: &Report, dir: &Path) -> Result<(), EvalError> {
             "%",
             &methods,
             &one(&|a| a.identity_percent),
+        )
+        .as_bytes(),
+    )?;
+    let mouth_methods: Vec<String> = report.mouth.iter().map(|m| m.method.clone()).collect();
+    let mouth_series = |f: &dyn Fn(&MouthAggregate) -> Option<f64>| {
+        vec![(
+            "φ = 1, open mouths".to_string(),
+            report.mouth.iter().map(|m| f(m).unwrap_or(f64::NAN)).collect(),
+        )]
+    };
+    write(
+        dir,
+        "mouth.svg",
+        bar_chart(
+            "PSNR inside the true inner lips (higher is better)",
+            "dB",
+            &mouth_methods,
+            &mouth_series(&|m| m.psnr),
+        )
+        .as_bytes(),
+    )?;
+    write(
+        dir,
+        "mouth_delta_e.svg",
+        bar_chart(
+            "Colour difference inside the true inner lips (lower is better)",
+            "ΔE*ab",
+            &mouth_methods,
+            &mouth_series(&|m| m.delta_e),
         )
         .as_bytes(),
     )?;

@@ -14,10 +14,10 @@ use super::{EvalError, METHODS, PHIS, SampleRecord, ShapeRecord, TextureRecord, 
 use crate::dataset::Subject;
 use crate::expression::Expression;
 use crate::landmarks::ibug68;
+use crate::model::select::{SelectTarget, Selection, WeightedSelection};
 use crate::model::{ExpressionMethod, ResidualRule};
 use crate::plan::{self, Method, PlanInfo, SynthesisPlan, Target};
 use crate::texture::color::{decode, encode};
-use crate::model::select::{SelectTarget, Selection, WeightedSelection};
 
 /// What one held-out subject gave.
 #[derive(Default)]
@@ -323,6 +323,14 @@ impl<'a> Held<'a> {
     ) -> TextureRecord {
         let (mc, mt, n) =
             marks::identity(truth.marks.as_ref(), self.size, phi, out, &truth.image, plan);
+        let mouth = (phi >= 1.0).then(|| metrics::mouth_region(&truth.landmarks, out.dimensions()));
+        let (mouth_psnr, mouth_delta_e) = match mouth.flatten() {
+            Some(region) => (
+                Some(metrics::psnr(out, &truth.image, Some(&region))),
+                Some(metrics::mean_delta_e(out, &truth.image, &region)),
+            ),
+            None => (None, None),
+        };
         TextureRecord {
             subject: self.subject.id.clone(),
             fold: self.ctx.fold,
@@ -334,6 +342,8 @@ impl<'a> Held<'a> {
             mark_contrast: mc,
             mark_contrast_truth: mt,
             num_marks: n,
+            mouth_psnr,
+            mouth_delta_e,
         }
     }
 
