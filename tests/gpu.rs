@@ -187,8 +187,8 @@ fn window_format_with_shader_encoding_matches_the_srgb_target() {
     let mut srgb = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
     let mut unorm = OffscreenRenderer::with_format(&ctx, &plan, wgpu::TextureFormat::Rgba8Unorm)
         .expect("renderer");
-    assert!(unorm.face().encodes_srgb());
-    assert!(!srgb.face().encodes_srgb());
+    assert!(unorm.pipeline().encodes_srgb());
+    assert!(!srgb.pipeline().encodes_srgb());
     for phi in [0.0, 0.6] {
         let (a, b) =
             (srgb.render_to_image(phi).expect("frame"), unorm.render_to_image(phi).expect("frame"));

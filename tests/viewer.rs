@@ -16,7 +16,7 @@ use egui_kittest::kittest::Queryable as _;
 use egui_kittest::{Harness, SnapshotOptions};
 use facefuse::expression::Expression;
 use facefuse::plan::Method;
-use facefuse::render::{REQUIRE_GPU_ENV, context_for_tests};
+use facefuse::render::{REQUIRE_GPU_ENV, WindowGpu, context_for_tests};
 use facefuse::viewer::{Session, TargetKey, ViewState, Viewer};
 use image::{GenericImageView as _, RgbaImage};
 
@@ -52,7 +52,7 @@ fn harness_on(
     size: [f32; 2],
 ) -> Option<Harness<'static, Viewer>> {
     let rs = render_state()?;
-    let mut viewer = Viewer::new(rs.clone(), session, state);
+    let mut viewer = Viewer::new(WindowGpu::new(rs.clone()), session, state);
     viewer.show_timings(false);
     let harness = Harness::builder()
         .with_size(size)
@@ -607,7 +607,7 @@ fn measure_frame_times() {
         let mut session = Session::builtin().unwrap();
         session.new_face_size = size;
         let state = ViewState { demo, ..ViewState::default() };
-        let mut viewer = Viewer::new(rs.clone(), session, state);
+        let mut viewer = Viewer::new(WindowGpu::new(rs.clone()), session, state);
         viewer.show_timings(false);
         let mut h = Harness::builder()
             .with_size([1280.0, 800.0])

@@ -1,7 +1,9 @@
 //! Adapter and device setup: any wgpu backend (Vulkan preferred, GL allowed; Metal and DX12 where
 //! the platform has them), chosen by [`Backend`].
 
-use super::RenderError;
+use std::sync::{Arc, Mutex, PoisonError};
+
+use super::{FacePipeline, RenderError};
 
 /// Which renderer to use (`--backend auto|gpu|cpu`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -27,7 +29,7 @@ pub const MAX_TEXTURE_ENV: &str = "FACEFUSE_GPU_MAX_TEXTURE";
 /// A wgpu device and queue, and what they run on.
 ///
 /// `wgpu::Device` and `wgpu::Queue` are reference-counted handles, so a context is cheap to clone
-/// and may be shared by several renderers.
+/// and may be shared by several renderers; its clones share its face pipelines too.
 #[derive(Clone, Debug)]
 pub struct GpuContext {
     /// The device.
@@ -36,6 +38,10 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// The adapter the device was created from.
     pub info: wgpu::AdapterInfo,
+    /// The face pipelines built on this device so far, one per colour-target format
+    /// ([`GpuContext::face_pipeline`]). Behind a lock because the viewer's export renders on
+    /// a thread of its own with a clone of the window's context.
+    face_pipelines: Arc<Mutex<Vec<FacePipeline>>>,
 }
 
 impl GpuContext {
@@ -105,12 +111,27 @@ impl GpuContext {
             info.driver,
             info.driver_info
         );
-        Ok(GpuContext { device, queue, info })
+        Ok(GpuContext::from_device(device, queue, info))
     }
 
     /// Wraps a device made elsewhere (the viewer's, from eframe).
     pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, info: wgpu::AdapterInfo) -> Self {
-        GpuContext { device, queue, info }
+        GpuContext { device, queue, info, face_pipelines: Arc::default() }
+    }
+
+    /// The face pipeline of this device for colour targets of `format`, built on first use and
+    /// shared from then on by every face drawn here in that format: compiling face.wgsl and its
+    /// two pipelines once, not once per plan.
+    pub fn face_pipeline(&self, format: wgpu::TextureFormat) -> Result<FacePipeline, RenderError> {
+        // A panic elsewhere while the list was held leaves it whole (an entry is pushed only
+        // once it is built), so a poisoned lock is used as it is.
+        let mut pipelines = self.face_pipelines.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(pipeline) = pipelines.iter().find(|p| p.format() == format) {
+            return Ok(pipeline.clone());
+        }
+        let pipeline = FacePipeline::new(&self.device, format)?;
+        pipelines.push(pipeline.clone());
+        Ok(pipeline)
     }
 
     /// The context a [`Backend`] asks for: `Ok(None)` means "use the CPU reference renderer" —

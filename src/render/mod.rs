@@ -5,31 +5,51 @@
 //! S(0)→S(1) by φ, so a change of φ writes one uniform. The fragment maths is that of
 //! [`crate::texture::cpu`], the golden reference and the fallback where no adapter exists.
 //!
-//! - [`GpuContext`]: adapter and device, chosen by [`Backend`].
-//! - [`FaceRenderer`]: pipeline + uploaded plan, `prepare`/`paint` into any render pass and any
-//!   colour format (the viewer's egui-wgpu callback).
+//! The code that draws is kept apart from the data it draws, as re_renderer keeps a renderer
+//! apart from its draw data:
+//!
+//! - [`GpuContext`]: adapter and device, chosen by [`Backend`]; it keeps the device's face
+//!   pipelines.
+//! - [`FacePipeline`]: face.wgsl's two pipelines, bind group layout and sampler for one colour
+//!   format, built once per device and format and shared by every face.
+//! - [`FaceGeometry`]: what is drawn of a plan (checked vertices, the changing triangles cut
+//!   along the mask's edge, their bounds), pure CPU.
+//! - [`FaceDrawData`]: one plan uploaded (textures, uniforms, buffers, bind group).
+//! - [`FaceTarget`]: a texture of the plan's size holding B, which the face is drawn over; the
+//!   offscreen frame and the viewer's face texture alike.
 //! - [`OffscreenRenderer`]: frames as images, and streamed sequences for export.
-//! - [`Blitter`]: a texture shown over a pass's viewport (the viewer's faces).
+//! - [`WindowGpu`], [`paint_face`], [`PanelTexture`]: the viewer's window (egui-wgpu), behind
+//!   an API without wgpu types: faces uploaded by [`FaceId`] and shown by paint callbacks, the
+//!   cached side panel.
+//! - [`Blitter`]: a texture shown over a pass's viewport (the viewer's faces and panel).
 //! - [`FrameRenderer`] / [`render_frames`]: GPU or CPU reference by [`Backend`].
 
 mod blit;
 mod device;
+mod draw_data;
+mod geometry;
 mod offscreen;
+mod panel;
 mod pipeline;
 mod split;
+mod target;
 pub mod testing;
+mod window;
 
 use image::RgbaImage;
 use rayon::prelude::*;
 
 pub use blit::{BLIT_WGSL, Blitter};
 pub use device::{Backend, GpuContext, MAX_TEXTURE_ENV, REQUIRE_GPU_ENV, context_for_tests};
+pub use draw_data::FaceDrawData;
+pub use geometry::FaceGeometry;
 pub use offscreen::{
     OFFSCREEN_FORMAT, OffscreenRenderer, PixelRect, READBACK_RING, RowLayout, encode_png,
 };
-pub use pipeline::{
-    FACE_WGSL, FaceRenderer, FaceUniforms, FaceVertex, plan_vertices, shader_encodes_srgb,
-};
+pub use panel::PanelTexture;
+pub use pipeline::{FACE_WGSL, FacePipeline, FaceUniforms, FaceVertex, shader_encodes_srgb};
+pub use target::{FaceTarget, TargetUse};
+pub use window::{FaceId, WindowGpu, paint_face, present_without_vsync};
 
 use crate::plan::SynthesisPlan;
 use crate::texture::cpu;

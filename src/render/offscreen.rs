@@ -13,7 +13,7 @@ use std::sync::mpsc;
 use glam::Vec2;
 use image::RgbaImage;
 
-use super::{FaceRenderer, GpuContext, RenderError};
+use super::{FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
 use crate::plan::SynthesisPlan;
 
 /// Readback buffers in flight during a sequence: frame i + 2 renders while frame i is copied out
@@ -123,9 +123,10 @@ struct InFlight {
 #[derive(Debug)]
 pub struct OffscreenRenderer {
     ctx: GpuContext,
-    face: FaceRenderer,
-    target: wgpu::Texture,
-    target_view: wgpu::TextureView,
+    pipeline: FacePipeline,
+    face: FaceDrawData,
+    /// The frame, B where nothing is drawn.
+    target: FaceTarget,
     /// B, the pixels outside `dirty`.
     background: RgbaImage,
     /// The rectangle that frames change ([`PixelRect::covering`] the changing triangles).
@@ -155,21 +156,9 @@ impl OffscreenRenderer {
             return Err(RenderError::UnsupportedFormat(format));
         }
         let device = &ctx.device;
-        let face = FaceRenderer::new(device, &ctx.queue, plan, format)?;
+        let pipeline = ctx.face_pipeline(format)?;
+        let face = FaceDrawData::new(device, &ctx.queue, &pipeline, plan)?;
         let (width, height) = plan.size();
-        let target = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("face offscreen target"),
-            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                | wgpu::TextureUsages::COPY_SRC
-                | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        let target_view = target.create_view(&wgpu::TextureViewDescriptor::default());
         let dirty = PixelRect::covering(face.changing_bounds(), width, height);
         let rows = RowLayout::new(dirty.width, dirty.height);
         let ring = (0..READBACK_RING)
@@ -182,26 +171,12 @@ impl OffscreenRenderer {
                 })
             })
             .collect();
-        // B goes into the target once: the triangles that show B unchanged are never drawn, and
-        // the others tile the same region (bounded by fixed anchors) at every φ, so each frame
-        // repaints exactly what it changes ([`FaceRenderer::paint_over_target`]).
-        let extent = face.target_texture().size();
-        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("B into the target"),
-        });
-        // Copy-compatible with an `Rgba8Unorm` target too (formats that differ only in the sRGB
-        // suffix): the bytes, which are sRGB-coded either way, are copied as they are.
-        encoder.copy_texture_to_texture(
-            face.target_texture().as_image_copy(),
-            target.as_image_copy(),
-            extent,
-        );
-        ctx.queue.submit([encoder.finish()]);
+        let target = FaceTarget::new(device, &ctx.queue, &pipeline, &face, TargetUse::ReadBack);
         Ok(OffscreenRenderer {
             ctx: ctx.clone(),
+            pipeline,
             face,
             target,
-            target_view,
             background: plan.target.clone(),
             dirty,
             rows,
@@ -225,9 +200,15 @@ impl OffscreenRenderer {
         &self.ctx.info
     }
 
-    /// The face pipeline (for its uniforms).
-    pub fn face(&self) -> &FaceRenderer {
+    /// The uploaded plan (for its φ).
+    pub fn face(&self) -> &FaceDrawData {
         &self.face
+    }
+
+    /// The pipeline it draws with, shared with every offscreen renderer of its device and
+    /// format.
+    pub fn pipeline(&self) -> &FacePipeline {
+        &self.pipeline
     }
 
     /// Renders one frame at intensity `phi` and reads it back.
@@ -350,11 +331,11 @@ impl OffscreenRenderer {
         self.face.set_phi(queue, phi);
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
-        self.face.draw_over(&mut encoder, &self.target_view);
+        self.pipeline.draw_over(&mut encoder, &self.face, &self.target);
         let buffer = &self.ring[slot];
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: &self.target,
+                texture: self.target.texture(),
                 mip_level: 0,
                 origin: self.dirty.origin(),
                 aspect: wgpu::TextureAspect::All,
@@ -445,7 +426,7 @@ impl OffscreenRenderer {
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face target") });
         encoder.copy_texture_to_buffer(
-            self.target.as_image_copy(),
+            self.target.texture().as_image_copy(),
             wgpu::TexelCopyBufferInfo {
                 buffer: &buffer,
                 layout: wgpu::TexelCopyBufferLayout {

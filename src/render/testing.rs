@@ -1,7 +1,8 @@
 //! A synthetic [`SynthesisPlan`] of any size for tests and benchmarks, built by hand (no dataset,
 //! no landmarks): a 5×5 vertex grid over the whole image, so every pixel is covered, with varied
 //! mask weights, S(1) ≠ S(0), samples of a different size with their own vertex positions, and
-//! textures with gradients and sharp features.
+//! textures with gradients and sharp features. And [`face_pipelines_built`], the count of face
+//! pipelines that tests check the viewer shares.
 
 use glam::Vec2;
 use image::{Rgba, RgbaImage};
@@ -140,4 +141,11 @@ pub fn test_plan(width: u32, height: u32) -> SynthesisPlan {
         sample_expression: sample_image(sw, sh, true),
         texture: TextureOptions::default(),
     }
+}
+
+/// How many face pipelines ([`super::FacePipeline`]) were built so far on the calling thread:
+/// for tests that check that faces share their device's pipeline (the viewer builds one per
+/// window, however many plans it shows).
+pub fn face_pipelines_built() -> u64 {
+    super::pipeline::pipelines_built()
 }

@@ -12,7 +12,6 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use egui::{Color32, RichText, Vec2};
-use egui_wgpu::RenderState;
 
 use super::Session;
 use super::export_job::ExportJob;
@@ -24,7 +23,7 @@ use crate::expression::Expression;
 use crate::io;
 use crate::landmarks::pts::Origin;
 use crate::plan::{Method, PlanInfo, SynthesisPlan, Target};
-use crate::render::GpuContext;
+use crate::render::WindowGpu;
 
 /// The face a plan is built for.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
@@ -194,7 +193,7 @@ pub struct Outcome {
 
 /// The viewer app: state, plans, and the UI.
 pub struct Viewer {
-    render_state: RenderState,
+    render_state: WindowGpu,
     session: Arc<Session>,
     /// What the user chose.
     pub state: ViewState,
@@ -233,7 +232,7 @@ pub struct Viewer {
 impl Viewer {
     /// A viewer on `session`'s data, drawing with `render_state`'s device (eframe's, or a test
     /// harness's). The first plan is started on the first frame.
-    pub fn new(render_state: RenderState, session: Session, state: ViewState) -> Viewer {
+    pub fn new(render_state: WindowGpu, session: Session, state: ViewState) -> Viewer {
         let outcome = Arc::new(Mutex::new(Outcome::default()));
         let session = Arc::new(session);
         Viewer {
@@ -705,12 +704,7 @@ impl Viewer {
         let k = &main.key;
         let stem =
             format!("{}_{}_{}", file_safe(&self.target_name(&k.target)), k.expression, k.method);
-        let rs = &self.render_state;
-        let gpu = Some(GpuContext::from_device(
-            rs.device.clone(),
-            rs.queue.clone(),
-            rs.adapter.get_info(),
-        ));
+        let gpu = Some(self.render_state.context().clone());
         self.export = Some(ExportJob::start(
             main.plan.clone(),
             gpu,

@@ -257,15 +257,15 @@ pub fn run(args: &ViewArgs, mode: Mode) -> Result<RunReport, ViewerError> {
     };
     if measuring {
         // Frames as fast as they come, so the intervals are the cost of a frame, not vsync's.
-        options.wgpu_options.surface.present_mode = wgpu::PresentMode::AutoNoVsync;
+        crate::render::present_without_vsync(&mut options);
     }
     let title = if mode == Mode::Demo { "facefuse demo" } else { "facefuse" };
     eframe::run_native(
         title,
         options,
         Box::new(move |cc| {
-            let render_state =
-                cc.wgpu_render_state.clone().ok_or("eframe started without a wgpu renderer")?;
+            let render_state = crate::render::WindowGpu::from_creation_context(cc)
+                .ok_or("eframe started without a wgpu renderer")?;
             let mut viewer = Viewer::new(render_state, session, state);
             if let Some((name, t)) = target {
                 viewer.add_target(name, t);

@@ -7,14 +7,13 @@
 //! lay out, hit-test and paint the part as always, then looks at the shapes it painted:
 //!
 //! - the same as the ones the texture holds: they are replaced by one paint callback that shows
-//!   the texture ([`Blitter`], nearest, one texel per pixel, scissored to the part);
+//!   the texture ([`PanelTexture`], one texel per pixel, scissored to the part);
 //! - the same as last frame's: they are rendered into the texture with egui's own renderer, and
 //!   shown from it;
 //! - changing: they are left to egui.
 //!
-//! The texture is the window's size and format, and the shapes go into it where they are: the
-//! same tessellation, the same shader, the same screen arithmetic and the same background give
-//! the same bytes as drawing them straight into the window.
+//! The texture is the window's size and format, and the shapes go into it where they are, so
+//! it holds the bytes that drawing them straight into the window gives (`render::panel`).
 //!
 //! Why a frame late: a glyph that first appears in a frame reaches egui's font texture on the
 //! GPU only after that frame's UI code has run; by the next frame it is there.
@@ -24,9 +23,8 @@
 
 use egui::epaint::{ClippedShape, Shape};
 use egui::layers::ShapeIdx;
-use egui_wgpu::{CallbackResources, CallbackTrait, RenderState, ScreenDescriptor};
 
-use crate::render::Blitter;
+use crate::render::{PanelTexture, RenderError, WindowGpu};
 
 /// How often the cache was used, for tests and the frame-time readout.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -44,7 +42,6 @@ pub struct PanelCache {
     seen: Vec<ClippedShape>,
     /// What the texture holds.
     held: Option<Held>,
-    blitter: Option<Blitter>,
     /// Use counts.
     pub stats: CacheStats,
 }
@@ -56,8 +53,7 @@ struct Held {
     screen: ([u32; 2], f32),
     /// Where the shapes paint, whole pixels: left, top, width, height.
     region: [u32; 4],
-    texture: wgpu::Texture,
-    shown: wgpu::BindGroup,
+    texture: PanelTexture,
 }
 
 impl Default for PanelCache {
@@ -69,13 +65,7 @@ impl Default for PanelCache {
 impl PanelCache {
     /// A cache; `enabled: false` leaves every frame to egui (for comparisons).
     pub fn new(enabled: bool) -> PanelCache {
-        PanelCache {
-            enabled,
-            seen: Vec::new(),
-            held: None,
-            blitter: None,
-            stats: CacheStats::default(),
-        }
+        PanelCache { enabled, seen: Vec::new(), held: None, stats: CacheStats::default() }
     }
 
     /// Runs `add` (which paints the part into `ui`'s layer), then shows the part from the texture
@@ -83,7 +73,7 @@ impl PanelCache {
     pub fn show<R>(
         &mut self,
         ui: &mut egui::Ui,
-        render_state: &RenderState,
+        gpu: &WindowGpu,
         background: egui::Color32,
         add: impl FnOnce(&mut egui::Ui) -> R,
     ) -> R {
@@ -117,7 +107,7 @@ impl PanelCache {
             if !steady {
                 return result;
             }
-            match self.render(render_state, &ctx, screen, region, background) {
+            match self.render(gpu, &ctx, screen, region, background) {
                 Ok(h) => {
                     self.held = Some(h);
                     self.stats.rendered += 1;
@@ -131,88 +121,36 @@ impl PanelCache {
                 }
             }
         }
-        let (Some(held), Some(blitter)) = (&self.held, &self.blitter) else { return result };
+        let Some(held) = &self.held else { return result };
         // The blit's viewport is the whole window (texel for pixel); its scissor, the part.
         let [x, y, w, h] = held.region.map(|v| v as f32 / ppp);
         let clip = egui::Rect::from_min_size(egui::pos2(x, y), egui::vec2(w, h));
-        let callback = BlitCallback { blitter: blitter.clone(), shown: held.shown.clone() };
+        let callback = held.texture.paint_callback(window);
         ctx.graphics_mut(|g| {
             let list = g.entry(layer);
             for i in start..list.next_idx().0 {
                 list.reset_shape(ShapeIdx(i));
             }
-            list.add(clip, egui_wgpu::Callback::new_paint_callback(window, callback).into());
+            list.add(clip, callback.into());
         });
         self.stats.shown += 1;
         result
     }
 
-    /// Renders the shapes last seen into a texture of the window's size, cleared to
-    /// `background`.
+    /// Renders the shapes last seen into a texture of the window's size (the one held, if it
+    /// has that size), cleared to `background`.
     fn render(
         &mut self,
-        render_state: &RenderState,
+        gpu: &WindowGpu,
         ctx: &egui::Context,
         (size, ppp): ([u32; 2], f32),
         region: [u32; 4],
         background: egui::Color32,
-    ) -> Result<Held, String> {
-        let (device, queue) = (&render_state.device, &render_state.queue);
-        let format = render_state.target_format;
-        let blitter = self.blitter.get_or_insert_with(|| Blitter::new(device, format));
+    ) -> Result<Held, RenderError> {
         let primitives = ctx.tessellate(self.seen.clone(), ppp);
-        let texture = match self.held.take() {
-            Some(h) if h.screen.0 == size => h.texture,
-            _ => device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("viewer controls"),
-                size: wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                    | wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            }),
-        };
-        let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        let screen = ScreenDescriptor { size_in_pixels: size, pixels_per_point: ppp };
-        // eframe clears the window with the gamma-encoded colour as it is; so does this.
-        let [r, g, b, a] = background.to_normalized_gamma_f32().map(f64::from);
-        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("viewer controls"),
-        });
-        let mut renderer = render_state.renderer.write();
-        let mut commands =
-            renderer.update_buffers(device, queue, &mut encoder, &primitives, &screen);
-        {
-            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("viewer controls"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color { r, g, b, a }),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            renderer.render(&mut pass.forget_lifetime(), &primitives, &screen);
-        }
-        drop(renderer);
-        commands.push(encoder.finish());
-        queue.submit(commands);
-        if let Some(error) = pollster::block_on(scope.pop()) {
-            return Err(error.to_string());
-        }
-        let shown = blitter.bind_as_is(device, &view);
-        Ok(Held { shapes: self.seen.clone(), screen: (size, ppp), region, texture, shown })
+        let reuse = self.held.take().map(|h| h.texture);
+        let texture = PanelTexture::render(gpu, &primitives, (size, ppp), background, reuse)?;
+        Ok(Held { shapes: self.seen.clone(), screen: (size, ppp), region, texture })
     }
 }
 
@@ -239,24 +177,6 @@ fn has_callback(shape: &Shape) -> bool {
         Shape::Callback(_) => true,
         Shape::Vec(shapes) => shapes.iter().any(has_callback),
         _ => false,
-    }
-}
-
-/// Shows a cached part: the texture over the callback's rectangle (the window), scissored to
-/// its clip rectangle (the part).
-struct BlitCallback {
-    blitter: Blitter,
-    shown: wgpu::BindGroup,
-}
-
-impl CallbackTrait for BlitCallback {
-    fn paint(
-        &self,
-        _info: egui::PaintCallbackInfo,
-        pass: &mut wgpu::RenderPass<'static>,
-        _resources: &CallbackResources,
-    ) {
-        self.blitter.draw(pass, &self.shown);
     }
 }
 
@@ -294,22 +214,13 @@ mod tests {
     #[test]
     fn paint_callbacks_are_found_inside_shape_lists() {
         let plain = Shape::rect_filled(egui::Rect::ZERO, 0.0, egui::Color32::RED);
-        let callback: Shape =
-            egui_wgpu::Callback::new_paint_callback(egui::Rect::ZERO, BlitCallbackProbe).into();
+        let callback = Shape::Callback(egui::PaintCallback {
+            rect: egui::Rect::ZERO,
+            callback: std::sync::Arc::new(()),
+        });
         assert!(!has_callback(&plain));
         assert!(has_callback(&callback));
         assert!(has_callback(&Shape::Vec(vec![plain.clone(), Shape::Vec(vec![callback])])));
         assert!(!has_callback(&Shape::Vec(vec![plain])));
-    }
-
-    struct BlitCallbackProbe;
-    impl CallbackTrait for BlitCallbackProbe {
-        fn paint(
-            &self,
-            _info: egui::PaintCallbackInfo,
-            _pass: &mut wgpu::RenderPass<'static>,
-            _resources: &CallbackResources,
-        ) {
-        }
     }
 }

@@ -1,0 +1,249 @@
+//! What the GPU draws of a plan, computed on the CPU before any upload: the plan's vertices,
+//! checked; the triangles that change the picture, cut along the face mask's edge
+//! (`split.rs`); the box they stay inside at every φ.
+//!
+//! Pure data from pure data, so that it is tested without an adapter and the upload
+//! ([`super::FaceDrawData`]) is only buffers and textures.
+
+use std::ops::Range;
+
+use glam::Vec2;
+
+use super::split::{MaskCut, cut_along_mask_edge};
+use super::{FaceVertex, RenderError};
+use crate::plan::SynthesisPlan;
+
+/// The vertices and index ranges of a plan as the face pipeline draws them.
+///
+/// Only the triangles that change the picture are listed. The others show B unchanged (every
+/// vertex a fixed anchor outside the mask: the photo around the face), and every target the face
+/// is drawn into already holds B ([`super::FaceTarget`]), so they are never drawn.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FaceGeometry {
+    /// The plan's vertices in mesh order, then the vertices of the cut along the mask's edge.
+    pub vertices: Vec<FaceVertex>,
+    /// Triangle list: the pieces inside the mask (`fs_main`), then those outside it
+    /// (`fs_background`).
+    pub indices: Vec<u32>,
+    /// Indices of the pieces inside the mask: `indices[..num_inside]`.
+    pub num_inside: u32,
+    /// Triangles of the mesh that show B unchanged and are left out.
+    pub num_still: usize,
+    /// Bounds (min, max) of every vertex of a changing triangle at φ = 0 and at φ = 1, output
+    /// pixels; `None` when no triangle changes.
+    pub changing_bounds: Option<(Vec2, Vec2)>,
+}
+
+impl FaceGeometry {
+    /// The geometry of `plan`: its per-vertex arrays checked against the mesh, triangles split
+    /// into those that change the picture and those that do not, the changing ones cut where
+    /// the mask m = clamp(1 − (1 − w)/feather, 0, 1) becomes 0 (w = 1 − feather).
+    pub fn new(plan: &SynthesisPlan) -> Result<FaceGeometry, RenderError> {
+        let mut vertices = plan_vertices(plan)?;
+        // A triangle shows B unchanged when every vertex is outside the mask and at its place
+        // in B at φ = 0 and at φ = 1 (S(φ) lerps between them).
+        let unchanged = |t: &[u32; 3]| {
+            t.iter().all(|&i| {
+                let i = i as usize;
+                plan.mesh.mask[i] == 0.0
+                    && plan.pos0[i] == plan.target_pos[i]
+                    && plan.pos1[i] == plan.target_pos[i]
+            })
+        };
+        let (moving, still): (Vec<[u32; 3]>, Vec<[u32; 3]>) =
+            plan.mesh.triangles.iter().partition(|t| !unchanged(t));
+        // S(φ) lerps S(0)→S(1), so a triangle stays inside the box of its vertices at φ = 0, 1.
+        let changing_bounds = moving
+            .iter()
+            .flatten()
+            .flat_map(|&i| [plan.pos0[i as usize], plan.pos1[i as usize]])
+            .fold(None, |b: Option<(Vec2, Vec2)>, p| {
+                Some(b.map_or((p, p), |(lo, hi)| (lo.min(p), hi.max(p))))
+            });
+        // m > 0 exactly where w > 1 − feather. A feather ≤ 0 has no such edge: nothing is cut,
+        // `fs_main` draws every changing triangle as it would without the cut.
+        let feather = plan.texture.feather;
+        let mut cut = if feather > 0.0 {
+            cut_along_mask_edge(&vertices, &moving, 1.0 - feather)
+        } else {
+            MaskCut { inside: moving, ..Default::default() }
+        };
+        vertices.append(&mut cut.vertices);
+        let indices: Vec<u32> = cut.inside.iter().chain(&cut.outside).flatten().copied().collect();
+        Ok(FaceGeometry {
+            vertices,
+            num_inside: 3 * cut.inside.len() as u32,
+            indices,
+            num_still: still.len(),
+            changing_bounds,
+        })
+    }
+
+    /// Indices drawn by `fs_main`: the pieces inside the mask.
+    pub fn inside(&self) -> Range<u32> {
+        0..self.num_inside
+    }
+
+    /// Indices drawn by `fs_background`: the changing pieces outside the mask, where out = b.
+    pub fn outside(&self) -> Range<u32> {
+        self.num_inside..self.indices.len() as u32
+    }
+}
+
+/// The vertices of a plan, checked for consistent lengths, indices and finite mask numbers.
+fn plan_vertices(plan: &SynthesisPlan) -> Result<Vec<FaceVertex>, RenderError> {
+    let n = plan.mesh.mask.len();
+    let lengths = [
+        ("pos0", plan.pos0.len()),
+        ("pos1", plan.pos1.len()),
+        ("target_pos", plan.target_pos.len()),
+        ("sample_neutral_pos", plan.sample_neutral_pos.len()),
+        ("sample_expression_pos", plan.sample_expression_pos.len()),
+    ];
+    if let Some(&(what, got)) = lengths.iter().find(|(_, len)| *len != n) {
+        return Err(RenderError::PlanMismatch { what, got, expected: n });
+    }
+    if let Some((t, tri)) =
+        plan.mesh.triangles.iter().enumerate().find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
+    {
+        return Err(RenderError::BadTriangle { triangle: t, indices: *tri, num_vertices: n });
+    }
+    // The mask decides which fragment shader draws a pixel (`split.rs`).
+    if let Some((vertex, &value)) = plan.mesh.mask.iter().enumerate().find(|(_, w)| !w.is_finite())
+    {
+        return Err(RenderError::NotFinite {
+            what: format!("mask weight of vertex {vertex}"),
+            value,
+        });
+    }
+    if !plan.texture.feather.is_finite() {
+        let value = plan.texture.feather;
+        return Err(RenderError::NotFinite { what: "mask feather".into(), value });
+    }
+    Ok((0..n)
+        .map(|i| FaceVertex {
+            pos0: plan.pos0[i].to_array(),
+            pos1: plan.pos1[i].to_array(),
+            pos_b: plan.target_pos[i].to_array(),
+            pos_a: plan.sample_neutral_pos[i].to_array(),
+            pos_a2: plan.sample_expression_pos[i].to_array(),
+            mask: plan.mesh.mask[i],
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::testing::test_plan;
+
+    /// Twice the absolute area of a triangle at φ = 0 and at φ = 1.
+    fn areas2(v: &[FaceVertex], t: &[u32]) -> [f32; 2] {
+        let area = |p: [[f32; 2]; 3]| {
+            ((p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1]))
+                .abs()
+        };
+        let at = |f: fn(&FaceVertex) -> [f32; 2]| area([0, 1, 2].map(|k| f(&v[t[k] as usize])));
+        [at(|v| v.pos0), at(|v| v.pos1)]
+    }
+
+    #[test]
+    fn the_test_plan_is_cut_along_the_mask_edge() {
+        let plan = test_plan(64, 48);
+        let g = FaceGeometry::new(&plan).unwrap();
+        let n = plan.mesh.mask.len();
+        // The mesh's own vertices come first, as they are; the cut adds some.
+        assert!(g.vertices.len() > n, "nothing was cut");
+        assert_eq!(g.vertices[7].pos0, plan.pos0[7].to_array());
+        assert_eq!(g.vertices[7].mask, plan.mesh.mask[7]);
+        let edge = 1.0 - plan.texture.feather;
+        assert!(!g.inside().is_empty() && !g.outside().is_empty());
+        assert_eq!(g.inside().end, g.outside().start);
+        assert_eq!(g.outside().end as usize, g.indices.len());
+        let tri = |r: Range<u32>| {
+            g.indices[r.start as usize..r.end as usize].chunks_exact(3).map(<[u32]>::to_vec)
+        };
+        for t in tri(g.inside()) {
+            assert!(t.iter().all(|&i| g.vertices[i as usize].mask >= edge), "{t:?}");
+            assert!(t.iter().any(|&i| g.vertices[i as usize].mask > edge), "{t:?}");
+        }
+        for t in tri(g.outside()) {
+            assert!(t.iter().all(|&i| g.vertices[i as usize].mask <= edge), "{t:?}");
+        }
+        // The grid's four corner triangles have no inner vertex: fixed, outside the mask.
+        assert_eq!(g.num_still, 4);
+        // The pieces tile the rest of the image (the grid covers it; cells of 16×12 pixels) at
+        // φ = 0 and at φ = 1.
+        let total = tri(0..g.indices.len() as u32)
+            .map(|t| areas2(&g.vertices, &t))
+            .fold([0.0, 0.0], |a, b| [a[0] + b[0], a[1] + b[1]]);
+        for area in total {
+            assert!((area / 2.0 - (64.0 * 48.0 - 4.0 * 96.0)).abs() < 1e-2, "{area}");
+        }
+        let (lo, hi) = g.changing_bounds.unwrap();
+        assert_eq!((lo, hi), (Vec2::splat(-0.5), Vec2::new(63.5, 47.5)));
+    }
+
+    #[test]
+    fn triangles_that_show_b_unchanged_are_left_out() {
+        let mut plan = test_plan(40, 40);
+        // Nothing moves and no vertex is in the mask: every triangle shows B.
+        plan.pos0 = plan.target_pos.clone();
+        plan.pos1 = plan.target_pos.clone();
+        plan.mesh.mask.iter_mut().for_each(|w| *w = 0.0);
+        let g = FaceGeometry::new(&plan).unwrap();
+        assert_eq!(g.num_still, plan.mesh.triangles.len());
+        assert!(g.indices.is_empty() && g.changing_bounds.is_none());
+        assert_eq!(g.vertices.len(), plan.mesh.mask.len());
+
+        // One vertex moving at φ = 1 makes exactly the triangles around it change, and the
+        // bounds are those of their vertices.
+        plan.pos1[12] += Vec2::new(3.0, -2.0);
+        let g = FaceGeometry::new(&plan).unwrap();
+        let around = plan.mesh.triangles.iter().filter(|t| t.contains(&12)).count();
+        assert_eq!(g.num_still, plan.mesh.triangles.len() - around);
+        // All weights are 0: everything that changes is outside the mask, nothing is cut.
+        assert_eq!((g.inside(), g.indices.len()), (0..0, 3 * around));
+        let (lo, hi) = g.changing_bounds.unwrap();
+        assert!(lo.cmple(plan.pos1[12]).all() && hi.cmpge(plan.pos1[12]).all());
+        assert!(hi.x < 39.5 && lo.x > -0.5, "{lo} {hi}");
+    }
+
+    #[test]
+    fn without_a_feather_nothing_is_cut() {
+        let mut plan = test_plan(32, 32);
+        plan.texture.feather = 0.0;
+        let g = FaceGeometry::new(&plan).unwrap();
+        assert_eq!(g.vertices.len(), plan.mesh.mask.len());
+        // Every changing triangle whole, drawn by `fs_main`; the four still corners left out.
+        assert_eq!(g.num_still, 4);
+        assert_eq!(g.inside(), 0..3 * (plan.mesh.triangles.len() as u32 - 4));
+        assert!(g.outside().is_empty());
+    }
+
+    #[test]
+    fn bad_plans_are_errors() {
+        let mut plan = test_plan(32, 32);
+        plan.sample_neutral_pos.pop();
+        let err = FaceGeometry::new(&plan).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "the plan's sample_neutral_pos has 24 vertices, its mesh has 25"
+        );
+
+        let mut plan = test_plan(32, 32);
+        plan.mesh.triangles.push([0, 25, 1]);
+        let err = FaceGeometry::new(&plan).unwrap_err().to_string();
+        assert!(err.contains("triangle 32 [0, 25, 1]"), "{err}");
+
+        let mut plan = test_plan(32, 32);
+        plan.mesh.mask[3] = f32::NAN;
+        let err = FaceGeometry::new(&plan).unwrap_err().to_string();
+        assert_eq!(err, "the plan's mask weight of vertex 3 is NaN, not a finite number");
+
+        let mut plan = test_plan(32, 32);
+        plan.texture.feather = f32::INFINITY;
+        let err = FaceGeometry::new(&plan).unwrap_err().to_string();
+        assert_eq!(err, "the plan's mask feather is inf, not a finite number");
+    }
+}
