@@ -650,6 +650,83 @@ fn measure_frame_times() {
     }
 }
 
+/// The window builds one face pipeline, however many faces it shows and however often their
+/// plans change: the demo's six faces, their plans switched to another method, then the
+/// side-by-side view (a face pipeline compiles WGSL and two pipelines; it used to be built per
+/// face and plan).
+#[test]
+fn the_window_builds_one_face_pipeline_for_all_its_faces() {
+    use facefuse::render::testing::face_pipelines_built;
+    let before = face_pipelines_built();
+    let state = ViewState { demo: true, phi: 1.0, ..ViewState::default() };
+    let Some(mut h) = harness_with(state, WINDOW) else { return };
+    let fusion = frame(&mut h);
+    assert_eq!(h.state().face_rects().len(), 6);
+    h.state_mut().state.method = Method::Eri;
+    let eri = frame(&mut h);
+    assert_eq!(h.state().main_plan().unwrap().1.method, Method::Eri);
+    // Six new plans, each drawn.
+    for i in 0..6 {
+        let changed = count_diff(&fusion, &eri, face_box(&h, i), SAME);
+        assert!(changed > 100, "demo cell {i} still shows fusion ({changed} pixels differ)");
+    }
+    h.state_mut().state.demo = false;
+    h.state_mut().state.compare = Some(Method::Warp);
+    let _ = frame(&mut h);
+    assert_eq!(h.state().compare_plan().unwrap().1.method, Method::Warp);
+    assert_eq!(face_pipelines_built() - before, 1, "face pipelines built for the window");
+}
+
+/// What showing six new plans costs the window (the demo switching plans): the six uploads, timed
+/// until the device is idle, on one window. Not a pass/fail check.
+/// `cargo test --test viewer -- --ignored --nocapture measure_demo_uploads`.
+#[test]
+#[ignore = "a measurement, not a test"]
+fn measure_demo_uploads() {
+    use facefuse::plan::{PlanOptions, Target};
+    use facefuse::viewer::gpu::{Slot, upload};
+    let Some(rs) = render_state() else { return };
+    let session = Session::builtin().unwrap();
+    let gpu = WindowGpu::new(rs.clone());
+    for size in [256, 512] {
+        let person = facefuse::synth::subject(
+            facefuse::synth::BUILTIN_SEED,
+            facefuse::synth::BUILTIN_SUBJECTS,
+        );
+        let target = Target {
+            id: None,
+            image: person.render(None, size),
+            landmarks: person.landmarks_at(None, size),
+        };
+        let plans: Vec<_> = Expression::ALL
+            .iter()
+            .map(|&e| {
+                let options = PlanOptions::new(Method::Fusion, e);
+                facefuse::plan::build(&session.model, &session.dataset, &target, &options)
+                    .unwrap()
+                    .0
+            })
+            .collect();
+        let mut rounds = Vec::new();
+        for _ in 0..7 {
+            let t0 = std::time::Instant::now();
+            for (i, plan) in plans.iter().enumerate() {
+                upload(&gpu, Slot::Demo(i), plan).unwrap();
+            }
+            rs.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).unwrap();
+            rounds.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let first = rounds.remove(0);
+        rounds.sort_by(f64::total_cmp);
+        eprintln!(
+            "six {size}² demo uploads: first {first:.1} ms, then median {:.1} ms (min {:.1}, max {:.1})",
+            rounds[rounds.len() / 2],
+            rounds[0],
+            rounds[rounds.len() - 1]
+        );
+    }
+}
+
 /// A dataset with contempt (a CK+ import) gets a seventh expression button and key 7.
 #[test]
 fn contempt_shows_where_the_dataset_has_it() {
