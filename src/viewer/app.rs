@@ -17,7 +17,6 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use egui::{Color32, RichText, Vec2};
-use egui_wgpu::RenderState;
 
 use super::Session;
 use super::export_job::ExportJob;
@@ -33,7 +32,7 @@ use super::state::{Message, Playback, ViewState};
 use super::targets::Targets;
 use crate::io;
 use crate::plan::{PlanInfo, SynthesisPlan, Target};
-use crate::render::GpuContext;
+use crate::render::WindowGpu;
 
 /// Side panel width, points.
 const PANEL_WIDTH: f32 = 290.0;
@@ -72,7 +71,7 @@ impl MainTextures {
 
 /// The viewer app: state, plans, and the UI.
 pub struct Viewer {
-    render_state: RenderState,
+    render_state: WindowGpu,
     session: Arc<Session>,
     /// What the user chose.
     pub state: ViewState,
@@ -105,7 +104,7 @@ pub struct Viewer {
 impl Viewer {
     /// A viewer on `session`'s data, drawing with `render_state`'s device (eframe's, or a test
     /// harness's). The first plan is started on the first frame.
-    pub fn new(render_state: RenderState, session: Session, state: ViewState) -> Viewer {
+    pub fn new(render_state: WindowGpu, session: Session, state: ViewState) -> Viewer {
         let session = Arc::new(session);
         Viewer {
             render_state,
@@ -432,12 +431,7 @@ impl Viewer {
         }
         let Some(main) = self.slots.main() else { return };
         let stem = forms::export_stem(&self.targets.name(&main.key.target), &main.key);
-        let rs = &self.render_state;
-        let gpu = Some(GpuContext::from_device(
-            rs.device.clone(),
-            rs.queue.clone(),
-            rs.adapter.get_info(),
-        ));
+        let gpu = Some(self.render_state.context().clone());
         self.export = Some(ExportJob::start(
             main.plan.clone(),
             gpu,
