@@ -26,7 +26,8 @@ struct FaceUniforms {
     // Mask feather in (0, 1].
     feather: f32,
     pad: u32,
-    // g of the mouth interior: target skin over sample skin, linear light (`fs_mouth`).
+    // The mouth interior's factor per channel: the sample's mouth gain g (`fs_mouth`), or R at
+    // φ = 1 of the target's own mouth (`fs_own_mouth`).
     mouth_gain: vec3<f32>,
     pad2: f32,
 }
@@ -147,4 +148,14 @@ fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
     let a2 = textureSampleLevel(t_mouth, s_linear, in.uv_a2, 0.0).rgb;
     return target_colour(u.mouth_gain * a2, b4.a);
+}
+
+// Inside the inner lips of a target whose mouth is already open (or `warp`): its own mouth,
+// out = b·((R − 1)·φ + 1) with R the uniform factor (1, or less where its teeth are brighter than
+// its skin), so that φ = 0 is the photo.
+@fragment
+fn fs_own_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
+    let b4 = sample_b(in);
+    let rgb = b4.rgb * ((u.mouth_gain - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
+    return target_colour(rgb, b4.a);
 }

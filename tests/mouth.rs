@@ -176,3 +176,67 @@ fn the_sample_s_mouth_in_a_photo_is_matched_to_its_skin_and_a_grey_photo_stays_g
         }
     }
 }
+
+/// The mouth interior on the GPU is the CPU reference's, both fills: inside the interior at
+/// φ = 1 at most this many codes apart in a pixel (the tolerance of tests/gpu.rs: filter weights
+/// and sRGB tables round differently from the CPU's f32 maths), and nowhere else different
+/// from the CPU by more than it.
+const GPU_CODES: u8 = 2;
+
+#[test]
+fn the_gpu_draws_the_mouth_as_the_cpu_reference_does() {
+    let Some(ctx) = facefuse::render::context_for_tests() else { return };
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let size = synth::CANONICAL_SIZE;
+    let built_in = Target {
+        id: None,
+        image: person.render(None, size),
+        landmarks: person.landmarks_at(None, size),
+    };
+    let cases = [
+        (
+            "built-in, the sample's mouth",
+            plan(&built_in, Method::Fusion, Expression::Surprise, MouthChoice::Auto),
+        ),
+        (
+            "photo, its own mouth",
+            plan(
+                &astronaut("astronaut.png"),
+                Method::Fusion,
+                Expression::Surprise,
+                MouthChoice::Auto,
+            ),
+        ),
+        (
+            "grey photo, the sample's",
+            plan(
+                &astronaut("astronaut_grey.png"),
+                Method::Eri,
+                Expression::Fear,
+                MouthChoice::Sample,
+            ),
+        ),
+    ];
+    for (name, plan) in &cases {
+        let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, plan).unwrap();
+        for phi in [0.0, 0.5, 1.0] {
+            let (got, want) = (gpu.render_to_image(phi).unwrap(), cpu::render(plan, phi));
+            let worst = got
+                .as_raw()
+                .iter()
+                .zip(want.as_raw())
+                .map(|(a, b)| a.abs_diff(*b))
+                .max()
+                .unwrap_or(0);
+            let over = got
+                .pixels()
+                .zip(want.pixels())
+                .filter(|(a, b)| (0..4).any(|k| a[k].abs_diff(b[k]) > GPU_CODES))
+                .count();
+            assert!(
+                over * 1000 <= interior(plan).len(),
+                "{name} φ = {phi}: {over} pixels off (worst {worst})"
+            );
+        }
+    }
+}

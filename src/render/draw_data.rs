@@ -7,6 +7,7 @@ use wgpu::util::DeviceExt as _;
 
 use super::{FaceGeometry, FacePipeline, FaceUniforms, RenderError};
 use crate::plan::SynthesisPlan;
+use crate::plan::mouth::MouthFill;
 
 /// The uploaded data of one [`SynthesisPlan`]: the three textures (B, G_σ*A, G_σ*A'), the
 /// uniforms, the vertices and indices of its [`FaceGeometry`], and the bind group that ties
@@ -21,9 +22,13 @@ pub struct FaceDrawData {
     uniform_buffer: wgpu::Buffer,
     vertex_buffer: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
-    /// Indices drawn by `fs_main` (inside the mask) and by `fs_background` (outside it).
+    /// Indices drawn by `fs_main` (inside the mask), by the mouth's shader, and by
+    /// `fs_background` (outside the mask).
     inside: Range<u32>,
+    mouth: Range<u32>,
     outside: Range<u32>,
+    /// The mouth interior is the target's own (`fs_own_mouth`), not the sample's (`fs_mouth`).
+    own_mouth: bool,
     /// [`FaceGeometry::changing_bounds`].
     changing_bounds: Option<(Vec2, Vec2)>,
     uniforms: FaceUniforms,
@@ -42,10 +47,17 @@ impl FaceDrawData {
     ) -> Result<FaceDrawData, RenderError> {
         let geometry = FaceGeometry::new(plan)?;
         let max = device.limits().max_texture_dimension_2d;
+        let white = image::RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
+        let (mouth_image, mouth_gain, own_mouth) = match plan.mouth.as_ref().map(|m| &m.fill) {
+            Some(MouthFill::Sample { image, gain }) => (image, *gain, false),
+            Some(MouthFill::Own { ratio }) => (&white, [*ratio; 3], true),
+            None => (&white, [1.0; 3], false),
+        };
         for (what, image) in [
             ("target", &plan.target),
             ("sample neutral", &plan.sample_neutral),
             ("sample expression", &plan.sample_expression),
+            ("sample mouth", mouth_image),
         ] {
             let (width, height) = image.dimensions();
             if width == 0 || height == 0 || width > max || height > max {
@@ -64,6 +76,8 @@ impl FaceDrawData {
             &plan.sample_expression,
             wgpu::TextureUsages::empty(),
         );
+        let mouth =
+            upload("face sample mouth A' unfiltered", mouth_image, wgpu::TextureUsages::empty());
 
         let (width, height) = plan.size();
         let t = &plan.texture;
@@ -75,6 +89,8 @@ impl FaceDrawData {
             output_size: [width as f32, height as f32],
             feather: t.feather,
             pad: 0,
+            mouth_gain,
+            pad2: 0.0,
         };
         let uniform_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face uniforms"),
@@ -92,8 +108,8 @@ impl FaceDrawData {
             usage: wgpu::BufferUsages::INDEX,
         });
 
-        let bind_group =
-            bind_group(device, pipeline, &uniform_buffer, [&target_texture, &neutral, &expression]);
+        let textures = [&target_texture, &neutral, &expression, &mouth];
+        let bind_group = bind_group(device, pipeline, &uniform_buffer, textures);
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Wgpu(error));
         }
@@ -104,6 +120,8 @@ impl FaceDrawData {
             vertex_buffer,
             index_buffer,
             inside: geometry.inside(),
+            mouth: geometry.mouth(),
+            own_mouth,
             outside: geometry.outside(),
             changing_bounds: geometry.changing_bounds,
             uniforms,
@@ -134,9 +152,14 @@ impl FaceDrawData {
         &self.target_texture
     }
 
-    /// The index ranges of `fs_main` and `fs_background`.
-    pub(super) fn index_ranges(&self) -> (Range<u32>, Range<u32>) {
-        (self.inside.clone(), self.outside.clone())
+    /// The index ranges of `fs_main`, of the mouth interior and of `fs_background`.
+    pub(super) fn index_ranges(&self) -> (Range<u32>, Range<u32>, Range<u32>) {
+        (self.inside.clone(), self.mouth.clone(), self.outside.clone())
+    }
+
+    /// Whether the mouth interior is the target's own (`fs_own_mouth`), not the sample's.
+    pub(super) fn own_mouth(&self) -> bool {
+        self.own_mouth
     }
 
     pub(super) fn bind_group(&self) -> &wgpu::BindGroup {
@@ -180,15 +203,15 @@ fn upload_texture(
     )
 }
 
-/// The bind group of face.wgsl: the uniforms, B, G_σ*A and G_σ*A' (in that order in
-/// `textures`), and the pipeline's sampler.
+/// The bind group of face.wgsl: the uniforms, B, G_σ*A, G_σ*A' and the unfiltered A′ of the
+/// mouth (in that order in `textures`), and the pipeline's sampler.
 fn bind_group(
     device: &wgpu::Device,
     pipeline: &FacePipeline,
     uniforms: &wgpu::Buffer,
-    textures: [&wgpu::Texture; 3],
+    textures: [&wgpu::Texture; 4],
 ) -> wgpu::BindGroup {
-    let [b, a, a2] = textures.map(|t| {
+    let [b, a, a2, mouth] = textures.map(|t| {
         t.create_view(&wgpu::TextureViewDescriptor {
             label: Some("face texture view"),
             ..Default::default()
@@ -206,6 +229,7 @@ fn bind_group(
             texture(1, &b),
             texture(2, &a),
             texture(3, &a2),
+            texture(5, &mouth),
             wgpu::BindGroupEntry {
                 binding: 4,
                 resource: wgpu::BindingResource::Sampler(pipeline.sampler()),

@@ -22,11 +22,13 @@ use crate::plan::SynthesisPlan;
 pub struct FaceGeometry {
     /// The plan's vertices in mesh order, then the vertices of the cut along the mask's edge.
     pub vertices: Vec<FaceVertex>,
-    /// Triangle list: the pieces inside the mask (`fs_main`), then those outside it
-    /// (`fs_background`).
+    /// Triangle list: the pieces inside the mask (`fs_main`), the mouth interior (`fs_mouth` or
+    /// `fs_own_mouth`), then the pieces outside the mask (`fs_background`).
     pub indices: Vec<u32>,
     /// Indices of the pieces inside the mask: `indices[..num_inside]`.
     pub num_inside: u32,
+    /// Indices of the mouth interior, after those: `indices[num_inside..num_inside + num_mouth]`.
+    pub num_mouth: u32,
     /// Triangles of the mesh that show B unchanged and are left out.
     pub num_still: usize,
     /// Bounds (min, max) of every vertex of a changing triangle at φ = 0 and at φ = 1, output
@@ -52,9 +54,17 @@ impl FaceGeometry {
         };
         let (moving, still): (Vec<[u32; 3]>, Vec<[u32; 3]>) =
             plan.mesh.triangles.iter().partition(|t| !unchanged(t));
+        // The mouth interior has its own shader and no mask: it is drawn whole, not cut.
+        let in_mouth = |k: usize| plan.mouth.as_ref().is_some_and(|m| m.triangles.contains(&k));
+        let mouth: Vec<[u32; 3]> = (0..plan.mesh.triangles.len())
+            .filter(|&k| in_mouth(k))
+            .map(|k| plan.mesh.triangles[k])
+            .collect();
+        let moving: Vec<[u32; 3]> = moving.into_iter().filter(|t| !mouth.contains(t)).collect();
         // S(φ) lerps S(0)→S(1), so a triangle stays inside the box of its vertices at φ = 0, 1.
         let changing_bounds = moving
             .iter()
+            .chain(&mouth)
             .flatten()
             .flat_map(|&i| [plan.pos0[i as usize], plan.pos1[i as usize]])
             .fold(None, |b: Option<(Vec2, Vec2)>, p| {
@@ -69,10 +79,12 @@ impl FaceGeometry {
             MaskCut { inside: moving, ..Default::default() }
         };
         vertices.append(&mut cut.vertices);
-        let indices: Vec<u32> = cut.inside.iter().chain(&cut.outside).flatten().copied().collect();
+        let indices: Vec<u32> =
+            cut.inside.iter().chain(&mouth).chain(&cut.outside).flatten().copied().collect();
         Ok(FaceGeometry {
             vertices,
             num_inside: 3 * cut.inside.len() as u32,
+            num_mouth: 3 * mouth.len() as u32,
             indices,
             num_still: still.len(),
             changing_bounds,
@@ -84,9 +96,14 @@ impl FaceGeometry {
         0..self.num_inside
     }
 
+    /// Indices of the mouth interior.
+    pub fn mouth(&self) -> Range<u32> {
+        self.num_inside..self.num_inside + self.num_mouth
+    }
+
     /// Indices drawn by `fs_background`: the changing pieces outside the mask, where out = b.
     pub fn outside(&self) -> Range<u32> {
-        self.num_inside..self.indices.len() as u32
+        self.num_inside + self.num_mouth..self.indices.len() as u32
     }
 }
 

@@ -9,9 +9,10 @@ use super::{FaceDrawData, FaceTarget, RenderError};
 
 /// Per-frame and per-plan constants of the shader.
 ///
-/// Mirrors `FaceUniforms` in face.wgsl. 32 bytes: the four scalars fill the first 16-byte row,
+/// Mirrors `FaceUniforms` in face.wgsl. 48 bytes: the four scalars fill the first 16-byte row,
 /// `output_size` (8-byte aligned in WGSL) starts the second, and `feather` and a padding word
-/// complete it, so no implicit padding exists on either side; a unit test checks the offsets
+/// complete it; `mouth_gain` (a vec3, 16-byte aligned) and a padding word fill the third, so no
+/// implicit padding exists on either side; a unit test checks the offsets
 /// against naga's layout of the shader. (Whether the shader encodes sRGB is the pipeline
 /// constant `ENCODE_SRGB`, not a uniform: see face.wgsl.)
 #[repr(C)]
@@ -30,8 +31,13 @@ pub struct FaceUniforms {
     pub output_size: [f32; 2],
     /// Mask feather in (0, 1].
     pub feather: f32,
-    /// Padding to 32 bytes.
+    /// Padding to the 16-byte row of `mouth_gain`.
     pub pad: u32,
+    /// The mouth interior's factor per channel: the sample's mouth gain (`fs_mouth`) or R at
+    /// φ = 1 of the target's own (`fs_own_mouth`); 1 where the plan has no interior rule.
+    pub mouth_gain: [f32; 3],
+    /// Padding to 48 bytes.
+    pub pad2: f32,
 }
 
 /// One mesh vertex. Mirrors `VertexInput` in face.wgsl (locations 0–5).
@@ -96,6 +102,10 @@ pub struct FacePipeline {
     face: wgpu::RenderPipeline,
     /// `fs_background`, for the changing pieces outside it.
     background: wgpu::RenderPipeline,
+    /// `fs_mouth`: the sample's mouth inside the inner lips.
+    mouth: wgpu::RenderPipeline,
+    /// `fs_own_mouth`: the target's own mouth inside the inner lips.
+    own_mouth: wgpu::RenderPipeline,
     bind_group_layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     format: wgpu::TextureFormat,
@@ -149,6 +159,7 @@ impl FacePipeline {
                 texture_entry(1),
                 texture_entry(2),
                 texture_entry(3),
+                texture_entry(5),
                 wgpu::BindGroupLayoutEntry {
                     binding: 4,
                     visibility: wgpu::ShaderStages::FRAGMENT,
@@ -178,10 +189,11 @@ impl FacePipeline {
         });
         let pipeline = |fragment| render_pipeline(device, &shader, &layout, format, fragment);
         let (face, background) = (pipeline("fs_main"), pipeline("fs_background"));
+        let (mouth, own_mouth) = (pipeline("fs_mouth"), pipeline("fs_own_mouth"));
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Wgpu(error));
         }
-        Ok(FacePipeline { face, background, bind_group_layout, sampler, format })
+        Ok(FacePipeline { face, background, mouth, own_mouth, bind_group_layout, sampler, format })
     }
 
     /// Records a pass that draws the changing triangles of `face` over `target`, which holds B
@@ -213,8 +225,8 @@ impl FacePipeline {
     /// Records the pieces inside the mask with `fs_main`, then the changing pieces outside it
     /// with `fs_background`, into a pass whose colour target has this pipeline's format.
     fn draw(&self, pass: &mut wgpu::RenderPass<'_>, face: &FaceDrawData) {
-        let (inside, outside) = face.index_ranges();
-        if inside.is_empty() && outside.is_empty() {
+        let (inside, mouth, outside) = face.index_ranges();
+        if inside.is_empty() && mouth.is_empty() && outside.is_empty() {
             // Nothing changes the picture; the index buffer is empty, and wgpu binds no empty
             // buffer slice.
             return;
@@ -222,7 +234,10 @@ impl FacePipeline {
         pass.set_bind_group(0, face.bind_group(), &[]);
         pass.set_vertex_buffer(0, face.vertex_buffer().slice(..));
         pass.set_index_buffer(face.index_buffer().slice(..), wgpu::IndexFormat::Uint32);
-        for (pipeline, range) in [(&self.face, inside), (&self.background, outside)] {
+        let mouth_pipeline = if face.own_mouth() { &self.own_mouth } else { &self.mouth };
+        for (pipeline, range) in
+            [(&self.face, inside), (mouth_pipeline, mouth), (&self.background, outside)]
+        {
             if !range.is_empty() {
                 pass.set_pipeline(pipeline);
                 pass.draw_indexed(range, 0, 0..1);
@@ -305,7 +320,7 @@ mod tests {
     #[test]
     fn uniforms_are_padded_to_16_bytes() {
         assert_eq!(size_of::<FaceUniforms>() % 16, 0);
-        assert_eq!(size_of::<FaceUniforms>(), 32);
+        assert_eq!(size_of::<FaceUniforms>(), 48);
         assert_eq!(std::mem::offset_of!(FaceUniforms, phi), 0);
     }
 
@@ -332,6 +347,8 @@ mod tests {
             ("output_size", std::mem::offset_of!(FaceUniforms, output_size)),
             ("feather", std::mem::offset_of!(FaceUniforms, feather)),
             ("pad", std::mem::offset_of!(FaceUniforms, pad)),
+            ("mouth_gain", std::mem::offset_of!(FaceUniforms, mouth_gain)),
+            ("pad2", std::mem::offset_of!(FaceUniforms, pad2)),
         ];
         let expected: Vec<(String, u32)> =
             expected.iter().map(|&(n, o)| (n.to_string(), o as u32)).collect();
