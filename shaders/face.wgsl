@@ -25,11 +25,13 @@ struct FaceUniforms {
     output_size: vec2<f32>,
     // Mask feather in (0, 1].
     feather: f32,
-    pad: u32,
+    // Below this φ `fs_mouth` shows b: the lips have not parted yet (plan::mouth::opens_at).
+    mouth_opens_at: f32,
     // The mouth interior's factor per channel: the sample's mouth gain g (`fs_mouth`), or R at
     // φ = 1 of the target's own mouth (`fs_own_mouth`).
     mouth_gain: vec3<f32>,
-    pad2: f32,
+    // The sample's skin luminance for the skin gate; 0: no gate.
+    skin_luminance: f32,
 }
 
 @group(0) @binding(0) var<uniform> u: FaceUniforms;
@@ -116,6 +118,22 @@ fn fs_background(in: VertexOutput) -> @location(0) vec4<f32> {
     return target_colour(b4.rgb, b4.a);
 }
 
+// Linear luminance (Rec. 709 weights, plan::mouth::LUMINANCE).
+fn luminance(c: vec3<f32>) -> f32 {
+    return dot(c, vec3<f32>(0.2126, 0.7152, 0.0722));
+}
+
+// The skin gate h: smoothstep from 0.25 to 0.45 (texture::mask::SKIN_GATE) of
+// min(Y(a), 2·Y(a′)) over the sample's skin luminance; 1 with no skin luminance.
+fn skin_gate(a: vec3<f32>, a2: vec3<f32>) -> f32 {
+    if u.skin_luminance <= 0.0 {
+        return 1.0;
+    }
+    let y = min(luminance(a), 2.0 * luminance(a2));
+    let x = clamp((y / u.skin_luminance - 0.25) / 0.2, 0.0, 1.0);
+    return x * x * (3.0 - 2.0 * x);
+}
+
 @fragment
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
@@ -133,8 +151,8 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     // R = clamp((a' + ε) / (a + ε), r_min, r_max), per channel.
     let eps = vec3<f32>(u.epsilon);
     var r = clamp((a2 + eps) / (a + eps), vec3<f32>(u.ratio_min), vec3<f32>(u.ratio_max));
-    // R = mix(1, R, m).
-    r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * m;
+    // R = mix(1, R, m·h), h the skin gate (texture::mask::skin_gate).
+    r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * (m * skin_gate(a, a2));
     // out = b · ((R − 1)·φ + 1).
     let rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
     return target_colour(rgb, b4.a);
@@ -146,6 +164,9 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
 @fragment
 fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
+    if u.phi < u.mouth_opens_at {
+        return target_colour(b4.rgb, b4.a);
+    }
     let a2 = textureSampleLevel(t_mouth, s_linear, in.uv_a2, 0.0).rgb;
     return target_colour(u.mouth_gain * a2, b4.a);
 }

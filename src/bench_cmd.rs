@@ -46,6 +46,7 @@ fn photo_target(width: u32, height: u32) -> Target {
         scale: 0.6 * height as f32 / synth::CANONICAL_SIZE as f32,
         offset: glam::Vec2::new(0.12 * width as f32, -0.05 * height as f32),
         canvas: (width, height),
+        yaw: 0.0,
     };
     let (image, landmarks) = person.render_posed(None, &pose);
     Target { id: None, image, landmarks }

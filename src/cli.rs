@@ -364,6 +364,10 @@ pub struct SynthArgs {
     /// larger canvas, with "frame": "raw", so that loading normalizes them by the eye centres.
     #[arg(long, conflicts_with_all = ["size", "layout"])]
     pub raw: bool,
+    /// With --raw, turn each subject's head by a yaw drawn in ±DEG degrees (on a cylinder, a
+    /// 2-D approximation): turned targets to try. 0 (the default) keeps the faces frontal.
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, requires = "raw", value_parser = parse_yaw)]
+    pub yaw: f32,
     /// Also write a contact sheet PNG: one row per subject, neutral then the six expressions.
     #[arg(long, value_name = "FILE")]
     pub sheet: Option<PathBuf>,
@@ -476,6 +480,16 @@ fn parse_open_unit(s: &str) -> Result<f32, String> {
         Err(format!(
             "{v} is not strictly between 0 and 1 (φ = 0 is the neutral face, φ = 1 the peak)"
         ))
+    }
+}
+
+/// A yaw bound in degrees, 0 to 80.
+fn parse_yaw(s: &str) -> Result<f32, String> {
+    let v: f32 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if (0.0..=80.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is not between 0 and 80 degrees"))
     }
 }
 

@@ -263,7 +263,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
                 io::write_atomic(&path, text.as_bytes())
                     .with_context(|| format!("writing {}", path.display()))?;
             }
-            let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend)?;
+            let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend, &t.name)?;
             let files = export::write_sequence(
                 &mut renderer,
                 staged.path(),

@@ -141,7 +141,7 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
     let mut dataset = if args.raw {
-        Dataset::synthetic_posed(args.seed, num_subjects, &args.intensities)
+        Dataset::synthetic_posed(args.seed, num_subjects, &args.intensities, args.yaw)
     } else {
         Dataset::synthetic(args.seed, num_subjects, args.size, &args.intensities)
     };
@@ -174,14 +174,15 @@ fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
         bail!("--subjects must be at least 1");
     }
     if args.raw
+        || args.yaw != 0.0
         || args.sheet.is_some()
         || !args.intensities.is_empty()
         || args.intensity_subjects.is_some()
         || args.size != synth::CANONICAL_SIZE
     {
         bail!(
-            "--layout ckplus writes whole sequences of 640×490 posed frames: --raw, --size, \
-             --intensities, --intensity-subjects and --sheet do not apply"
+            "--layout ckplus writes whole sequences of 640×490 posed frames: --raw, --yaw, \
+             --size, --intensities, --intensity-subjects and --sheet do not apply"
         );
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;

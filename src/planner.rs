@@ -22,7 +22,7 @@ use image::RgbaImage;
 use crate::aam::{self, AamError, AppearanceModel};
 use crate::dataset::Dataset;
 use crate::expression::Expression;
-use crate::landmarks::ibug68;
+use crate::landmarks::{ibug68, turn};
 use crate::model::Model;
 use crate::model::select::SelectTarget;
 use crate::plan::{
@@ -126,6 +126,7 @@ impl<'a> Planner<'a> {
         options: &PlanOptions,
         sample: &SampleChoice,
     ) -> Result<(SynthesisPlan, PlanInfo), PlanError> {
+        refuse_turned(target)?;
         self.plan_any(target, options, sample).map_err(|e| explain_turn(e, target))
     }
 
@@ -350,10 +351,27 @@ impl<'a> Planner<'a> {
 /// Turns below this, degrees, are not named in a failure: a mesh that folds on a nearly
 /// frontal face is a problem of its landmarks, which the mesh's own message names.
 const NAMED_TURN: f32 = 20.0;
-/// The turn up to which faces synthesize, degrees, as [`ibug68::yaw_degrees`] reads it: the
-/// built-in face turned in a 2-D approximation (tests/mouth.rs) builds every plan up to a
-/// reading of 25° and fails from 30°, a real photo's far side may fold sooner.
-pub const TURN_LIMIT: f32 = 25.0;
+/// The turn up to which faces synthesize, degrees, as [`turn::yaw_degrees`] reads it; a face
+/// turned further is refused before any plan work. The built-in faces turned on the head
+/// cylinder (tests/photos.rs) build every method and expression up to 50°.
+pub const TURN_LIMIT: f32 = 50.0;
+
+/// Refuses a face turned further than [`TURN_LIMIT`], from its landmarks alone.
+fn refuse_turned(target: &Target) -> Result<(), PlanError> {
+    match turn::yaw_degrees(&target.landmarks) {
+        Ok(yaw) if yaw.abs() > TURN_LIMIT => Err(PlanError::TurnedTooFar {
+            degrees: yaw.abs(),
+            side: turn_side(yaw),
+            limit: TURN_LIMIT,
+        }),
+        _ => Ok(()),
+    }
+}
+
+/// The side of the image a face turned by `yaw` degrees faces.
+fn turn_side(yaw: f32) -> &'static str {
+    if yaw > 0.0 { "image's right" } else { "image's left" }
+}
 
 /// A mesh that folds on a face turned more than [`NAMED_TURN`] is the turn's doing: say so in
 /// degrees.
@@ -363,13 +381,10 @@ fn explain_turn(e: PlanError, target: &Target) -> PlanError {
         Some(sample) => format!("the frontal sample '{sample}'"),
         None => "its own shape".to_string(),
     };
-    match ibug68::yaw_degrees(&target.landmarks) {
-        Ok(yaw) if yaw.abs() > NAMED_TURN => PlanError::Turned {
-            degrees: yaw.abs(),
-            side: if yaw > 0.0 { "image's right" } else { "image's left" },
-            what,
-            limit: TURN_LIMIT,
-        },
+    match turn::yaw_degrees(&target.landmarks) {
+        Ok(yaw) if yaw.abs() > NAMED_TURN => {
+            PlanError::Turned { degrees: yaw.abs(), side: turn_side(yaw), what, limit: TURN_LIMIT }
+        }
         _ => e,
     }
 }

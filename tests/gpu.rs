@@ -263,6 +263,7 @@ fn every_method_matches_the_cpu_on_real_faces() {
         scale: 0.8,
         offset: glam::Vec2::new(6.0, -4.0),
         canvas: (301, 219),
+        yaw: 0.0,
     };
     let (image, landmarks) = person.render_posed(None, &pose);
     let odd = Target { id: None, image, landmarks };
@@ -314,6 +315,7 @@ fn frames_from_the_dirty_rect_equal_the_whole_target() {
             scale,
             offset: glam::Vec2::new(offset.0, offset.1),
             canvas,
+            yaw: 0.0,
         };
         let (image, landmarks) = person.render_posed(None, &pose);
         let target = Target { id: None, image, landmarks };

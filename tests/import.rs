@@ -358,7 +358,7 @@ fn walk(dir: &Path) -> Vec<PathBuf> {
 /// A small listing's files: three posed synthetic subjects (neutral, happy at φ = 1 and 0.5),
 /// images and `.pts` (1-based) files in `dir`; subject b's landmarks as JSON (0-based).
 fn listing_files(dir: &Path) -> Vec<[String; 5]> {
-    let dataset = Dataset::synthetic_posed(SEED, 3, &[0.5]);
+    let dataset = Dataset::synthetic_posed(SEED, 3, &[0.5], 0.0);
     let mut rows = Vec::new();
     for (s, name) in dataset.subjects.iter().zip(["a", "b", "c"]) {
         std::fs::create_dir_all(dir.join(name)).unwrap();

@@ -221,18 +221,13 @@ fn the_gpu_draws_the_mouth_as_the_cpu_reference_does() {
         let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, plan).unwrap();
         for phi in [0.0, 0.5, 1.0] {
             let (got, want) = (gpu.render_to_image(phi).unwrap(), cpu::render(plan, phi));
-            let worst = got
-                .as_raw()
-                .iter()
-                .zip(want.as_raw())
-                .map(|(a, b)| a.abs_diff(*b))
-                .max()
-                .unwrap_or(0);
-            let over = got
-                .pixels()
-                .zip(want.pixels())
-                .filter(|(a, b)| (0..4).any(|k| a[k].abs_diff(b[k]) > GPU_CODES))
-                .count();
+            // Inside the interior of S(1) (which holds that of S(φ)); tests/gpu.rs compares
+            // whole frames.
+            let mouth = interior(plan);
+            let (got, want) = (got.as_raw(), want.as_raw());
+            let diff = |i: usize| (0..4).map(|k| got[4 * i + k].abs_diff(want[4 * i + k])).max();
+            let worst = mouth.iter().filter_map(|&i| diff(i)).max().unwrap_or(0);
+            let over = mouth.iter().filter(|&&i| diff(i).unwrap_or(0) > GPU_CODES).count();
             assert!(
                 over * 1000 <= interior(plan).len(),
                 "{name} φ = {phi}: {over} pixels off (worst {worst})"

@@ -10,7 +10,7 @@ use std::sync::LazyLock;
 
 use facefuse::dataset::{Dataset, normalize};
 use facefuse::expression::Expression;
-use facefuse::landmarks::{self, Shape, ibug68, pts::Origin};
+use facefuse::landmarks::{self, Shape, ibug68, pts::Origin, turn};
 use facefuse::model::{Model, TrainOptions};
 use facefuse::plan::{Method, PlanInfo, PlanOptions, SynthesisPlan, Target};
 use facefuse::planner;
@@ -39,13 +39,14 @@ fn photo() -> (RgbaImage, Shape) {
         scale: 2.1,
         offset: Vec2::new(420.0, 40.0),
         canvas: (1920, 1080),
+        yaw: 0.0,
     };
     let (mut img, shape) = person().render_posed(None, &pose);
     let (x0, y0, side) = BYSTANDER;
     let other = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 4);
     let (face, _) = other.render_posed(
         None,
-        &Pose { rotation: -0.1, scale: 1.5, offset: Vec2::ZERO, canvas: (side, side) },
+        &Pose { rotation: -0.1, scale: 1.5, offset: Vec2::ZERO, canvas: (side, side), yaw: 0.0 },
     );
     image::imageops::replace(&mut img, &face, x0 as i64, y0 as i64);
     (img, shape)
@@ -309,7 +310,7 @@ fn faces_small_or_at_the_border() {
         ((640, 480), 1.2, Vec2::new(-260.0, -190.0)),
         ((300, 300), 1.4, Vec2::new(0.0, 0.0)),
     ] {
-        let pose = Pose { rotation: 0.1, scale, offset, canvas };
+        let pose = Pose { rotation: 0.1, scale, offset, canvas, yaw: 0.0 };
         let (img, shape) = person.render_posed(None, &pose);
         let target = Target { id: None, image: img.clone(), landmarks: shape };
         for e in [Expression::Happy, Expression::Surprise] {
@@ -323,47 +324,204 @@ fn faces_small_or_at_the_border() {
     }
 }
 
-/// The built-in face's landmarks turned by `theta` degrees on a cylinder through the face's
-/// contour (a 2-D approximation of yaw: x = R sin(β + θ) for a point at azimuth β).
-fn turned(target: &Target, theta: f32) -> Target {
-    let p = &target.landmarks.points;
-    let mid = p[27].x;
-    let r = 0.5 * (p[16].x - p[0].x) * 1.02;
-    let points = p
-        .iter()
-        .map(|q| {
-            let beta = ((q.x - mid) / r).clamp(-1.0, 1.0).asin();
-            glam::Vec2::new(mid + r * (beta + theta.to_radians()).sin(), q.y)
-        })
-        .collect();
-    Target { landmarks: facefuse::landmarks::Shape::new(points), ..target.clone() }
+/// The unseen person turned by `yaw` degrees on the generator's head cylinder, rolled by 0.25 rad,
+/// on a 400² canvas: the photo, and its ground truth at `expression`.
+fn turned(yaw: f32, expression: Option<(Expression, f32)>) -> (RgbaImage, Shape) {
+    let pose = Pose {
+        rotation: 0.25,
+        scale: 1.4,
+        offset: Vec2::new(6.0, -4.0),
+        canvas: (400, 400),
+        yaw: yaw.to_radians(),
+    };
+    person().render_posed(expression, &pose)
 }
 
-#[test]
-fn a_turned_face_works_or_is_refused_by_its_turn() {
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-    let size = synth::CANONICAL_SIZE;
-    let target = Target {
-        id: None,
-        image: person.render(None, size),
-        landmarks: person.landmarks_at(None, size),
+/// Mean absolute difference (8-bit codes, RGB) inside the landmarks' face (jaw and brows).
+fn face_error(a: &RgbaImage, b: &RgbaImage, shape: &Shape) -> f64 {
+    let mut hull: Vec<Vec2> = shape.points[0..17].to_vec();
+    hull.extend(shape.points[17..27].iter().rev());
+    mean_diff(a, b, |x, y| inside(&hull, Vec2::new(x as f32, y as f32)))
+}
+
+/// Even-odd point-in-polygon.
+fn inside(polygon: &[Vec2], p: Vec2) -> bool {
+    let mut inside = false;
+    for i in 0..polygon.len() {
+        let (a, b) = (polygon[i], polygon[(i + 1) % polygon.len()]);
+        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// The lines the ratio draws on the forehead (the arc of a misregistered hairline, bright or
+/// dark): pixels of the forehead whose luminance ratio out / flat (`flat` the same plan with
+/// R = 1, so the shape's own change is taken out) is outside [0.75, 1.3] — beyond what the
+/// samples' wrinkles make. The forehead: above the brows by 4 to 40 % of the brow-to-chin
+/// height, between the outer brow ends, where the photo shows skin.
+fn forehead_lines(out: &RgbaImage, flat: &RgbaImage, photo: &RgbaImage, shape: &Shape) -> usize {
+    let p = &shape.points;
+    let luma = |img: &RgbaImage, x: u32, y: u32| {
+        let c = img.get_pixel(x, y);
+        0.2126 * c[0] as f32 + 0.7152 * c[1] as f32 + 0.0722 * c[2] as f32 + 1.0
     };
-    for e in [Expression::Happy, Expression::Surprise, Expression::Anger] {
-        for method in [Method::Fusion, Method::Eri] {
-            let options = PlanOptions::new(method, e);
-            // 20° (read as about 17°) builds.
-            planner::build(&MODEL, &DATASET, &turned(&target, 20.0), &options).unwrap();
-            // 50° folds the mesh; the message says how far the face is turned, and how far
-            // facefuse goes, never a triangle.
-            let err = planner::build(&MODEL, &DATASET, &turned(&target, 50.0), &options)
-                .unwrap_err()
-                .to_string();
+    let up = (p[27] - p[8]).normalize();
+    let height = p[8].distance((p[19] + p[24]) * 0.5);
+    let (l, r) = (p[17], p[26]);
+    let skin = luma(photo, p[29].x as u32, p[29].y as u32);
+    let mut count = 0;
+    for y in 4..photo.height() - 4 {
+        for x in 4..photo.width() - 4 {
+            let q = Vec2::new(x as f32, y as f32);
+            let across = (r - l).normalize();
+            let t = (q - l).dot(across) / (r - l).length();
+            let brow = l.lerp(r, t.clamp(0.0, 1.0));
+            let above = (q - brow).dot(up) / height;
+            if !(0.0..=1.0).contains(&t) || !(0.04..=0.4).contains(&above) {
+                continue;
+            }
+            if luma(photo, x, y) < 0.6 * skin {
+                continue; // hair
+            }
+            let ratio = luma(out, x, y) / luma(flat, x, y);
+            if !(0.75..=1.3).contains(&ratio) {
+                count += 1;
+            }
+        }
+    }
+    count
+}
+
+/// Faces turned up to 45° (and rolled) synthesize with the built-in samples: the whole expression
+/// (no shape cut short), no lines on the forehead, and an error against the generator's own
+/// turned expression close to the frontal face's.
+#[test]
+fn a_face_turned_up_to_45_degrees_synthesizes() {
+    let (front, front_shape) = turned(0.0, None);
+    for yaw in [-45.0f32, -30.0, 30.0, 45.0] {
+        let (photo, shape) = turned(yaw, None);
+        let read = turn::yaw_degrees(&shape).unwrap();
+        assert!((read - yaw).abs() < 3.0, "{yaw}° read as {read:.1}°");
+        let target = Target { id: None, image: photo.clone(), landmarks: shape.clone() };
+        let front_target =
+            Target { id: None, image: front.clone(), landmarks: front_shape.clone() };
+        for e in Expression::ALL {
+            let (truth, truth_shape) = turned(yaw, Some((e, 1.0)));
+            let (front_truth, front_truth_shape) = turned(0.0, Some((e, 1.0)));
+            for method in [Method::Fusion, Method::Eri] {
+                let (plan, info) = build(&target, method, e);
+                assert_eq!(info.extent, 1.0, "{yaw}° {method} {e}: {:?}", info.warnings);
+                let out = cpu::render(&plan, 1.0);
+                // The same plan with R = 1: its shape alone.
+                let mut flat = plan.clone();
+                (flat.texture.ratio_min, flat.texture.ratio_max) = (1.0, 1.0);
+                let lines = forehead_lines(&out, &cpu::render(&flat, 1.0), &photo, &shape);
+                let error = face_error(&out, &truth, &truth_shape);
+                let (front_plan, _) = build(&front_target, method, e);
+                let front_error =
+                    face_error(&cpu::render(&front_plan, 1.0), &front_truth, &front_truth_shape);
+                // Before the skin gate and the face frames: up to 390 such pixels (a hairline's
+                // arc); after, at most 64 (forehead wrinkles at their deepest).
+                assert!(
+                    lines <= 100,
+                    "{yaw}° {method} {e}: {lines} pixels of lines on the forehead"
+                );
+                // At most 1.53× the frontal face's error, 45° fusion fear.
+                assert!(
+                    error <= 1.7 * front_error,
+                    "{yaw}° {method} {e}: error {error:.2} against {front_error:.2} frontal"
+                );
+            }
+        }
+    }
+}
+
+/// A user's own sample pair (frontal, another size) works on a face turned 45°.
+#[test]
+fn a_turned_face_takes_a_users_sample_pair() {
+    let (photo, shape) = turned(45.0, None);
+    let target = Target { id: None, image: photo, landmarks: shape };
+    let other = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 7);
+    let e = Expression::Happy;
+    let sample = facefuse::plan::Sample {
+        id: "mine".into(),
+        neutral: other.render(None, 320),
+        neutral_landmarks: other.landmarks_at(None, 320),
+        expression: other.render(Some((e, 1.0)), 320),
+        expression_landmarks: other.landmarks_at(Some((e, 1.0)), 320),
+    };
+    let caches = planner::PlanCaches::default();
+    let planner = planner::Planner::new(&MODEL, &DATASET, &caches);
+    let choice = planner::SampleChoice::Given(std::sync::Arc::new(sample));
+    for method in [Method::Fusion, Method::Eri] {
+        let (plan, info) = planner.plan(&target, &PlanOptions::new(method, e), &choice).unwrap();
+        assert_eq!(info.extent, 1.0, "{method}: {:?}", info.warnings);
+        assert!(changed(&target.image, &cpu::render(&plan, 1.0)).len() > 2000, "{method}");
+    }
+}
+
+/// Beyond 50° the face is refused in degrees, from its landmarks, before any plan work: even a
+/// sample that does not exist is not looked up.
+#[test]
+fn a_face_turned_too_far_is_refused_by_its_turn() {
+    for yaw in [62.0f32, -62.0] {
+        let (photo, shape) = turned(yaw, None);
+        let target = Target { id: None, image: photo, landmarks: shape };
+        let caches = planner::PlanCaches::default();
+        let planner = planner::Planner::new(&MODEL, &DATASET, &caches);
+        let nobody = planner::SampleChoice::Subject("nobody".into());
+        for method in Method::ALL {
+            let options = PlanOptions::new(method, Expression::Happy);
+            let err = planner.plan(&target, &options, &nobody).unwrap_err().to_string();
+            let side = if yaw > 0.0 { "right" } else { "left" };
             assert!(
-                err.starts_with("the face is turned about 44° to the image's right")
-                    && err.contains("faces turned up to about 25°")
-                    && !err.contains("triangle"),
-                "{method} {e}: {err}"
+                err.starts_with("the face is turned about 6")
+                    && err.contains(&format!("to the image's {side}"))
+                    && err.contains("faces turned up to about 50°")
+                    && !err.contains("triangle")
+                    && !err.contains("nobody"),
+                "{yaw}° {method}: {err}"
             );
         }
     }
+}
+
+/// Writes the README's picture of turned faces to /tmp/turned.png: the face turned 45° and
+/// −45°, then happy, surprise and anger with fusion and surprise with eri, at φ = 1.
+#[test]
+#[ignore]
+fn write_turned_pictures() {
+    let (side, crop) = (400u32, (40u32, 20u32, 320u32, 330u32));
+    let row = |yaw: f32| {
+        let (photo, shape) = turned(yaw, None);
+        let target = Target { id: None, image: photo.clone(), landmarks: shape };
+        let mut frames = vec![photo];
+        for (method, e) in [
+            (Method::Fusion, Expression::Happy),
+            (Method::Fusion, Expression::Surprise),
+            (Method::Fusion, Expression::Anger),
+            (Method::Eri, Expression::Surprise),
+        ] {
+            frames.push(cpu::render(&build(&target, method, e).0, 1.0));
+        }
+        frames
+    };
+    let rows = [row(45.0), row(-45.0)];
+    let (x0, y0, w, h) = crop;
+    let mut sheet = RgbaImage::new(w * 5, h * 2);
+    for (r, frames) in rows.iter().enumerate() {
+        for (c, f) in frames.iter().enumerate() {
+            assert_eq!(f.dimensions(), (side, side));
+            let tile = image::imageops::crop_imm(f, x0, y0, w, h).to_image();
+            image::imageops::replace(
+                &mut sheet,
+                &tile,
+                (c as u32 * w) as i64,
+                (r as u32 * h) as i64,
+            );
+        }
+    }
+    sheet.save("/tmp/turned.png").unwrap();
 }

@@ -7,6 +7,7 @@ use facefuse::expression::Expression;
 use facefuse::landmarks::ibug68;
 use facefuse::mesh::FaceMesh;
 use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::mouth::MouthChoice;
 use facefuse::plan::{self, Method, PlanOptions, Sample, SynthesisPlan, Target};
 use facefuse::planner;
 use facefuse::render::cpu;
@@ -121,7 +122,8 @@ fn an_unchanged_sample_gives_the_pure_warp() {
     let mut sample = sample_of("s003", e);
     sample.expression = sample.neutral.clone();
     sample.expression_landmarks = sample.neutral_landmarks.clone();
-    let options = PlanOptions::new(Method::Fusion, e);
+    // The mouth as warp keeps it: the target's own (an unchanged sample's mouth is its closed lips).
+    let options = PlanOptions { mouth: MouthChoice::Own, ..PlanOptions::new(Method::Fusion, e) };
     let (fusion, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
     let (warp, _) =
         plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
@@ -149,20 +151,25 @@ fn a_sample_at_half_light_halves_the_face() {
     let mut options = PlanOptions::new(Method::Fusion, e);
     options.texture.epsilon = 1e-6; // so that R = a'/a
     options.sigma = 0.0; // no second rounding of A' through the prefilter
-    let (fusion, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
+    let (mut fusion, _) =
+        plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
+    // The ratio's arithmetic alone: no skin gate (which leaves the nostrils' ratio at 1).
+    fusion.texture.skin_luminance = 0.0;
     let (warp, _) =
         plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
             .unwrap();
     // Inside the landmark hull the mask is 1 (all three vertices are landmarks).
     let jaw: Vec<Vec2> = fusion.pos1[ibug68::JAW].to_vec();
     for phi in [0.25f32, 0.5, 1.0] {
+        let lips: Vec<Vec2> = fusion.positions(phi)[ibug68::OUTER_LIPS].to_vec();
         let got = cpu::render(&fusion, phi);
         let warped = cpu::render(&warp, phi);
         let (mut n, mut worst) = (0, 0i32);
         for (x, y, px) in got.enumerate_pixels() {
             let p = Vec2::new(x as f32, y as f32);
-            // Interior of the face: below the brows, above the jaw line.
-            if y < 120 || !inside(&jaw, p) || p.y > 190.0 {
+            // Interior of the face: below the brows, above the jaw line, outside the lips (the
+            // mouth interior takes a mouth, not the ratio).
+            if y < 120 || !inside(&jaw, p) || p.y > 190.0 || inside(&lips, p) {
                 continue;
             }
             let w = warped.get_pixel(x, y);
@@ -257,7 +264,11 @@ fn dark_sample_regions_do_not_blotch() {
     options.sigma = 0.0;
     let (with_eps, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
     options.texture.epsilon = 1e-6;
-    let (no_eps, _) = plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
+    let (mut no_eps, _) =
+        plan::build_with_sample(Some(&MODEL), &target, &sample, &options).unwrap();
+    // Without the skin gate either (which would see the patch as not skin, had it not covered
+    // most of the cheeks and nose that the gate measures skin on).
+    no_eps.texture.skin_luminance = 0.0;
     let (good, bad) = (cpu::render(&with_eps, 1.0), cpu::render(&no_eps, 1.0));
     let (_, warp_plan) = (
         0,

@@ -213,13 +213,19 @@ impl Dataset {
 
     /// The raw variant of [`Dataset::synthetic`]: every subject photographed in its own
     /// in-plane pose (rotation up to ±0.2 rad, scale 1.1–1.5, offset up to 20 px) on a 480×440
-    /// canvas, as a camera would, to exercise canonical-frame normalization. The pose is a pure
+    /// canvas, as a camera would, to exercise canonical-frame normalization; turned in yaw by up to
+    /// ±`max_yaw_degrees` ([`synth::raw_pose_turned`]; 0 for frontal faces). The pose is a pure
     /// function of the seed and the subject's index; all images of a subject share it.
-    pub fn synthetic_posed(seed: u64, num_subjects: usize, intensities: &[f32]) -> Dataset {
+    pub fn synthetic_posed(
+        seed: u64,
+        num_subjects: usize,
+        intensities: &[f32],
+        max_yaw_degrees: f32,
+    ) -> Dataset {
         let mut dataset =
             Dataset::synthetic(seed, num_subjects, synth::CANONICAL_SIZE, intensities);
         for (i, s) in dataset.subjects.iter_mut().enumerate() {
-            let pose = synth::raw_pose(seed, i);
+            let pose = synth::raw_pose_turned(seed, i, max_yaw_degrees.to_radians());
             let faces = std::iter::once(&mut s.neutral)
                 .chain(s.expressions.values_mut())
                 .chain(s.intensities.values_mut().flat_map(|l| l.iter_mut().map(|(_, f)| f)));

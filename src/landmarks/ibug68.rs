@@ -94,54 +94,9 @@ pub fn inter_ocular(shape: &Shape) -> Result<f32, NotIbug68> {
     Ok(l.distance(r))
 }
 
-/// How far a face is turned away from the camera about the vertical axis (yaw), in degrees:
-/// positive when the face's own left side (image right) turns away, so the nose moves towards
-/// the image-right contour. A 2-D estimate from the 68 points, with the head taken as a vertical
-/// cylinder seen in the eye line's frame (roll removed): the nose bridge (27) at the front, the
-/// face's contour at ear level (jaw points 0 and 16) at ±90°. Then the widths from the bridge to
-/// the two contours are R(sin θ + cos θ) and R(cos θ − sin θ), and θ = atan2(w_left, w_right) −
-/// 45°: 0 for a frontal face, 45° where the far side has shrunk to nothing (beyond, detectors put
-/// the far contour on the nose).
-pub fn yaw_degrees(shape: &Shape) -> Result<f32, NotIbug68> {
-    require(shape, "the face's turn")?;
-    let (l, r) = eye_centres(shape)?;
-    let across = (r - l).normalize_or(Vec2::X);
-    let bridge = shape.points[27];
-    let left = (bridge - shape.points[0]).dot(across).max(0.0);
-    let right = (shape.points[16] - bridge).dot(across).max(0.0);
-    if left + right <= 0.0 {
-        return Ok(0.0);
-    }
-    Ok(left.atan2(right).to_degrees() - 45.0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_face_turned_on_a_cylinder_reads_its_turn_back() {
-        // A frontal face's points at azimuth β on a cylinder of radius 50 (x = 50 sin β), turned
-        // by θ: x = 50 sin(β + θ). The bridge is at β = 0, the ear-level contour at ±90°.
-        let turned = |theta: f32| {
-            let mut points = vec![Vec2::ZERO; NUM_POINTS];
-            let at = |beta: f32, y: f32| Vec2::new(50.0 * (beta + theta).to_radians().sin(), y);
-            points[0] = at(-90.0, 0.0);
-            points[16] = at(90.0, 0.0);
-            points[27] = at(0.0, 0.0);
-            for i in LEFT_EYE {
-                points[i] = at(-30.0, -5.0);
-            }
-            for i in RIGHT_EYE {
-                points[i] = at(30.0, -5.0);
-            }
-            Shape::new(points)
-        };
-        for theta in [0.0f32, 10.0, 25.0, 40.0, -30.0] {
-            let got = yaw_degrees(&turned(theta)).unwrap();
-            assert!((got - theta).abs() < 0.5, "{theta}° read as {got}°");
-        }
-    }
 
     #[test]
     fn regions_partition_the_scheme() {

@@ -8,6 +8,7 @@ pub mod ckplus;
 pub mod ibug68;
 pub mod json;
 pub mod pts;
+pub mod turn;
 
 use glam::Vec2;
 use serde::{Deserialize, Serialize};

@@ -25,6 +25,10 @@ pub mod raster;
 /// inter-ocular distance (about 3 px on a 256-pixel canonical face) is taken as none
 /// ([`FaceMesh::vertices_following`]).
 pub const HEAD_MOTION_FLOOR: f32 = 0.05;
+/// Head motion is followed only when the similarity moves the stable points this many times
+/// further (root mean square) than they are left from where they went: a head that moved
+/// carries them all alike, an expression moves some (the eye corners) against the others.
+pub const HEAD_MOTION_EXPLAINED: f32 = 2.0;
 /// Number of forehead anchors: two rows above points 17, 19, 21, 22, 24, 26.
 pub const NUM_FOREHEAD: usize = FOREHEAD_ABOVE.len() * FOREHEAD_ROWS.len();
 /// Brow points the forehead anchors stand above.
@@ -177,6 +181,40 @@ impl EyeFrame {
     /// The inter-ocular distance in pixels.
     pub fn scale(&self) -> f32 {
         self.scale
+    }
+}
+
+/// A face's eye frame stretched per axis to the face's own extent: across, the jaw's top points
+/// (0 to 16) span 1; down, the eye line to the chin (8) spans 1. Two faces' anchors correspond in
+/// these coordinates even when one is turned: a face turned 45° is about 0.7 as wide as frontal,
+/// and so are its eyes, so a similarity by the inter-ocular distance would scale its height by
+/// 1/0.7 too and set the sample's forehead anchors far up into the hair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct FaceFrame {
+    eyes: EyeFrame,
+    /// The face's width and height in eye-frame units.
+    extent: Vec2,
+}
+
+impl FaceFrame {
+    fn of(shape: &Shape) -> Result<FaceFrame, MeshError> {
+        let eyes = EyeFrame::of(shape)?;
+        let at = |i: usize| eyes.frame_from_image(shape.points[i]);
+        let extent = Vec2::new(at(16).x - at(0).x, at(8).y);
+        // A face whose jaw or chin is annotated beyond sense keeps the eye frame's unit.
+        let extent = Vec2::new(
+            if extent.x.is_finite() && extent.x > 0.2 { extent.x } else { 1.0 },
+            if extent.y.is_finite() && extent.y > 0.2 { extent.y } else { 1.0 },
+        );
+        Ok(FaceFrame { eyes, extent })
+    }
+
+    fn face_from_image(&self, p: Vec2) -> Vec2 {
+        self.eyes.frame_from_image(p) / self.extent
+    }
+
+    fn image_from_face(&self, q: Vec2) -> Vec2 {
+        self.eyes.image_from_frame(q * self.extent)
     }
 }
 
@@ -352,7 +390,8 @@ impl FaceMesh {
 
     /// Vertex positions for another face of this mesh (a sample): its own landmarks (inner lips
     /// separated as for the target), and every anchor — forehead, ring and border — where the
-    /// similarity between the two faces' eye frames puts the target's anchor.
+    /// two faces' [`FaceFrame`]s put the target's anchor (the eye frames, stretched across to the
+    /// jaw's width and down to the chin).
     ///
     /// So outside its landmarks the sample's mesh is the target's, turned, scaled and moved onto
     /// the sample's face: whatever the two images' sizes and the faces' poses (a small upright
@@ -360,7 +399,7 @@ impl FaceMesh {
     /// borders keep their orientation and cannot fold. Anchors may land outside the sample's
     /// image; its samplers clamp to the edge, and beyond the ring the ratio is not read (mask 0).
     pub fn vertices_for(&self, landmarks: &Shape) -> Result<Vec<Vec2>, MeshError> {
-        let (mut points, frame) = prepared(landmarks)?;
+        let (mut points, _) = prepared(landmarks)?;
         if points.len() != self.num_landmarks {
             return Err(MeshError::VertexCount {
                 shape: "face".into(),
@@ -368,11 +407,12 @@ impl FaceMesh {
                 expected: self.num_landmarks,
             });
         }
-        let target = EyeFrame::of(&Shape::new(self.vertices[..self.num_landmarks].to_vec()))?;
+        let target = FaceFrame::of(&Shape::new(self.vertices[..self.num_landmarks].to_vec()))?;
+        let sample = FaceFrame::of(landmarks)?;
         points.extend(
             self.vertices[self.num_landmarks..]
                 .iter()
-                .map(|&p| frame.image_from_frame(target.frame_from_image(p))),
+                .map(|&p| sample.image_from_face(target.face_from_image(p))),
         );
         Ok(points)
     }
@@ -423,10 +463,18 @@ impl FaceMesh {
             .collect();
         // A motion this small is the expression nudging the "stable" points (a cheek push lifts
         // the eye corners), not the head: following it would misregister the sample's hairline
-        // between A and A' and print a halo on the target.
+        // between A and A' and print a halo on the target. So is one the similarity explains no
+        // better than it leaves unexplained (narrowed eyes read as a head that shrank).
         let floor = HEAD_MOTION_FLOOR * ibug68::inter_ocular(base_landmarks).unwrap_or(0.0);
         let largest = moved.iter().zip(anchors).map(|(m, a)| m.distance(*a)).fold(0.0, f32::max);
-        points.extend(if largest < floor { anchors.to_vec() } else { moved });
+        let (motion, residual) = ibug68::STABLE.iter().fold((0.0f32, 0.0f32), |(m, r), &i| {
+            let (p, q) = (base_landmarks.points[i], landmarks.points[i]);
+            let [x, y] = t.apply_point([p.x as f64, p.y as f64]);
+            let fitted = Vec2::new(x as f32, y as f32);
+            (m + fitted.distance_squared(p), r + fitted.distance_squared(q))
+        });
+        let rigid = motion > HEAD_MOTION_EXPLAINED * HEAD_MOTION_EXPLAINED * residual;
+        points.extend(if largest < floor || !rigid { anchors.to_vec() } else { moved });
         Ok(points)
     }
 
@@ -439,8 +487,8 @@ impl FaceMesh {
         v
     }
 
-    /// Checks that no triangle is degenerate or folded over in `positions`.
-    pub fn check(&self, positions: &[Vec2], shape: &str) -> Result<(), MeshError> {
+    /// Checks that `positions` has one finite point per vertex.
+    pub fn check_finite(&self, positions: &[Vec2], shape: &str) -> Result<(), MeshError> {
         if positions.len() != self.vertices.len() {
             return Err(MeshError::VertexCount {
                 shape: shape.into(),
@@ -451,6 +499,13 @@ impl FaceMesh {
         if let Some(index) = positions.iter().position(|p| !p.is_finite()) {
             return Err(MeshError::NonFinite { shape: shape.into(), index });
         }
+        Ok(())
+    }
+
+    /// Checks that no triangle is degenerate or folded over in `positions` (and
+    /// [`FaceMesh::check_finite`]).
+    pub fn check(&self, positions: &[Vec2], shape: &str) -> Result<(), MeshError> {
+        self.check_finite(positions, shape)?;
         for (t, &tri) in self.triangles.iter().enumerate() {
             let area = signed_area(positions, tri);
             if area < MIN_AREA {
@@ -466,6 +521,24 @@ impl FaceMesh {
             }
         }
         Ok(())
+    }
+
+    /// The share of the face's area (its landmark triangles in `over`) covered by triangles that
+    /// fold over or degenerate in `positions`, measured in `over`: 0 when `positions` keeps
+    /// every triangle's orientation.
+    pub fn folded_share(&self, positions: &[Vec2], over: &[Vec2]) -> f32 {
+        let n = self.num_landmarks as u32;
+        let (mut folded, mut face) = (0.0f32, 0.0f32);
+        for &tri in &self.triangles {
+            let area = signed_area(over, tri).abs();
+            if tri.iter().all(|&i| i < n) {
+                face += area;
+            }
+            if signed_area(positions, tri) < MIN_AREA {
+                folded += area;
+            }
+        }
+        if face > 0.0 { folded / face } else { 0.0 }
     }
 
     /// Repairs triangles that fold or degenerate in any of `shapes` by flipping their

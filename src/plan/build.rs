@@ -9,6 +9,7 @@ use image::RgbaImage;
 use super::mouth::{self, MouthChoice, MouthFill, MouthInterior};
 use super::{SynthesisPlan, TextureOptions};
 use crate::expression::Expression;
+use crate::landmarks::turn::HeadTurn;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::{FaceMesh, MeshError};
 use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, ShapePair};
@@ -157,8 +158,22 @@ pub enum PlanError {
         /// The problem.
         source: MeshError,
     },
-    /// A face turned far from the camera whose mesh folds (against a frontal sample, or its
-    /// own landmarks crossing): said in degrees, not by triangle.
+    /// A face turned further than facefuse goes, refused from its landmarks before any plan work.
+    #[error(
+        "the face is turned about {degrees:.0}° to the {side} (estimated from its landmarks): \
+         facefuse synthesizes faces turned up to about {limit:.0}°; a more frontal photo of the \
+         face will work"
+    )]
+    TurnedTooFar {
+        /// The estimated yaw, degrees (unsigned).
+        degrees: f32,
+        /// Which way, in the image: "image's left" or "image's right".
+        side: &'static str,
+        /// The turn facefuse goes to, degrees.
+        limit: f32,
+    },
+    /// A turned face whose mesh still folds (against a frontal sample, or its own landmarks
+    /// crossing): said in degrees, not by triangle.
     #[error(
         "the face is turned about {degrees:.0}° to the {side} (estimated from its landmarks), and \
          at that turn {what} folds the face's mesh: facefuse synthesizes faces turned up to \
@@ -256,7 +271,7 @@ pub fn build_with_sample(
             SampleTextures::of(&mesh, target, sample, positions, options, &mut warnings)?
         }
     };
-    let mouth = mouth_interior(&mesh, target, sample, &pos1, &textures, options);
+    let mouth = mouth_interior(&mesh, target, sample, (&pos0, &pos1), &textures, options);
     let plan = SynthesisPlan {
         target_pos: mesh.vertices.clone(),
         mesh,
@@ -289,7 +304,7 @@ fn mouth_interior(
     mesh: &FaceMesh,
     target: &Target,
     sample: &Sample,
-    pos1: &[Vec2],
+    (pos0, pos1): (&[Vec2], &[Vec2]),
     textures: &SampleTextures,
     options: &PlanOptions,
 ) -> Option<MouthInterior> {
@@ -326,7 +341,7 @@ fn mouth_interior(
         );
         MouthFill::Sample { image: expression, gain: [gain * scale; 3] }
     };
-    Some(MouthInterior { triangles, fill })
+    Some(MouthInterior { triangles, fill, opens_at: mouth::opens_at(pos0, pos1) })
 }
 
 /// A mesh problem of the face `what`, as a plan error.
@@ -343,7 +358,7 @@ fn shapes(
     options: &PlanOptions,
 ) -> Result<ShapePair, PlanError> {
     let (e, residual) = (options.expression, options.residual);
-    Ok(match (options.method, model) {
+    let pair = match (options.method, model) {
         (Method::Fusion | Method::Warp, Some(m)) => {
             m.shape_pair(&target.landmarks, e, ExpressionMethod::TwoStep, residual)?
         }
@@ -351,7 +366,50 @@ fn shapes(
             m.shape_pair(&target.landmarks, e, ExpressionMethod::GlobalLinear, residual)?
         }
         _ => transfer_displacement(target, sample)?,
-    })
+    };
+    Ok(lips_apart(foreshortened(target, pair)))
+}
+
+/// The inner lips' facing points, upper (61–63) with the lower point below it (67–65).
+const INNER_LIP_PAIRS: [(usize, usize); 3] = [(61, 67), (62, 66), (63, 65)];
+
+/// S(1) with the lips kept from passing through each other: a model's or a sample's motion that
+/// presses a closed mouth (anger, sadness) can carry an upper inner-lip point a pixel below the
+/// lower one, which folds the mouth's thin triangles and would cut the whole expression short.
+/// Such a pair meets halfway instead, across the mouth (perpendicular to the corners' line 60–64).
+fn lips_apart(mut pair: ShapePair) -> ShapePair {
+    let p = &mut pair.s1.points;
+    if p.len() != ibug68::NUM_POINTS {
+        return pair;
+    }
+    let down = (p[64] - p[60]).perp().normalize_or_zero();
+    for (upper, lower) in INNER_LIP_PAIRS {
+        let gap = (p[lower] - p[upper]).dot(down);
+        if gap < 0.0 {
+            p[upper] += down * (0.5 * gap);
+            p[lower] -= down * (0.5 * gap);
+        }
+    }
+    pair
+}
+
+/// The expression's motion as the turned face shows it: the models' and the samples' motions are
+/// frontal, and across a face turned by θ a motion at azimuth β is seen cos(β + θ)/cos β as large
+/// ([`HeadTurn::foreshortening`]): nothing moves across the far outline, whose thin triangles
+/// would otherwise fold. A frontal face keeps its motion exactly.
+fn foreshortened(target: &Target, pair: ShapePair) -> ShapePair {
+    let Ok(turn) = HeadTurn::of(&target.landmarks) else { return pair };
+    if turn.yaw == 0.0 {
+        return pair;
+    }
+    let s1 = pair
+        .s0
+        .points
+        .iter()
+        .zip(&pair.s1.points)
+        .map(|(&p0, &p1)| p0 + turn.foreshorten(p0, p1 - p0))
+        .collect();
+    ShapePair { s1: Shape::new(s1), ..pair }
 }
 
 /// Every vertex of the mesh in shape `s`: the mesh's own target vertices (inner lips
@@ -434,8 +492,22 @@ impl SampleTextures {
                 warnings.push(msg);
             }
         }
-        mesh.check(&a_pos, &format!("{what} neutral face")).map_err(mesh_err(&what))?;
-        mesh.check(&e_pos, &format!("{what} {e} face")).map_err(mesh_err(&what))?;
+        // A turned target's thin triangles at its far outline may still fold in the frontal
+        // sample: those read the sample's texture mirrored, harmless over a sliver (a and a′ are
+        // read alike, so the ratio stays the sample's). Tolerated up to a small share of the face.
+        for (pos, name) in [(&a_pos, "neutral"), (&e_pos, e.name())] {
+            let shape = format!("{what} {name} face");
+            mesh.check_finite(pos, &shape).map_err(mesh_err(&what))?;
+            let share = mesh.folded_share(pos, &mesh.vertices);
+            if share > MAX_TEXTURE_FOLD {
+                mesh.check(pos, &shape).map_err(mesh_err(&what))?;
+            } else if share > 0.0 {
+                log::info!(
+                    "{what} {name}: {:.2} % of the face reads the sample folded",
+                    share * 100.0
+                );
+            }
+        }
         let scale = face_scale(&sample.neutral_landmarks) / face_scale(&target.landmarks).max(1e-3);
         let sigma = options.sigma * scale;
         let (mut a_img, mut e_img) =
@@ -446,15 +518,28 @@ impl SampleTextures {
             (a_img, e_img) = (color::to_grayscale(&a_img), color::to_grayscale(&e_img));
             log::info!("the target is grey: the ratio image is taken in grey");
         }
+        // The skin gate's reference: the sample's own skin, in the texture the ratio reads; the
+        // upper quartile, as skin is the brighter part of those regions (a beard, the nostrils,
+        // a shadow or a dark patch darker).
+        let skin_luminance =
+            mouth::skin_luminance(mesh, &a_img, &a_pos, SKIN_QUANTILE).unwrap_or(0.0);
         Ok(SampleTextures {
             neutral: a_img,
             neutral_pos: a_pos,
             expression: e_img,
             expression_pos: e_pos,
-            options: options.texture,
+            options: TextureOptions { skin_luminance, ..options.texture },
         })
     }
 }
+
+/// The largest share of the face's area whose triangles may fold in a sample's texture
+/// coordinates (a turned target's far outline against a frontal sample); beyond, the plan fails.
+/// Faces turned 45° fold under 1 %.
+const MAX_TEXTURE_FOLD: f32 = 0.03;
+
+/// The quantile of the sample's cheeks, chin and nose that is its skin for the skin gate.
+const SKIN_QUANTILE: f32 = 0.75;
 
 /// Inter-ocular distance, the face size that scales σ.
 fn face_scale(shape: &Shape) -> f32 {

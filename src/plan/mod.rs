@@ -35,6 +35,10 @@ pub struct TextureOptions {
     pub ratio_max: f32,
     /// Mask feather in (0, 1].
     pub feather: f32,
+    /// The sample's skin luminance (linear, a robust mean over its cheeks, chin and nose) for the
+    /// skin gate ([`crate::texture::mask::skin_gate`]): R fades to 1 where the sample is much
+    /// darker than its skin. Measured by the planner; 0 turns the gate off.
+    pub skin_luminance: f32,
 }
 
 impl Default for TextureOptions {
@@ -44,6 +48,7 @@ impl Default for TextureOptions {
             ratio_min: DEFAULT_RATIO_CLAMP.0,
             ratio_max: DEFAULT_RATIO_CLAMP.1,
             feather: DEFAULT_FEATHER,
+            skin_luminance: 0.0,
         }
     }
 }

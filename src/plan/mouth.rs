@@ -90,6 +90,22 @@ pub struct MouthInterior {
     pub triangles: Vec<usize>,
     /// What they show.
     pub fill: MouthFill,
+    /// Below this φ (> 0) a [`MouthFill::Sample`] interior shows the target, out = b: the lips
+    /// have not yet parted by [`MOUTH_OPENS`] beyond the mesh's own separation of a closed mouth
+    /// (half a pixel), whose sliver would otherwise print a line of the sample's teeth at φ = 0.
+    pub opens_at: f32,
+}
+
+/// The opening, pixels between the middle inner-lip points (62, 66), at which the sample's mouth
+/// shows: one pixel more than the target's own at φ = 0.
+pub const MOUTH_OPENS: f32 = 1.0;
+
+/// The φ at which the middle of the inner lips of S(φ) = lerp(`pos0`, `pos1`, φ) has opened by
+/// [`MOUTH_OPENS`] pixels: in (0, 1], or above 1 (never, at this expression) when it opens less.
+pub fn opens_at(pos0: &[Vec2], pos1: &[Vec2]) -> f32 {
+    let gap = |p: &[Vec2]| p.get(66).zip(p.get(62)).map_or(0.0, |(&l, &u)| l.distance(u));
+    let (g0, g1) = (gap(pos0), gap(pos1));
+    if g1 - g0 <= 0.0 { f32::INFINITY } else { (MOUTH_OPENS / (g1 - g0)).max(1e-6) }
 }
 
 /// The luminance weights of linear Rec. 709 / sRGB primaries.
@@ -202,34 +218,38 @@ pub fn skin_gain(
     sample: &RgbaImage,
     sample_pos: &[Vec2],
 ) -> f32 {
-    // The centroid and the points halfway from it to each vertex.
+    let skin = |image, pos| skin_luminance(mesh, image, pos, 0.5);
+    match (skin(target, target_pos), skin(sample, sample_pos)) {
+        (Some(b), Some(a)) => (b / a.max(1e-4)).clamp(1.0 / GAIN_LIMIT, GAIN_LIMIT),
+        _ => 1.0,
+    }
+}
+
+/// A face's skin in `image` at the mesh's `positions`, linear luminance: the `q` quantile over
+/// the cheeks, chin and nose (the triangles of the jaw and nose landmarks, read at each one's
+/// centroid and halfway from it to each vertex); 0.5 for a robust mean. `None` where the mesh has
+/// no such triangle.
+pub fn skin_luminance(
+    mesh: &FaceMesh,
+    image: &RgbaImage,
+    positions: &[Vec2],
+    q: f32,
+) -> Option<f32> {
     const POINTS: [[f32; 3]; 4] = [
         [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
         [2.0 / 3.0, 1.0 / 6.0, 1.0 / 6.0],
         [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
         [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
     ];
-    let luminance = |c: Vec3| c.dot(Vec3::from_array(LUMINANCE));
-    let (mut b, mut a) = (Vec::new(), Vec::new());
+    let luminance = Vec3::from_array(LUMINANCE);
+    let mut y = Vec::new();
     for t in mesh.triangles.iter().filter(|t| t.iter().all(|&i| is_skin(i))) {
-        let at = |pos: &[Vec2], l: [f32; 3]| {
-            let p = t.map(|i| pos.get(i as usize).copied().unwrap_or(Vec2::ZERO));
-            p[0] * l[0] + p[1] * l[1] + p[2] * l[2]
-        };
+        let p = t.map(|i| positions.get(i as usize).copied().unwrap_or(Vec2::ZERO));
         for l in POINTS {
-            b.push(luminance(sample_rgb(target, at(target_pos, l))));
-            a.push(luminance(sample_rgb(sample, at(sample_pos, l))));
+            y.push(sample_rgb(image, p[0] * l[0] + p[1] * l[1] + p[2] * l[2]).dot(luminance));
         }
     }
-    match (median(b), median(a)) {
-        (Some(b), Some(a)) => (b / a.max(1e-4)).clamp(1.0 / GAIN_LIMIT, GAIN_LIMIT),
-        _ => 1.0,
-    }
-}
-
-/// The median of some values (the upper one of an even count; `None` for none).
-fn median(values: Vec<f32>) -> Option<f32> {
-    quantile(values.into_iter().filter(|v| v.is_finite()).collect(), 0.5)
+    quantile(y.into_iter().filter(|v| v.is_finite()).collect(), q)
 }
 
 /// The area of a simple polygon (shoelace), whatever its winding.
@@ -261,7 +281,7 @@ mod tests {
         assert_eq!(polygon_area(&square), 8.0);
         assert!(inside(&square, Vec2::new(1.0, 1.0)));
         assert!(!inside(&square, Vec2::new(5.0, 1.0)));
-        assert_eq!(median(vec![3.0, 1.0, 2.0, f32::NAN]), Some(2.0));
+        assert_eq!(quantile(vec![3.0, 1.0, 2.0], 0.5), Some(2.0));
         assert_eq!(quantile(vec![], 0.5), None);
     }
 }

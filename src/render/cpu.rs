@@ -46,7 +46,9 @@ pub fn modulate(b: Vec3, a: Vec3, a2: Vec3, w: f32, phi: f32, plan: &SynthesisPl
 fn modulate_masked(b: Vec3, a: Vec3, a2: Vec3, m: f32, phi: f32, t: &TextureOptions) -> Vec3 {
     let eps = Vec3::splat(t.epsilon);
     let r = ((a2 + eps) / (a + eps)).clamp(Vec3::splat(t.ratio_min), Vec3::splat(t.ratio_max));
-    let r = Vec3::ONE + (r - Vec3::ONE) * m;
+    let luminance = Vec3::from_array(crate::plan::mouth::LUMINANCE);
+    let h = crate::texture::mask::skin_gate(a.dot(luminance), a2.dot(luminance), t.skin_luminance);
+    let r = Vec3::ONE + (r - Vec3::ONE) * (m * h);
     b * ((r - Vec3::ONE) * phi + Vec3::ONE)
 }
 
@@ -146,6 +148,7 @@ pub fn render_within(
                 let rgb = if let (true, Some(mouth)) = (tri.mouth, mouth) {
                     match &mouth.fill {
                         // out = g ⊙ a″, A′ unfiltered (`fs_mouth` in face.wgsl).
+                        MouthFill::Sample { .. } if phi < mouth.opens_at => b,
                         MouthFill::Sample { image, gain } => {
                             let a2 = sample(&codec, image, interpolate(&tri.expression, l), false);
                             Vec3::from_array(*gain) * a2.0

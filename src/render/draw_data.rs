@@ -88,9 +88,9 @@ impl FaceDrawData {
             ratio_max: t.ratio_max,
             output_size: [width as f32, height as f32],
             feather: t.feather,
-            pad: 0,
+            mouth_opens_at: plan.mouth.as_ref().map_or(0.0, |m| m.opens_at),
             mouth_gain,
-            pad2: 0.0,
+            skin_luminance: t.skin_luminance,
         };
         let uniform_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face uniforms"),

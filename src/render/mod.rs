@@ -165,16 +165,18 @@ impl<'a> FrameRenderer<'a> {
 
     /// The renderer for `plan` on `context` (`None`: the CPU reference), falling back to the CPU
     /// reference, with a warning, for a plan whose images are larger than the GPU's textures when
-    /// `backend` is [`Backend::Auto`] ([`Backend::Gpu`] fails then). Every sequence written
-    /// (`facefuse export`, the viewer's export) gets its renderer here, by the same rule.
+    /// `backend` is [`Backend::Auto`] ([`Backend::Gpu`] fails then); the warning names the
+    /// target `name`. Every sequence written (`facefuse export`, the viewer's export) gets its
+    /// renderer here, by the same rule.
     pub fn for_plan(
         context: Option<&GpuContext>,
         plan: &'a SynthesisPlan,
         backend: Backend,
+        name: &str,
     ) -> Result<FrameRenderer<'a>, RenderError> {
         match FrameRenderer::with_context(context, plan) {
             Err(e @ RenderError::TextureSize { .. }) if backend == Backend::Auto => {
-                log::warn!("{e}: rendering it on the CPU reference renderer instead");
+                log::warn!("{e}: {name} renders on the CPU");
                 Ok(FrameRenderer::Cpu(plan))
             }
             result => result,

@@ -31,13 +31,14 @@ pub struct FaceUniforms {
     pub output_size: [f32; 2],
     /// Mask feather in (0, 1].
     pub feather: f32,
-    /// Padding to the 16-byte row of `mouth_gain`.
-    pub pad: u32,
+    /// Below this φ the sample's mouth interior shows b (`MouthInterior::opens_at`); the 16-byte
+    /// row of `mouth_gain` starts after it.
+    pub mouth_opens_at: f32,
     /// The mouth interior's factor per channel: the sample's mouth gain (`fs_mouth`) or R at
     /// φ = 1 of the target's own (`fs_own_mouth`); 1 where the plan has no interior rule.
     pub mouth_gain: [f32; 3],
-    /// Padding to 48 bytes.
-    pub pad2: f32,
+    /// The sample's skin luminance for the skin gate (`TextureOptions::skin_luminance`); 0: none.
+    pub skin_luminance: f32,
 }
 
 /// One mesh vertex. Mirrors `VertexInput` in face.wgsl (locations 0–5).
@@ -346,9 +347,9 @@ mod tests {
             ("ratio_max", std::mem::offset_of!(FaceUniforms, ratio_max)),
             ("output_size", std::mem::offset_of!(FaceUniforms, output_size)),
             ("feather", std::mem::offset_of!(FaceUniforms, feather)),
-            ("pad", std::mem::offset_of!(FaceUniforms, pad)),
+            ("mouth_opens_at", std::mem::offset_of!(FaceUniforms, mouth_opens_at)),
             ("mouth_gain", std::mem::offset_of!(FaceUniforms, mouth_gain)),
-            ("pad2", std::mem::offset_of!(FaceUniforms, pad2)),
+            ("skin_luminance", std::mem::offset_of!(FaceUniforms, skin_luminance)),
         ];
         let expected: Vec<(String, u32)> =
             expected.iter().map(|&(n, o)| (n.to_string(), o as u32)).collect();

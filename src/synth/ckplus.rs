@@ -98,6 +98,7 @@ fn sequence_pose(seed: u64, subject: usize, sequence: usize) -> Pose {
         scale: rng.random_range(1.7..=2.0),
         offset: Vec2::new(rng.random_range(-40.0..=40.0), rng.random_range(-10.0..=20.0)),
         canvas: CANVAS,
+        yaw: 0.0,
     }
 }
 

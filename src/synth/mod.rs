@@ -60,8 +60,11 @@ pub mod ckplus;
 mod details;
 mod expressions;
 mod face;
+mod pose;
 mod prims;
 mod raster;
+
+pub use pose::{HEAD_RADIUS, Pose, raw_pose, raw_pose_turned};
 
 use glam::Vec2;
 use image::RgbaImage;
@@ -107,69 +110,6 @@ pub enum MarkKind {
     Mole,
     /// A freckle: light brown, soft edge, under about 1.2 px radius.
     Freckle,
-}
-
-/// An in-plane pose for "raw" images: canvas = R(rotation) · scale · (p − frame centre) + canvas
-/// centre + offset, with p in canonical pixels, the frame centre (127.5, 127.5) and the canvas
-/// centre ((w − 1)/2, (h − 1)/2).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Pose {
-    /// Rotation in radians (positive turns +x towards +y, clockwise on screen).
-    pub rotation: f32,
-    /// Scale from canonical to canvas pixels.
-    pub scale: f32,
-    /// Offset of the frame centre from the canvas centre, canvas pixels.
-    pub offset: Vec2,
-    /// Canvas size `(width, height)`.
-    pub canvas: (u32, u32),
-}
-
-impl Default for Pose {
-    /// The identity on a 256 × 256 canvas.
-    fn default() -> Self {
-        Self {
-            rotation: 0.0,
-            scale: 1.0,
-            offset: Vec2::ZERO,
-            canvas: (CANONICAL_SIZE, CANONICAL_SIZE),
-        }
-    }
-}
-
-impl Pose {
-    fn canvas_centre(&self) -> Vec2 {
-        Vec2::new(self.canvas.0 as f32 - 1.0, self.canvas.1 as f32 - 1.0) * 0.5
-    }
-
-    /// Maps a canonical point to canvas pixels.
-    pub fn canvas_from_canonical(&self, p: Vec2) -> Vec2 {
-        Vec2::from_angle(self.rotation).rotate((p - FRAME_CENTRE) * self.scale)
-            + self.canvas_centre()
-            + self.offset
-    }
-
-    /// Maps a canvas pixel back to the canonical frame (the scale must be non-zero).
-    pub fn canonical_from_canvas(&self, c: Vec2) -> Vec2 {
-        let s = if self.scale.abs() > 1e-9 { self.scale } else { 1e-9 };
-        Vec2::from_angle(-self.rotation).rotate(c - self.canvas_centre() - self.offset) / s
-            + FRAME_CENTRE
-    }
-}
-
-/// The pose of subject `index` in the raw variant of a synthetic dataset
-/// (`Dataset::synthetic_posed`, `facefuse synth --raw`), drawn from a generator seeded by
-/// the seed and the index alone (so any subject alone is cheap).
-pub fn raw_pose(seed: u64, index: usize) -> Pose {
-    use rand::{Rng as _, SeedableRng as _};
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
-        seed ^ (0x05EE_D0F0_005E_u64 + index as u64).rotate_left(17),
-    );
-    Pose {
-        rotation: rng.random_range(-0.2..=0.2),
-        scale: rng.random_range(1.1..=1.5),
-        offset: Vec2::new(rng.random_range(-20.0..=20.0), rng.random_range(-20.0..=20.0)),
-        canvas: (480, 440),
-    }
 }
 
 /// One synthetic person: shape, appearance, marks and per-person expression noise.
@@ -588,8 +528,13 @@ mod tests {
     #[test]
     fn render_posed_maps_landmarks_through_the_pose() {
         let s = subject(BUILTIN_SEED, 2);
-        let pose =
-            Pose { rotation: 0.3, scale: 1.5, offset: Vec2::new(20.0, -10.0), canvas: (420, 380) };
+        let pose = Pose {
+            rotation: 0.3,
+            scale: 1.5,
+            offset: Vec2::new(20.0, -10.0),
+            canvas: (420, 380),
+            yaw: 0.0,
+        };
         let (img, shape) = s.render_posed(None, &pose);
         assert_eq!((img.width(), img.height()), (420, 380));
         let (l, r) = ibug68::eye_centres(&shape).unwrap();
@@ -668,8 +613,13 @@ mod tests {
         }
         seq.save("/tmp/synth_seq.png").unwrap();
         // A posed raw image with its landmarks dotted in red.
-        let pose =
-            Pose { rotation: 0.25, scale: 1.3, offset: Vec2::new(15.0, 5.0), canvas: (400, 360) };
+        let pose = Pose {
+            rotation: 0.25,
+            scale: 1.3,
+            offset: Vec2::new(15.0, 5.0),
+            canvas: (400, 360),
+            yaw: 0.0,
+        };
         let (mut img, shape) = s.render_posed(Some((Expression::Surprise, 0.8)), &pose);
         for p in &shape.points {
             let (x, y) = (p.x.round() as u32, p.y.round() as u32);

@@ -72,8 +72,8 @@ fn write_sequence(
     tick: &(dyn Fn() + Sync),
 ) -> Result<PathBuf, String> {
     let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
-    let mut renderer =
-        FrameRenderer::for_plan(gpu.as_ref(), plan, Backend::Auto).map_err(|e| e.to_string())?;
+    let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), plan, Backend::Auto, stem)
+        .map_err(|e| e.to_string())?;
     let outputs = SequenceOutputs { sheet: true, gif: true };
     let phis = export::phis(num_frames);
     export::write_sequence(&mut renderer, staged.path(), stem, &phis, outputs, &mut || tick())
