@@ -337,7 +337,13 @@ impl<'a> Planner<'a> {
             ratio_max: aam::AAM_RATIO_CLAMP.1,
             ..options.texture
         };
-        let linear = PlanOptions { method: Method::Linear, sigma: 0.0, texture, ..options.clone() };
+        let linear = PlanOptions {
+            method: Method::Linear,
+            sigma: 0.0,
+            texture,
+            skin_gate: false,
+            ..options.clone()
+        };
         let (mut plan, mut info) = build_with_sample(Some(self.model), &pasted, &sample, &linear)?;
         plan.texture = texture;
         // The reconstructions' ratio is an exact texture change, inside the mouth too.

@@ -423,7 +423,7 @@ fn a_face_turned_up_to_45_degrees_synthesizes() {
                 let front_error =
                     face_error(&cpu::render(&front_plan, 1.0), &front_truth, &front_truth_shape);
                 // Before the skin gate and the face frames: up to 390 such pixels (a hairline's
-                // arc); after, at most 64 (forehead wrinkles at their deepest).
+                // arc); after, none (64 at most with the gate per pixel only).
                 assert!(
                     lines <= 100,
                     "{yaw}° {method} {e}: {lines} pixels of lines on the forehead"

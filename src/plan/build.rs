@@ -3,7 +3,7 @@
 
 use std::fmt;
 
-use glam::Vec2;
+use glam::{Vec2, Vec3};
 use image::RgbaImage;
 
 use super::mouth::{self, MouthChoice, MouthFill, MouthInterior};
@@ -16,6 +16,7 @@ use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, ShapePair}
 use crate::shape::procrustes::align_similarity;
 use crate::texture::color;
 use crate::texture::prefilter::gaussian_blur;
+use crate::texture::sample::sample_rgb;
 
 /// A synthesis method: a name users can pass.
 #[derive(
@@ -81,6 +82,10 @@ pub struct PlanOptions {
     pub eri_sample: Option<String>,
     /// Which mouth the interior takes.
     pub mouth: MouthChoice,
+    /// Whether the ratio is gated to the sample's skin (docs/design.md "The skin gate"): on for
+    /// a sample pair; the `aam` method's reconstructions, which are the target's own face, go
+    /// without.
+    pub skin_gate: bool,
 }
 
 impl PlanOptions {
@@ -94,6 +99,7 @@ impl PlanOptions {
             residual: ResidualRule::Keep,
             eri_sample: None,
             mouth: MouthChoice::Auto,
+            skin_gate: true,
         }
     }
 }
@@ -271,6 +277,7 @@ pub fn build_with_sample(
             SampleTextures::of(&mesh, target, sample, positions, options, &mut warnings)?
         }
     };
+    gate_forehead(&mut mesh, &textures);
     let mouth = mouth_interior(&mesh, target, sample, (&pos0, &pos1), &textures, options);
     let plan = SynthesisPlan {
         target_pos: mesh.vertices.clone(),
@@ -521,8 +528,11 @@ impl SampleTextures {
         // The skin gate's reference: the sample's own skin, in the texture the ratio reads; the
         // upper quartile, as skin is the brighter part of those regions (a beard, the nostrils,
         // a shadow or a dark patch darker).
-        let skin_luminance =
-            mouth::skin_luminance(mesh, &a_img, &a_pos, SKIN_QUANTILE).unwrap_or(0.0);
+        let skin_luminance = if options.skin_gate {
+            mouth::skin_luminance(mesh, &a_img, &a_pos, SKIN_QUANTILE).unwrap_or(0.0)
+        } else {
+            0.0
+        };
         Ok(SampleTextures {
             neutral: a_img,
             neutral_pos: a_pos,
@@ -537,6 +547,38 @@ impl SampleTextures {
 /// coordinates (a turned target's far outline against a frontal sample); beyond, the plan fails.
 /// Faces turned 45° fold under 1 %.
 const MAX_TEXTURE_FOLD: f32 = 0.03;
+
+/// The skin gate at the forehead anchors, on the mask: an anchor where the sample shows hair
+/// (in A or A′, anywhere within a twentieth of the face's size) weighs the mask down there, so that
+/// the ratio fades smoothly over the forehead's triangles towards the sample's hairline instead
+/// of stopping at its edge (the per-pixel gate alone left a faint step at the temples).
+fn gate_forehead(mesh: &mut FaceMesh, textures: &SampleTextures) {
+    let skin = textures.options.skin_luminance;
+    if skin <= 0.0 || textures.neutral_pos.len() != mesh.vertices.len() {
+        return;
+    }
+    let n = mesh.num_landmarks;
+    let reach = 0.05 * mesh_extent(&textures.neutral_pos[..n]);
+    let luminance = Vec3::from_array(mouth::LUMINANCE);
+    let darkest = |image: &RgbaImage, p: Vec2| {
+        [Vec2::ZERO, Vec2::X, -Vec2::X, Vec2::Y, -Vec2::Y]
+            .iter()
+            .map(|&d| sample_rgb(image, p + d * reach).dot(luminance))
+            .fold(f32::MAX, f32::min)
+    };
+    for k in n..(n + crate::mesh::NUM_FOREHEAD).min(mesh.mask.len()) {
+        let ya = darkest(&textures.neutral, textures.neutral_pos[k]);
+        let ya2 = darkest(&textures.expression, textures.expression_pos[k]);
+        mesh.mask[k] *= crate::texture::mask::skin_gate(ya, ya2, skin);
+    }
+}
+
+/// The larger side of the points' bounding box.
+fn mesh_extent(points: &[Vec2]) -> f32 {
+    let (lo, hi) =
+        points.iter().fold((Vec2::MAX, Vec2::MIN), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    (hi - lo).max_element().max(0.0)
+}
 
 /// The quantile of the sample's cheeks, chin and nose that is its skin for the skin gate.
 const SKIN_QUANTILE: f32 = 0.75;
