@@ -366,3 +366,20 @@ fn a_training_subject_is_never_its_own_sample() {
         }
     }
 }
+
+/// A pressed mouth (anger, sadness) keeps its whole expression on frontal faces: where a lip
+/// folds (the inner corner across the outer lip line), only the lips' motion is shortened.
+#[test]
+fn pressed_lips_do_not_cut_the_expression_short() {
+    for index in 0..12 {
+        let (_, target) = new_face(index);
+        for e in [Expression::Anger, Expression::Sadness] {
+            for method in [Method::Fusion, Method::Eri] {
+                let (_, info) =
+                    planner::build(&MODEL, &DATASET, &target, &PlanOptions::new(method, e))
+                        .unwrap();
+                assert_eq!(info.extent, 1.0, "face {index} {method} {e}: {:?}", info.warnings);
+            }
+        }
+    }
+}
