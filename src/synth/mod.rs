@@ -44,8 +44,10 @@
 //! light, as the ratio images of the paper (eq. 4) assume. Wrinkle depth, count and placement
 //! are smooth functions of the shape (through an "age" derived from it), never independent
 //! random draws, so shape-nearest faces wrinkle alike (eq. 5 is meaningful on this data). Brows,
-//! eyes, nostrils, lips, the open mouth and teeth are drawn from the expression landmarks with
-//! anti-aliased signed distances; the result is encoded to sRGB.
+//! eyes, nostrils, lips and the open mouth (a dark interior, teeth with gaps and shading, the gums
+//! above the upper teeth, a tongue once the jaw drops) are drawn from the expression landmarks
+//! with anti-aliased signed distances (across the edge, never down it); the result is encoded to
+//! sRGB.
 //!
 //! # Determinism
 //!

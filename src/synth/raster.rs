@@ -362,7 +362,10 @@ impl<'a> Scene<'a> {
         // Clothes below a rounded neckline.
         let u = (q.x - MID_X) / (0.3 * g.fw);
         let neckline = y_sh + 14.0 + 10.0 * (1.0 - u * u).max(0.0);
-        let shirt = coverage(neckline - q.y, aa);
+        // A distance across the edge, not down it: the neckline is steep at its ends, where a
+        // vertical distance gave stair steps.
+        let slope = if u.abs() < 1.0 { 20.0 * u / (0.3 * g.fw) } else { 0.0 };
+        let shirt = coverage((neckline - q.y) / (1.0 + slope * slope).sqrt(), aa);
         let fold = 0.85 + 0.15 * value_noise(Vec2::new(q.x * 0.08, q.y * 0.2), look.noise_seed ^ 7);
         c = c.lerp(look.shirt * fold, shirt);
         col.lerp(c, coverage(sd, aa))
@@ -589,6 +592,18 @@ impl<'a> Scene<'a> {
                 let mut inside = Vec3::new(0.05, 0.012, 0.012)
                     .lerp(Vec3::new(0.2, 0.045, 0.045), smoothstep(y_lo - 6.0, y_lo, q.y));
                 let x = q.x - MID_X;
+                // The tongue, where the jaw has dropped: a low dome behind the lower teeth,
+                // darker towards the throat.
+                let drop = self.teeth_lo_y - self.teeth_up_y;
+                if drop > 2.0 {
+                    let (tw, top) = (0.8 * self.teeth_hw, self.teeth_lo_y - 0.45 * drop);
+                    let u = (x / tw).clamp(-1.0, 1.0);
+                    let dome = top + 0.35 * drop * u * u;
+                    let tongue =
+                        Vec3::new(0.42, 0.12, 0.12) * (0.55 + 0.45 * smoothstep(top, y_lo, q.y));
+                    let cover = coverage(dome - q.y, aa) * coverage(x.abs() - tw, aa);
+                    inside = inside.lerp(tongue, cover);
+                }
                 let edge = coverage(x.abs() - self.teeth_hw, aa);
                 let rel = (x / self.teeth_hw).clamp(-1.0, 1.0);
                 let tw = 0.085 * self.s.geo.mw;
@@ -596,6 +611,9 @@ impl<'a> Scene<'a> {
                 let gaps = 1.0 - 0.45 * exp_neg(-(gap_d * gap_d) / 0.3);
                 let tooth = Vec3::new(0.62, 0.58, 0.5) * (1.0 - 0.7 * rel * rel) * gaps;
                 let up = coverage(q.y - self.teeth_up_y, aa) * edge;
+                // The gums above the upper teeth, shown where the lip lifts off them.
+                let gum = Vec3::new(0.5, 0.2, 0.2) * (0.8 + 0.2 * rel * rel);
+                let tooth = tooth.lerp(gum, 0.7 * coverage(q.y - (y_up + 0.6), aa));
                 inside = inside.lerp(tooth, up);
                 let lo = coverage(self.teeth_lo_y - q.y, aa) * edge * 0.85;
                 inside = inside.lerp(tooth * 0.8, lo * (1.0 - up));
