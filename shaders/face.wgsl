@@ -118,22 +118,6 @@ fn fs_background(in: VertexOutput) -> @location(0) vec4<f32> {
     return target_colour(b4.rgb, b4.a);
 }
 
-// Linear luminance (Rec. 709 weights, plan::mouth::LUMINANCE).
-fn luminance(c: vec3<f32>) -> f32 {
-    return dot(c, vec3<f32>(0.2126, 0.7152, 0.0722));
-}
-
-// The skin gate h: smoothstep from 0.25 to 0.45 (texture::mask::SKIN_GATE) of
-// min(Y(a), 2·Y(a′)) over the sample's skin luminance; 1 with no skin luminance.
-fn skin_gate(a: vec3<f32>, a2: vec3<f32>) -> f32 {
-    if u.skin_luminance <= 0.0 {
-        return 1.0;
-    }
-    let y = min(luminance(a), 2.0 * luminance(a2));
-    let x = clamp((y / u.skin_luminance - 0.25) / 0.2, 0.0, 1.0);
-    return x * x * (3.0 - 2.0 * x);
-}
-
 @fragment
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
@@ -145,14 +129,22 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     if m <= 0.0 {
         return target_colour(b, b4.a);
     }
-    let a = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0).rgb;
-    let a2 = textureSampleLevel(t_expression, s_linear, in.uv_a2, 0.0).rgb;
+    let a4 = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0);
+    let a24 = textureSampleLevel(t_expression, s_linear, in.uv_a2, 0.0);
+    let a = a4.rgb;
+    let a2 = a24.rgb;
+    // The skin gate h: each sample image's factor is baked in its alpha
+    // (texture::mask::bake_skin_gate); h = the smaller, or 1 without a gate.
+    var h = 1.0;
+    if u.skin_luminance > 0.0 {
+        h = min(a4.a, a24.a);
+    }
 
     // R = clamp((a' + ε) / (a + ε), r_min, r_max), per channel.
     let eps = vec3<f32>(u.epsilon);
     var r = clamp((a2 + eps) / (a + eps), vec3<f32>(u.ratio_min), vec3<f32>(u.ratio_max));
     // R = mix(1, R, m·h), h the skin gate (texture::mask::skin_gate).
-    r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * (m * skin_gate(a, a2));
+    r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * (m * h);
     // out = b · ((R − 1)·φ + 1).
     let rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
     return target_colour(rgb, b4.a);

@@ -14,9 +14,9 @@ use crate::landmarks::{Shape, ibug68};
 use crate::mesh::{FaceMesh, MeshError};
 use crate::model::{ExpressionMethod, Model, ModelError, ResidualRule, ShapePair};
 use crate::shape::procrustes::align_similarity;
-use crate::texture::color;
 use crate::texture::prefilter::gaussian_blur;
 use crate::texture::sample::sample_rgb;
+use crate::texture::{color, mask};
 
 /// A synthesis method: a name users can pass.
 #[derive(
@@ -572,6 +572,12 @@ impl SampleTextures {
         } else {
             0.0
         };
+        if skin_luminance > 0.0 {
+            // The gate's minimum reaches over the prefilter's soft rim of the hair.
+            let radius = (GATE_REACH * face_scale(&sample.neutral_landmarks)).round() as u32;
+            mask::bake_skin_gate(&mut a_img, skin_luminance, 1.0, radius);
+            mask::bake_skin_gate(&mut e_img, skin_luminance, 2.0, radius);
+        }
         Ok(SampleTextures {
             neutral: a_img,
             neutral_pos: a_pos,
@@ -618,6 +624,10 @@ fn mesh_extent(points: &[Vec2]) -> f32 {
         points.iter().fold((Vec2::MAX, Vec2::MIN), |(lo, hi), &p| (lo.min(p), hi.max(p)));
     (hi - lo).max_element().max(0.0)
 }
+
+/// How far around a pixel the skin gate looks for hair, in the sample's inter-ocular distances
+/// (2–3 px on a 256-pixel face): over the soft rim the prefilter gives a hair edge.
+const GATE_REACH: f32 = 0.04;
 
 /// The quantile of the sample's cheeks, chin and nose that is its skin for the skin gate.
 const SKIN_QUANTILE: f32 = 0.75;

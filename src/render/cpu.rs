@@ -33,22 +33,36 @@ fn round_to_u8(v: f32) -> u8 {
 }
 
 /// The ratio modulation for one fragment: returns linear RGB of the output given the linear
-/// samples b, a, a', the mask weight w and φ. The same expression, in the same order, as
-/// `fs_main` in face.wgsl.
+/// samples b, a, a' (with the skin gate's factors in their alpha), the mask weight w and φ. The
+/// same expression, in the same order, as `fs_main` in face.wgsl.
 #[inline]
-pub fn modulate(b: Vec3, a: Vec3, a2: Vec3, w: f32, phi: f32, plan: &SynthesisPlan) -> Vec3 {
+pub fn modulate(
+    b: Vec3,
+    a: (Vec3, f32),
+    a2: (Vec3, f32),
+    w: f32,
+    phi: f32,
+    plan: &SynthesisPlan,
+) -> Vec3 {
     let t = &plan.texture;
     modulate_masked(b, a, a2, crate::texture::mask::mask_weight(w, t.feather), phi, t)
 }
 
 /// [`modulate`] with the mask m = `mask_weight(w, feather)` already computed.
 #[inline(always)]
-fn modulate_masked(b: Vec3, a: Vec3, a2: Vec3, m: f32, phi: f32, t: &TextureOptions) -> Vec3 {
+fn modulate_masked(
+    b: Vec3,
+    (a, gate_a): (Vec3, f32),
+    (a2, gate_a2): (Vec3, f32),
+    m: f32,
+    phi: f32,
+    t: &TextureOptions,
+) -> Vec3 {
+    // The skin gate h = min of the two images' baked factors (texture::mask::bake_skin_gate).
+    let gate = if t.skin_luminance > 0.0 { gate_a.min(gate_a2) } else { 1.0 };
     let eps = Vec3::splat(t.epsilon);
     let r = ((a2 + eps) / (a + eps)).clamp(Vec3::splat(t.ratio_min), Vec3::splat(t.ratio_max));
-    let luminance = Vec3::from_array(crate::plan::mouth::LUMINANCE);
-    let h = crate::texture::mask::skin_gate(a.dot(luminance), a2.dot(luminance), t.skin_luminance);
-    let r = Vec3::ONE + (r - Vec3::ONE) * (m * h);
+    let r = Vec3::ONE + (r - Vec3::ONE) * (m * gate);
     b * ((r - Vec3::ONE) * phi + Vec3::ONE)
 }
 
@@ -159,15 +173,16 @@ pub fn render_within(
                 } else if m <= 0.0 {
                     b
                 } else {
+                    let gated = texture.skin_luminance > 0.0;
                     let a =
-                        sample(&codec, &plan.sample_neutral, interpolate(&tri.neutral, l), false);
+                        sample(&codec, &plan.sample_neutral, interpolate(&tri.neutral, l), gated);
                     let e = sample(
                         &codec,
                         &plan.sample_expression,
                         interpolate(&tri.expression, l),
-                        false,
+                        gated,
                     );
-                    modulate_masked(b, a.0, e.0, m, phi, texture)
+                    modulate_masked(b, a, e, m, phi, texture)
                 };
                 px[0] = codec.encode(rgb.x);
                 px[1] = codec.encode(rgb.y);

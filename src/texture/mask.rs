@@ -18,7 +18,8 @@ pub const SKIN_GATE: (f32, f32) = (0.25, 0.45);
 /// The skin gate h in [0, 1]: smoothstep over [`SKIN_GATE`] of min(Y(a), 2·Y(a′)) / skin, the
 /// sample's luminance against its skin's; 1 when `skin` ≤ 0 (no gate). R = mix(1, R, m·h).
 /// The expression's own darkening (wrinkles, shadows, a sample at half light) may take a′ to half
-/// of a before the gate sees it; hair in either image is seen. Mirrors `skin_gate` in face.wgsl.
+/// of a before the gate sees it; hair in either image is seen. As the smoothstep rises, h is
+/// also min(gate(Y(a)), gate(2·Y(a′))), one factor per image: [`bake_skin_gate`] stores them.
 #[inline]
 pub fn skin_gate(ya: f32, ya2: f32, skin: f32) -> f32 {
     if skin <= 0.0 {
@@ -27,6 +28,43 @@ pub fn skin_gate(ya: f32, ya2: f32, skin: f32) -> f32 {
     let y = ya.min(2.0 * ya2);
     let x = ((y / skin - SKIN_GATE.0) / (SKIN_GATE.1 - SKIN_GATE.0)).clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
+}
+
+/// Bakes one image's factor of the skin gate into its alpha channel: the gate of its linear
+/// luminance times `weight` (1 for A, 2 for A′), after a minimum over a square of `radius` pixels
+/// around each pixel, against `skin`. The minimum widens the gate over the soft edge of the
+/// sample's hair: a prefiltered hairline's half-dark rim passed a per-pixel gate and printed a thin
+/// line at a turned face's temple. The renderers read h = min(α(a), α(a′)) at the pixel, one
+/// bilinear read each, the reads they make anyway.
+pub fn bake_skin_gate(image: &mut image::RgbaImage, skin: f32, weight: f32, radius: u32) {
+    let (w, h) = (image.width() as usize, image.height() as usize);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let codec = super::color::Codec::get();
+    let luminance: Vec<f32> = image
+        .pixels()
+        .map(|p| {
+            let c = [0, 1, 2].map(|k| codec.decode(p[k]));
+            weight * (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+        })
+        .collect();
+    let r = radius as usize;
+    // A separable minimum: along rows, then along columns.
+    let mut rows = vec![0.0f32; w * h];
+    for y in 0..h {
+        let line = &luminance[y * w..(y + 1) * w];
+        for x in 0..w {
+            let (lo, hi) = (x.saturating_sub(r), (x + r + 1).min(w));
+            rows[y * w + x] = line[lo..hi].iter().copied().fold(f32::MAX, f32::min);
+        }
+    }
+    for (i, p) in image.pixels_mut().enumerate() {
+        let (x, y) = (i % w, i / w);
+        let (lo, hi) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let darkest = (lo..hi).map(|yy| rows[yy * w + x]).fold(f32::MAX, f32::min);
+        p[3] = (skin_gate(darkest, f32::MAX, skin) * 255.0).round() as u8;
+    }
 }
 
 /// The face mask m from the interpolated vertex weight w (1 on the face, 0 on the ring):
@@ -55,5 +93,22 @@ mod tests {
         assert!((skin_gate(0.14, 0.4, skin) - 0.5).abs() < 1e-6);
         // No skin measured: no gate.
         assert_eq!(skin_gate(0.0, 0.0, 0.0), 1.0);
+    }
+
+    #[test]
+    fn the_baked_gate_closes_over_the_hair_and_its_rim() {
+        // Hair (code 20) in columns 0–9, skin (code 200) from 10 on.
+        let mut img = image::RgbaImage::from_fn(24, 4, |x, _| {
+            let c = if x < 10 { 20 } else { 200 };
+            image::Rgba([c, c, c, 255])
+        });
+        let skin = super::super::color::decode(200);
+        bake_skin_gate(&mut img, skin, 1.0, 2);
+        let alpha: Vec<u8> = (0..24).map(|x| img.get_pixel(x, 1)[3]).collect();
+        // Hair and the two skin columns within reach of it: closed; skin beyond: open.
+        assert!(alpha[..12].iter().all(|&a| a == 0), "{alpha:?}");
+        assert!(alpha[12..].iter().all(|&a| a == 255), "{alpha:?}");
+        // The colour is untouched.
+        assert_eq!(img.get_pixel(15, 1).0[..3], [200, 200, 200]);
     }
 }
