@@ -118,8 +118,10 @@ impl<'a> Planner<'a> {
         self.model
     }
 
-    /// The plan of `options.method` for `target`, with the ratio image `sample` names. A turned
-    /// face whose mesh folds against a sample is reported by its turn ([`PlanError::Turned`]).
+    /// The plan of `options.method` for `target`, with the ratio image `sample` names. A face
+    /// turned further than [`TURN_LIMIT`] is refused first, from its landmarks alone
+    /// ([`PlanError::TurnedTooFar`]); a turned face whose mesh still folds against a sample is
+    /// reported by its turn ([`PlanError::Turned`]).
     pub fn plan(
         &self,
         target: &Target,

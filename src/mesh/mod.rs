@@ -242,7 +242,7 @@ pub fn separate_inner_lips(points: &mut [Vec2], down: Vec2) -> bool {
 
 /// The 8 border anchors (corners and edge midpoints) of the box that holds a `width`×`height`
 /// image (pixel-centre convention: it covers [−0.5, size − 0.5]) and every point of `beyond`
-/// with [`BORDER_MARGIN`] to spare: the image's own edges when the face's anchors are all inside
+/// with `BORDER_MARGIN` to spare: the image's own edges when the face's anchors are all inside
 /// it.
 pub fn border_anchors(width: u32, height: u32, beyond: &[Vec2]) -> [Vec2; NUM_BORDER] {
     let (mut x0, mut y0, mut x1, mut y1) =
@@ -390,7 +390,7 @@ impl FaceMesh {
 
     /// Vertex positions for another face of this mesh (a sample): its own landmarks (inner lips
     /// separated as for the target), and every anchor — forehead, ring and border — where the
-    /// two faces' [`FaceFrame`]s put the target's anchor (the eye frames, stretched across to the
+    /// two faces' `FaceFrame`s put the target's anchor (the eye frames, stretched across to the
     /// jaw's width and down to the chin).
     ///
     /// So outside its landmarks the sample's mesh is the target's, turned, scaled and moved onto

@@ -53,7 +53,7 @@ impl RasterTriangle {
         self.y_min <= y && y <= self.y_max
     }
 
-    /// Barycentric coordinates of `p`, if it lies inside (within [`INSIDE_TOLERANCE`]).
+    /// Barycentric coordinates of `p`, if it lies inside (within `INSIDE_TOLERANCE`).
     #[inline]
     pub fn barycentric(&self, p: Vec2) -> Option<[f32; 3]> {
         let [a, b, c] = self.v;

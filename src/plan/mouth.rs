@@ -118,7 +118,7 @@ const CEILING_QUANTILE: f32 = 0.995;
 /// mouth, its brightest glints, stays above the skin.
 const INTERIOR_QUANTILE: f32 = 0.99;
 
-/// The target's brightest skin, linear luminance: the [`CEILING_QUANTILE`] of the pixels of B
+/// The target's brightest skin, linear luminance: the `CEILING_QUANTILE` of the pixels of B
 /// in the triangles of the cheeks, chin and nose (as [`skin_gain`] measures skin). `None` where
 /// the mesh has no such triangle.
 pub fn skin_ceiling(mesh: &FaceMesh, target: &RgbaImage, target_pos: &[Vec2]) -> Option<f32> {
@@ -128,7 +128,7 @@ pub fn skin_ceiling(mesh: &FaceMesh, target: &RgbaImage, target_pos: &[Vec2]) ->
 }
 
 /// The scale that brings the mouth interior down to the skin's brightness: the interior is
-/// `triangles` of the mesh at `positions` in `image`, times `gain`; its [`INTERIOR_QUANTILE`]
+/// `triangles` of the mesh at `positions` in `image`, times `gain`; its `INTERIOR_QUANTILE`
 /// luminance is put on `ceiling` where it is brighter. Teeth lie in the mouth's shade; a scale of
 /// the whole interior keeps the gaps and shading between them, where a clamp per pixel flattened
 /// bright teeth into a patch. 1 when nothing is brighter (or the interior has no pixel).
