@@ -367,12 +367,7 @@ impl<'a> Held<'a> {
             }
             let (plan, _) = self.plan(e, Method::Fusion, &p.selection.id, plan::DEFAULT_SIGMA)?;
             // Measured through the fusion plan's warp (`record` below).
-            let out = if self.ctx.options.whole_frames {
-                crate::render::cpu::render(&plan, 1.0)
-            } else {
-                truth.render_measured(&plan, 1.0, &peak.plan, self.size)
-            };
-            outs.push((out, p.weight));
+            outs.push((self.ablation_frame(&plan, &peak.plan, truth), p.weight));
         }
         for &k in &self.ctx.options.ks {
             let name = format!("fusion-k{k}");
@@ -404,14 +399,25 @@ impl<'a> Held<'a> {
                 continue;
             }
             let (plan, _) = self.plan(e, Method::Fusion, &picks.nearest.id, sigma)?;
-            let out = if self.ctx.options.whole_frames {
-                crate::render::cpu::render(&plan, 1.0)
-            } else {
-                truth.render_measured(&plan, 1.0, &plan, self.size)
-            };
+            let out = self.ablation_frame(&plan, &plan, truth);
             r.texture.push(self.record(&name, e, 1.0, &out, &plan, truth));
         }
         Ok(())
+    }
+
+    /// An ablation's frame at φ = 1: whole, or only where the measures read it through `through`
+    /// (the plan whose warp `record` measures with).
+    fn ablation_frame(
+        &self,
+        plan: &SynthesisPlan,
+        through: &SynthesisPlan,
+        truth: &Truth,
+    ) -> RgbaImage {
+        if self.ctx.options.whole_frames {
+            crate::render::cpu::render(plan, 1.0)
+        } else {
+            truth.render_measured(plan, 1.0, through, self.size)
+        }
     }
 }
 
