@@ -1,10 +1,12 @@
-// The face pipeline: docs/design.md "Texture" (paper eq. 4, Liu et al. 2001) evaluated per fragment.
-// `src/texture/cpu.rs` is the reference: the same expressions, in the same order.
+// The face pipeline: docs/design.md "Texture" (paper eq. 4, Liu et al. 2001) evaluated per fragment
+// from the ratio baked into B's frame (bake.wgsl), for one expression or a mix of several.
+// `src/render/cpu.rs` is the reference: the same expressions, in the same order.
 //
 // Conventions (docs/design.md): pixel (i, j) has its centre at (i, j); the texture coordinate of image
-// point (x, y) is ((x + 0.5) / W, (y + 0.5) / H). All ratio arithmetic is in linear light: the
-// three textures are `Rgba8UnormSrgb` (decoded before filtering) and so is the offscreen target
-// (encoded on store). A non-sRGB target sets `ENCODE_SRGB` and the shader encodes itself.
+// point (x, y) is ((x + 0.5) / W, (y + 0.5) / H). All ratio arithmetic is in linear light: B and
+// the mouth's A′ are `Rgba8UnormSrgb` (decoded before filtering) and so is the offscreen target
+// (encoded on store); the baked ratio is a log code (`Rgba8Unorm`). A non-sRGB target sets
+// `ENCODE_SRGB` and the shader encodes itself.
 
 // true: the colour target is not sRGB, so the shader applies the sRGB encoding itself. A pipeline
 // constant rather than a uniform: a software rasterizer (llvmpipe) runs both sides of every branch
@@ -12,46 +14,63 @@
 // sRGB targets; a constant removes the dead side at pipeline creation.
 override ENCODE_SRGB: bool = false;
 
-// Mirrors `FaceUniforms` in src/render/pipeline.rs (48 bytes, no implicit padding).
+// Parts of the mix that `fs_main` multiplies, 1 to 7 (plan::mix::MAX_PARTS): a pipeline constant
+// like ENCODE_SRGB, so that each part's read is straight-line code. A loop over a uniform count
+// cost llvmpipe a quarter of a one-part frame (measured; README "The GPU frame on lavapipe").
+override PARTS: u32 = 1u;
+
+// Mirrors `FaceUniforms` in src/render/pipeline.rs (96 bytes, no implicit padding).
 struct FaceUniforms {
-    // Expression intensity in [0, 1].
-    phi: f32,
-    // ε of the ratio, linear light.
-    epsilon: f32,
-    // Ratio clamp.
-    ratio_min: f32,
-    ratio_max: f32,
+    // φ_e of each part of the mix, four to a row; parts past `parts` are 0.
+    weights: array<vec4<f32>, 2>,
     // Output size in pixels (the viewport the pass draws into maps onto it).
     output_size: vec2<f32>,
-    // Mask feather in (0, 1].
-    feather: f32,
-    // Below this φ `fs_mouth` shows b: the lips have not parted yet (plan::mouth::opens_at).
-    mouth_opens_at: f32,
-    // The mouth interior's factor per channel: the sample's mouth gain g (`fs_mouth`), or R at
-    // φ = 1 of the target's own mouth (`fs_own_mouth`).
+    // B's pixel of the baked ratio's texel (0, 0), and the baked ratio's size in texels.
+    ratio_origin: vec2<f32>,
+    ratio_size: vec2<f32>,
+    // R′ = exp2((code − 128)·ratio_log2_step), code in [0, 255] (render::ratio::RatioCode).
+    ratio_log2_step: f32,
+    // Parts of the mix: layers of t_ratio (`PARTS` is what fs_main reads).
+    parts: u32,
+    // The mouth interior's factor per channel: the dominant part's mouth gain g (`fs_mouth`),
+    // or R at φ = 1 of the target's own mouth (`fs_own_mouth`).
     mouth_gain: vec3<f32>,
-    // The sample's skin luminance for the skin gate; 0: no gate.
-    skin_luminance: f32,
+    // The dominant part's φ: the mouth interior's intensity.
+    mouth_phi: f32,
+    // Below this `mouth_phi` `fs_mouth` shows b: the lips have not parted yet
+    // (plan::mouth::opens_at).
+    mouth_opens_at: f32,
+    pad0: f32,
+    pad1: f32,
+    pad2: f32,
 }
 
 @group(0) @binding(0) var<uniform> u: FaceUniforms;
 @group(0) @binding(1) var t_target: texture_2d<f32>;
-@group(0) @binding(2) var t_neutral: texture_2d<f32>;
-@group(0) @binding(3) var t_expression: texture_2d<f32>;
+// R′ of each part in B's frame over the face, 8-bit log codes (`Rgba8Unorm`, baked by
+// bake.wgsl): one layer per part.
+@group(0) @binding(2) var t_ratio: texture_2d_array<f32>;
 @group(0) @binding(4) var s_linear: sampler;
-// A′ unfiltered (grey for a grey target), the same size as t_expression: the mouth interior.
+// The dominant part's A′ unfiltered (grey for a grey target): the mouth interior.
 @group(0) @binding(5) var t_mouth: texture_2d<f32>;
 
 struct VertexInput {
-    // S(0) and S(1), output pixels.
+    // S(0), output pixels.
     @location(0) pos0: vec2<f32>,
-    @location(1) pos1: vec2<f32>,
-    // Positions in B, A and A', pixels of each image.
-    @location(2) pos_b: vec2<f32>,
-    @location(3) pos_a: vec2<f32>,
-    @location(4) pos_a2: vec2<f32>,
-    // Face-mask weight of the vertex.
-    @location(5) mask: f32,
+    // Position in B, pixels.
+    @location(1) pos_b: vec2<f32>,
+    // Face-mask weight of the vertex (the largest of the parts'); decides the cut only.
+    @location(2) mask: f32,
+    // S_e(1) − S(0) of each part, output pixels.
+    @location(3) move0: vec2<f32>,
+    @location(4) move1: vec2<f32>,
+    @location(5) move2: vec2<f32>,
+    @location(6) move3: vec2<f32>,
+    @location(7) move4: vec2<f32>,
+    @location(8) move5: vec2<f32>,
+    @location(9) move6: vec2<f32>,
+    // Position in the dominant part's A′, pixels (a second buffer, switched with the part).
+    @location(10) pos_a2: vec2<f32>,
 }
 
 // Every clip w is 1, so perspective-correct and linear interpolation agree; `linear` spares a
@@ -59,21 +78,31 @@ struct VertexInput {
 struct VertexOutput {
     @builtin(position) clip: vec4<f32>,
     @location(0) @interpolate(linear) uv_b: vec2<f32>,
-    @location(1) @interpolate(linear) uv_a: vec2<f32>,
+    @location(1) @interpolate(linear) uv_r: vec2<f32>,
     @location(2) @interpolate(linear) uv_a2: vec2<f32>,
-    @location(3) @interpolate(linear) mask: f32,
 }
 
 // Texture coordinate of a pixel position in a texture of the given size. Affine, so converting
 // per vertex and interpolating equals interpolating pixels and converting per fragment.
-fn uv_from_pixel(p: vec2<f32>, size: vec2<u32>) -> vec2<f32> {
-    return (p + vec2<f32>(0.5)) / vec2<f32>(size);
+fn uv_from_pixel(p: vec2<f32>, size: vec2<f32>) -> vec2<f32> {
+    return (p + vec2<f32>(0.5)) / size;
+}
+
+fn weight(e: u32) -> f32 {
+    return u.weights[e / 4u][e % 4u];
 }
 
 @vertex
 fn vs_main(in: VertexInput) -> VertexOutput {
-    // S(φ) = S(0) + (S(1) − S(0))·φ, exactly as `SynthesisPlan::positions`.
-    let p = in.pos0 + (in.pos1 - in.pos0) * u.phi;
+    // S = S(0) + Σ_e φ_e·(S_e(1) − S(0)), summed in part order as `Mix::positions`; one part:
+    // S(φ) = S(0) + (S(1) − S(0))·φ, as `SynthesisPlan::positions`.
+    var p = in.pos0 + in.move0 * weight(0u);
+    p = p + in.move1 * weight(1u);
+    p = p + in.move2 * weight(2u);
+    p = p + in.move3 * weight(3u);
+    p = p + in.move4 * weight(4u);
+    p = p + in.move5 * weight(5u);
+    p = p + in.move6 * weight(6u);
     // ndc_from_pixel: the pixel centre (i, j) lands on the centre of viewport pixel (i, j).
     let ndc = vec2<f32>(
         (p.x + 0.5) / u.output_size.x * 2.0 - 1.0,
@@ -81,10 +110,9 @@ fn vs_main(in: VertexInput) -> VertexOutput {
     );
     var out: VertexOutput;
     out.clip = vec4<f32>(ndc, 0.0, 1.0);
-    out.uv_b = uv_from_pixel(in.pos_b, textureDimensions(t_target));
-    out.uv_a = uv_from_pixel(in.pos_a, textureDimensions(t_neutral));
-    out.uv_a2 = uv_from_pixel(in.pos_a2, textureDimensions(t_expression));
-    out.mask = in.mask;
+    out.uv_b = uv_from_pixel(in.pos_b, vec2<f32>(textureDimensions(t_target)));
+    out.uv_r = uv_from_pixel(in.pos_b - u.ratio_origin, u.ratio_size);
+    out.uv_a2 = uv_from_pixel(in.pos_a2, vec2<f32>(textureDimensions(t_mouth)));
     return out;
 }
 
@@ -110,7 +138,8 @@ fn sample_b(in: VertexOutput) -> vec4<f32> {
     return textureSampleLevel(t_target, s_linear, in.uv_b, 0.0);
 }
 
-// Where m = 0: out = b, one texture read instead of three; what `fs_main` writes there. The
+// Where m = 0: out = b, one texture read instead of one more per part; what `fs_main` writes
+// there. The
 // renderer draws with it the parts of triangles outside the face mask (src/render/split.rs).
 @fragment
 fn fs_background(in: VertexOutput) -> @location(0) vec4<f32> {
@@ -118,36 +147,26 @@ fn fs_background(in: VertexOutput) -> @location(0) vec4<f32> {
     return target_colour(b4.rgb, b4.a);
 }
 
+// out = b · Π_e [1 + φ_e·(R′_e − 1)] (docs/design.md "Mixed expressions"); one part:
+// b·((R′ − 1)·φ + 1), paper eq. 4 with R′ = 1 + m·h·(R − 1) baked (render::ratio).
 @fragment
 fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
-    let b = b4.rgb;
-    // The face mask: m = clamp(1 − (1 − w) / feather, 0, 1) (plan::mask_weight).
-    let m = clamp(1.0 - (1.0 - in.mask) / u.feather, 0.0, 1.0);
-    // Outside the face mask R = 1 and out = b: skip the two sample reads where the hardware
-    // branches (src/texture/cpu.rs does the same). Same result as the full expression with m = 0.
-    if m <= 0.0 {
-        return target_colour(b, b4.a);
-    }
-    let a4 = textureSampleLevel(t_neutral, s_linear, in.uv_a, 0.0);
-    let a24 = textureSampleLevel(t_expression, s_linear, in.uv_a2, 0.0);
-    let a = a4.rgb;
-    let a2 = a24.rgb;
-    // The skin gate h: each sample image's factor is baked in its alpha
-    // (texture::mask::bake_skin_gate); h = the smaller, or 1 without a gate.
-    var h = 1.0;
-    if u.skin_luminance > 0.0 {
-        h = min(a4.a, a24.a);
-    }
+    var f = part_factor(in, 0u);
+    if PARTS > 1u { f = f * part_factor(in, 1u); }
+    if PARTS > 2u { f = f * part_factor(in, 2u); }
+    if PARTS > 3u { f = f * part_factor(in, 3u); }
+    if PARTS > 4u { f = f * part_factor(in, 4u); }
+    if PARTS > 5u { f = f * part_factor(in, 5u); }
+    if PARTS > 6u { f = f * part_factor(in, 6u); }
+    return target_colour(b4.rgb * f, b4.a);
+}
 
-    // R = clamp((a' + ε) / (a + ε), r_min, r_max), per channel.
-    let eps = vec3<f32>(u.epsilon);
-    var r = clamp((a2 + eps) / (a + eps), vec3<f32>(u.ratio_min), vec3<f32>(u.ratio_max));
-    // R = mix(1, R, m·h), h the skin gate (texture::mask::skin_gate).
-    r = vec3<f32>(1.0) + (r - vec3<f32>(1.0)) * (m * h);
-    // out = b · ((R − 1)·φ + 1).
-    let rgb = b * ((r - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
-    return target_colour(rgb, b4.a);
+// 1 + φ_e·(R′_e − 1), R′_e decoded from its baked code (render::ratio::RatioCode::decode).
+fn part_factor(in: VertexOutput, e: u32) -> vec3<f32> {
+    let code = textureSampleLevel(t_ratio, s_linear, in.uv_r, e, 0.0).rgb * 255.0;
+    let r = exp2((code - vec3<f32>(128.0)) * u.ratio_log2_step);
+    return (r - vec3<f32>(1.0)) * weight(e) + vec3<f32>(1.0);
 }
 
 // Inside the inner lips of a target whose mouth is closed (docs/design.md "Mouth interior"): the
@@ -156,7 +175,7 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
 @fragment
 fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
-    if u.phi < u.mouth_opens_at {
+    if u.mouth_phi < u.mouth_opens_at {
         return target_colour(b4.rgb, b4.a);
     }
     let a2 = textureSampleLevel(t_mouth, s_linear, in.uv_a2, 0.0).rgb;
@@ -169,6 +188,6 @@ fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
 @fragment
 fn fs_own_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
-    let rgb = b4.rgb * ((u.mouth_gain - vec3<f32>(1.0)) * u.phi + vec3<f32>(1.0));
+    let rgb = b4.rgb * ((u.mouth_gain - vec3<f32>(1.0)) * u.mouth_phi + vec3<f32>(1.0));
     return target_colour(rgb, b4.a);
 }

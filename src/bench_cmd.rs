@@ -6,7 +6,7 @@ use anyhow::{Context as _, Result};
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
-use facefuse::plan::{Method, PlanOptions, SynthesisPlan, Target};
+use facefuse::plan::{Method, Mix, PlanOptions, SynthesisPlan, Target};
 use facefuse::render::{GpuContext, OffscreenRenderer};
 use facefuse::{export, io, planner, render, synth};
 use serde_json::json;
@@ -52,12 +52,43 @@ fn photo_target(width: u32, height: u32) -> Target {
     Target { id: None, image, landmarks }
 }
 
-/// Median milliseconds of the CPU reference renderer over `n` frames at varying φ.
+/// Median milliseconds of the CPU reference renderer over `n` frames at varying φ (the ratio
+/// baked once, as for a sequence).
 fn cpu_frame_ms(plan: &SynthesisPlan, n: usize) -> Result<f64> {
+    let face = render::cpu::CpuFace::new(Mix::one(plan));
     let mut phi = 0.0f32;
     median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(render::cpu::render(plan, phi));
+        std::hint::black_box(face.render(&[phi]));
+        Ok(())
+    })
+}
+
+/// The expressions of the benchmark's mix.
+const MIX: [Expression; 3] = [Expression::Happy, Expression::Surprise, Expression::Fear];
+
+/// Median milliseconds of a GPU frame of a three-expression mix ([`MIX`]) of the default face at
+/// `size`², render and readback, at varying intensities.
+fn gpu_mix_ms(
+    ctx: &GpuContext,
+    model: &Model,
+    dataset: &Dataset,
+    size: u32,
+    n: usize,
+) -> Result<f64> {
+    let t = target(size, 0);
+    let parts = MIX
+        .iter()
+        .map(|&e| {
+            let options = PlanOptions::new(Method::Fusion, e);
+            Ok(planner::build(model, dataset, &t, &options)?.0)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let mut r = OffscreenRenderer::of_mix(ctx, &Mix::new(&parts)?)?;
+    let mut phi = 0.0f32;
+    median_ms(n, || {
+        phi = (phi + 0.37) % 1.0;
+        std::hint::black_box(r.render_weights(&[phi, 0.5 * phi, 1.0 - phi])?);
         Ok(())
     })
 }
@@ -137,6 +168,33 @@ fn photo(
     Ok(row)
 }
 
+/// The square-size figures: CPU and GPU frames, the export's throughput, a mix of three.
+fn size_row(
+    args: &BenchArgs,
+    model: &Model,
+    dataset: &Dataset,
+    gpu: Option<&GpuContext>,
+    size: u32,
+) -> Result<serde_json::Value> {
+    let n = args.repeats.max(1);
+    let plan = plan_at(model, dataset, size, 0)?;
+    let cpu_ms = cpu_frame_ms(&plan, n)?;
+    let mut row = json!({ "size": size, "cpu_ms": cpu_ms });
+    if let Some(ctx) = gpu {
+        let mut r = OffscreenRenderer::new(ctx, &plan)?;
+        let gpu_ms = gpu_frame_ms(&mut r, n)?;
+        let export_fps = export_fps(&mut r, args.frames)?;
+        let mix_ms = gpu_mix_ms(ctx, model, dataset, size, n)?;
+        row["gpu_mix3_ms"] = json!(mix_ms);
+        row["mix3_over_one"] = json!(mix_ms / gpu_ms);
+        row["gpu_ms"] = json!(gpu_ms);
+        row["gpu_fps"] = json!(1e3 / gpu_ms);
+        row["cpu_over_gpu"] = json!(cpu_ms / gpu_ms);
+        row["export_fps_with_png"] = json!(export_fps);
+    }
+    Ok(row)
+}
+
 /// Runs the benchmarks and prints a table (or JSON).
 pub fn run(args: BenchArgs) -> Result<()> {
     let n = args.repeats.max(1);
@@ -152,19 +210,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
 
     let mut sizes = Vec::new();
     for &size in &args.sizes {
-        let plan = plan_at(&model, &dataset, size, 0)?;
-        let cpu_ms = cpu_frame_ms(&plan, n)?;
-        let mut row = json!({ "size": size, "cpu_ms": cpu_ms });
-        if let Some(ctx) = &gpu {
-            let mut r = OffscreenRenderer::new(ctx, &plan)?;
-            let gpu_ms = gpu_frame_ms(&mut r, n)?;
-            let export_fps = export_fps(&mut r, args.frames)?;
-            row["gpu_ms"] = json!(gpu_ms);
-            row["gpu_fps"] = json!(1e3 / gpu_ms);
-            row["cpu_over_gpu"] = json!(cpu_ms / gpu_ms);
-            row["export_fps_with_png"] = json!(export_fps);
-        }
-        sizes.push(row);
+        sizes.push(size_row(&args, &model, &dataset, gpu.as_ref(), size)?);
     }
     let photo = match args.photo {
         (0, _) | (_, 0) => None,
@@ -217,19 +263,21 @@ pub fn run(args: BenchArgs) -> Result<()> {
     println!("train (560 shapes × 68 points): {train_ms:.2} ms");
     println!("figure-5 export, process start to exit: {figure5_ms:.0} ms");
     println!(
-        "{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}",
-        "size", "cpu ms", "gpu ms", "gpu fps", "cpu/gpu", "export fps"
+        "{:>6} {:>10} {:>10} {:>9} {:>9} {:>14} {:>13} {:>9}",
+        "size", "cpu ms", "gpu ms", "gpu fps", "cpu/gpu", "export fps", "mix of 3 ms", "mix/one"
     );
     for r in &sizes {
         let f = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
         println!(
-            "{:>6} {:>10} {:>10} {:>9} {:>9} {:>14}",
+            "{:>6} {:>10} {:>10} {:>9} {:>9} {:>14} {:>13} {:>9}",
             r["size"],
             f("cpu_ms"),
             f("gpu_ms"),
             f("gpu_fps"),
             f("cpu_over_gpu"),
-            f("export_fps_with_png")
+            f("export_fps_with_png"),
+            f("gpu_mix3_ms"),
+            r["mix3_over_one"].as_f64().map_or("-".to_string(), |v| format!("{v:.2}"))
         );
     }
     if let Some(p) = &photo {

@@ -260,6 +260,18 @@ pub struct ExportArgs {
     /// figure 5). Contempt needs a dataset with contempt faces, such as a CK+ import.
     #[arg(long, value_delimiter = ',', default_value = "happy,surprise")]
     pub expression: Vec<String>,
+    /// A mix of expressions, one sequence from the photo to the mix (frame i at φ_i times each
+    /// intensity): NAME=X,NAME=X,… with each X in [0, 1] (the sum may exceed 1; a mix that would
+    /// fold the face is scaled back, with a warning). One sample per expression, chosen as for
+    /// one expression; --method applies to each.
+    #[arg(long, value_name = "NAME=X,…", value_parser = parse_mix, conflicts_with_all = ["expression", "timeline"])]
+    pub mix: Option<MixSpec>,
+    /// A keyframed sequence of mixes (JSON: {"fps": 30, "keyframes": [{"t": 0, "mix": {}},
+    /// {"t": 1.5, "mix": {"happy": 0.8}, "ease": "ease-in-out"}]}; README "Mixed expressions and
+    /// timelines"): frames NAME_timeline_METHOD_f00000.png … at the frame rate, written as they
+    /// render (no sheet or GIF: a long sequence is never held in memory).
+    #[arg(long, value_name = "FILE.json", conflicts_with_all = ["expression", "phi", "frames"])]
+    pub timeline: Option<PathBuf>,
     /// Frames per sequence: φ = i / (N − 1), i = 0 … N − 1.
     #[arg(long, value_name = "N", default_value_t = 6, conflicts_with = "phi", value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub frames: u32,
@@ -459,6 +471,36 @@ pub struct InspectArgs {
 fn parse_unit(s: &str) -> Result<f32, String> {
     let v: f32 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
     if (0.0..=1.0).contains(&v) { Ok(v) } else { Err(format!("φ = {v} is outside [0, 1]")) }
+}
+
+/// The expressions of `--mix` with their intensities, in the order given.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MixSpec(pub Vec<(Expression, f32)>);
+
+/// `happy=0.6,surprise=0.3`: expressions with intensities in [0, 1], each named once.
+fn parse_mix(s: &str) -> Result<MixSpec, String> {
+    let mut mix: Vec<(Expression, f32)> = Vec::new();
+    for item in s.split(',').map(str::trim).filter(|i| !i.is_empty()) {
+        let (name, value) =
+            item.split_once('=').ok_or_else(|| format!("'{item}' is not NAME=INTENSITY"))?;
+        let e: Expression = name.parse().map_err(|e| format!("{e}"))?;
+        let v: f32 =
+            value.trim().parse().map_err(|_| format!("'{}' is not a number", value.trim()))?;
+        if !(0.0..=1.0).contains(&v) {
+            return Err(format!("the intensity of {e} is {v}; intensities are in [0, 1]"));
+        }
+        if mix.iter().any(|(x, _)| *x == e) {
+            return Err(format!("{e} is named twice"));
+        }
+        mix.push((e, v));
+    }
+    if mix.is_empty() {
+        return Err("name at least one expression, as happy=0.6,surprise=0.3".into());
+    }
+    if mix.len() > facefuse::plan::MAX_PARTS {
+        return Err(format!("a mix takes at most {} expressions", facefuse::plan::MAX_PARTS));
+    }
+    Ok(MixSpec(mix))
 }
 
 fn parse_clamp(s: &str) -> Result<(f32, f32), String> {

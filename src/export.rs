@@ -126,22 +126,38 @@ pub fn write_sequence(
     outputs: SequenceOutputs,
     tick: &mut dyn FnMut(),
 ) -> Result<Vec<PathBuf>, ExportError> {
-    let keep = (outputs.sheet || outputs.gif) && phis.len() > 1;
-    let mut frames = Vec::with_capacity(if keep { phis.len() } else { 0 });
-    let mut written = Vec::with_capacity(phis.len() + 2);
+    let frames: Vec<[f32; 1]> = phis.iter().map(|&phi| [phi]).collect();
+    let name = |i: usize| frame_name(stem, phis[i]);
+    write_frames(renderer, dir, stem, &frames, &name, outputs, tick)
+}
+
+/// [`write_sequence`] of a mix: frame i at intensities `frames[i]` (one per part of the
+/// renderer's mix), written as `name(i)`.
+pub fn write_frames<F: AsRef<[f32]> + Sync>(
+    renderer: &mut FrameRenderer<'_>,
+    dir: &Path,
+    stem: &str,
+    frames: &[F],
+    name: &dyn Fn(usize) -> String,
+    outputs: SequenceOutputs,
+    tick: &mut dyn FnMut(),
+) -> Result<Vec<PathBuf>, ExportError> {
+    let keep = (outputs.sheet || outputs.gif) && frames.len() > 1;
+    let mut kept = Vec::with_capacity(if keep { frames.len() } else { 0 });
+    let mut written = Vec::with_capacity(frames.len() + 2);
     let mut failure = None;
-    renderer.render_sequence(
-        phis,
+    renderer.render_mix_sequence(
+        frames,
         |_, frame| (crate::io::encode_png(&frame), keep.then_some(frame)),
         |i, (png, frame)| {
             if failure.is_some() {
                 return;
             }
-            let path = dir.join(frame_name(stem, phis[i]));
+            let path = dir.join(name(i));
             match png.and_then(|bytes| crate::io::write_atomic(&path, &bytes)) {
                 Ok(()) => {
                     written.push(path);
-                    frames.extend(frame);
+                    kept.extend(frame);
                     tick();
                 }
                 Err(source) => failure = Some(ExportError::Write { path, source }),
@@ -151,8 +167,13 @@ pub fn write_sequence(
     if let Some(e) = failure {
         return Err(e);
     }
-    written.extend(write_extras(dir, stem, &frames, outputs)?);
+    written.extend(write_extras(dir, stem, &kept, outputs)?);
     Ok(written)
+}
+
+/// File name of frame `i` of a timeline: `STEM_f00012.png`, in frame order.
+pub fn timeline_frame_name(stem: &str, i: usize) -> String {
+    format!("{stem}_f{i:05}.png")
 }
 
 #[cfg(test)]

@@ -7,10 +7,11 @@ use anyhow::{Context as _, Result, bail};
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, ResidualRule};
-use facefuse::plan::{PlanOptions, Sample, Target, TextureOptions};
+use facefuse::plan::{Mix, PlanOptions, Sample, SynthesisPlan, Target, TextureOptions};
 use facefuse::planner::{PlanCaches, Planner, SampleChoice};
 use facefuse::render::{FrameRenderer, GpuContext};
 use facefuse::shape::asm::ModeChoice;
+use facefuse::timeline::Timeline;
 use facefuse::{export, io, synth};
 
 use crate::cli::ExportArgs;
@@ -186,6 +187,63 @@ fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
     Ok(Some(Sample { id, neutral, neutral_landmarks, expression, expression_landmarks }))
 }
 
+/// What each target's export renders.
+enum Job {
+    /// A sequence per expression, φ from 0 to 1.
+    Expressions(Vec<Expression>),
+    /// One sequence from the photo to a mix.
+    Mix(Vec<(Expression, f32)>),
+    /// One keyframed sequence.
+    Timeline(Timeline),
+}
+
+impl Job {
+    /// The job `args` asks for (expressions checked against the model's by the caller).
+    fn of(args: &ExportArgs, trained: &[Expression]) -> Result<Job> {
+        if let Some(path) = &args.timeline {
+            return Ok(Job::Timeline(Timeline::load(path)?));
+        }
+        if let Some(mix) = &args.mix {
+            return Ok(Job::Mix(mix.0.clone()));
+        }
+        Ok(Job::Expressions(expressions(args)?.unwrap_or_else(|| trained.to_vec())))
+    }
+
+    /// Every expression it needs.
+    fn expressions(&self) -> Vec<Expression> {
+        match self {
+            Job::Expressions(list) => list.clone(),
+            Job::Mix(mix) => mix.iter().map(|(e, _)| *e).collect(),
+            Job::Timeline(t) => t.expressions.clone(),
+        }
+    }
+
+    /// Frames written per target, for the progress bar.
+    fn frames_per_target(&self, phis: usize) -> usize {
+        match self {
+            Job::Expressions(list) => list.len() * phis,
+            Job::Mix(_) => phis,
+            Job::Timeline(t) => t.num_frames(),
+        }
+    }
+}
+
+/// The plan options of `args` for expression `e`.
+fn plan_options(args: &ExportArgs, e: Expression) -> PlanOptions {
+    let mut options = PlanOptions::new(args.method, e);
+    options.sigma = args.sigma;
+    options.texture = TextureOptions {
+        epsilon: args.epsilon,
+        ratio_min: args.ratio_clamp.0,
+        ratio_max: args.ratio_clamp.1,
+        ..TextureOptions::default()
+    };
+    options.residual = if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
+    options.eri_sample = args.eri_sample.clone();
+    options.mouth = args.mouth;
+    options
+}
+
 /// Runs the export.
 pub fn run(args: ExportArgs) -> Result<()> {
     if !(args.sigma >= 0.0 && args.sigma.is_finite()) {
@@ -194,14 +252,25 @@ pub fn run(args: ExportArgs) -> Result<()> {
     if !(args.epsilon > 0.0 && args.epsilon.is_finite()) {
         bail!("--epsilon must be a finite number > 0, got {}", args.epsilon);
     }
-    let expressions = expressions(&args)?;
+    if (args.mix.is_some() || args.timeline.is_some()) && args.sample_neutral.is_some() {
+        bail!(
+            "--sample-neutral and --sample-expression give one expression's sample pair; a mix or \
+             a timeline takes a sample per expression from the dataset (drop the --sample-* options, \
+             or export that one expression with --expression)"
+        );
+    }
+    // Named expressions are checked before any file is read: a typo fails at once.
+    if args.mix.is_none() && args.timeline.is_none() {
+        expressions(&args)?;
+    }
     let dataset = crate::load_dataset(&args.data)?;
     let model = match &args.model {
         Some(path) => Model::load(path)?,
         None => crate::train_model(&dataset, ModeChoice::default())?,
     };
     let trained = model.expressions();
-    if let Some(missing) = expressions.iter().flatten().find(|e| !trained.contains(e)) {
+    let job = Job::of(&args, &trained)?;
+    if let Some(missing) = job.expressions().iter().find(|e| !trained.contains(e)) {
         let names: Vec<&str> = trained.iter().map(|e| e.name()).collect();
         let source = match &args.model {
             Some(path) => format!("the model {}", path.display()),
@@ -209,7 +278,6 @@ pub fn run(args: ExportArgs) -> Result<()> {
         };
         bail!("{source} has no {missing} faces (its expressions: {})", names.join(", "));
     }
-    let expressions = expressions.unwrap_or(trained);
     let caches = PlanCaches::default();
     let planner = Planner::new(&model, &dataset, &caches);
     let targets = targets(&args, &dataset)?;
@@ -224,59 +292,172 @@ pub fn run(args: ExportArgs) -> Result<()> {
         None => log::info!("rendering on the CPU reference renderer"),
     }
     let outputs = export::SequenceOutputs { sheet: args.sheet, gif: args.gif };
-    let total = (targets.len() * expressions.len() * phis.len()) as u64;
+    let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
     let bar = crate::progress_bar(total, "rendering");
     let mut written = 0usize;
+    let export =
+        Export { args: &args, planner: &planner, gpu: gpu.as_ref(), dir: staged.path(), bar: &bar };
     for t in &targets {
-        for &e in &expressions {
-            let mut options = PlanOptions::new(args.method, e);
-            options.sigma = args.sigma;
-            options.texture = TextureOptions {
-                epsilon: args.epsilon,
-                ratio_min: args.ratio_clamp.0,
-                ratio_max: args.ratio_clamp.1,
-                ..TextureOptions::default()
-            };
-            options.residual =
-                if args.drop_residual { ResidualRule::Drop } else { ResidualRule::Keep };
-            options.eri_sample = args.eri_sample.clone();
-            options.mouth = args.mouth;
-            let sample = match explicit_sample(&args, e)? {
-                Some(sample) => SampleChoice::Given(Arc::new(sample)),
-                None => SampleChoice::Auto,
-            };
-            let (plan, info) = planner.plan(&t.target, &options, &sample)?;
-            log::info!(
-                "{} {e} {}: sample {:?} (d = {:?})",
-                t.name,
-                args.method,
-                info.sample,
-                info.distance
-            );
-            for w in &info.warnings {
-                bar.suspend(|| eprintln!("warning: {} {e}: {w}", t.name));
+        written += match &job {
+            Job::Expressions(list) => {
+                let mut n = 0;
+                for &e in list {
+                    n += export.expression(t, e, &phis, outputs)?;
+                }
+                n
             }
-            let stem = format!("{}_{}_{}", t.name, e, args.method);
-            if args.dump_mesh {
-                let path = staged.path().join(format!("{stem}_mesh.json"));
-                let text = serde_json::to_string(&plan.mesh_json())? + "\n";
-                io::write_atomic(&path, text.as_bytes())
-                    .with_context(|| format!("writing {}", path.display()))?;
-            }
-            let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend, &t.name)?;
-            let files = export::write_sequence(
-                &mut renderer,
-                staged.path(),
-                &stem,
-                &phis,
-                outputs,
-                &mut || bar.inc(1),
-            )?;
-            written += files.len();
-        }
+            Job::Mix(mix) => export.mix(t, mix, &phis, outputs)?,
+            Job::Timeline(timeline) => export.timeline(t, timeline)?,
+        };
     }
     bar.finish_and_clear();
     let out = staged.commit()?;
     println!("wrote {written} files to {}", out.display());
     Ok(())
+}
+
+/// What every sequence of one export shares.
+struct Export<'a> {
+    args: &'a ExportArgs,
+    planner: &'a Planner<'a>,
+    gpu: Option<&'a GpuContext>,
+    dir: &'a Path,
+    bar: &'a indicatif::ProgressBar,
+}
+
+impl Export<'_> {
+    /// The plan of target `t` in expression `e` (the explicit sample pair where given), its
+    /// warnings shown.
+    fn plan(&self, t: &NamedTarget, e: Expression) -> Result<SynthesisPlan> {
+        let sample = match explicit_sample(self.args, e)? {
+            Some(sample) => SampleChoice::Given(Arc::new(sample)),
+            None => SampleChoice::Auto,
+        };
+        let method = self.args.method;
+        let (plan, info) = self.planner.plan(&t.target, &plan_options(self.args, e), &sample)?;
+        log::info!("{} {e} {method}: sample {:?} (d = {:?})", t.name, info.sample, info.distance);
+        for w in &info.warnings {
+            self.bar.suspend(|| eprintln!("warning: {} {e}: {w}", t.name));
+        }
+        Ok(plan)
+    }
+
+    /// The mesh of `plan` as JSON beside the sequence `stem`, with --dump-mesh.
+    fn dump_mesh(&self, plan: &SynthesisPlan, stem: &str) -> Result<usize> {
+        if !self.args.dump_mesh {
+            return Ok(0);
+        }
+        let path = self.dir.join(format!("{stem}_mesh.json"));
+        let text = serde_json::to_string(&plan.mesh_json())? + "\n";
+        io::write_atomic(&path, text.as_bytes())
+            .with_context(|| format!("writing {}", path.display()))?;
+        Ok(1)
+    }
+
+    /// One expression's sequence; the files written.
+    fn expression(
+        &self,
+        t: &NamedTarget,
+        e: Expression,
+        phis: &[f32],
+        outputs: export::SequenceOutputs,
+    ) -> Result<usize> {
+        let plan = self.plan(t, e)?;
+        let stem = format!("{}_{}_{}", t.name, e, self.args.method);
+        let meshes = self.dump_mesh(&plan, &stem)?;
+        let mut renderer = FrameRenderer::for_plan(self.gpu, &plan, self.args.backend, &t.name)?;
+        let bar = self.bar;
+        let files =
+            export::write_sequence(&mut renderer, self.dir, &stem, phis, outputs, &mut || {
+                bar.inc(1)
+            })?;
+        Ok(meshes + files.len())
+    }
+
+    /// The plans of a mix's expressions, in order.
+    fn parts(&self, t: &NamedTarget, expressions: &[Expression]) -> Result<Vec<SynthesisPlan>> {
+        expressions.iter().map(|&e| self.plan(t, e)).collect()
+    }
+
+    /// The sequence from the photo to `mix`: frame i at φ_i times each intensity.
+    fn mix(
+        &self,
+        t: &NamedTarget,
+        mix: &[(Expression, f32)],
+        phis: &[f32],
+        outputs: export::SequenceOutputs,
+    ) -> Result<usize> {
+        let expressions: Vec<Expression> = mix.iter().map(|(e, _)| *e).collect();
+        let parts = self.parts(t, &expressions)?;
+        let mixed = Mix::new(&parts)?;
+        let mut full: Vec<f32> = mix.iter().map(|(_, w)| *w).collect();
+        let keep = mixed.unfolded(&mut full);
+        let spec: Vec<String> = mix.iter().map(|(e, w)| format!("{e}{w:.2}")).collect();
+        if keep < 1.0 {
+            let given: Vec<String> = mix.iter().map(|(e, w)| format!("{e}={w}")).collect();
+            self.bar.suspend(|| {
+                eprintln!(
+                    "warning: {}: the mix {} would fold the face's mesh at full intensity; kept {:.0} % of it",
+                    t.name,
+                    given.join(","),
+                    100.0 * keep
+                )
+            });
+        }
+        let stem = format!("{}_mix-{}_{}", t.name, spec.join("-"), self.args.method);
+        let frames: Vec<Vec<f32>> =
+            phis.iter().map(|&phi| full.iter().map(|w| w * phi).collect()).collect();
+        let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
+        let name = |i: usize| export::frame_name(&stem, phis[i]);
+        let bar = self.bar;
+        let files = export::write_frames(
+            &mut renderer,
+            self.dir,
+            &stem,
+            &frames,
+            &name,
+            outputs,
+            &mut || bar.inc(1),
+        )?;
+        Ok(files.len())
+    }
+
+    /// The keyframed sequence of `timeline`, frames only, streamed.
+    fn timeline(&self, t: &NamedTarget, timeline: &Timeline) -> Result<usize> {
+        let parts = self.parts(t, &timeline.expressions)?;
+        let mixed = Mix::new(&parts)?;
+        let mut least = 1.0f32;
+        let frames: Vec<Vec<f32>> = (0..timeline.num_frames())
+            .map(|i| {
+                let mut w = timeline.frame(i);
+                least = least.min(mixed.unfolded(&mut w));
+                w
+            })
+            .collect();
+        if least < 1.0 {
+            self.bar.suspend(|| {
+                eprintln!(
+                    "warning: {}: some frames of the timeline would fold the face's mesh; they \
+                     keep {:.0} % of their mix or more",
+                    t.name,
+                    100.0 * least
+                )
+            });
+        }
+        let stem = format!("{}_timeline_{}", t.name, self.args.method);
+        let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
+        let name = |i: usize| export::timeline_frame_name(&stem, i);
+        let none = export::SequenceOutputs { sheet: false, gif: false };
+        let bar = self.bar;
+        let files = export::write_frames(
+            &mut renderer,
+            self.dir,
+            &stem,
+            &frames,
+            &name,
+            none,
+            &mut || bar.inc(1),
+        )?;
+        Ok(files.len())
+    }
 }

@@ -25,4 +25,5 @@ pub mod shape;
 pub mod sheet;
 pub mod synth;
 pub mod texture;
+pub mod timeline;
 pub mod viewer;

@@ -93,9 +93,11 @@ impl SynthesisPlan {
 }
 
 mod build;
+pub mod mix;
 pub mod mouth;
 
 pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build_with_sample};
+pub use mix::{MAX_PARTS, Mix, MixError};
 
 impl SynthesisPlan {
     /// The mesh as JSON, so that any other tool can reproduce the warp: the triangles as index

@@ -2,13 +2,18 @@
 //! `shaders/face.wgsl` evaluates it, so that the GPU output can be checked against it (and used
 //! where no GPU adapter exists).
 //!
-//! For an output pixel x in triangle T of S(φ), with barycentrics λ:
-//! - b = B at Σλ·p_B, a = G_σ*A at Σλ·p_A, a' = G_σ*A' at Σλ·p_A' — bilinear samples at texel
-//!   centres in linear light with clamp to edge, as a GPU samples an `Rgba8UnormSrgb` texture;
-//! - R = clamp((a' + ε) / (a + ε), r_min, r_max) per channel;
-//! - R = mix(1, R, m), m = clamp(1 − (1 − w) / feather, 0, 1), w the interpolated vertex mask
-//!   weight ([`crate::texture::mask::mask_weight`]);
-//! - out = b · ((R − 1)·φ + 1), encoded to sRGB (paper eq. 4).
+//! [`CpuFace`] is the twin of the GPU's draw data: it bakes each part's ratio R′ into B's frame
+//! once ([`super::ratio::bake`]), and a frame then reads, for an output pixel x in triangle T of
+//! S (barycentrics λ):
+//! - b = B at p = Σλ·p_B, bilinear in linear light with clamp to edge, as a GPU samples an
+//!   `Rgba8UnormSrgb` texture;
+//! - R′_e at p, the codes filtered bilinearly and decoded ([`super::ratio::sample_ratio`]);
+//! - out = b · Π_e [1 + φ_e·(R′_e − 1)], encoded to sRGB (paper eq. 4; one part:
+//!   b·((R′ − 1)·φ + 1)); the mouth interior by its own rule ([`crate::plan::mouth`]).
+//!
+//! [`render_direct`] is the same synthesis without the bake, as the paper states it: A and A′
+//! read at their own barycentric points per pixel and R computed there. It is the reference the
+//! bake is measured against (tests/gpu.rs), not a renderer of the product.
 //!
 //! Pixel centres are at integer coordinates (docs/design.md), so the sample position for pixel (i, j)
 //! is (i, j) itself. Rows are rendered in parallel (rayon).
@@ -17,10 +22,12 @@ use glam::{Vec2, Vec3};
 use image::RgbaImage;
 use rayon::prelude::*;
 
+use super::ratio::{RatioCode, RatioFrame, bake, ratio, sample_ratio};
 use crate::mesh::raster::RasterTriangle;
-use crate::plan::mouth::MouthFill;
-use crate::plan::{SynthesisPlan, TextureOptions};
+use crate::plan::mouth::{MouthFill, MouthInterior};
+use crate::plan::{Mix, SynthesisPlan};
 use crate::texture::color::Codec;
+use crate::texture::mask::mask_weight;
 use crate::texture::sample::sample;
 
 /// `v.round().clamp(0.0, 255.0) as u8` (half away from zero), without the libm call of `round`:
@@ -32,52 +39,20 @@ fn round_to_u8(v: f32) -> u8 {
     r.clamp(0, 255) as u8
 }
 
-/// The ratio modulation for one fragment: returns linear RGB of the output given the linear
-/// samples b, a, a' (with the skin gate's factors in their alpha), the mask weight w and φ. The
-/// same expression, in the same order, as `fs_main` in face.wgsl.
-#[inline]
-pub fn modulate(
-    b: Vec3,
-    a: (Vec3, f32),
-    a2: (Vec3, f32),
-    w: f32,
-    phi: f32,
-    plan: &SynthesisPlan,
-) -> Vec3 {
-    let t = &plan.texture;
-    modulate_masked(b, a, a2, crate::texture::mask::mask_weight(w, t.feather), phi, t)
-}
-
-/// [`modulate`] with the mask m = `mask_weight(w, feather)` already computed.
-#[inline(always)]
-fn modulate_masked(
-    b: Vec3,
-    (a, gate_a): (Vec3, f32),
-    (a2, gate_a2): (Vec3, f32),
-    m: f32,
-    phi: f32,
-    t: &TextureOptions,
-) -> Vec3 {
-    // The skin gate h = min of the two images' baked factors (texture::mask::bake_skin_gate).
-    let gate = if t.skin_luminance > 0.0 { gate_a.min(gate_a2) } else { 1.0 };
-    let eps = Vec3::splat(t.epsilon);
-    let r = ((a2 + eps) / (a + eps)).clamp(Vec3::splat(t.ratio_min), Vec3::splat(t.ratio_max));
-    let r = Vec3::ONE + (r - Vec3::ONE) * (m * gate);
-    b * ((r - Vec3::ONE) * phi + Vec3::ONE)
-}
-
-/// A triangle prepared for scan conversion, with its vertices' positions in B, A and A' and
-/// their mask weights gathered (no indexing per pixel).
+/// A triangle prepared for scan conversion, with the vertex data its pixels read gathered (no
+/// indexing per pixel).
 struct Tri {
     raster: RasterTriangle,
     /// Every vertex is a fixed anchor with mask 0 and sits where it sits in B: the triangle shows
     /// B unchanged (outside the ring).
     identity: bool,
     target: [Vec2; 3],
+    /// Positions in A and A′ of the plan that shades it (the direct renderer; A′ also for the
+    /// mouth).
     neutral: [Vec2; 3],
     expression: [Vec2; 3],
     mask: [f32; 3],
-    /// Inside the inner lips: the plan's mouth rule instead of the ratio.
+    /// Inside the inner lips: the mouth rule instead of the ratio.
     mouth: bool,
 }
 
@@ -90,51 +65,52 @@ where
     p[0] * l[0] + p[1] * l[1] + p[2] * l[2]
 }
 
-/// Renders `plan` at intensity `phi` in [0, 1].
-pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
-    let (w, h) = plan.size();
-    render_within(plan, phi, 0..w, 0..h)
-}
-
-/// [`render`] of the pixels in columns `cols` and rows `rows` only; the others keep B (the
-/// target image). Inside, the bytes are those of [`render`]: each pixel depends on the
-/// triangles over it alone. For a measure that reads part of the frame.
-pub fn render_within(
-    plan: &SynthesisPlan,
-    phi: f32,
-    cols: std::ops::Range<u32>,
-    rows: std::ops::Range<u32>,
-) -> RgbaImage {
-    let (w, _) = plan.size();
-    let (col0, col1) = (cols.start as usize, (cols.end.min(w) as usize));
-    let pos = plan.positions(phi);
-    let mesh = &plan.mesh;
-    let mouth = plan.mouth.as_ref();
-    let in_mouth = |k: usize| mouth.is_some_and(|m| m.triangles.contains(&k));
-    let tris: Vec<Tri> = mesh
-        .triangles
+/// The triangles of `first` (the drawn mesh) at output positions `pos`, with B's positions and
+/// the mask weights `mask`, and A/A′ positions from `shading`.
+fn triangles(
+    first: &SynthesisPlan,
+    pos: &[Vec2],
+    mask: &[f32],
+    shading: &SynthesisPlan,
+) -> Vec<Tri> {
+    let mesh = &first.mesh;
+    let in_mouth = |k: usize| first.mouth.as_ref().is_some_and(|m| m.triangles.contains(&k));
+    mesh.triangles
         .iter()
         .enumerate()
         .filter_map(|(k, &t)| {
             let idx = t.map(|i| i as usize);
             let gather = |v: &[Vec2]| idx.map(|i| v.get(i).copied().unwrap_or(Vec2::ZERO));
-            let raster = RasterTriangle::new(gather(&pos))?;
-            let identity = idx.iter().all(|&i| mesh.mask[i] == 0.0 && pos[i] == plan.target_pos[i]);
+            let raster = RasterTriangle::new(gather(pos))?;
+            let still =
+                |i: usize| mask.get(i) == Some(&0.0) && pos.get(i) == first.target_pos.get(i);
             Some(Tri {
                 raster,
-                identity,
-                target: gather(&plan.target_pos),
-                neutral: gather(&plan.sample_neutral_pos),
-                expression: gather(&plan.sample_expression_pos),
-                mask: idx.map(|i| mesh.mask[i]),
+                identity: idx.iter().all(|&i| still(i)),
+                target: gather(&first.target_pos),
+                neutral: gather(&shading.sample_neutral_pos),
+                expression: gather(&shading.sample_expression_pos),
+                mask: idx.map(|i| mask.get(i).copied().unwrap_or(0.0)),
                 mouth: in_mouth(k),
             })
         })
-        .collect();
+        .collect()
+}
 
-    let mut out = plan.target.clone();
+/// The frame over `target` (B): every pixel centre in columns `cols` and rows `rows` that a
+/// triangle covers gets `shade(triangle, λ, b)` (linear RGB, encoded here) with B's alpha; the
+/// first triangle in order wins a pixel on an edge; the rest keeps B.
+fn scan(
+    target: &RgbaImage,
+    tris: &[Tri],
+    cols: std::ops::Range<u32>,
+    rows: std::ops::Range<u32>,
+    shade: impl Fn(&Tri, [f32; 3], Vec3) -> Vec3 + Sync,
+) -> RgbaImage {
+    let (w, _) = target.dimensions();
+    let (col0, col1) = (cols.start as usize, (cols.end.min(w) as usize));
+    let mut out = target.clone();
     let codec = Codec::get();
-    let texture = &plan.texture;
     out.par_chunks_mut(w as usize * 4).enumerate().for_each(|(y, row)| {
         if !rows.contains(&(y as u32)) || col0 >= col1 {
             return;
@@ -156,34 +132,8 @@ pub fn render_within(
                 if tri.identity {
                     continue; // `out` already holds B's pixel.
                 }
-                let m =
-                    crate::texture::mask::mask_weight(interpolate(&tri.mask, l), texture.feather);
-                let (b, alpha) = sample(&codec, &plan.target, interpolate(&tri.target, l), true);
-                let rgb = if let (true, Some(mouth)) = (tri.mouth, mouth) {
-                    match &mouth.fill {
-                        // out = g ⊙ a″, A′ unfiltered (`fs_mouth` in face.wgsl).
-                        MouthFill::Sample { .. } if phi < mouth.opens_at => b,
-                        MouthFill::Sample { image, gain } => {
-                            let a2 = sample(&codec, image, interpolate(&tri.expression, l), false);
-                            Vec3::from_array(*gain) * a2.0
-                        }
-                        // out = b·((R − 1)·φ + 1) (`fs_own_mouth`).
-                        MouthFill::Own { ratio } => b * ((Vec3::splat(*ratio) - 1.0) * phi + 1.0),
-                    }
-                } else if m <= 0.0 {
-                    b
-                } else {
-                    let gated = texture.skin_luminance > 0.0;
-                    let a =
-                        sample(&codec, &plan.sample_neutral, interpolate(&tri.neutral, l), gated);
-                    let e = sample(
-                        &codec,
-                        &plan.sample_expression,
-                        interpolate(&tri.expression, l),
-                        gated,
-                    );
-                    modulate_masked(b, a, e, m, phi, texture)
-                };
+                let (b, alpha) = sample(&codec, target, interpolate(&tri.target, l), true);
+                let rgb = shade(tri, l, b);
                 px[0] = codec.encode(rgb.x);
                 px[1] = codec.encode(rgb.y);
                 px[2] = codec.encode(rgb.z);
@@ -192,6 +142,146 @@ pub fn render_within(
         }
     });
     out
+}
+
+/// The mouth interior's rule at the pixel with barycentrics `l` of a mouth triangle, for the
+/// interior `mouth` at intensity `phi`: `fs_mouth` or `fs_own_mouth` in face.wgsl.
+fn mouth_pixel(
+    codec: &Codec,
+    mouth: &MouthInterior,
+    tri: &Tri,
+    l: [f32; 3],
+    b: Vec3,
+    phi: f32,
+) -> Vec3 {
+    match &mouth.fill {
+        // out = g ⊙ a″, A′ unfiltered (`fs_mouth`).
+        MouthFill::Sample { .. } if phi < mouth.opens_at => b,
+        MouthFill::Sample { image, gain } => {
+            let a2 = sample(codec, image, interpolate(&tri.expression, l), false);
+            Vec3::from_array(*gain) * a2.0
+        }
+        // out = b·((R − 1)·φ + 1) (`fs_own_mouth`).
+        MouthFill::Own { ratio } => b * ((Vec3::splat(*ratio) - 1.0) * phi + 1.0),
+    }
+}
+
+/// A mix with its ratios baked, ready for frames: the CPU twin of [`super::FaceDrawData`].
+#[derive(Debug)]
+pub struct CpuFace<'a> {
+    mix: Mix<'a>,
+    frame: RatioFrame,
+    code: RatioCode,
+    /// R′ of each part over `frame`, log codes.
+    ratios: Vec<RgbaImage>,
+    /// The largest of the parts' mask weights per vertex (which pixels take the ratio).
+    mask: Vec<f32>,
+}
+
+impl<'a> CpuFace<'a> {
+    /// Bakes every part's ratio.
+    pub fn new(mix: Mix<'a>) -> CpuFace<'a> {
+        let parts: Vec<&SynthesisPlan> = mix.parts().iter().collect();
+        let frame = RatioFrame::of(&parts);
+        let code = RatioCode::of(&mix.first().texture);
+        let ratios = parts.par_iter().map(|p| bake(p, &frame, &code)).collect();
+        let n = mix.first().mesh.mask.len();
+        let mask = (0..n)
+            .map(|i| {
+                parts
+                    .iter()
+                    .map(|p| p.mesh.mask.get(i).copied().unwrap_or(0.0))
+                    .fold(f32::MIN, f32::max)
+            })
+            .collect();
+        CpuFace { mix, frame, code, ratios, mask }
+    }
+
+    /// The mix drawn.
+    pub fn mix(&self) -> &Mix<'a> {
+        &self.mix
+    }
+
+    /// The frame at intensities `weights` (one per part, in [0, 1]).
+    pub fn render(&self, weights: &[f32]) -> RgbaImage {
+        let (w, h) = self.mix.first().size();
+        self.render_within(weights, 0..w, 0..h)
+    }
+
+    /// [`CpuFace::render`] of the pixels in columns `cols` and rows `rows` only; the others keep
+    /// B (the target image). Inside, the bytes are those of [`CpuFace::render`]: each pixel
+    /// depends on the triangles over it alone. For a measure that reads part of the frame.
+    pub fn render_within(
+        &self,
+        weights: &[f32],
+        cols: std::ops::Range<u32>,
+        rows: std::ops::Range<u32>,
+    ) -> RgbaImage {
+        let first = self.mix.first();
+        let weights = &weights[..weights.len().min(self.ratios.len())];
+        let dominant = self.mix.dominant(weights);
+        let dominant_plan = &self.mix.parts()[dominant];
+        let mouth_phi = weights.get(dominant).copied().unwrap_or(0.0);
+        let pos = self.mix.positions(weights);
+        let tris = triangles(first, &pos, &self.mask, dominant_plan);
+        let codec = Codec::get();
+        let feather = first.texture.feather;
+        scan(&first.target, &tris, cols, rows, |tri, l, b| {
+            if let (true, Some(mouth)) = (tri.mouth, &dominant_plan.mouth) {
+                return mouth_pixel(&codec, mouth, tri, l, b, mouth_phi);
+            }
+            if mask_weight(interpolate(&tri.mask, l), feather) <= 0.0 {
+                return b;
+            }
+            let p = self.frame.local(interpolate(&tri.target, l));
+            let mut f = Vec3::ONE;
+            for (codes, &w) in self.ratios.iter().zip(weights) {
+                let r = sample_ratio(codes, &self.code, p);
+                f *= (r - Vec3::ONE) * w + Vec3::ONE;
+            }
+            b * f
+        })
+    }
+}
+
+/// Renders `plan` at intensity `phi` in [0, 1]: a [`CpuFace`] of it alone, baked for this frame.
+/// A sequence bakes once with [`CpuFace`].
+pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
+    CpuFace::new(Mix::one(plan)).render(&[phi])
+}
+
+/// [`CpuFace::render_within`] of one plan at `phi`.
+pub fn render_within(
+    plan: &SynthesisPlan,
+    phi: f32,
+    cols: std::ops::Range<u32>,
+    rows: std::ops::Range<u32>,
+) -> RgbaImage {
+    CpuFace::new(Mix::one(plan)).render_within(&[phi], cols, rows)
+}
+
+/// The synthesis without the bake (see the module docs): per pixel, b, a and a′ at their own
+/// barycentric points and R = [`ratio`] there; out = b·((R − 1)·φ + 1).
+pub fn render_direct(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
+    let pos = plan.positions(phi);
+    let tris = triangles(plan, &pos, &plan.mesh.mask, plan);
+    let codec = Codec::get();
+    let t = &plan.texture;
+    let gated = t.skin_luminance > 0.0;
+    let (w, h) = plan.size();
+    scan(&plan.target, &tris, 0..w, 0..h, |tri, l, b| {
+        if let (true, Some(mouth)) = (tri.mouth, &plan.mouth) {
+            return mouth_pixel(&codec, mouth, tri, l, b, phi);
+        }
+        let m = mask_weight(interpolate(&tri.mask, l), t.feather);
+        if m <= 0.0 {
+            return b;
+        }
+        let a = sample(&codec, &plan.sample_neutral, interpolate(&tri.neutral, l), gated);
+        let e = sample(&codec, &plan.sample_expression, interpolate(&tri.expression, l), gated);
+        let r = ratio(a, e, m, t);
+        b * ((r - Vec3::ONE) * phi + Vec3::ONE)
+    })
 }
 
 #[cfg(test)]

@@ -1,34 +1,55 @@
-//! One plan on the GPU: [`FaceDrawData`], what a [`FacePipeline`] draws.
+//! One plan, or a mix of plans of one target, on the GPU: [`FaceDrawData`], what a
+//! [`FacePipeline`] draws.
 
 use std::ops::Range;
 
 use glam::Vec2;
 use wgpu::util::DeviceExt as _;
 
+use super::pipeline::{BakeUniforms, BakeVertex, RATIO_FORMAT};
+use super::ratio::{RatioCode, RatioFrame, masked_triangles};
 use super::{FaceGeometry, FacePipeline, FaceUniforms, RenderError};
-use crate::plan::SynthesisPlan;
+use crate::plan::mix::dominant_part;
 use crate::plan::mouth::MouthFill;
+use crate::plan::{Mix, SynthesisPlan};
 
-/// The uploaded data of one [`SynthesisPlan`]: the three textures (B, G_σ*A, G_σ*A'), the
-/// uniforms, the vertices and indices of its [`FaceGeometry`], and the bind group that ties
-/// them to a [`FacePipeline`]'s layout. Uploaded once per plan; a change of φ writes one
-/// uniform ([`FaceDrawData::set_phi`]).
+/// The mouth interior's rule of one part, for the frames where that part dominates.
+#[derive(Clone, Copy, Debug)]
+struct PartMouth {
+    /// `fs_own_mouth` rather than `fs_mouth`.
+    own: bool,
+    gain: [f32; 3],
+    opens_at: f32,
+}
+
+/// The uploaded data of a [`Mix`] (one plan is a mix of one part): B, the ratio R′ of each part
+/// baked into B's frame over the face (`Rgba8Unorm` log codes, one array layer per part, rendered
+/// here by bake.wgsl from G_σ*A and G_σ*A′, which are then let go), each part's unfiltered A′ for
+/// the mouth interior, the uniforms, the vertices and indices of its [`FaceGeometry`], and a bind
+/// group per part that ties them to a [`FacePipeline`]'s layout. Uploaded once per plan; a
+/// change of the intensities writes the uniforms only ([`FaceDrawData::set_weights`]).
 ///
 /// Like re_renderer's draw data, it holds no pipeline: every face of a device shares the one
 /// pipeline of its target format, and [`FacePipeline::draw_over`] draws it.
 #[derive(Debug)]
 pub struct FaceDrawData {
-    bind_group: wgpu::BindGroup,
+    /// One per part: they differ in the mouth's A′.
+    bind_groups: Vec<wgpu::BindGroup>,
     uniform_buffer: wgpu::Buffer,
     vertex_buffer: wgpu::Buffer,
+    /// Every part's A′ positions, part after part ([`FaceGeometry::mouth_pos`]).
+    mouth_buffer: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
+    /// Vertices of the geometry (one part's run in `mouth_buffer`).
+    num_vertices: u64,
     /// Indices drawn by `fs_main` (inside the mask), by the mouth's shader, and by
     /// `fs_background` (outside the mask).
     inside: Range<u32>,
     mouth: Range<u32>,
     outside: Range<u32>,
-    /// The mouth interior is the target's own (`fs_own_mouth`), not the sample's (`fs_mouth`).
-    own_mouth: bool,
+    mouths: Vec<PartMouth>,
+    /// The part that fills the mouth now.
+    dominant: usize,
     /// [`FaceGeometry::changing_bounds`].
     changing_bounds: Option<(Vec2, Vec2)>,
     uniforms: FaceUniforms,
@@ -37,28 +58,52 @@ pub struct FaceDrawData {
 }
 
 impl FaceDrawData {
-    /// Checks the plan ([`FaceGeometry::new`], and its images against the device's texture
-    /// limit) and uploads it for drawing with `pipeline`. φ starts at 0.
+    /// [`FaceDrawData::of_mix`] of one plan. φ starts at 0.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         pipeline: &FacePipeline,
         plan: &SynthesisPlan,
     ) -> Result<FaceDrawData, RenderError> {
-        let geometry = FaceGeometry::new(plan)?;
+        FaceDrawData::of_mix(device, queue, pipeline, &Mix::one(plan))
+    }
+
+    /// Checks the mix ([`FaceGeometry::of_mix`], and its images against the device's texture
+    /// limit), bakes each part's ratio and uploads it for drawing with `pipeline`. Every
+    /// intensity starts at 0.
+    pub fn of_mix(
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        pipeline: &FacePipeline,
+        mix: &Mix<'_>,
+    ) -> Result<FaceDrawData, RenderError> {
+        let geometry = FaceGeometry::of_mix(mix)?;
+        let first = mix.first();
         let max = device.limits().max_texture_dimension_2d;
         let white = image::RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
-        let (mouth_image, mouth_gain, own_mouth) = match plan.mouth.as_ref().map(|m| &m.fill) {
-            Some(MouthFill::Sample { image, gain }) => (image, *gain, false),
-            Some(MouthFill::Own { ratio }) => (&white, [*ratio; 3], true),
-            None => (&white, [1.0; 3], false),
-        };
-        for (what, image) in [
-            ("target", &plan.target),
-            ("sample neutral", &plan.sample_neutral),
-            ("sample expression", &plan.sample_expression),
-            ("sample mouth", mouth_image),
-        ] {
+        let fills: Vec<(&image::RgbaImage, PartMouth)> = mix
+            .parts()
+            .iter()
+            .map(|p| {
+                let opens_at = p.mouth.as_ref().map_or(0.0, |m| m.opens_at);
+                match p.mouth.as_ref().map(|m| &m.fill) {
+                    Some(MouthFill::Sample { image, gain }) => {
+                        (image, PartMouth { own: false, gain: *gain, opens_at })
+                    }
+                    Some(MouthFill::Own { ratio }) => {
+                        (&white, PartMouth { own: true, gain: [*ratio; 3], opens_at })
+                    }
+                    None => (&white, PartMouth { own: false, gain: [1.0; 3], opens_at }),
+                }
+            })
+            .collect();
+        let mut images = vec![("target", &first.target)];
+        for (p, (mouth, _)) in mix.parts().iter().zip(&fills) {
+            images.push(("sample neutral", &p.sample_neutral));
+            images.push(("sample expression", &p.sample_expression));
+            images.push(("sample mouth", mouth));
+        }
+        for (what, image) in images {
             let (width, height) = image.dimensions();
             if width == 0 || height == 0 || width > max || height > max {
                 return Err(RenderError::TextureSize { what, width, height, max });
@@ -66,32 +111,35 @@ impl FaceDrawData {
         }
 
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        pipeline.prepare_parts(device, mix.parts().len());
         let upload = |label, image, extra| upload_texture(device, queue, label, image, extra);
         // B is also the background of every face target (copied into it first).
-        let target_texture = upload("face target B", &plan.target, wgpu::TextureUsages::COPY_SRC);
-        let neutral =
-            upload("face sample neutral A", &plan.sample_neutral, wgpu::TextureUsages::empty());
-        let expression = upload(
-            "face sample expression A'",
-            &plan.sample_expression,
-            wgpu::TextureUsages::empty(),
-        );
-        let mouth =
-            upload("face sample mouth A' unfiltered", mouth_image, wgpu::TextureUsages::empty());
+        let target_texture = upload("face target B", &first.target, wgpu::TextureUsages::COPY_SRC);
+        let frame = RatioFrame::of(&mix.parts().iter().collect::<Vec<_>>());
+        let code = RatioCode::of(&first.texture);
+        let ratio = bake_ratios(device, queue, pipeline, mix, &frame, &code);
+        let mouths: Vec<wgpu::Texture> = fills
+            .iter()
+            .map(|(image, _)| {
+                upload("face sample mouth A' unfiltered", image, wgpu::TextureUsages::empty())
+            })
+            .collect();
 
-        let (width, height) = plan.size();
-        let t = &plan.texture;
-        let uniforms = FaceUniforms {
-            phi: 0.0,
-            epsilon: t.epsilon,
-            ratio_min: t.ratio_min,
-            ratio_max: t.ratio_max,
+        let (width, height) = first.size();
+        let mut uniforms = FaceUniforms {
+            weights: [[0.0; 4]; 2],
             output_size: [width as f32, height as f32],
-            feather: t.feather,
-            mouth_opens_at: plan.mouth.as_ref().map_or(0.0, |m| m.opens_at),
-            mouth_gain,
-            skin_luminance: t.skin_luminance,
+            ratio_origin: frame.origin.map(|v| v as f32),
+            ratio_size: frame.size.map(|v| v as f32),
+            ratio_log2_step: code.log2_step(),
+            parts: mix.parts().len() as u32,
+            mouth_gain: [1.0; 3],
+            mouth_phi: 0.0,
+            mouth_opens_at: 0.0,
+            pad: [0.0; 3],
         };
+        let part_mouths: Vec<PartMouth> = fills.iter().map(|(_, m)| *m).collect();
+        set_mouth(&mut uniforms, part_mouths[0], 0.0);
         let uniform_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face uniforms"),
             contents: bytemuck::bytes_of(&uniforms),
@@ -102,49 +150,71 @@ impl FaceDrawData {
             contents: bytemuck::cast_slice(&geometry.vertices),
             usage: wgpu::BufferUsages::VERTEX,
         });
+        let mouth_pos: Vec<[f32; 2]> = geometry.mouth_pos.concat();
+        let mouth_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("face mouth A' positions"),
+            contents: bytemuck::cast_slice(&mouth_pos),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face indices"),
             contents: bytemuck::cast_slice(&geometry.indices),
             usage: wgpu::BufferUsages::INDEX,
         });
 
-        let textures = [&target_texture, &neutral, &expression, &mouth];
-        let bind_group = bind_group(device, pipeline, &uniform_buffer, textures);
+        let bind_groups = mouths
+            .iter()
+            .map(|mouth| {
+                bind_group(device, pipeline, &uniform_buffer, [&target_texture, &ratio, mouth])
+            })
+            .collect();
         if let Some(error) = pollster::block_on(scope.pop()) {
             return Err(RenderError::Wgpu(error));
         }
 
         Ok(FaceDrawData {
-            bind_group,
+            bind_groups,
             uniform_buffer,
             vertex_buffer,
+            mouth_buffer,
             index_buffer,
+            num_vertices: geometry.vertices.len() as u64,
             inside: geometry.inside(),
             mouth: geometry.mouth(),
-            own_mouth,
             outside: geometry.outside(),
+            mouths: part_mouths,
+            dominant: 0,
             changing_bounds: geometry.changing_bounds,
             uniforms,
             target_texture,
         })
     }
 
-    /// Sets φ: one 4-byte write of the uniform buffer, nothing else is uploaded.
+    /// Sets φ of a plan (the first part): [`FaceDrawData::set_weights`] of it alone.
     pub fn set_phi(&mut self, queue: &wgpu::Queue, phi: f32) {
-        self.uniforms.phi = phi;
-        queue.write_buffer(&self.uniform_buffer, 0, bytemuck::bytes_of(&phi));
+        self.set_weights(queue, &[phi]);
     }
 
-    /// Bounds (min, max) of every pixel that a changing triangle can cover at any φ ∈ [0, 1], in
-    /// output pixels (the box of their vertices at φ = 0 and φ = 1). `None` when no triangle
-    /// changes the picture.
+    /// Sets the intensity of each part (missing ones 0): one write of the uniform buffer,
+    /// nothing else is uploaded. The part with the largest fills the mouth interior.
+    pub fn set_weights(&mut self, queue: &wgpu::Queue, weights: &[f32]) {
+        let weights = &weights[..weights.len().min(self.mouths.len())];
+        self.uniforms.set_weights(weights);
+        self.dominant = dominant_part(weights);
+        let phi = weights.get(self.dominant).copied().unwrap_or(0.0);
+        set_mouth(&mut self.uniforms, self.mouths[self.dominant], phi);
+        queue.write_buffer(&self.uniform_buffer, 0, bytemuck::bytes_of(&self.uniforms));
+    }
+
+    /// Bounds (min, max) of every pixel that a changing triangle can cover at any intensities in
+    /// [0, 1], in output pixels. `None` when no triangle changes the picture.
     pub fn changing_bounds(&self) -> Option<(Vec2, Vec2)> {
         self.changing_bounds
     }
 
-    /// φ as last set.
+    /// φ of the first part, as last set.
     pub fn phi(&self) -> f32 {
-        self.uniforms.phi
+        self.uniforms.weights[0][0]
     }
 
     /// The uploaded target image B (`Rgba8UnormSrgb`, `COPY_SRC`).
@@ -157,22 +227,145 @@ impl FaceDrawData {
         (self.inside.clone(), self.mouth.clone(), self.outside.clone())
     }
 
-    /// Whether the mouth interior is the target's own (`fs_own_mouth`), not the sample's.
+    /// Whether the dominant part's mouth interior is the target's own (`fs_own_mouth`).
     pub(super) fn own_mouth(&self) -> bool {
-        self.own_mouth
+        self.mouths[self.dominant].own
     }
 
+    /// Parts of the mix.
+    pub(super) fn parts(&self) -> usize {
+        self.mouths.len()
+    }
+
+    /// The bind group of the dominant part.
     pub(super) fn bind_group(&self) -> &wgpu::BindGroup {
-        &self.bind_group
+        &self.bind_groups[self.dominant]
     }
 
     pub(super) fn vertex_buffer(&self) -> &wgpu::Buffer {
         &self.vertex_buffer
     }
 
+    /// The dominant part's A′ positions.
+    pub(super) fn mouth_buffer(&self) -> wgpu::BufferSlice<'_> {
+        let run = self.num_vertices * 8;
+        let start = run * self.dominant as u64;
+        self.mouth_buffer.slice(start..start + run)
+    }
+
     pub(super) fn index_buffer(&self) -> &wgpu::Buffer {
         &self.index_buffer
     }
+}
+
+/// The mouth uniforms of `part` at its intensity `phi`.
+fn set_mouth(uniforms: &mut FaceUniforms, part: PartMouth, phi: f32) {
+    uniforms.mouth_gain = part.gain;
+    uniforms.mouth_opens_at = part.opens_at;
+    uniforms.mouth_phi = phi;
+}
+
+/// Bakes R′ of every part of `mix` into a layer of one `Rgba8Unorm` array texture over `frame`
+/// (bake.wgsl, the GPU twin of [`super::ratio::bake`]), submitted; G_σ*A and G_σ*A′ are
+/// uploaded for it and let go.
+fn bake_ratios(
+    device: &wgpu::Device,
+    queue: &wgpu::Queue,
+    pipeline: &FacePipeline,
+    mix: &Mix<'_>,
+    frame: &RatioFrame,
+    code: &RatioCode,
+) -> wgpu::Texture {
+    let layers = mix.parts().len() as u32;
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("face baked ratio R'"),
+        size: wgpu::Extent3d {
+            width: frame.size[0],
+            height: frame.size[1],
+            depth_or_array_layers: layers,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: RATIO_FORMAT,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::RENDER_ATTACHMENT,
+        view_formats: &[],
+    });
+    let mut encoder = device
+        .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("ratio bake") });
+    for (layer, plan) in mix.parts().iter().enumerate() {
+        let upload = |label, image| {
+            upload_texture(device, queue, label, image, wgpu::TextureUsages::empty())
+        };
+        let neutral = upload("face sample neutral A", &plan.sample_neutral);
+        let expression = upload("face sample expression A'", &plan.sample_expression);
+        let vertices: Vec<BakeVertex> = (0..plan.mesh.mask.len())
+            .map(|i| BakeVertex {
+                pos: frame.local(plan.target_pos[i]).to_array(),
+                pos_a: plan.sample_neutral_pos[i].to_array(),
+                pos_a2: plan.sample_expression_pos[i].to_array(),
+                mask: plan.mesh.mask[i],
+            })
+            .collect();
+        let indices: Vec<u32> = masked_triangles(plan).flatten().collect();
+        let t = &plan.texture;
+        let uniforms = BakeUniforms {
+            epsilon: t.epsilon,
+            ratio_min: t.ratio_min,
+            ratio_max: t.ratio_max,
+            feather: t.feather,
+            skin_luminance: t.skin_luminance,
+            per_ln: code.per_ln,
+            size: frame.size.map(|v| v as f32),
+        };
+        let init = |label, contents: &[u8], usage| {
+            device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage,
+            })
+        };
+        let uniform_buffer =
+            init("bake uniforms", bytemuck::bytes_of(&uniforms), wgpu::BufferUsages::UNIFORM);
+        // wgpu takes no empty buffer: a part with no masked triangle draws nothing.
+        let vertex_buffer =
+            init("bake vertices", bytemuck::cast_slice(&vertices), wgpu::BufferUsages::VERTEX);
+        let index_data = if indices.is_empty() { vec![0u32; 3] } else { indices.clone() };
+        let index_buffer =
+            init("bake indices", bytemuck::cast_slice(&index_data), wgpu::BufferUsages::INDEX);
+        let view = |t: &wgpu::Texture| t.create_view(&wgpu::TextureViewDescriptor::default());
+        let (neutral_view, expression_view) = (view(&neutral), view(&expression));
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("bake bind group"),
+            layout: pipeline.bake_layout(),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: uniform_buffer.as_entire_binding() },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&neutral_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&expression_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::Sampler(pipeline.sampler()),
+                },
+            ],
+        });
+        let layer_view = texture.create_view(&wgpu::TextureViewDescriptor {
+            label: Some("baked ratio layer"),
+            dimension: Some(wgpu::TextureViewDimension::D2),
+            base_array_layer: layer as u32,
+            array_layer_count: Some(1),
+            ..Default::default()
+        });
+        let count = indices.len() as u32;
+        pipeline.bake(&mut encoder, &layer_view, &bind_group, &vertex_buffer, &index_buffer, count);
+    }
+    queue.submit([encoder.finish()]);
+    texture
 }
 
 /// One of the plan's images as a texture to sample, with `extra` usages.
@@ -203,20 +396,24 @@ fn upload_texture(
     )
 }
 
-/// The bind group of face.wgsl: the uniforms, B, G_σ*A, G_σ*A' and the unfiltered A′ of the
-/// mouth (in that order in `textures`), and the pipeline's sampler.
+/// The bind group of face.wgsl: the uniforms, B, the baked ratio (an array, one layer per part)
+/// and the unfiltered A′ of the mouth (in that order in `textures`), and the pipeline's sampler.
 fn bind_group(
     device: &wgpu::Device,
     pipeline: &FacePipeline,
     uniforms: &wgpu::Buffer,
-    textures: [&wgpu::Texture; 4],
+    textures: [&wgpu::Texture; 3],
 ) -> wgpu::BindGroup {
-    let [b, a, a2, mouth] = textures.map(|t| {
+    let [b, ratio, mouth] = textures;
+    let view = |t: &wgpu::Texture, dimension| {
         t.create_view(&wgpu::TextureViewDescriptor {
             label: Some("face texture view"),
+            dimension: Some(dimension),
             ..Default::default()
         })
-    });
+    };
+    use wgpu::TextureViewDimension::{D2, D2Array};
+    let (b, ratio, mouth) = (view(b, D2), view(ratio, D2Array), view(mouth, D2));
     let texture = |binding, view| wgpu::BindGroupEntry {
         binding,
         resource: wgpu::BindingResource::TextureView(view),
@@ -227,13 +424,12 @@ fn bind_group(
         entries: &[
             wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() },
             texture(1, &b),
-            texture(2, &a),
-            texture(3, &a2),
-            texture(5, &mouth),
+            texture(2, &ratio),
             wgpu::BindGroupEntry {
                 binding: 4,
                 resource: wgpu::BindingResource::Sampler(pipeline.sampler()),
             },
+            texture(5, &mouth),
         ],
     })
 }

@@ -11,17 +11,21 @@ use glam::Vec2;
 
 use super::split::{MaskCut, cut_along_mask_edge};
 use super::{FaceVertex, RenderError};
-use crate::plan::SynthesisPlan;
+use crate::plan::{MAX_PARTS, Mix, SynthesisPlan};
 
-/// The vertices and index ranges of a plan as the face pipeline draws them.
+/// The vertices and index ranges of a mix (one plan, or several of one target) as the face
+/// pipeline draws them.
 ///
 /// Only the triangles that change the picture are listed. The others show B unchanged (every
 /// vertex a fixed anchor outside the mask: the photo around the face), and every target the face
 /// is drawn into already holds B ([`super::FaceTarget`]), so they are never drawn.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FaceGeometry {
-    /// The plan's vertices in mesh order, then the vertices of the cut along the mask's edge.
+    /// The mesh's vertices in mesh order, then the vertices of the cut along the mask's edge.
     pub vertices: Vec<FaceVertex>,
+    /// Per part, the position in its A′ of every vertex (0 for the cut's, which no mouth
+    /// triangle uses): the mouth interior's second vertex buffer.
+    pub mouth_pos: Vec<Vec<[f32; 2]>>,
     /// Triangle list: the pieces inside the mask (`fs_main`), the mouth interior (`fs_mouth` or
     /// `fs_own_mouth`), then the pieces outside the mask (`fs_background`).
     pub indices: Vec<u32>,
@@ -31,58 +35,92 @@ pub struct FaceGeometry {
     pub num_mouth: u32,
     /// Triangles of the mesh that show B unchanged and are left out.
     pub num_still: usize,
-    /// Bounds (min, max) of every vertex of a changing triangle at φ = 0 and at φ = 1, output
-    /// pixels; `None` when no triangle changes.
+    /// Bounds (min, max) of every vertex of a changing triangle at every intensity of the mix
+    /// (the corners of the box of weights in [0, 1]), output pixels; `None` when no triangle
+    /// changes.
     pub changing_bounds: Option<(Vec2, Vec2)>,
 }
 
 impl FaceGeometry {
-    /// The geometry of `plan`: its per-vertex arrays checked against the mesh, triangles split
-    /// into those that change the picture and those that do not, the changing ones cut where
-    /// the mask m = clamp(1 − (1 − w)/feather, 0, 1) becomes 0 (w = 1 − feather).
+    /// The geometry of one plan: [`FaceGeometry::of_mix`] of it alone.
     pub fn new(plan: &SynthesisPlan) -> Result<FaceGeometry, RenderError> {
-        let mut vertices = plan_vertices(plan)?;
-        // A triangle shows B unchanged when every vertex is outside the mask and at its place
-        // in B at φ = 0 and at φ = 1 (S(φ) lerps between them).
+        FaceGeometry::of_mix(&Mix::one(plan))
+    }
+
+    /// The geometry of `mix`: every part's per-vertex arrays checked against its mesh, the first
+    /// part's triangles split into those that change the picture and those that do not, the
+    /// changing ones cut where the mask m = clamp(1 − (1 − w)/feather, 0, 1) becomes 0
+    /// (w = 1 − feather, w the largest of the parts' weights at the vertex).
+    pub fn of_mix(mix: &Mix<'_>) -> Result<FaceGeometry, RenderError> {
+        let first = mix.first();
+        let parts = mix.parts();
+        for plan in parts {
+            check_plan(plan)?;
+        }
+        let mut vertices = mix_vertices(mix);
+        // A triangle shows B unchanged when every vertex is outside every part's mask and at its
+        // place in B at every intensity (S is affine in each φ_e).
         let unchanged = |t: &[u32; 3]| {
             t.iter().all(|&i| {
                 let i = i as usize;
-                plan.mesh.mask[i] == 0.0
-                    && plan.pos0[i] == plan.target_pos[i]
-                    && plan.pos1[i] == plan.target_pos[i]
+                first.pos0[i] == first.target_pos[i]
+                    && parts.iter().all(|p| p.mesh.mask[i] == 0.0 && p.pos1[i] == p.target_pos[i])
             })
         };
         let (moving, still): (Vec<[u32; 3]>, Vec<[u32; 3]>) =
-            plan.mesh.triangles.iter().partition(|t| !unchanged(t));
+            first.mesh.triangles.iter().partition(|t| !unchanged(t));
         // The mouth interior has its own shader and no mask: it is drawn whole, not cut.
-        let in_mouth = |k: usize| plan.mouth.as_ref().is_some_and(|m| m.triangles.contains(&k));
-        let mouth: Vec<[u32; 3]> = (0..plan.mesh.triangles.len())
+        let in_mouth = |k: usize| first.mouth.as_ref().is_some_and(|m| m.triangles.contains(&k));
+        let mouth: Vec<[u32; 3]> = (0..first.mesh.triangles.len())
             .filter(|&k| in_mouth(k))
-            .map(|k| plan.mesh.triangles[k])
+            .map(|k| first.mesh.triangles[k])
             .collect();
         let moving: Vec<[u32; 3]> = moving.into_iter().filter(|t| !mouth.contains(t)).collect();
-        // S(φ) lerps S(0)→S(1), so a triangle stays inside the box of its vertices at φ = 0, 1.
+        // S lerps from S(0) in each φ_e, so a triangle stays inside the box of its vertices at
+        // the corners of the weights' box; those are S(0) plus any subset of displacements,
+        // bounded per axis by S(0) plus the negative, and plus the positive, ones.
         let changing_bounds = moving
             .iter()
             .chain(&mouth)
             .flatten()
-            .flat_map(|&i| [plan.pos0[i as usize], plan.pos1[i as usize]])
+            .flat_map(|&i| {
+                let v = &vertices[i as usize];
+                let p0 = Vec2::from_array(v.pos0);
+                let (neg, pos) = v
+                    .moves
+                    .iter()
+                    .map(|&d| Vec2::from_array(d))
+                    .fold((Vec2::ZERO, Vec2::ZERO), |(n, p), d| {
+                        (n + d.min(Vec2::ZERO), p + d.max(Vec2::ZERO))
+                    });
+                [p0 + neg, p0 + pos]
+            })
             .fold(None, |b: Option<(Vec2, Vec2)>, p| {
                 Some(b.map_or((p, p), |(lo, hi)| (lo.min(p), hi.max(p))))
             });
         // m > 0 exactly where w > 1 − feather. A feather ≤ 0 has no such edge: nothing is cut,
         // `fs_main` draws every changing triangle as it would without the cut.
-        let feather = plan.texture.feather;
+        let feather = first.texture.feather;
         let mut cut = if feather > 0.0 {
             cut_along_mask_edge(&vertices, &moving, 1.0 - feather)
         } else {
             MaskCut { inside: moving, ..Default::default() }
         };
         vertices.append(&mut cut.vertices);
+        let mouth_pos = parts
+            .iter()
+            .map(|p| {
+                let mut v: Vec<[f32; 2]> =
+                    p.sample_expression_pos.iter().map(|q| q.to_array()).collect();
+                v.resize(vertices.len(), [0.0; 2]);
+                v
+            })
+            .collect();
         let indices: Vec<u32> =
             cut.inside.iter().chain(&mouth).chain(&cut.outside).flatten().copied().collect();
         Ok(FaceGeometry {
             vertices,
+            mouth_pos,
             num_inside: 3 * cut.inside.len() as u32,
             num_mouth: 3 * mouth.len() as u32,
             indices,
@@ -107,8 +145,9 @@ impl FaceGeometry {
     }
 }
 
-/// The vertices of a plan, checked for consistent lengths, indices and finite mask numbers.
-fn plan_vertices(plan: &SynthesisPlan) -> Result<Vec<FaceVertex>, RenderError> {
+/// Checks a plan's per-vertex arrays for consistent lengths, its triangles' indices, and the
+/// numbers that decide what is drawn for being finite.
+fn check_plan(plan: &SynthesisPlan) -> Result<(), RenderError> {
     let n = plan.mesh.mask.len();
     let lengths = [
         ("pos0", plan.pos0.len()),
@@ -137,16 +176,27 @@ fn plan_vertices(plan: &SynthesisPlan) -> Result<Vec<FaceVertex>, RenderError> {
         let value = plan.texture.feather;
         return Err(RenderError::NotFinite { what: "mask feather".into(), value });
     }
-    Ok((0..n)
-        .map(|i| FaceVertex {
-            pos0: plan.pos0[i].to_array(),
-            pos1: plan.pos1[i].to_array(),
-            pos_b: plan.target_pos[i].to_array(),
-            pos_a: plan.sample_neutral_pos[i].to_array(),
-            pos_a2: plan.sample_expression_pos[i].to_array(),
-            mask: plan.mesh.mask[i],
+    Ok(())
+}
+
+/// The vertices of a checked mix: S(0) and B of the first part, each part's displacement
+/// S_e(1) − S(0), and the largest of the parts' mask weights.
+fn mix_vertices(mix: &Mix<'_>) -> Vec<FaceVertex> {
+    let first = mix.first();
+    (0..first.mesh.mask.len())
+        .map(|i| {
+            let mut moves = [[0.0; 2]; MAX_PARTS];
+            for (d, p) in moves.iter_mut().zip(mix.parts()) {
+                *d = (p.pos1[i] - p.pos0[i]).to_array();
+            }
+            FaceVertex {
+                pos0: first.pos0[i].to_array(),
+                pos_b: first.target_pos[i].to_array(),
+                mask: mix.parts().iter().map(|p| p.mesh.mask[i]).fold(f32::MIN, f32::max),
+                moves,
+            }
         })
-        .collect())
+        .collect()
 }
 
 #[cfg(test)]
@@ -161,7 +211,7 @@ mod tests {
                 .abs()
         };
         let at = |f: fn(&FaceVertex) -> [f32; 2]| area([0, 1, 2].map(|k| f(&v[t[k] as usize])));
-        [at(|v| v.pos0), at(|v| v.pos1)]
+        [at(|v| v.pos0), at(|v| [v.pos0[0] + v.moves[0][0], v.pos0[1] + v.moves[0][1]])]
     }
 
     #[test]

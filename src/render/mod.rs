@@ -32,6 +32,7 @@ mod geometry;
 mod offscreen;
 mod panel;
 mod pipeline;
+pub mod ratio;
 mod split;
 mod target;
 pub mod testing;
@@ -52,7 +53,7 @@ pub use pipeline::{FACE_WGSL, FacePipeline, FaceUniforms, FaceVertex, shader_enc
 pub use target::{FaceTarget, TargetUse};
 pub use window::{FaceId, WindowGpu, paint_face, present_without_vsync};
 
-use crate::plan::SynthesisPlan;
+use crate::plan::{Mix, SynthesisPlan};
 
 /// A rendering problem.
 #[derive(Debug, thiserror::Error)]
@@ -132,13 +133,14 @@ pub enum RenderError {
     Png(#[from] image::ImageError),
 }
 
-/// Frames of one plan from the GPU or from the CPU reference renderer, as a [`Backend`] chose.
+/// Frames of one plan, or of a mix, from the GPU or from the CPU reference renderer, as a
+/// [`Backend`] chose.
 #[derive(Debug)]
 pub enum FrameRenderer<'a> {
     /// wgpu, offscreen.
     Gpu(Box<OffscreenRenderer>),
-    /// [`crate::render::cpu::render`].
-    Cpu(&'a SynthesisPlan),
+    /// [`crate::render::cpu::CpuFace`].
+    Cpu(Box<cpu::CpuFace<'a>>),
 }
 
 impl<'a> FrameRenderer<'a> {
@@ -157,27 +159,46 @@ impl<'a> FrameRenderer<'a> {
         context: Option<&GpuContext>,
         plan: &'a SynthesisPlan,
     ) -> Result<FrameRenderer<'a>, RenderError> {
+        FrameRenderer::of_mix(context, Mix::one(plan))
+    }
+
+    /// [`FrameRenderer::with_context`] for a mix.
+    pub fn of_mix(
+        context: Option<&GpuContext>,
+        mix: Mix<'a>,
+    ) -> Result<FrameRenderer<'a>, RenderError> {
         Ok(match context {
-            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::new(ctx, plan)?)),
-            None => FrameRenderer::Cpu(plan),
+            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::of_mix(ctx, &mix)?)),
+            None => FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix))),
         })
     }
 
-    /// The renderer for `plan` on `context` (`None`: the CPU reference), falling back to the CPU
-    /// reference, with a warning, for a plan whose images are larger than the GPU's textures when
-    /// `backend` is [`Backend::Auto`] ([`Backend::Gpu`] fails then); the warning names the
-    /// target `name`. Every sequence written (`facefuse export`, the viewer's export) gets its
-    /// renderer here, by the same rule.
+    /// The renderer for `plan` on `context` (`None`: the CPU reference): [`FrameRenderer::for_mix`]
+    /// of it alone.
     pub fn for_plan(
         context: Option<&GpuContext>,
         plan: &'a SynthesisPlan,
         backend: Backend,
         name: &str,
     ) -> Result<FrameRenderer<'a>, RenderError> {
-        match FrameRenderer::with_context(context, plan) {
+        FrameRenderer::for_mix(context, Mix::one(plan), backend, name)
+    }
+
+    /// The renderer for `mix` on `context` (`None`: the CPU reference), falling back to the CPU
+    /// reference, with a warning, for a plan whose images are larger than the GPU's textures when
+    /// `backend` is [`Backend::Auto`] ([`Backend::Gpu`] fails then); the warning names the
+    /// target `name`. Every sequence written (`facefuse export`, the viewer's export) gets its
+    /// renderer here, by the same rule.
+    pub fn for_mix(
+        context: Option<&GpuContext>,
+        mix: Mix<'a>,
+        backend: Backend,
+        name: &str,
+    ) -> Result<FrameRenderer<'a>, RenderError> {
+        match FrameRenderer::of_mix(context, mix) {
             Err(e @ RenderError::TextureSize { .. }) if backend == Backend::Auto => {
                 log::warn!("{e}: {name} renders on the CPU");
-                Ok(FrameRenderer::Cpu(plan))
+                Ok(FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix))))
             }
             result => result,
         }
@@ -188,37 +209,59 @@ impl<'a> FrameRenderer<'a> {
         matches!(self, FrameRenderer::Gpu(_))
     }
 
-    /// One frame at intensity `phi`.
+    /// One frame at intensity `phi` (of the first part).
     pub fn render(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
+        self.render_weights(&[phi])
+    }
+
+    /// One frame at intensities `weights`, one per part.
+    pub fn render_weights(&mut self, weights: &[f32]) -> Result<RgbaImage, RenderError> {
         match self {
-            FrameRenderer::Gpu(r) => r.render_to_image(phi),
-            FrameRenderer::Cpu(plan) => Ok(cpu::render(plan, phi)),
+            FrameRenderer::Gpu(r) => r.render_weights(weights),
+            FrameRenderer::Cpu(face) => Ok(face.render(weights)),
         }
     }
 
     /// Frames for every φ, each turned into a `T` by `work` on the rayon pool and handed to
-    /// `deliver` in order (see [`OffscreenRenderer::render_sequence`]). On the CPU, as many frames
-    /// as the pool has threads are rendered and worked on at a time.
+    /// `deliver` in order (see [`OffscreenRenderer::render_sequence`]).
     pub fn render_sequence<T, W, D>(
         &mut self,
         phis: &[f32],
         work: W,
-        mut deliver: D,
+        deliver: D,
     ) -> Result<(), RenderError>
     where
         T: Send,
         W: Fn(usize, RgbaImage) -> T + Sync,
         D: FnMut(usize, T),
     {
+        let frames: Vec<[f32; 1]> = phis.iter().map(|&phi| [phi]).collect();
+        self.render_mix_sequence(&frames, work, deliver)
+    }
+
+    /// [`FrameRenderer::render_sequence`] of a mix: frame i at intensities `frames[i]`. On the
+    /// CPU, as many frames as the pool has threads are rendered and worked on at a time.
+    pub fn render_mix_sequence<F, T, W, D>(
+        &mut self,
+        frames: &[F],
+        work: W,
+        mut deliver: D,
+    ) -> Result<(), RenderError>
+    where
+        F: AsRef<[f32]> + Sync,
+        T: Send,
+        W: Fn(usize, RgbaImage) -> T + Sync,
+        D: FnMut(usize, T),
+    {
         match self {
-            FrameRenderer::Gpu(r) => r.render_sequence(phis, work, deliver),
-            FrameRenderer::Cpu(plan) => {
+            FrameRenderer::Gpu(r) => r.render_mix_sequence(frames, work, deliver),
+            FrameRenderer::Cpu(face) => {
                 let batch = rayon::current_num_threads().max(1);
-                for (b, chunk) in phis.chunks(batch).enumerate() {
+                for (b, chunk) in frames.chunks(batch).enumerate() {
                     let results: Vec<T> = chunk
                         .par_iter()
                         .enumerate()
-                        .map(|(k, &phi)| work(b * batch + k, cpu::render(plan, phi)))
+                        .map(|(k, w)| work(b * batch + k, face.render(w.as_ref())))
                         .collect();
                     for (k, t) in results.into_iter().enumerate() {
                         deliver(b * batch + k, t);

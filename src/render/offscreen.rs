@@ -14,7 +14,7 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use super::{FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
-use crate::plan::SynthesisPlan;
+use crate::plan::{Mix, SynthesisPlan};
 
 /// Readback buffers in flight during a sequence: frame i + 2 renders while frame i is copied out
 /// and earlier frames are encoded.
@@ -143,6 +143,12 @@ impl OffscreenRenderer {
         OffscreenRenderer::with_format(ctx, plan, OFFSCREEN_FORMAT)
     }
 
+    /// [`OffscreenRenderer::new`] for a mix of plans of one target: frames at intensities per
+    /// part ([`OffscreenRenderer::render_weights`]).
+    pub fn of_mix(ctx: &GpuContext, mix: &Mix<'_>) -> Result<OffscreenRenderer, RenderError> {
+        OffscreenRenderer::mix_with_format(ctx, mix, OFFSCREEN_FORMAT)
+    }
+
     /// [`OffscreenRenderer::new`] with a target of `Rgba8UnormSrgb` (the hardware encodes) or
     /// `Rgba8Unorm` (the shader encodes, as for a window's format; see
     /// [`super::shader_encodes_srgb`]). Both give the same sRGB bytes.
@@ -151,13 +157,23 @@ impl OffscreenRenderer {
         plan: &SynthesisPlan,
         format: wgpu::TextureFormat,
     ) -> Result<OffscreenRenderer, RenderError> {
+        OffscreenRenderer::mix_with_format(ctx, &Mix::one(plan), format)
+    }
+
+    /// [`OffscreenRenderer::with_format`] for a mix.
+    pub fn mix_with_format(
+        ctx: &GpuContext,
+        mix: &Mix<'_>,
+        format: wgpu::TextureFormat,
+    ) -> Result<OffscreenRenderer, RenderError> {
         if !matches!(format, wgpu::TextureFormat::Rgba8UnormSrgb | wgpu::TextureFormat::Rgba8Unorm)
         {
             return Err(RenderError::UnsupportedFormat(format));
         }
         let device = &ctx.device;
         let pipeline = ctx.face_pipeline(format)?;
-        let face = FaceDrawData::new(device, &ctx.queue, &pipeline, plan)?;
+        let face = FaceDrawData::of_mix(device, &ctx.queue, &pipeline, mix)?;
+        let plan = mix.first();
         let (width, height) = plan.size();
         let dirty = PixelRect::covering(face.changing_bounds(), width, height);
         let rows = RowLayout::new(dirty.width, dirty.height);
@@ -213,7 +229,12 @@ impl OffscreenRenderer {
 
     /// Renders one frame at intensity `phi` and reads it back.
     pub fn render_to_image(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
-        let in_flight = self.submit(0, 0, phi)?;
+        self.render_weights(&[phi])
+    }
+
+    /// Renders one frame at intensities `weights` (one per part of the mix) and reads it back.
+    pub fn render_weights(&mut self, weights: &[f32]) -> Result<RgbaImage, RenderError> {
+        let in_flight = self.submit(0, 0, weights)?;
         self.read_back(in_flight)
     }
 
@@ -227,9 +248,26 @@ impl OffscreenRenderer {
         &mut self,
         phis: &[f32],
         work: W,
+        deliver: D,
+    ) -> Result<(), RenderError>
+    where
+        T: Send,
+        W: Fn(usize, RgbaImage) -> T + Sync,
+        D: FnMut(usize, T),
+    {
+        let frames: Vec<[f32; 1]> = phis.iter().map(|&phi| [phi]).collect();
+        self.render_mix_sequence(&frames, work, deliver)
+    }
+
+    /// [`OffscreenRenderer::render_sequence`] of a mix: frame i at intensities `frames[i]`.
+    pub fn render_mix_sequence<F, T, W, D>(
+        &mut self,
+        frames: &[F],
+        work: W,
         mut deliver: D,
     ) -> Result<(), RenderError>
     where
+        F: AsRef<[f32]>,
         T: Send,
         W: Fn(usize, RgbaImage) -> T + Sync,
         D: FnMut(usize, T),
@@ -263,7 +301,7 @@ impl OffscreenRenderer {
                 Ok::<(), RenderError>(())
             };
             let mut run = |this: &mut Self, in_flight: &mut VecDeque<InFlight>| {
-                for (frame, &phi) in phis.iter().enumerate() {
+                for (frame, weights) in frames.iter().enumerate() {
                     if in_flight.len() == this.ring.len() {
                         read_oldest(this, in_flight)?;
                         waiting += 1;
@@ -276,7 +314,7 @@ impl OffscreenRenderer {
                         accept(result, &mut waiting, &mut next);
                     }
                     let slot = frame % this.ring.len();
-                    in_flight.push_back(this.submit(frame, slot, phi)?);
+                    in_flight.push_back(this.submit(frame, slot, weights.as_ref())?);
                 }
                 while !in_flight.is_empty() {
                     read_oldest(this, in_flight)?;
@@ -321,14 +359,19 @@ impl OffscreenRenderer {
     /// Records and submits frame `frame` into readback slot `slot`: the changing triangles drawn
     /// over the target (which holds B elsewhere, as `render::cpu::render` starts from B), the
     /// dirty rectangle of the target copied into the slot's buffer; then asks for the mapping.
-    fn submit(&mut self, frame: usize, slot: usize, phi: f32) -> Result<InFlight, RenderError> {
+    fn submit(
+        &mut self,
+        frame: usize,
+        slot: usize,
+        weights: &[f32],
+    ) -> Result<InFlight, RenderError> {
         let (device, queue) = (&self.ctx.device, &self.ctx.queue);
         // Validation and out-of-memory errors of the frame become a `RenderError` rather than
         // wgpu's uncaptured-error panic.
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         // Ordered before the submission below, after every earlier one: each frame sees its φ.
-        self.face.set_phi(queue, phi);
+        self.face.set_weights(queue, weights);
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
         self.pipeline.draw_over(&mut encoder, &self.face, &self.target);

@@ -1,6 +1,6 @@
 //! The changing triangles cut along the edge of the face mask, so that the fragments outside the
 //! mask are drawn by `fs_background` (out = b, one texture read) and only those inside by
-//! `fs_main` (three reads and the ratio).
+//! `fs_main` (b and the baked ratio of each part).
 //!
 //! The mask is m = clamp(1 − (1 − w)/feather, 0, 1) of the interpolated vertex weight w, so
 //! m > 0 exactly where w > e = 1 − feather. w is affine over a triangle, so {w = e} is a straight
@@ -13,8 +13,8 @@
 //! face's outline and the fixed ring). Why not a depth or stencil test per fragment: on llvmpipe
 //! the test costs about what it saves (measured, see the README's performance section).
 //!
-//! A new vertex interpolates every attribute of its edge's endpoints (positions at φ = 0 and
-//! φ = 1, in B, A and A', the mask weight) with one parameter, so it sits on that edge at every φ
+//! A new vertex interpolates every attribute of its edge's endpoints (the position at φ = 0 and
+//! each part's displacement, the position in B, the mask weight) with one parameter, so it sits on that edge at every φ
 //! and the pieces tile their triangle exactly, with the same affine attributes. Each cut edge gets
 //! one vertex, computed from its endpoints in index order and shared by both triangles beside
 //! it, so the cut mesh has no T-junctions and the rasterizer's fill rule still gives each pixel
@@ -93,11 +93,9 @@ fn lerp(a: &FaceVertex, b: &FaceVertex, t: f32) -> FaceVertex {
     let l2 = |p: [f32; 2], q: [f32; 2]| [p[0] + (q[0] - p[0]) * t, p[1] + (q[1] - p[1]) * t];
     FaceVertex {
         pos0: l2(a.pos0, b.pos0),
-        pos1: l2(a.pos1, b.pos1),
         pos_b: l2(a.pos_b, b.pos_b),
-        pos_a: l2(a.pos_a, b.pos_a),
-        pos_a2: l2(a.pos_a2, b.pos_a2),
         mask: a.mask + (b.mask - a.mask) * t,
+        moves: std::array::from_fn(|k| l2(a.moves[k], b.moves[k])),
     }
 }
 
@@ -106,14 +104,10 @@ mod tests {
     use super::*;
 
     fn vertex(x: f32, y: f32, mask: f32) -> FaceVertex {
-        FaceVertex {
-            pos0: [x, y],
-            pos1: [x + 1.0, y - 2.0],
-            pos_b: [x, y],
-            pos_a: [0.5 * x, 0.5 * y],
-            pos_a2: [0.5 * x + 1.0, 0.5 * y],
-            mask,
-        }
+        let mut moves = [[0.0; 2]; crate::plan::MAX_PARTS];
+        moves[0] = [1.0, -2.0];
+        moves[1] = [0.5 * x, 0.5 * y];
+        FaceVertex { pos0: [x, y], pos_b: [x, y], mask, moves }
     }
 
     /// Twice the signed area at φ = 0.
@@ -136,8 +130,8 @@ mod tests {
             assert_eq!(nv.mask, 0.65);
             // On its edge at 0.35 of the way from weight 1 to weight 0, every attribute alike.
             assert!((nv.pos0[0] - 3.5).abs() < 1e-5, "{nv:?}");
-            assert!((nv.pos1[0] - nv.pos0[0] - 1.0).abs() < 1e-5);
-            assert!((nv.pos_a[0] - 0.5 * nv.pos0[0]).abs() < 1e-5);
+            assert!((nv.moves[0][0] - 1.0).abs() < 1e-5);
+            assert!((nv.moves[1][0] - 0.5 * nv.pos0[0]).abs() < 1e-5);
         }
         let area = |list: &[[u32; 3]]| list.iter().map(|&t| area2(&all, t).abs()).sum::<f32>();
         assert!((area(&cut.inside) - 2.0 * 35.0).abs() < 1e-3, "{}", area(&cut.inside));
