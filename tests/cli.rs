@@ -382,3 +382,63 @@ fn raw_synthetic_faces_are_normalized_on_load() {
     let rmse = dataset.subjects[2].neutral.landmarks.rmse(&person.landmarks(None)).unwrap();
     assert!(rmse < 0.01, "{rmse}");
 }
+
+/// `--mix` writes one sequence from the photo to the mix; a mix of one expression is that
+/// expression's export; `--timeline` writes a frame per 1/fps, named in order, the photo at a
+/// keyframe with no expression and the mix at each keyframe.
+#[test]
+fn mixes_and_timelines_export() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, args: &[&str]| {
+        let out = dir.path().join(name);
+        let mut all = vec!["export", "--out", out.to_str().unwrap()];
+        all.extend_from_slice(args);
+        let o = facefuse(&all);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        out
+    };
+    let read = |path: PathBuf| image::open(&path).unwrap().into_rgba8();
+
+    let mix = run("mix", &["--mix", "happy=0.8,surprise=0.5", "--frames", "3"]);
+    let stem = "s080_mix-happy0.80-surprise0.50_fusion";
+    let mut want: Vec<String> =
+        ["0.000", "0.500", "1.000"].iter().map(|phi| format!("{stem}_phi{phi}.png")).collect();
+    want.extend([format!("{stem}.gif"), format!("{stem}_sheet.png")]);
+    want.sort();
+    assert_eq!(files(&mix), want);
+    let fig5 = run("fig5", &["--phi", "0"]);
+    let photo = read(fig5.join("s080_happy_fusion_phi0.000.png"));
+    assert_eq!(read(mix.join(format!("{stem}_phi0.000.png"))), photo);
+
+    let one = run("one", &["--mix", "happy=1", "--phi", "0.6"]);
+    let single = run("single", &["--expression", "happy", "--phi", "0.6"]);
+    assert_eq!(
+        read(one.join("s080_mix-happy1.00_fusion_phi0.600.png")),
+        read(single.join("s080_happy_fusion_phi0.600.png"))
+    );
+
+    let timeline = dir.path().join("t.json");
+    std::fs::write(
+        &timeline,
+        r#"{ "fps": 10, "keyframes": [
+            { "t": 0, "mix": {} },
+            { "t": 1, "mix": { "happy": 0.6 }, "ease": "ease-in-out" },
+            { "t": 2.5, "mix": { "happy": 0.2, "surprise": 0.9 } } ] }"#,
+    )
+    .unwrap();
+    let t = run("timeline", &["--timeline", timeline.to_str().unwrap()]);
+    let names = files(&t);
+    assert_eq!(names.len(), 26);
+    assert_eq!(names[0], "s080_timeline_fusion_f00000.png");
+    assert_eq!(names[25], "s080_timeline_fusion_f00025.png");
+    assert_eq!(read(t.join("s080_timeline_fusion_f00000.png")), photo);
+    let at_one = run("at-one", &["--mix", "happy=0.6", "--phi", "1"]);
+    assert_eq!(
+        read(t.join("s080_timeline_fusion_f00010.png")),
+        read(at_one.join("s080_mix-happy0.60_fusion_phi1.000.png"))
+    );
+    // Between keyframes the frames move: no two neighbours are the same picture.
+    let f = |i: usize| read(t.join(format!("s080_timeline_fusion_f{i:05}.png")));
+    assert_ne!(f(5), f(6));
+    assert_ne!(f(20), f(21));
+}

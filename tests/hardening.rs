@@ -111,7 +111,90 @@ fn bad_inputs_are_refused_with_the_file_and_the_problem() {
         vec!["--target".into(), inp.arg(img), "--target-landmarks".into(), inp.arg(lm)]
     };
     let p = |n: &str| inp.path(n).display().to_string();
+    let timelines = [
+        ("unsorted.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 2 }, { "t": 1 } ] }"#),
+        ("joy.json", r#"{ "keyframes": [ { "t": 0, "mix": { "joy": 1 } } ] }"#),
+        ("strong.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": { "happy": 2 } } ] }"#),
+        ("none.json", r#"{ "fps": 30, "keyframes": [] }"#),
+        ("typo.json", "{ \"keyframes\": [ { \"t\": 0 },\n  { \"time\": 1 } ] }"),
+        ("surprised.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": { "surprise": 1 } } ] }"#),
+    ];
+    for (name, text) in timelines {
+        std::fs::write(inp.path(name), text).unwrap();
+    }
+    let timeline = |name: &str| vec!["--timeline".to_string(), p(name)];
     let cases: Vec<(&str, Vec<String>, String)> = vec![
+        (
+            "timeline out of order",
+            timeline("unsorted.json"),
+            format!(
+                "the timeline {}: keyframe 3 is at t = 1 s, not after keyframe 2 at 2 s; times must increase",
+                p("unsorted.json")
+            ),
+        ),
+        (
+            "timeline with an unknown expression",
+            timeline("joy.json"),
+            format!("the timeline {}: keyframe 1 names the expression 'joy'", p("joy.json")),
+        ),
+        (
+            "timeline intensity over 1",
+            timeline("strong.json"),
+            format!(
+                "the timeline {}: keyframe 2 gives happy the intensity 2; intensities are in [0, 1]",
+                p("strong.json")
+            ),
+        ),
+        (
+            "empty timeline",
+            timeline("none.json"),
+            format!("the timeline {}: it has no keyframes", p("none.json")),
+        ),
+        (
+            "timeline with a misspelt field",
+            timeline("typo.json"),
+            format!(
+                "the timeline {} is not a facefuse timeline: unknown field `time`, expected one of `t`, `mix`, `ease` at line 2",
+                p("typo.json")
+            ),
+        ),
+        (
+            "timeline file missing",
+            timeline("missing.json"),
+            format!("reading the timeline {}: No such file or directory", p("missing.json")),
+        ),
+        (
+            "timeline expression the dataset lacks",
+            [vec!["--dataset".to_string(), ds.display().to_string()], timeline("surprised.json")]
+                .concat(),
+            format!("{} has no surprise faces", ds.display()),
+        ),
+        (
+            "mix with an expression the dataset lacks",
+            vec![
+                "--dataset".into(),
+                ds.display().to_string(),
+                "--mix".into(),
+                "happy=0.5,surprise=0.5".into(),
+            ],
+            format!("{} has no surprise faces", ds.display()),
+        ),
+        (
+            "mix with a sample pair",
+            [
+                vec!["--mix".to_string(), "happy=0.5".to_string()],
+                ["--sample-neutral", "--sample-expression"]
+                    .iter()
+                    .flat_map(|o| [o.to_string(), inp.arg("face.png")])
+                    .collect(),
+                ["--sample-neutral-landmarks", "--sample-expression-landmarks"]
+                    .iter()
+                    .flat_map(|o| [o.to_string(), inp.arg("face.pts")])
+                    .collect(),
+            ]
+            .concat(),
+            "--sample-neutral and --sample-expression give one expression's sample pair".into(),
+        ),
         (
             "truncated image",
             face("truncated.png", "face.pts"),
