@@ -90,6 +90,10 @@ pub struct ViewArgs {
     /// Show a second method beside the first (paper figs. 3 and 4).
     #[arg(long, value_name = "METHOD", value_parser = one_of(&Method::EVERY, Method::name))]
     pub compare: Option<Method>,
+    /// Start in the mix mode with these intensities: NAME=X,… of the six basic expressions
+    /// (as export --mix).
+    #[arg(long, value_name = "NAME=X,…", value_parser = parse_mix, conflicts_with = "compare")]
+    pub mix: Option<MixSpec>,
     /// Start with φ playing (ping-pong).
     #[arg(long)]
     pub play: bool,
@@ -121,6 +125,7 @@ impl From<ViewArgs> for ViewOptions {
             expression: a.expression,
             method: a.method,
             compare: a.compare,
+            mix: a.mix.map(|m| m.0),
             play: a.play,
             phi: a.phi,
             overlays: a.overlays,

@@ -117,7 +117,10 @@ fn bad_inputs_are_refused_with_the_file_and_the_problem() {
         ("strong.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": { "happy": 2 } } ] }"#),
         ("none.json", r#"{ "fps": 30, "keyframes": [] }"#),
         ("typo.json", "{ \"keyframes\": [ { \"t\": 0 },\n  { \"time\": 1 } ] }"),
-        ("surprised.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": { "surprise": 1 } } ] }"#),
+        (
+            "surprised.json",
+            r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": { "surprise": 1 } } ] }"#,
+        ),
     ];
     for (name, text) in timelines {
         std::fs::write(inp.path(name), text).unwrap();

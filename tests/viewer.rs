@@ -257,6 +257,34 @@ fn side_by_side_and_demo_draw_every_face() {
     }
 }
 
+/// The mix mode draws one face from the six sliders: one expression alone is that expression's
+/// face at the same φ, a second one changes it, and φ = 0 is the photo.
+#[test]
+fn the_mix_mode_draws_one_face_from_the_sliders() {
+    let Some(mut h) = harness() else { return };
+    h.state_mut().state.phi = 0.8;
+    let single = frame(&mut h);
+    let face = face_box(&h, 0);
+    let mut happy = [0.0; 6];
+    happy[3] = 1.0;
+    h.state_mut().state.mix = Some(happy);
+    let alone = frame(&mut h);
+    assert_eq!(h.state().face_rects().len(), 1);
+    assert_eq!(face_box(&h, 0), face);
+    assert_eq!(count_diff(&single, &alone, face, SAME), 0, "happy alone in the mix is not happy");
+    let mut both = happy;
+    both[5] = 0.7;
+    h.state_mut().state.mix = Some(both);
+    let mixed = frame(&mut h);
+    let changed = count_diff(&alone, &mixed, face, SAME);
+    assert!(changed > 500, "adding surprise changed only {changed} pixels");
+    h.state_mut().state.phi = 0.0;
+    let photo = frame(&mut h);
+    h.state_mut().state.mix = None;
+    let neutral = frame(&mut h);
+    assert_eq!(count_diff(&photo, &neutral, face, SAME), 0, "the mix at φ = 0 is not the photo");
+}
+
 /// A dropped file, as eframe hands them to egui.
 #[derive(Debug)]
 struct Dropped(PathBuf);

@@ -47,16 +47,17 @@ pub enum MixError {
 }
 
 /// The plans of one target drawn together; see the module docs.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 pub struct Mix<'a> {
-    parts: &'a [SynthesisPlan],
+    parts: Vec<&'a SynthesisPlan>,
 }
 
 impl<'a> Mix<'a> {
     /// The mix of `parts`: 1 to [`MAX_PARTS`] plans of the same target image, with the same
     /// vertices at φ = 0 and in B.
-    pub fn new(parts: &'a [SynthesisPlan]) -> Result<Mix<'a>, MixError> {
-        let first = parts.first().ok_or(MixError::Empty)?;
+    pub fn new(parts: impl IntoIterator<Item = &'a SynthesisPlan>) -> Result<Mix<'a>, MixError> {
+        let parts: Vec<&SynthesisPlan> = parts.into_iter().collect();
+        let first = *parts.first().ok_or(MixError::Empty)?;
         if parts.len() > MAX_PARTS {
             return Err(MixError::TooMany(parts.len()));
         }
@@ -75,17 +76,17 @@ impl<'a> Mix<'a> {
 
     /// One plan as a mix of one part.
     pub fn one(plan: &'a SynthesisPlan) -> Mix<'a> {
-        Mix { parts: std::slice::from_ref(plan) }
+        Mix { parts: vec![plan] }
     }
 
     /// The parts, in order.
-    pub fn parts(&self) -> &'a [SynthesisPlan] {
-        self.parts
+    pub fn parts(&self) -> &[&'a SynthesisPlan] {
+        &self.parts
     }
 
     /// The first part: its mesh, S(0), B and mouth triangles are the mix's.
     pub fn first(&self) -> &'a SynthesisPlan {
-        &self.parts[0]
+        self.parts[0]
     }
 
     /// Checks intensities for this mix: one per part, each in [0, 1].

@@ -181,8 +181,8 @@ pub struct CpuFace<'a> {
 impl<'a> CpuFace<'a> {
     /// Bakes every part's ratio.
     pub fn new(mix: Mix<'a>) -> CpuFace<'a> {
-        let parts: Vec<&SynthesisPlan> = mix.parts().iter().collect();
-        let frame = RatioFrame::of(&parts);
+        let parts = mix.parts();
+        let frame = RatioFrame::of(parts);
         let code = RatioCode::of(&mix.first().texture);
         let ratios = parts.par_iter().map(|p| bake(p, &frame, &code)).collect();
         let n = mix.first().mesh.mask.len();

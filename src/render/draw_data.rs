@@ -115,7 +115,7 @@ impl FaceDrawData {
         let upload = |label, image, extra| upload_texture(device, queue, label, image, extra);
         // B is also the background of every face target (copied into it first).
         let target_texture = upload("face target B", &first.target, wgpu::TextureUsages::COPY_SRC);
-        let frame = RatioFrame::of(&mix.parts().iter().collect::<Vec<_>>());
+        let frame = RatioFrame::of(mix.parts());
         let code = RatioCode::of(&first.texture);
         let ratio = bake_ratios(device, queue, pipeline, mix, &frame, &code);
         let mouths: Vec<wgpu::Texture> = fills

@@ -51,7 +51,7 @@ pub use offscreen::{
 pub use panel::PanelTexture;
 pub use pipeline::{FACE_WGSL, FacePipeline, FaceUniforms, FaceVertex, shader_encodes_srgb};
 pub use target::{FaceTarget, TargetUse};
-pub use window::{FaceId, WindowGpu, paint_face, present_without_vsync};
+pub use window::{FaceId, WindowGpu, paint_face, paint_mix, present_without_vsync};
 
 use crate::plan::{Mix, SynthesisPlan};
 
@@ -195,7 +195,7 @@ impl<'a> FrameRenderer<'a> {
         backend: Backend,
         name: &str,
     ) -> Result<FrameRenderer<'a>, RenderError> {
-        match FrameRenderer::of_mix(context, mix) {
+        match FrameRenderer::of_mix(context, mix.clone()) {
             Err(e @ RenderError::TextureSize { .. }) if backend == Backend::Auto => {
                 log::warn!("{e}: {name} renders on the CPU");
                 Ok(FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix))))

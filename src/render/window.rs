@@ -25,7 +25,7 @@ use std::collections::HashMap;
 use egui_wgpu::{CallbackResources, CallbackTrait, RenderState, ScreenDescriptor};
 
 use super::{Blitter, FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
-use crate::plan::SynthesisPlan;
+use crate::plan::{MAX_PARTS, Mix, SynthesisPlan};
 
 /// The format of the face textures: sRGB bytes, as the window's non-sRGB formats take them.
 const FACE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -90,13 +90,19 @@ impl WindowGpu {
     /// [`FaceTarget`], drawn with the one face pipeline of the window. The only upload a face
     /// ever gets: later frames change φ alone.
     pub fn upload_face(&self, id: FaceId, plan: &SynthesisPlan) -> Result<(), RenderError> {
+        self.upload_mix(id, &Mix::one(plan))
+    }
+
+    /// [`WindowGpu::upload_face`] of a mix: later frames change the intensities alone
+    /// ([`paint_mix`]).
+    pub fn upload_mix(&self, id: FaceId, mix: &Mix<'_>) -> Result<(), RenderError> {
         let ctx = &self.shared.context;
         let (device, queue) = (&ctx.device, &ctx.queue);
         let pipeline = ctx.face_pipeline(FACE_FORMAT)?;
-        let data = FaceDrawData::new(device, queue, &pipeline, plan)?;
+        let data = FaceDrawData::of_mix(device, queue, &pipeline, mix)?;
         let target = FaceTarget::new(device, queue, &pipeline, &data, TargetUse::Shown);
         let shown = self.shared.blitter.bind(device, target.texture());
-        let face = WindowFace { data, target, shown, drawn_phi: None };
+        let face = WindowFace { data, target, shown, drawn: None };
 
         let mut renderer = self.render_state.renderer.write();
         let resources = &mut renderer.callback_resources;
@@ -159,7 +165,14 @@ pub fn present_without_vsync(options: &mut eframe::NativeOptions) {
 /// Adds to `painter` the paint callback that shows face `id` at `phi` over `rect` (points): its
 /// texture, drawn at φ first where φ moved.
 pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, id: FaceId, phi: f32) {
-    painter.add(egui_wgpu::Callback::new_paint_callback(rect, FaceCallback { id, phi }));
+    paint_mix(painter, rect, id, &[phi]);
+}
+
+/// [`paint_face`] of a mix at intensities `weights`, one per part (missing ones 0).
+pub fn paint_mix(painter: &egui::Painter, rect: egui::Rect, id: FaceId, weights: &[f32]) {
+    let mut all = [0.0; MAX_PARTS];
+    all.iter_mut().zip(weights).for_each(|(a, &w)| *a = w);
+    painter.add(egui_wgpu::Callback::new_paint_callback(rect, FaceCallback { id, weights: all }));
 }
 
 /// One face: its plan on the GPU, the texture it is drawn into, and the blit's bind group for
@@ -168,8 +181,8 @@ struct WindowFace {
     data: FaceDrawData,
     target: FaceTarget,
     shown: wgpu::BindGroup,
-    /// φ the texture holds (`None`: only B, nothing drawn yet).
-    drawn_phi: Option<f32>,
+    /// The intensities the texture holds, as bits (`None`: only B, nothing drawn yet).
+    drawn: Option<[u32; MAX_PARTS]>,
 }
 
 /// The faces of the window, kept in egui-wgpu's callback resources.
@@ -186,10 +199,10 @@ struct FaceSlots {
     faces: HashMap<FaceId, WindowFace>,
 }
 
-/// The paint callback of one face at one φ.
+/// The paint callback of one face at one φ per part.
 struct FaceCallback {
     id: FaceId,
-    phi: f32,
+    weights: [f32; MAX_PARTS],
 }
 
 impl CallbackTrait for FaceCallback {
@@ -205,13 +218,14 @@ impl CallbackTrait for FaceCallback {
             return Vec::new();
         };
         let Some(face) = faces.get_mut(&self.id) else { return Vec::new() };
-        if face.drawn_phi.map(f32::to_bits) == Some(self.phi.to_bits()) {
+        let bits = self.weights.map(f32::to_bits);
+        if face.drawn == Some(bits) {
             return Vec::new();
         }
         // φ moved: one uniform write, and the changing triangles drawn over B.
-        face.data.set_phi(queue, self.phi);
+        face.data.set_weights(queue, &self.weights);
         pipeline.draw_over(encoder, &face.data, &face.target);
-        face.drawn_phi = Some(self.phi);
+        face.drawn = Some(bits);
         Vec::new()
     }
 

@@ -24,12 +24,14 @@ use super::forms::{self, Dropped, ExportForm, OpenForm};
 use super::frames::{AutoExit, Countdown, FrameStats, Outcome, SCREENSHOT_PATIENCE};
 use super::gpu::{self, Slot};
 use super::keys::{PlanKey, TargetKey};
+use super::mix::{MixFace, NUM_SLIDERS};
 use super::overlay::{self, ScreenFromImage};
 use super::panel_cache::{CacheStats, PanelCache};
 use super::plans::Builder;
 use super::slots::{Built, Next, PlanSlots};
 use super::state::{Message, Playback, ViewState};
 use super::targets::Targets;
+use crate::expression::Expression;
 use crate::io;
 use crate::plan::{PlanInfo, SynthesisPlan, Target};
 use crate::render::WindowGpu;
@@ -83,6 +85,8 @@ pub struct Viewer {
     to_open: Vec<(PathBuf, PathBuf)>,
     /// The plans shown, wanted, failed and built lately.
     slots: PlanSlots,
+    /// The mix mode's face.
+    mix_face: MixFace,
     textures: MainTextures,
     /// The photo shown while no face is built, for the target it is of.
     photo: Option<(TargetKey, egui::TextureHandle)>,
@@ -114,6 +118,7 @@ impl Viewer {
             targets: Targets::default(),
             to_open: Vec::new(),
             slots: PlanSlots::default(),
+            mix_face: MixFace::default(),
             textures: MainTextures::default(),
             photo: None,
             message: None,
@@ -291,6 +296,13 @@ impl Viewer {
         self.advance(ctx, Slot::Main, Some(self.state.plan_key()));
         for (slot, key) in self.slots.followers(&self.state) {
             self.advance(ctx, slot, key);
+        }
+        if self.state.mix.is_some() {
+            if let Err(e) = self.mix_face.follow(&self.render_state, self.slots.demo()) {
+                self.error(format!("cannot mix the expressions: {e}"));
+            }
+        } else {
+            self.mix_face.release(&self.render_state);
         }
         self.textures.follow(ctx, self.slots.main());
     }
@@ -555,6 +567,10 @@ impl Viewer {
             line.add(egui::Label::new(RichText::new(&m.text).color(colour)).truncate());
         }
         let phi = self.state.phi;
+        if let Some(sliders) = self.state.mix {
+            self.mix_view(ui, &sliders);
+            return;
+        }
         if self.state.demo {
             let cells: Vec<Cell> = self
                 .slots
@@ -565,7 +581,7 @@ impl Viewer {
                     size: b.plan.size(),
                 })
                 .collect();
-            self.face_rects = grid(ui, &cells, 3, phi);
+            self.face_rects = grid(ui, &cells, 3, &|p, r, slot| gpu::paint_face(p, r, slot, phi));
             return;
         }
         let Some(main) = self.slots.main() else {
@@ -587,10 +603,39 @@ impl Viewer {
                 size: c.plan.size(),
             });
         }
-        self.face_rects = grid(ui, &cells, cells.len(), phi);
+        let paint = |p: &egui::Painter, r, slot| gpu::paint_face(p, r, slot, phi);
+        self.face_rects = grid(ui, &cells, cells.len(), &paint);
         if let Some(&rect) = self.face_rects.first() {
             self.paint_overlays(ui, rect);
         }
+    }
+
+    /// The mix mode's face at the sliders times φ, or the photo while its plans build.
+    fn mix_view(&mut self, ui: &mut egui::Ui, sliders: &[f32; NUM_SLIDERS]) {
+        let Some(size) = self.mix_face.size() else {
+            self.face_rects.clear();
+            self.photo_alone(ui);
+            return;
+        };
+        let (weights, keep) = self.mix_face.weights(sliders, self.state.phi);
+        let named: Vec<String> = Expression::ALL
+            .iter()
+            .zip(sliders)
+            .filter(|(_, w)| **w > 0.0)
+            .map(|(e, w)| format!("{e} {w:.2}"))
+            .collect();
+        let mut title = format!(
+            "{} · {} · {}",
+            self.targets.name(&self.state.target),
+            if named.is_empty() { "mix: all at 0".to_string() } else { named.join(" + ") },
+            self.state.method
+        );
+        if keep < 1.0 {
+            title += &format!(" (kept {:.0} %: the mix folds the face)", 100.0 * keep);
+        }
+        let cell = Cell { slot: Slot::Main, title, size };
+        self.face_rects =
+            grid(ui, &[cell], 1, &|painter, rect, _| gpu::paint_mix(painter, rect, &weights));
     }
 
     /// No face built yet, or the first one failed: the photo itself (φ = 0) when the viewer has
@@ -671,7 +716,14 @@ struct Cell {
 
 /// Lays out faces in a grid of `columns`, each scaled to fit its cell with its aspect kept, a
 /// title above; paints each face and returns the face rectangles.
-fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui::Rect> {
+/// Lays `cells` out in `columns`, each face drawn by `paint` (painter, rectangle, slot), under its
+/// title; the rectangles drawn.
+fn grid(
+    ui: &mut egui::Ui,
+    cells: &[Cell],
+    columns: usize,
+    paint: &dyn Fn(&egui::Painter, egui::Rect, Slot),
+) -> Vec<egui::Rect> {
     let columns = columns.clamp(1, cells.len().max(1));
     let rows = cells.len().div_ceil(columns).max(1);
     let area = ui.available_rect_before_wrap();
@@ -697,7 +749,7 @@ fn grid(ui: &mut egui::Ui, cells: &[Cell], columns: usize, phi: f32) -> Vec<egui
             egui::FontId::proportional(14.0),
             ui.visuals().text_color(),
         );
-        gpu::paint_face(ui.painter(), face, *slot, phi);
+        paint(ui.painter(), face, *slot);
         rects.push(face);
     }
     ui.allocate_rect(area, egui::Sense::hover());

@@ -2,7 +2,7 @@
 //! [`WindowGpu`], which draws them with the export's own pipeline (see `render::window` for how
 //! and why).
 
-use crate::plan::SynthesisPlan;
+use crate::plan::{Mix, SynthesisPlan};
 use crate::render::{self, FaceId, RenderError, WindowGpu};
 
 /// Which face of the window: each has its own uniforms and texture, so faces drawn in the same
@@ -33,6 +33,24 @@ impl Slot {
 /// later frames change φ alone.
 pub fn upload(gpu: &WindowGpu, slot: Slot, plan: &SynthesisPlan) -> Result<(), RenderError> {
     gpu.upload_face(slot.face(), plan)
+}
+
+/// The mix mode's face (not a plan slot: it draws the demo cells' plans together).
+const MIX_FACE: FaceId = FaceId(100);
+
+/// Uploads `mix` as the mix mode's face, replacing the one it drew.
+pub fn upload_mix(gpu: &WindowGpu, mix: &Mix<'_>) -> Result<(), RenderError> {
+    gpu.upload_mix(MIX_FACE, mix)
+}
+
+/// Frees the mix mode's face.
+pub fn release_mix(gpu: &WindowGpu) {
+    gpu.release_face(MIX_FACE);
+}
+
+/// Shows the mix mode's face at `weights` (one per part) over `rect`.
+pub fn paint_mix(painter: &egui::Painter, rect: egui::Rect, weights: &[f32]) {
+    render::paint_mix(painter, rect, MIX_FACE, weights);
 }
 
 /// Frees what `slot` drew (a comparison or demo that is switched off).

@@ -22,6 +22,7 @@ pub mod forms;
 pub mod frames;
 pub mod gpu;
 pub mod keys;
+pub mod mix;
 pub mod overlay;
 pub mod panel_cache;
 pub mod plans;
@@ -60,6 +61,8 @@ pub struct ViewOptions {
     pub method: Method,
     /// A second method shown beside the first.
     pub compare: Option<Method>,
+    /// Start in the mix mode with these intensities (expressions of [`Expression::ALL`]).
+    pub mix: Option<Vec<(Expression, f32)>>,
     /// Start with φ playing (ping-pong).
     pub play: bool,
     /// Start at this φ in [0, 1].
@@ -85,6 +88,7 @@ impl Default for ViewOptions {
             expression: Expression::Happy,
             method: Method::Fusion,
             compare: None,
+            mix: None,
             play: false,
             phi: 1.0,
             overlays: false,
@@ -172,6 +176,9 @@ pub enum ViewerError {
     /// The run ended with errors (a screenshot that could not be written).
     #[error("{0}")]
     Run(String),
+    /// `--mix` names an expression the mix mode has no slider for.
+    #[error("the viewer's mix mode mixes the six basic expressions; {0} is not one of them")]
+    MixExpression(Expression),
 }
 
 /// Whether a display is there to open a window on (eframe here is built for X11: `DISPLAY`).
@@ -210,6 +217,18 @@ pub struct RunReport {
     pub controls: panel_cache::CacheStats,
 }
 
+/// The mix mode's sliders for `mix`; an expression the mix mode has no slider for (contempt)
+/// is refused.
+fn sliders_of(mix: &[(Expression, f32)]) -> Result<[f32; mix::NUM_SLIDERS], ViewerError> {
+    let mut sliders = [0.0; mix::NUM_SLIDERS];
+    for &(e, w) in mix {
+        let i =
+            Expression::ALL.iter().position(|&x| x == e).ok_or(ViewerError::MixExpression(e))?;
+        sliders[i] = w;
+    }
+    Ok(sliders)
+}
+
 /// Opens the viewer (or the demo) and blocks until its window closes.
 pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
     if !has_display() {
@@ -231,6 +250,7 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
         phi: args.phi.clamp(0.0, 1.0),
         overlays: Overlays { landmarks: args.overlays, mesh: args.overlays, ratio: args.overlays },
         demo: mode == Mode::Demo,
+        mix: args.mix.as_deref().map(sliders_of).transpose()?,
         ..ViewState::default()
     };
     let auto_exit =

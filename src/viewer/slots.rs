@@ -159,21 +159,24 @@ impl PlanSlots {
     }
 
     /// What the comparison and each demo cell should show for `state` (`None`: the slot is not
-    /// in use), once the main view is settled for this frame.
+    /// in use), once the main view is settled for this frame. The demo and the mix mode want the
+    /// cells; neither compares.
     ///
     /// They follow the main face on screen, not the state's key, so that a face that cannot be
     /// built is reported once, by the main view, and they never run ahead of it. Their sample
     /// is the method's own: a picked sample is for the main view's method and expression.
     pub fn followers(&self, state: &ViewState) -> Vec<(Slot, Option<PlanKey>)> {
         let main = self.main.as_ref().map(|b| &b.key);
-        let compare = match (main, state.compare, state.demo) {
+        // The mix mode draws the demo's plans as one face.
+        let cells_wanted = state.demo || state.mix.is_some();
+        let compare = match (main, state.compare, cells_wanted) {
             (Some(key), Some(method), false) => {
                 Some(PlanKey { method, sample: SampleChoice::Auto, ..key.clone() })
             }
             _ => None,
         };
         let cells = Expression::ALL.iter().enumerate().map(|(i, &expression)| {
-            let key = main.filter(|_| state.demo);
+            let key = main.filter(|_| cells_wanted);
             (
                 Slot::Demo(i),
                 key.map(|k| PlanKey { expression, sample: SampleChoice::Auto, ..k.clone() }),

@@ -27,6 +27,9 @@ pub struct ViewState {
     pub compare: Option<Method>,
     /// The expression slider demo: the face in all six expressions, one slider.
     pub demo: bool,
+    /// The mix mode: the face in several expressions at once, an intensity per expression of
+    /// [`Expression::ALL`] (the frame shows each times φ). `None`: one expression.
+    pub mix: Option<[f32; Expression::ALL.len()]>,
 }
 
 impl Default for ViewState {
@@ -41,6 +44,7 @@ impl Default for ViewState {
             overlays: Overlays::default(),
             compare: None,
             demo: false,
+            mix: None,
         }
     }
 }
@@ -143,6 +147,7 @@ mod tests {
             overlays: Overlays { landmarks: true, mesh: true, ratio: true },
             compare: Some(Method::Eri),
             demo: true,
+            mix: Some([0.5; 6]),
             ..state.clone()
         };
         assert_eq!(moved.plan_key(), state.plan_key());

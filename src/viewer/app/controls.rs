@@ -7,8 +7,10 @@
 use egui::{RichText, Vec2};
 
 use super::{PANEL_WIDTH, THUMBNAIL, Viewer};
+use crate::expression::Expression;
 use crate::plan::Method;
 use crate::viewer::keys::{SampleChoice, TargetKey};
+use crate::viewer::mix::NUM_SLIDERS;
 
 impl Viewer {
     /// Draws the side panel's sections into `ui` (the panel's scroll area).
@@ -20,6 +22,22 @@ impl Viewer {
 
         section(ui, "Target", |ui| self.target_controls(ui));
         section(ui, "Expression", |ui| {
+            let mut mixing = self.state.mix.is_some();
+            if ui
+                .checkbox(&mut mixing, "mix expressions")
+                .on_hover_text("several expressions at once, a slider each (φ scales the mix)")
+                .changed()
+            {
+                self.state.mix = mixing.then(|| mix_from(self.state.expression));
+                if mixing {
+                    self.state.demo = false;
+                    self.state.compare = None;
+                }
+            }
+            if let Some(sliders) = &mut self.state.mix {
+                mix_sliders(ui, sliders);
+                return;
+            }
             egui::Grid::new("expressions").num_columns(3).spacing([4.0, 4.0]).show(ui, |ui| {
                 // The six, and contempt where the dataset has it (a CK+ import).
                 for (i, e) in self.session.model.expressions().into_iter().enumerate() {
@@ -53,7 +71,7 @@ impl Viewer {
             });
             ui.horizontal(|ui| {
                 let mut on = self.state.compare.is_some();
-                ui.add_enabled_ui(!self.state.demo, |ui| {
+                ui.add_enabled_ui(!self.state.demo && self.state.mix.is_none(), |ui| {
                     if ui.checkbox(&mut on, "compare with").changed() {
                         self.state.compare = on.then_some(default_compare(self.state.method));
                     }
@@ -73,7 +91,9 @@ impl Viewer {
                     }
                 });
             });
-            ui.checkbox(&mut self.state.demo, "all six expressions (demo)");
+            if ui.checkbox(&mut self.state.demo, "all six expressions (demo)").changed() {
+                self.state.mix = None;
+            }
         });
         section(ui, "Export", |ui| self.export_controls(ui));
     }
@@ -239,5 +259,29 @@ fn method_help(m: Method) -> &'static str {
         Method::Aam => {
             "Abboud 2004: appearance model texture (loses personal detail by design); trains on first use"
         }
+    }
+}
+
+/// The mix a switch to the mix mode starts from: the expression shown, at full intensity.
+fn mix_from(expression: Expression) -> [f32; NUM_SLIDERS] {
+    let mut sliders = [0.0; NUM_SLIDERS];
+    if let Some(i) = Expression::ALL.iter().position(|&e| e == expression) {
+        sliders[i] = 1.0;
+    }
+    sliders
+}
+
+/// A slider per expression of the mix, and a button that sets them all to 0.
+fn mix_sliders(ui: &mut egui::Ui, sliders: &mut [f32; NUM_SLIDERS]) {
+    egui::Grid::new("mix").num_columns(2).spacing([6.0, 4.0]).show(ui, |ui| {
+        for (e, w) in Expression::ALL.iter().zip(sliders.iter_mut()) {
+            ui.label(e.name());
+            ui.add(egui::Slider::new(w, 0.0..=1.0).fixed_decimals(2))
+                .on_hover_text(format!("intensity of {e} in the mix"));
+            ui.end_row();
+        }
+    });
+    if ui.small_button("all to 0").clicked() {
+        *sliders = [0.0; NUM_SLIDERS];
     }
 }
