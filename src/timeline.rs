@@ -130,15 +130,44 @@ pub struct Timeline {
     keys: Vec<(f32, Ease, Vec<f32>)>,
 }
 
-impl Timeline {
-    /// Reads and checks a timeline file.
-    pub fn load(path: &Path) -> Result<Timeline, TimelineError> {
+impl TimelineFile {
+    /// No keyframes yet, at [`DEFAULT_FPS`].
+    pub fn empty() -> TimelineFile {
+        TimelineFile { fps: DEFAULT_FPS, keyframes: Vec::new() }
+    }
+
+    /// Reads a timeline file and checks it.
+    pub fn load(path: &Path) -> Result<(TimelineFile, Timeline), TimelineError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|source| TimelineError::Read { path: name.clone(), source })?;
         let file: TimelineFile = serde_json::from_str(&text)
             .map_err(|source| TimelineError::Json { path: name.clone(), source })?;
-        Timeline::new(&file).map_err(|problem| TimelineError::Invalid { path: name, problem })
+        let timeline = Timeline::new(&file)
+            .map_err(|problem| TimelineError::Invalid { path: name, problem })?;
+        Ok((file, timeline))
+    }
+
+    /// Adds a keyframe at `t` seconds with the intensities `mix` (those at 0 left out), in time
+    /// order; one already at `t` is replaced.
+    pub fn insert(&mut self, t: f32, mix: &[(Expression, f32)], ease: Ease) {
+        let mix = mix.iter().filter(|(_, w)| *w > 0.0).map(|(e, w)| (e.name().to_string(), *w));
+        let key = Keyframe { t, mix: mix.collect(), ease };
+        self.keyframes.retain(|k| k.t != t);
+        let at = self.keyframes.iter().position(|k| k.t > t).unwrap_or(self.keyframes.len());
+        self.keyframes.insert(at, key);
+    }
+
+    /// The file's JSON, pretty-printed.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
+    }
+}
+
+impl Timeline {
+    /// Reads and checks a timeline file.
+    pub fn load(path: &Path) -> Result<Timeline, TimelineError> {
+        TimelineFile::load(path).map(|(_, timeline)| timeline)
     }
 
     /// Checks a timeline; the error names the keyframe (1-based, as a person counts them).
@@ -269,6 +298,23 @@ mod tests {
         assert!((w[0] - 0.8 * (1.0 - 0.15625)).abs() < 1e-6, "{w:?}");
         assert_eq!(t.frame(20), [0.0, 1.0]);
         assert_eq!(t.weights_at(5.0), [0.0, 1.0]);
+    }
+
+    #[test]
+    fn keyframes_go_in_time_order_and_round_trip() {
+        let mut file = TimelineFile::empty();
+        file.insert(2.0, &[(Expression::Fear, 0.5), (Expression::Happy, 0.0)], Ease::EaseInOut);
+        file.insert(0.0, &[], Ease::Linear);
+        file.insert(1.0, &[(Expression::Happy, 1.0)], Ease::Linear);
+        file.insert(2.0, &[(Expression::Fear, 0.7)], Ease::Linear);
+        let times: Vec<f32> = file.keyframes.iter().map(|k| k.t).collect();
+        assert_eq!(times, [0.0, 1.0, 2.0]);
+        assert_eq!(file.keyframes[2].mix, BTreeMap::from([("fear".to_string(), 0.7)]));
+        let back: TimelineFile = serde_json::from_str(&file.to_json()).unwrap();
+        assert_eq!(back, file);
+        let t = Timeline::new(&back).unwrap();
+        assert_eq!(t.expressions, [Expression::Happy, Expression::Fear]);
+        assert_eq!(t.weights_at(2.0), [0.0, 0.7]);
     }
 
     #[test]

@@ -384,6 +384,56 @@ fn exporting_writes_the_sequence_in_the_background() {
     assert_eq!(first.width(), 256);
 }
 
+/// The mix mode's keyframes export as a timeline: a frame per 1/fps, the first the photo, the
+/// one at a keyframe the mix of that keyframe as the window shows it.
+#[test]
+fn keyframes_export_from_the_mix_mode() {
+    use facefuse::expression::Expression;
+    use facefuse::timeline::Ease;
+    let Some(mut h) = harness() else { return };
+    h.state_mut().state.mix = Some([0.0; 6]);
+    let _ = frame(&mut h);
+    let keys = h.state_mut().keyframes();
+    keys.fps = 10.0;
+    keys.insert(0.0, &[], Ease::Linear);
+    keys.insert(1.0, &[(Expression::Happy, 0.8)], Ease::EaseInOut);
+    keys.insert(2.0, &[(Expression::Surprise, 1.0), (Expression::Happy, 0.3)], Ease::Linear);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("keys");
+    let ctx = h.ctx.clone();
+    h.state_mut().export_keyframes(&ctx, out.clone(), false);
+    assert!(h.state().export_job().is_some());
+    for _ in 0..1500 {
+        h.step();
+        if h.state().export_job().is_none() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let message = h.state().message().cloned().expect("an outcome");
+    assert!(!message.error, "{}", message.text);
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 21, "{names:?}");
+    assert_eq!(names[0], "s080_timeline_fusion_f00000.png");
+    let read = |i: usize| image::open(out.join(&names[i])).unwrap().into_rgba8();
+    // Frame 0 is the photo; frame 10, at the second keyframe, is happy at 0.8 (the main plan),
+    // within the GPU/CPU tolerance of its CPU reference.
+    let (plan, _) = h.state().main_plan().unwrap();
+    assert_eq!(read(0), plan.target);
+    let want = facefuse::render::cpu::render(plan, 0.8);
+    let got = read(10);
+    let sum: u64 =
+        got.as_raw().iter().zip(want.as_raw()).map(|(a, b)| u64::from(a.abs_diff(*b))).sum();
+    let mean = sum as f64 / got.as_raw().len() as f64;
+    assert!(mean <= 0.5, "frame 10 is {mean} codes from happy at 0.8");
+    assert_ne!(read(5), read(10));
+    assert_ne!(read(10), read(20));
+}
+
 /// Plans are built on worker threads: while one is under way the window goes on with the old
 /// face and says what is coming; then the new one takes its place.
 #[test]

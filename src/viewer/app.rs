@@ -11,6 +11,7 @@
 //! ([`gpu::upload`]) and draws.
 
 mod controls;
+mod strip;
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -87,6 +88,8 @@ pub struct Viewer {
     slots: PlanSlots,
     /// The mix mode's face.
     mix_face: MixFace,
+    /// The mix mode's keyframes.
+    strip: strip::KeyframeStrip,
     textures: MainTextures,
     /// The photo shown while no face is built, for the target it is of.
     photo: Option<(TargetKey, egui::TextureHandle)>,
@@ -119,6 +122,7 @@ impl Viewer {
             to_open: Vec::new(),
             slots: PlanSlots::default(),
             mix_face: MixFace::default(),
+            strip: strip::KeyframeStrip::default(),
             textures: MainTextures::default(),
             photo: None,
             message: None,
@@ -348,6 +352,10 @@ impl Viewer {
             self.state.phi = self.playback.advance(self.state.phi, dt);
             ctx.request_repaint();
         }
+        if self.strip.playing {
+            self.play_keyframes(ctx.input(|i| i.stable_dt));
+            ctx.request_repaint();
+        }
 
         // The panels are not filled: the window's clear colour is their background
         // ([`eframe::App::clear_color`]). On a software rasterizer every filled pixel costs, and
@@ -368,7 +376,7 @@ impl Viewer {
         self.controls_cache = cache;
         egui::Panel::bottom("timeline")
             .frame(egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT))
-            .show(ui, |ui| self.timeline(ui));
+            .show(ui, |ui| self.bottom(ui));
         egui::CentralPanel::default()
             .frame(egui::Frame::central_panel(&style).fill(egui::Color32::TRANSPARENT))
             .show(ui, |ui| self.faces(ui));
@@ -483,48 +491,6 @@ impl Viewer {
             }
             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
         }
-    }
-
-    fn timeline(&mut self, ui: &mut egui::Ui) {
-        ui.add_space(4.0);
-        ui.horizontal(|ui| {
-            let icon = if self.state.playing { "Pause" } else { "Play" };
-            if ui
-                .add(
-                    egui::Button::new(RichText::new(icon).strong()).min_size(Vec2::new(60.0, 26.0)),
-                )
-                .on_hover_text("play / pause (space)")
-                .clicked()
-            {
-                self.state.playing = !self.state.playing;
-            }
-            ui.label("φ");
-            let readout = if self.show_timings {
-                format!("{:.1} ms/frame · ui {:.1} ms", self.stats.interval_ms, self.stats.ui_ms)
-            } else {
-                String::new()
-            };
-            let readout_width = 230.0;
-            ui.spacing_mut().slider_width = (ui.available_width() - readout_width - 70.0).max(80.0);
-            let slider = ui
-                .add(egui::Slider::new(&mut self.state.phi, 0.0..=1.0).show_value(false))
-                .on_hover_text("expression intensity φ");
-            let value = ui
-                .add(
-                    egui::DragValue::new(&mut self.state.phi)
-                        .range(0.0..=1.0)
-                        .speed(0.005)
-                        .fixed_decimals(2),
-                )
-                .on_hover_text("φ");
-            if slider.dragged() || value.dragged() {
-                self.state.playing = false;
-            }
-            ui.with_layout(egui::Layout::right_to_left(egui::Align::Center), |ui| {
-                ui.label(RichText::new(readout).monospace().weak());
-            });
-        });
-        ui.add_space(4.0);
     }
 
     fn faces(&mut self, ui: &mut egui::Ui) {

@@ -8,7 +8,7 @@ use std::sync::{Arc, Mutex};
 
 use crate::export::{self, SequenceOutputs};
 use crate::io;
-use crate::plan::SynthesisPlan;
+use crate::plan::{Mix, SynthesisPlan};
 use crate::render::{Backend, FrameRenderer, GpuContext};
 
 /// A running or finished export.
@@ -35,11 +35,38 @@ impl ExportJob {
         force: bool,
         repaint: egui::Context,
     ) -> ExportJob {
+        ExportJob::spawn(num_frames, repaint, move |tick| {
+            write_sequence(&plan, gpu, &stem, num_frames, &out, force, tick)
+        })
+    }
+
+    /// Starts exporting a timeline: frame i of the mix of `plans` at intensities `frames[i]`,
+    /// named `STEM_f00000.png` …, frames only (as `facefuse export --timeline`).
+    pub fn start_timeline(
+        plans: Vec<Arc<SynthesisPlan>>,
+        gpu: Option<GpuContext>,
+        stem: String,
+        frames: Vec<Vec<f32>>,
+        out: PathBuf,
+        force: bool,
+        repaint: egui::Context,
+    ) -> ExportJob {
+        ExportJob::spawn(frames.len(), repaint, move |tick| {
+            write_timeline(&plans, gpu, &stem, &frames, &out, force, tick)
+        })
+    }
+
+    /// Runs `work` on a thread of its own, counting its ticks against `total`.
+    fn spawn(
+        total: usize,
+        repaint: egui::Context,
+        work: impl FnOnce(&(dyn Fn() + Sync)) -> Result<PathBuf, String> + Send + 'static,
+    ) -> ExportJob {
         let done = Arc::new(AtomicUsize::new(0));
         let result = Arc::new(Mutex::new(None));
-        let job = ExportJob { done: done.clone(), total: num_frames, result: result.clone() };
+        let job = ExportJob { done: done.clone(), total, result: result.clone() };
         std::thread::spawn(move || {
-            let outcome = write_sequence(&plan, gpu, &stem, num_frames, &out, force, &|| {
+            let outcome = work(&|| {
                 done.fetch_add(1, Ordering::Relaxed);
                 repaint.request_repaint();
             });
@@ -78,6 +105,28 @@ fn write_sequence(
     let phis = export::phis(num_frames);
     export::write_sequence(&mut renderer, staged.path(), stem, &phis, outputs, &mut || tick())
         .map_err(|e| e.to_string())?;
+    staged.commit().map_err(|e| e.to_string())
+}
+
+fn write_timeline(
+    plans: &[Arc<SynthesisPlan>],
+    gpu: Option<GpuContext>,
+    stem: &str,
+    frames: &[Vec<f32>],
+    out: &Path,
+    force: bool,
+    tick: &(dyn Fn() + Sync),
+) -> Result<PathBuf, String> {
+    let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
+    let mix = Mix::new(plans.iter().map(Arc::as_ref)).map_err(|e| e.to_string())?;
+    let mut renderer = FrameRenderer::for_mix(gpu.as_ref(), mix, Backend::Auto, stem)
+        .map_err(|e| e.to_string())?;
+    let outputs = SequenceOutputs { sheet: false, gif: false };
+    let name = |i: usize| export::timeline_frame_name(stem, i);
+    export::write_frames(&mut renderer, staged.path(), stem, frames, &name, outputs, &mut || {
+        tick()
+    })
+    .map_err(|e| e.to_string())?;
     staged.commit().map_err(|e| e.to_string())
 }
 

@@ -115,6 +115,12 @@ pub fn export_stem(target_name: &str, key: &PlanKey) -> String {
     format!("{}_{}_{}", file_safe(target_name), key.expression, key.method)
 }
 
+/// The file-name stem of a timeline export of the face named `target_name` with `method`:
+/// `s080_timeline_fusion`, as `facefuse export --timeline` names its frames.
+pub fn timeline_stem(target_name: &str, method: crate::plan::Method) -> String {
+    format!("{}_timeline_{method}", file_safe(target_name))
+}
+
 /// The first word of `name`, with anything but ASCII letters, digits, `-` and `_` replaced by
 /// `_`: safe in a file name on every system.
 fn file_safe(name: &str) -> String {

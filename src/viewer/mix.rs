@@ -56,6 +56,11 @@ impl MixFace {
         *self = MixFace::default();
     }
 
+    /// The uploaded parts: their cells (index in [`Expression::ALL`]) and plans.
+    pub fn parts(&self) -> (&[usize], &[Arc<SynthesisPlan>]) {
+        (&self.cells, &self.plans)
+    }
+
     /// The size of the face, once uploaded.
     pub fn size(&self) -> Option<(u32, u32)> {
         self.plans.first().map(|p| p.size())
