@@ -23,9 +23,12 @@
 //!   blend is at the image level: k plans rendered and their outputs averaged in the log domain,
 //!   weighted by [`crate::model::Model::select_samples`]), and the prefilter σ.
 //!
-//! Frames are rendered by the CPU reference renderer ([`crate::render::cpu`]), the golden
-//! reference of the GPU one (which differs from it by about a tenth of an 8-bit code on average,
-//! tests/gpu.rs, and gives the same measures to a few hundredths of a dB, tests/eval.rs): the
+//! Frames are rendered by the CPU renderer's direct synthesis
+//! ([`crate::render::cpu::render_direct`]: A and A′ read per pixel, as the paper states eq. 4),
+//! which the product's baked ratio stays within a tenth of a code of on average (tests/mix.rs),
+//! as the GPU stays within a tenth of a code of the CPU (tests/gpu.rs; the same measures to a few
+//! hundredths of a dB, tests/eval.rs). Direct, because a measure reads a part of most frames and
+//! the bake would cost the whole face for each: the
 //! numbers do not depend on a GPU or its driver, nor on the number of threads (the work is parallel
 //! over subjects on the rayon pool). A frame that no figure shows and the diversity measure does
 //! not warp is rendered, and a generated truth generated, only where the measures read it: the

@@ -269,7 +269,7 @@ impl<'a> Held<'a> {
                 Some(t) if !self.whole_frame(e, phi) => {
                     t.render_measured(&plan, phi, &plan, self.size)
                 }
-                _ => crate::render::cpu::render(&plan, phi),
+                _ => crate::render::cpu::render_direct(&plan, phi),
             })
             .collect();
         let mut peak = None;
@@ -414,7 +414,7 @@ impl<'a> Held<'a> {
         truth: &Truth,
     ) -> RgbaImage {
         if self.ctx.options.whole_frames {
-            crate::render::cpu::render(plan, 1.0)
+            crate::render::cpu::render_direct(plan, 1.0)
         } else {
             truth.render_measured(plan, 1.0, through, self.size)
         }

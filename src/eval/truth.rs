@@ -56,7 +56,7 @@ impl Truth {
             size,
             plan.size(),
         );
-        crate::render::cpu::render_within(plan, phi, c.x0..c.x1, c.y0..c.y1)
+        crate::render::cpu::render_direct_within(plan, phi, c.x0..c.x1, c.y0..c.y1)
     }
 }
 

@@ -263,13 +263,26 @@ pub fn render_within(
 /// The synthesis without the bake (see the module docs): per pixel, b, a and a′ at their own
 /// barycentric points and R = [`ratio`] there; out = b·((R − 1)·φ + 1).
 pub fn render_direct(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
+    let (w, h) = plan.size();
+    render_direct_within(plan, phi, 0..w, 0..h)
+}
+
+/// [`render_direct`] of the pixels in columns `cols` and rows `rows` only; the others keep B.
+/// The evaluation's renderer: a frame or the part of it that a measure reads, with no bake to
+/// pay for the whole face (its figures are the paper's maths exactly; the product's baked frames
+/// are within 0.1 codes of them on average, tests/mix.rs).
+pub fn render_direct_within(
+    plan: &SynthesisPlan,
+    phi: f32,
+    cols: std::ops::Range<u32>,
+    rows: std::ops::Range<u32>,
+) -> RgbaImage {
     let pos = plan.positions(phi);
     let tris = triangles(plan, &pos, &plan.mesh.mask, plan);
     let codec = Codec::get();
     let t = &plan.texture;
     let gated = t.skin_luminance > 0.0;
-    let (w, h) = plan.size();
-    scan(&plan.target, &tris, 0..w, 0..h, |tri, l, b| {
+    scan(&plan.target, &tris, cols, rows, |tri, l, b| {
         if let (true, Some(mouth)) = (tri.mouth, &plan.mouth) {
             return mouth_pixel(&codec, mouth, tri, l, b, phi);
         }
