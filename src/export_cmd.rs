@@ -407,15 +407,29 @@ impl Export<'_> {
         let stem = format!("{}_mix-{}_{}", t.name, spec.join("-"), self.args.method);
         let frames: Vec<Vec<f32>> =
             phis.iter().map(|&phi| full.iter().map(|w| w * phi).collect()).collect();
-        let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
         let name = |i: usize| export::frame_name(&stem, phis[i]);
+        self.write_mix(t, mixed, &stem, &frames, &name, outputs)
+    }
+
+    /// Renders `frames` of `mixed` and writes them as `name(i)`, with `outputs`; the files
+    /// written.
+    fn write_mix(
+        &self,
+        t: &NamedTarget,
+        mixed: Mix<'_>,
+        stem: &str,
+        frames: &[Vec<f32>],
+        name: &dyn Fn(usize) -> String,
+        outputs: export::SequenceOutputs,
+    ) -> Result<usize> {
+        let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
         let bar = self.bar;
         let files = export::write_frames(
             &mut renderer,
             self.dir,
-            &stem,
-            &frames,
-            &name,
+            stem,
+            frames,
+            name,
             outputs,
             &mut || bar.inc(1),
         )?;
@@ -445,19 +459,8 @@ impl Export<'_> {
             });
         }
         let stem = format!("{}_timeline_{}", t.name, self.args.method);
-        let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
         let name = |i: usize| export::timeline_frame_name(&stem, i);
         let none = export::SequenceOutputs { sheet: false, gif: false };
-        let bar = self.bar;
-        let files = export::write_frames(
-            &mut renderer,
-            self.dir,
-            &stem,
-            &frames,
-            &name,
-            none,
-            &mut || bar.inc(1),
-        )?;
-        Ok(files.len())
+        self.write_mix(t, mixed, &stem, &frames, &name, none)
     }
 }

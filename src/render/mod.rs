@@ -1,9 +1,11 @@
 //! The GPU renderer (docs/design.md "Rendering"): the only module that uses wgpu.
 //!
-//! A [`SynthesisPlan`] is uploaded once — three `Rgba8UnormSrgb` textures (B, G_σ*A, G_σ*A'),
-//! the mesh's vertices and indices — and drawn by `shaders/face.wgsl`, whose vertex shader lerps
-//! S(0)→S(1) by φ, so a change of φ writes one uniform. The fragment maths is that of
-//! [`crate::render::cpu`], the golden reference and the fallback where no adapter exists.
+//! A [`SynthesisPlan`] (or a [`Mix`] of several of one target) is uploaded once — B, each part's
+//! ratio R′ baked into B's frame (`shaders/bake.wgsl`, [`ratio`]), the mouth's A′, the mesh's
+//! vertices and indices — and drawn by `shaders/face.wgsl`, whose vertex shader moves S(0) by each
+//! part's displacement times its φ, so a change of the intensities writes the uniforms only. The
+//! fragment maths is that of [`crate::render::cpu`], the golden reference and the fallback where
+//! no adapter exists.
 //!
 //! The code that draws is kept apart from the data it draws, as re_renderer keeps a renderer
 //! apart from its draw data:
@@ -14,7 +16,8 @@
 //!   format, built once per device and format and shared by every face.
 //! - [`FaceGeometry`]: what is drawn of a plan (checked vertices, the changing triangles cut
 //!   along the mask's edge, their bounds), pure CPU.
-//! - [`FaceDrawData`]: one plan uploaded (textures, uniforms, buffers, bind group).
+//! - [`FaceDrawData`]: one plan or mix uploaded (B, the baked ratio, uniforms, buffers, bind
+//!   groups).
 //! - [`FaceTarget`]: a texture of the plan's size holding B, which the face is drawn over; the
 //!   offscreen frame and the viewer's face texture alike.
 //! - [`OffscreenRenderer`]: frames as images, and streamed sequences for export.

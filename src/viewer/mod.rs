@@ -4,7 +4,7 @@
 //! a face from files): the face large in the middle, drawn by the export's own wgpu pipeline
 //! into a texture that egui shows ([`gpu`]), controls grouped in a side panel (shown from a
 //! texture while it does not change, [`panel_cache`]), the φ slider with play/pause below.
-//! Dragging φ writes one uniform; a plan is rebuilt only when the target, expression, method or
+//! Dragging φ (or a mix's slider) writes the uniforms only; a plan is rebuilt only when the target, expression, method or
 //! sample changes ([`slots`]), on a worker thread while the window goes on ([`plans`]).
 //! `facefuse demo` shows one face in all six expressions, driven by one slider.
 //!

@@ -41,13 +41,15 @@ impl Default for KeyframeStrip {
 }
 
 impl Viewer {
-    /// The bottom panel: φ's row, and the keyframes in the mix mode.
+    /// The bottom panel: φ's row, and the keyframes, which the mix mode enables (the row is
+    /// there in every mode, so that the face does not move when the mode changes).
     pub(super) fn bottom(&mut self, ui: &mut egui::Ui) {
         self.phi_row(ui);
-        if self.state.mix.is_some() {
-            self.keyframe_row(ui);
-            ui.add_space(4.0);
-        }
+        let mixing = self.state.mix.is_some();
+        ui.add_enabled_ui(mixing, |ui| self.keyframe_row(ui))
+            .response
+            .on_disabled_hover_text("keyframes record mixes: turn on \"mix expressions\"");
+        ui.add_space(4.0);
     }
 
     /// φ's row: play, the slider, its value, the frame-time readout.
