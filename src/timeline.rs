@@ -17,7 +17,7 @@
 //! - An expression a keyframe does not name is at 0 there, so a mix fades in and out.
 //!
 //! Refused, naming the keyframe: times that do not increase, an unknown expression, an intensity
-//! outside [0, 1], no keyframes, fields that do not exist.
+//! outside [0, 1]; and no keyframes, no expression in any keyframe, fields that do not exist.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -213,6 +213,12 @@ impl Timeline {
                 }
             }
         }
+        if expressions.is_empty() {
+            return Err(
+                "no keyframe names an expression (give one a mix, as \"mix\": { \"happy\": 0.8 })"
+                    .into(),
+            );
+        }
         let keys = file
             .keyframes
             .iter()
@@ -321,6 +327,10 @@ mod tests {
     fn bad_timelines_are_refused_naming_the_keyframe() {
         let err = |text: &str| Timeline::new(&file(text)).unwrap_err();
         assert_eq!(err(r#"{ "keyframes": [] }"#), "it has no keyframes");
+        assert!(
+            err(r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": {} } ] }"#)
+                .starts_with("no keyframe names an expression")
+        );
         assert_eq!(
             err(r#"{ "keyframes": [ { "t": 1 }, { "t": 0.5 } ] }"#),
             "keyframe 2 is at t = 0.5 s, not after keyframe 1 at 1 s; times must increase"

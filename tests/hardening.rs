@@ -116,6 +116,7 @@ fn bad_inputs_are_refused_with_the_file_and_the_problem() {
         ("joy.json", r#"{ "keyframes": [ { "t": 0, "mix": { "joy": 1 } } ] }"#),
         ("strong.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 1, "mix": { "happy": 2 } } ] }"#),
         ("none.json", r#"{ "fps": 30, "keyframes": [] }"#),
+        ("still.json", r#"{ "keyframes": [ { "t": 0 }, { "t": 2, "mix": {} } ] }"#),
         ("typo.json", "{ \"keyframes\": [ { \"t\": 0 },\n  { \"time\": 1 } ] }"),
         (
             "surprised.json",
@@ -152,6 +153,11 @@ fn bad_inputs_are_refused_with_the_file_and_the_problem() {
             "empty timeline",
             timeline("none.json"),
             format!("the timeline {}: it has no keyframes", p("none.json")),
+        ),
+        (
+            "timeline that names no expression",
+            timeline("still.json"),
+            format!("the timeline {}: no keyframe names an expression", p("still.json")),
         ),
         (
             "timeline with a misspelt field",

@@ -127,9 +127,7 @@ impl Viewer {
                 strip.file.insert(strip.t, &named, strip.ease);
                 strip.t += 1.0;
             }
-            let keys: Vec<(f32, Vec<f32>)> = Timeline::new(&strip.file)
-                .map(|t| key_sliders(&strip.file, &t))
-                .unwrap_or_default();
+            let keys = key_sliders(&strip.file);
             for (k, (t, sliders)) in keys.iter().enumerate() {
                 if ui
                     .small_button(format!("{} · {t:.1} s", k + 1))
@@ -277,7 +275,15 @@ fn sliders_at(timeline: &Timeline, t: f32) -> [f32; Expression::ALL.len()] {
     sliders
 }
 
-/// Each keyframe's time and sliders.
-fn key_sliders(file: &TimelineFile, timeline: &Timeline) -> Vec<(f32, Vec<f32>)> {
-    file.keyframes.iter().map(|k| (k.t, sliders_at(timeline, k.t).to_vec())).collect()
+/// Each keyframe's time and sliders, as the file holds them (checked or not: a first keyframe
+/// with every slider at 0 is listed before any names an expression).
+fn key_sliders(file: &TimelineFile) -> Vec<(f32, Vec<f32>)> {
+    file.keyframes
+        .iter()
+        .map(|k| {
+            let sliders =
+                Expression::ALL.iter().map(|e| k.mix.get(e.name()).copied().unwrap_or(0.0));
+            (k.t, sliders.collect())
+        })
+        .collect()
 }
