@@ -265,7 +265,7 @@ fn the_mix_mode_draws_one_face_from_the_sliders() {
     h.state_mut().state.phi = 0.8;
     let single = frame(&mut h);
     let face = face_box(&h, 0);
-    let mut happy = [0.0; 6];
+    let mut happy = [0.0; 7];
     happy[3] = 1.0;
     h.state_mut().state.mix = Some(happy);
     let alone = frame(&mut h);
@@ -391,7 +391,7 @@ fn keyframes_export_from_the_mix_mode() {
     use facefuse::expression::Expression;
     use facefuse::timeline::Ease;
     let Some(mut h) = harness() else { return };
-    h.state_mut().state.mix = Some([0.0; 6]);
+    h.state_mut().state.mix = Some([0.0; 7]);
     let _ = frame(&mut h);
     let keys = h.state_mut().keyframes();
     keys.fps = 10.0;
@@ -842,6 +842,14 @@ fn contempt_shows_where_the_dataset_has_it() {
     settle(&mut h);
     assert_eq!(h.state().state.expression, Expression::Contempt);
     assert_eq!(h.state().main_plan().unwrap().1.expression, Expression::Contempt);
+    // The mix mode gets a contempt slider, and contempt moves the mix.
+    h.state_mut().state.mix = Some([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]);
+    let without = frame(&mut h);
+    assert!(h.query_by_label("contempt").is_some(), "no contempt slider");
+    h.state_mut().state.mix = Some([0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 1.0]);
+    let with = frame(&mut h);
+    let changed = count_diff(&without, &with, face_box(&h, 0), SAME);
+    assert!(changed > 100, "contempt changed {changed} pixels of the mix");
     // The built-in faces have no contempt: no seventh button.
     let Some(mut plain) = harness() else { return };
     settle(&mut plain);

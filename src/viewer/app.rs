@@ -298,7 +298,8 @@ impl Viewer {
         self.open_faces(ctx);
         self.collect();
         self.advance(ctx, Slot::Main, Some(self.state.plan_key()));
-        for (slot, key) in self.slots.followers(&self.state) {
+        let trained = self.session.model.expressions();
+        for (slot, key) in self.slots.followers(&self.state, &trained) {
             self.advance(ctx, slot, key);
         }
         if self.state.mix.is_some() {
@@ -584,7 +585,7 @@ impl Viewer {
             return;
         };
         let (weights, keep) = self.mix_face.weights(sliders, self.state.phi);
-        let named: Vec<String> = Expression::ALL
+        let named: Vec<String> = Expression::EVERY
             .iter()
             .zip(sliders)
             .filter(|(_, w)| **w > 0.0)

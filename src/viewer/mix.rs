@@ -1,8 +1,8 @@
 //! The viewer's mix mode: one face in several expressions at once, a slider each
 //! (docs/design.md "Mixed expressions").
 //!
-//! The mix takes the plans the demo builds (the face in each of the six expressions, on the
-//! worker threads, as for the demo's cells) and draws them as one [`Mix`]: uploaded once when
+//! The mix takes the plans the demo builds (the face in each of the model's expressions, contempt
+//! too where it has it, on the worker threads, as for the demo's cells) and draws them as one [`Mix`]: uploaded once when
 //! the set of plans changes, so that moving a slider or φ writes the uniforms only. The frame's
 //! intensities are slider × φ, so φ's slider and playback run the whole mix from the photo to
 //! it; a mix whose shapes would fold the face together is scaled back ([`Mix::unfolded`]).
@@ -16,13 +16,14 @@ use crate::expression::Expression;
 use crate::plan::{Mix, SynthesisPlan};
 use crate::render::WindowGpu;
 
-/// Sliders of the mix mode, one per expression of [`Expression::ALL`].
-pub const NUM_SLIDERS: usize = Expression::ALL.len();
+/// Sliders of the mix mode, one per expression of [`Expression::EVERY`] (contempt's only where
+/// the model has it).
+pub const NUM_SLIDERS: usize = Expression::EVERY.len();
 
 /// The mix face on the GPU: which demo cells it was uploaded from.
 #[derive(Debug, Default)]
 pub struct MixFace {
-    /// The cells (index in [`Expression::ALL`]) and plans of the uploaded mix, in part order.
+    /// The cells (index in [`Expression::EVERY`]) and plans of the uploaded mix, in part order.
     cells: Vec<usize>,
     keys: Vec<PlanKey>,
     plans: Vec<Arc<SynthesisPlan>>,
@@ -56,7 +57,7 @@ impl MixFace {
         *self = MixFace::default();
     }
 
-    /// The uploaded parts: their cells (index in [`Expression::ALL`]) and plans.
+    /// The uploaded parts: their cells (index in [`Expression::EVERY`]) and plans.
     pub fn parts(&self) -> (&[usize], &[Arc<SynthesisPlan>]) {
         (&self.cells, &self.plans)
     }

@@ -61,7 +61,7 @@ pub struct ViewOptions {
     pub method: Method,
     /// A second method shown beside the first.
     pub compare: Option<Method>,
-    /// Start in the mix mode with these intensities (expressions of [`Expression::ALL`]).
+    /// Start in the mix mode with these intensities (expressions the model has).
     pub mix: Option<Vec<(Expression, f32)>>,
     /// Start with φ playing (ping-pong).
     pub play: bool,
@@ -176,8 +176,10 @@ pub enum ViewerError {
     /// The run ended with errors (a screenshot that could not be written).
     #[error("{0}")]
     Run(String),
-    /// `--mix` names an expression the mix mode has no slider for.
-    #[error("the viewer's mix mode mixes the six basic expressions; {0} is not one of them")]
+    /// `--mix` names an expression the model has no faces of.
+    #[error(
+        "--mix names {0}, which the model has no faces of (contempt needs a dataset with it, such as a CK+ import)"
+    )]
     MixExpression(Expression),
 }
 
@@ -217,14 +219,19 @@ pub struct RunReport {
     pub controls: panel_cache::CacheStats,
 }
 
-/// The mix mode's sliders for `mix`; an expression the mix mode has no slider for (contempt)
-/// is refused.
-fn sliders_of(mix: &[(Expression, f32)]) -> Result<[f32; mix::NUM_SLIDERS], ViewerError> {
+/// The mix mode's sliders for `mix`; an expression the model (`trained`) has no faces of is
+/// refused.
+fn sliders_of(
+    mix: &[(Expression, f32)],
+    trained: &[Expression],
+) -> Result<[f32; mix::NUM_SLIDERS], ViewerError> {
     let mut sliders = [0.0; mix::NUM_SLIDERS];
     for &(e, w) in mix {
-        let i =
-            Expression::ALL.iter().position(|&x| x == e).ok_or(ViewerError::MixExpression(e))?;
-        sliders[i] = w;
+        let slider = Expression::EVERY.iter().position(|&x| x == e);
+        match slider.filter(|_| trained.contains(&e)) {
+            Some(i) => sliders[i] = w,
+            None => return Err(ViewerError::MixExpression(e)),
+        }
     }
     Ok(sliders)
 }
@@ -250,7 +257,11 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
         phi: args.phi.clamp(0.0, 1.0),
         overlays: Overlays { landmarks: args.overlays, mesh: args.overlays, ratio: args.overlays },
         demo: mode == Mode::Demo,
-        mix: args.mix.as_deref().map(sliders_of).transpose()?,
+        mix: args
+            .mix
+            .as_deref()
+            .map(|m| sliders_of(m, &session.model.expressions()))
+            .transpose()?,
         ..ViewState::default()
     };
     let auto_exit =

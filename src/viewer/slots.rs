@@ -19,6 +19,8 @@ use crate::plan::{PlanInfo, SynthesisPlan};
 
 /// Cells of the demo grid: one per expression of [`Expression::ALL`].
 pub const NUM_DEMO_CELLS: usize = Expression::ALL.len();
+/// Cells of plans of the face in each expression: the demo's, and contempt's for the mix mode.
+pub const NUM_CELLS: usize = Expression::EVERY.len();
 
 /// How many bytes of images the recent plans may hold (a 256² plan holds 0.75 MiB, a 512² one
 /// 3 MiB, one on a 1920×1080 photo about 24 MiB).
@@ -114,7 +116,7 @@ pub enum Next {
 pub struct PlanSlots {
     main: Option<Built>,
     compare: Option<Built>,
-    demo: [Option<Built>; NUM_DEMO_CELLS],
+    demo: [Option<Built>; NUM_CELLS],
     /// The key each slot in use was last asked to show ([`PlanSlots::next`]): a plan for any
     /// other key is stale.
     wanted: HashMap<Slot, PlanKey>,
@@ -143,7 +145,8 @@ impl PlanSlots {
         self.compare.as_ref()
     }
 
-    /// The demo cells that show a plan, with their index in [`Expression::ALL`].
+    /// The cells that show a plan, with their index in [`Expression::EVERY`] (the demo's six,
+    /// and contempt's in the mix mode).
     pub fn demo(&self) -> impl Iterator<Item = (usize, &Built)> {
         self.demo.iter().enumerate().filter_map(|(i, b)| b.as_ref().map(|b| (i, b)))
     }
@@ -165,7 +168,13 @@ impl PlanSlots {
     /// They follow the main face on screen, not the state's key, so that a face that cannot be
     /// built is reported once, by the main view, and they never run ahead of it. Their sample
     /// is the method's own: a picked sample is for the main view's method and expression.
-    pub fn followers(&self, state: &ViewState) -> Vec<(Slot, Option<PlanKey>)> {
+    /// `trained` are the model's expressions: the mix mode wants a cell for each, the demo the
+    /// six of [`Expression::ALL`].
+    pub fn followers(
+        &self,
+        state: &ViewState,
+        trained: &[Expression],
+    ) -> Vec<(Slot, Option<PlanKey>)> {
         let main = self.main.as_ref().map(|b| &b.key);
         // The mix mode draws the demo's plans as one face.
         let cells_wanted = state.demo || state.mix.is_some();
@@ -175,8 +184,10 @@ impl PlanSlots {
             }
             _ => None,
         };
-        let cells = Expression::ALL.iter().enumerate().map(|(i, &expression)| {
-            let key = main.filter(|_| cells_wanted);
+        let cells = Expression::EVERY.iter().enumerate().map(|(i, &expression)| {
+            let wanted = (state.demo && i < NUM_DEMO_CELLS)
+                || (state.mix.is_some() && trained.contains(&expression));
+            let key = main.filter(|_| wanted);
             (
                 Slot::Demo(i),
                 key.map(|k| PlanKey { expression, sample: SampleChoice::Auto, ..k.clone() }),
@@ -352,7 +363,8 @@ mod tests {
         slots.next(Slot::Main, &main, None);
         slots.show(Slot::Main, built(&main));
         let fear_cell = Slot::Demo(2);
-        let fear = slots.followers(&state).into_iter().find(|(s, _)| *s == fear_cell);
+        let fear =
+            slots.followers(&state, &Expression::ALL).into_iter().find(|(s, _)| *s == fear_cell);
         let fear = fear.and_then(|(_, key)| key).unwrap();
         assert_eq!(fear.expression, Expression::Fear);
         assert!(is_build(&slots.next(fear_cell, &fear, None), &fear));
@@ -393,13 +405,13 @@ mod tests {
 
         state.method = Method::Fusion;
         state.compare = Some(Method::Aam);
-        let (slot, compare) = slots.followers(&state).swap_remove(0);
+        let (slot, compare) = slots.followers(&state, &Expression::ALL).swap_remove(0);
         let compare = compare.unwrap();
         assert_eq!((slot, compare.method), (Slot::Compare, Method::Aam));
         slots.next(Slot::Compare, &compare, None);
         slots.fail(Slot::Compare, &compare, &mut state);
         assert_eq!(state.compare, None);
-        assert_eq!(slots.followers(&state)[0], (Slot::Compare, None));
+        assert_eq!(slots.followers(&state, &Expression::ALL)[0], (Slot::Compare, None));
     }
 
     #[test]
@@ -436,7 +448,7 @@ mod tests {
 
         state.demo = true;
         let mut builds = 0;
-        for (slot, key) in slots.followers(&state) {
+        for (slot, key) in slots.followers(&state, &Expression::ALL) {
             let Some(key) = key else {
                 assert_eq!(slot, Slot::Compare, "no comparison in the demo");
                 continue;
@@ -477,17 +489,17 @@ mod tests {
         let mut slots = PlanSlots::default();
         let mut state = ViewState { compare: Some(Method::Eri), ..ViewState::default() };
         // Nothing on screen yet: nothing follows.
-        assert!(slots.followers(&state).iter().all(|(_, key)| key.is_none()));
+        assert!(slots.followers(&state, &Expression::ALL).iter().all(|(_, key)| key.is_none()));
         let mut shown = state.plan_key();
         shown.sample = SampleChoice::Subject("s002".into());
         slots.show(Slot::Main, built(&shown));
         // The state has moved on to another expression; the comparison stays with the face shown,
         // with eri's own sample.
         state.expression = Expression::Disgust;
-        let followers = slots.followers(&state);
+        let followers = slots.followers(&state, &Expression::ALL);
         let expected = PlanKey { method: Method::Eri, sample: SampleChoice::Auto, ..shown };
         assert_eq!(followers[0], (Slot::Compare, Some(expected)));
-        assert_eq!(followers.len(), 1 + NUM_DEMO_CELLS);
+        assert_eq!(followers.len(), 1 + NUM_CELLS);
         assert!(followers[1..].iter().all(|(_, key)| key.is_none()));
     }
 

@@ -28,8 +28,9 @@ pub struct ViewState {
     /// The expression slider demo: the face in all six expressions, one slider.
     pub demo: bool,
     /// The mix mode: the face in several expressions at once, an intensity per expression of
-    /// [`Expression::ALL`] (the frame shows each times φ). `None`: one expression.
-    pub mix: Option<[f32; Expression::ALL.len()]>,
+    /// [`Expression::EVERY`] (the frame shows each times φ; contempt counts where the model has
+    /// it). `None`: one expression.
+    pub mix: Option<[f32; Expression::EVERY.len()]>,
 }
 
 impl Default for ViewState {
@@ -147,7 +148,7 @@ mod tests {
             overlays: Overlays { landmarks: true, mesh: true, ratio: true },
             compare: Some(Method::Eri),
             demo: true,
-            mix: Some([0.5; 6]),
+            mix: Some([0.5; 7]),
             ..state.clone()
         };
         assert_eq!(moved.plan_key(), state.plan_key());

@@ -35,7 +35,7 @@ impl Viewer {
                 }
             }
             if let Some(sliders) = &mut self.state.mix {
-                mix_sliders(ui, sliders);
+                mix_sliders(ui, sliders, &self.session.model.expressions());
                 return;
             }
             egui::Grid::new("expressions").num_columns(3).spacing([4.0, 4.0]).show(ui, |ui| {
@@ -265,16 +265,17 @@ fn method_help(m: Method) -> &'static str {
 /// The mix a switch to the mix mode starts from: the expression shown, at full intensity.
 fn mix_from(expression: Expression) -> [f32; NUM_SLIDERS] {
     let mut sliders = [0.0; NUM_SLIDERS];
-    if let Some(i) = Expression::ALL.iter().position(|&e| e == expression) {
+    if let Some(i) = Expression::EVERY.iter().position(|&e| e == expression) {
         sliders[i] = 1.0;
     }
     sliders
 }
 
-/// A slider per expression of the mix, and a button that sets them all to 0.
-fn mix_sliders(ui: &mut egui::Ui, sliders: &mut [f32; NUM_SLIDERS]) {
+/// A slider per expression of the model (`trained`), and a button that sets them all to 0.
+fn mix_sliders(ui: &mut egui::Ui, sliders: &mut [f32; NUM_SLIDERS], trained: &[Expression]) {
     egui::Grid::new("mix").num_columns(2).spacing([6.0, 4.0]).show(ui, |ui| {
-        for (e, w) in Expression::ALL.iter().zip(sliders.iter_mut()) {
+        let shown = Expression::EVERY.iter().zip(sliders.iter_mut());
+        for (e, w) in shown.filter(|(e, _)| trained.contains(e)) {
             ui.label(e.name());
             ui.add(egui::Slider::new(w, 0.0..=1.0).fixed_decimals(2))
                 .on_hover_text(format!("intensity of {e} in the mix"));

@@ -123,7 +123,7 @@ impl Viewer {
                 let mix = self.state.mix.unwrap_or_default();
                 let phi = self.state.phi;
                 let named: Vec<(Expression, f32)> =
-                    Expression::ALL.iter().zip(mix).map(|(&e, w)| (e, w * phi)).collect();
+                    Expression::EVERY.iter().zip(mix).map(|(&e, w)| (e, w * phi)).collect();
                 strip.file.insert(strip.t, &named, strip.ease);
                 strip.t += 1.0;
             }
@@ -134,7 +134,7 @@ impl Viewer {
                     .on_hover_text("show this keyframe")
                     .clicked()
                 {
-                    let mut mix = [0.0; Expression::ALL.len()];
+                    let mut mix = [0.0; Expression::EVERY.len()];
                     mix.iter_mut().zip(sliders).for_each(|(m, &w)| *m = w);
                     self.state.mix = Some(mix);
                     self.state.phi = 1.0;
@@ -205,9 +205,9 @@ impl Viewer {
         let path = PathBuf::from(self.strip.path.trim());
         match TimelineFile::load(&path) {
             Ok((file, timeline)) => {
-                if let Some(e) = timeline.expressions.iter().find(|e| !Expression::ALL.contains(e))
-                {
-                    self.error(format!("{}: the mix mode has no {e} slider", path.display()));
+                let trained = self.session.model.expressions();
+                if let Some(e) = timeline.expressions.iter().find(|e| !trained.contains(e)) {
+                    self.error(format!("{}: the model has no {e} faces", path.display()));
                     return;
                 }
                 self.state.mix = Some(sliders_at(&timeline, 0.0));
@@ -265,10 +265,10 @@ impl Viewer {
 }
 
 /// The mix mode's sliders at time `t` of `timeline`.
-fn sliders_at(timeline: &Timeline, t: f32) -> [f32; Expression::ALL.len()] {
-    let mut sliders = [0.0; Expression::ALL.len()];
+fn sliders_at(timeline: &Timeline, t: f32) -> [f32; Expression::EVERY.len()] {
+    let mut sliders = [0.0; Expression::EVERY.len()];
     for (e, w) in timeline.expressions.iter().zip(timeline.weights_at(t)) {
-        if let Some(i) = Expression::ALL.iter().position(|x| x == e) {
+        if let Some(i) = Expression::EVERY.iter().position(|x| x == e) {
             sliders[i] = w;
         }
     }
@@ -282,7 +282,7 @@ fn key_sliders(file: &TimelineFile) -> Vec<(f32, Vec<f32>)> {
         .iter()
         .map(|k| {
             let sliders =
-                Expression::ALL.iter().map(|e| k.mix.get(e.name()).copied().unwrap_or(0.0));
+                Expression::EVERY.iter().map(|e| k.mix.get(e.name()).copied().unwrap_or(0.0));
             (k.t, sliders.collect())
         })
         .collect()
