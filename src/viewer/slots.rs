@@ -474,7 +474,7 @@ mod tests {
         // The demo switched off: its cells are emptied, the one that showed a face says so.
         state.demo = false;
         let freed: Vec<Slot> = slots
-            .followers(&state)
+            .followers(&state, &Expression::ALL)
             .into_iter()
             .filter(|(_, key)| key.is_none())
             .filter_map(|(slot, _)| slots.clear(slot).then_some(slot))
