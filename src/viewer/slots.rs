@@ -450,7 +450,8 @@ mod tests {
         let mut builds = 0;
         for (slot, key) in slots.followers(&state, &Expression::ALL) {
             let Some(key) = key else {
-                assert_eq!(slot, Slot::Compare, "no comparison in the demo");
+                // No comparison in the demo, and no contempt cell (the demo shows the six).
+                assert!(matches!(slot, Slot::Compare | Slot::Demo(6)), "{slot:?}");
                 continue;
             };
             match slots.next(slot, &key, None) {
