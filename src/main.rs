@@ -374,12 +374,26 @@ fn kind_of(path: &Path) -> Kind {
     let format = std::fs::File::open(path)
         .ok()
         .and_then(|f| serde_json::from_reader::<_, Tag>(std::io::BufReader::new(f)).ok())
-        .and_then(|t| t.format);
+        .and_then(|t| t.format)
+        .or_else(|| leading_format_tag(path));
     match format.as_deref() {
         Some(facefuse::dataset::manifest::FORMAT) => Kind::Dataset,
         Some(facefuse::model::FORMAT) => Kind::Model,
         _ => Kind::Landmarks,
     }
+}
+
+/// The `"format": "…"` tag near the start of a JSON file that does not parse (truncated, say), so
+/// that a broken model or dataset file is reported as one, with its reader's line and column, not
+/// as landmarks. facefuse writes the tag first.
+fn leading_format_tag(path: &Path) -> Option<String> {
+    use std::io::Read as _;
+    let mut head = Vec::with_capacity(4096);
+    std::fs::File::open(path).ok()?.take(4096).read_to_end(&mut head).ok()?;
+    let text = String::from_utf8_lossy(&head);
+    let rest = &text[text.find("\"format\"")? + "\"format\"".len()..];
+    let rest = rest.trim_start().strip_prefix(':')?.trim_start().strip_prefix('"')?;
+    Some(rest[..rest.find('"')?].to_string())
 }
 
 /// Prints a JSON summary as indented `key: value` lines.

@@ -442,3 +442,28 @@ fn mixes_and_timelines_export() {
     assert_ne!(f(5), f(6));
     assert_ne!(f(20), f(21));
 }
+
+/// A model file that does not parse (cut short, say) is reported as a model, naming the file and
+/// where its JSON ends, by `inspect` and by every command that takes `--model`.
+#[test]
+fn a_truncated_model_file_is_reported_as_a_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model.json");
+    let o = facefuse(&["train", "--out", model.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read(&model).unwrap();
+    let cut = dir.path().join("cut.json");
+    std::fs::write(&cut, &text[..2000]).unwrap();
+    let out = dir.path().join("out");
+    for args in [
+        vec!["inspect", cut.to_str().unwrap()],
+        vec!["export", "--model", cut.to_str().unwrap(), "--out", out.to_str().unwrap()],
+    ] {
+        let o = facefuse(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let err = stderr(&o);
+        let want = format!("{}: model file is truncated: the JSON ends early (line", cut.display());
+        assert!(err.contains(&want), "{args:?}: {err}");
+    }
+    assert!(!out.exists());
+}

@@ -27,6 +27,14 @@ pub enum ModelFileError {
         /// The cause.
         source: std::io::Error,
     },
+    /// Any of the others, in the file at `path`.
+    #[error("{}: {source}", path.display())]
+    InFile {
+        /// The model file.
+        path: PathBuf,
+        /// What is wrong with it.
+        source: Box<ModelFileError>,
+    },
     /// The JSON ends early.
     #[error("model file is truncated: the JSON ends early (line {line}, column {column})")]
     Truncated {
@@ -186,6 +194,7 @@ impl Model {
         let text = std::fs::read_to_string(path)
             .map_err(|source| ModelFileError::Read { path: path.to_path_buf(), source })?;
         Self::from_json_str(&text)
+            .map_err(|e| ModelFileError::InFile { path: path.to_path_buf(), source: Box::new(e) })
     }
 }
 
