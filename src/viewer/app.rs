@@ -341,7 +341,8 @@ impl Viewer {
         let ctx = ui.ctx().clone();
         // Measured frames are those of a window with its faces, not of one waiting for them.
         let measuring = self.countdown.is_running();
-        self.stats.frame(start, measuring && self.builder.is_idle());
+        let asked = ctx.requested_repaint_last_pass();
+        self.stats.frame(start, measuring && self.builder.is_idle(), asked);
         if measuring {
             ctx.request_repaint();
         }

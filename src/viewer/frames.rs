@@ -8,10 +8,17 @@ use std::time::Instant;
 use super::panel_cache::CacheStats;
 
 /// Frame-time statistics (the time between two `ui` calls, and the time spent in one).
+///
+/// An interval is a frame's cost only when the frame before asked for the next at once (φ
+/// playing, a drag, a measurement); after an idle frame it is the wait for the next event, and
+/// is left out of the readout (an idle window read "644.9 ms/frame").
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
     last: Option<Instant>,
-    /// Smoothed frame interval, milliseconds.
+    /// Whether the last frame came straight after one that asked for it: the window is busy,
+    /// and `interval_ms` is its frame time.
+    pub busy: bool,
+    /// Smoothed frame interval of busy frames, milliseconds.
     pub interval_ms: f64,
     /// Smoothed time in `Viewer::ui`, milliseconds.
     pub ui_ms: f64,
@@ -20,12 +27,16 @@ pub struct FrameStats {
 }
 
 impl FrameStats {
-    /// A frame starts at `now`: smooths the interval since the last one in, and records it
+    /// A frame starts at `now`, `asked` whether the frame before asked for it at once: smooths
+    /// the interval since the last one into the readout when it was asked for, and records it
     /// when `record`.
-    pub fn frame(&mut self, now: Instant, record: bool) {
+    pub fn frame(&mut self, now: Instant, record: bool, asked: bool) {
+        self.busy = asked;
         if let Some(last) = self.last {
             let ms = (now - last).as_secs_f64() * 1e3;
-            self.interval_ms = smooth(self.interval_ms, ms);
+            if asked {
+                self.interval_ms = smooth(self.interval_ms, ms);
+            }
             if record {
                 self.intervals.push(ms);
             }
@@ -151,13 +162,27 @@ mod tests {
     fn intervals_are_smoothed_and_recorded_when_asked() {
         let mut stats = FrameStats::default();
         let t0 = Instant::now();
-        stats.frame(t0, true);
+        stats.frame(t0, true, true);
         assert!(stats.intervals.is_empty(), "no interval before the second frame");
-        stats.frame(t0 + Duration::from_millis(20), true);
+        stats.frame(t0 + Duration::from_millis(20), true, true);
         assert_eq!(stats.interval_ms, 20.0);
-        stats.frame(t0 + Duration::from_millis(30), false);
+        stats.frame(t0 + Duration::from_millis(30), false, true);
         assert!((stats.interval_ms - (20.0 * 0.9 + 10.0 * 0.1)).abs() < 1e-9);
         assert_eq!(stats.intervals, [20.0]);
+    }
+
+    #[test]
+    fn an_idle_wait_is_not_a_frame_time() {
+        let mut stats = FrameStats::default();
+        let t0 = Instant::now();
+        stats.frame(t0, false, true);
+        stats.frame(t0 + Duration::from_millis(10), false, true);
+        assert!((stats.interval_ms - 10.0).abs() < 0.01, "{}", stats.interval_ms);
+        // Half a second of waiting for an event, then a frame: not a frame time.
+        stats.frame(t0 + Duration::from_millis(510), true, false);
+        assert!(!stats.busy);
+        assert!((stats.interval_ms - 10.0).abs() < 0.01, "{}", stats.interval_ms);
+        assert_eq!(stats.intervals, [500.0], "a measurement records every interval");
     }
 
     #[test]

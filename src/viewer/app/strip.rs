@@ -67,10 +67,16 @@ impl Viewer {
                 self.state.playing = !self.state.playing;
             }
             ui.label("φ");
-            let readout = if self.show_timings {
-                format!("{:.1} ms/frame · ui {:.1} ms", self.stats.interval_ms, self.stats.ui_ms)
-            } else {
-                String::new()
+            let readout = match (self.show_timings, self.stats.busy) {
+                (false, _) => String::new(),
+                (true, true) => {
+                    format!(
+                        "{:.1} ms/frame · ui {:.1} ms",
+                        self.stats.interval_ms, self.stats.ui_ms
+                    )
+                }
+                // Between events the window waits: no frame time to show, only the last ui.
+                (true, false) => format!("idle · ui {:.1} ms", self.stats.ui_ms),
             };
             let readout_width = 230.0;
             ui.spacing_mut().slider_width = (ui.available_width() - readout_width - 70.0).max(80.0);
