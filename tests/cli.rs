@@ -467,3 +467,24 @@ fn a_truncated_model_file_is_reported_as_a_model() {
     }
     assert!(!out.exists());
 }
+
+/// `WGPU_ADAPTER_NAME` naming no adapter is an error that says so (wgpu itself panics there),
+/// exit 1, nothing written.
+#[test]
+fn an_adapter_name_that_matches_nothing_is_an_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["export", "--backend", "gpu", "--phi", "1", "--out", out.to_str().unwrap()])
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter-anywhere")
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("WGPU_ADAPTER_NAME=no-such-adapter-anywhere matches none of the adapters"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.exists());
+}

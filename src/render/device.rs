@@ -89,8 +89,28 @@ impl GpuContext {
                     .unwrap_or(wgpu::PowerPreference::HighPerformance),
                 ..Default::default()
             };
-            let adapter = match wgpu::util::initialize_adapter_from_env(&instance, None).await {
-                Ok(adapter) => Ok(adapter),
+            // `WGPU_ADAPTER_NAME` as wgpu reads it (a case-insensitive part of the name), but a
+            // name that matches nothing is this error, not wgpu's panic.
+            let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
+                Ok(wanted) => {
+                    let adapters = instance.enumerate_adapters(backends).await;
+                    let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+                    let wanted_lower = wanted.to_lowercase();
+                    match adapters
+                        .into_iter()
+                        .find(|a| a.get_info().name.to_lowercase().contains(&wanted_lower))
+                    {
+                        Some(adapter) => Ok(adapter),
+                        None => {
+                            reasons.push(format!(
+                                "{backends:?}: WGPU_ADAPTER_NAME={wanted} matches none of the \
+                                 adapters [{}]",
+                                names.join(", ")
+                            ));
+                            continue;
+                        }
+                    }
+                }
                 Err(_) => instance.request_adapter(&options).await,
             };
             match adapter {
@@ -169,6 +189,10 @@ impl GpuContext {
 /// A GPU context for a test, or `None` (with a loud message on stderr) when this machine has no
 /// adapter — unless [`REQUIRE_GPU_ENV`] is `1`, where no adapter panics, failing the test.
 ///
+/// A skipped test still passes in libtest's count, so the message bypasses libtest's capture
+/// (it writes to the stderr handle, not through `eprintln!`): the README's test command shows,
+/// in its normal output, every GPU test that did not run and how to install the driver.
+///
 /// # Panics
 ///
 /// With `FACEFUSE_REQUIRE_GPU=1` and no usable adapter.
@@ -180,10 +204,26 @@ pub fn context_for_tests() -> Option<GpuContext> {
             if required {
                 panic!("{REQUIRE_GPU_ENV}=1 but {e}");
             }
-            eprintln!(
-                "\n*** SKIPPING GPU TEST: {e}.\n*** Set {REQUIRE_GPU_ENV}=1 to make this a failure.\n"
-            );
+            announce_skip(&e);
             None
         }
     }
+}
+
+/// Tells the terminal that the calling test (the thread's name is the test's) did not run for
+/// want of an adapter: one line per test, and the driver's install line once per test binary.
+fn announce_skip(error: &RenderError) {
+    use std::io::Write as _;
+    static HINT: std::sync::Once = std::sync::Once::new();
+    let test = std::thread::current().name().unwrap_or("a GPU test").to_string();
+    let mut err = std::io::stderr().lock();
+    HINT.call_once(|| {
+        let _ = writeln!(
+            err,
+            "\n*** GPU tests SKIPPED (not run, though libtest counts them as ok): {error}.\n\
+             *** Install the CPU Vulkan driver to run them: sudo apt-get install mesa-vulkan-drivers\n\
+             *** ({REQUIRE_GPU_ENV}=1 makes a missing adapter a failure, as in CI.)"
+        );
+    });
+    let _ = writeln!(err, "*** skipped, no GPU adapter: {test}");
 }
