@@ -180,6 +180,12 @@ pub enum ModelError {
     /// The training set is empty.
     #[error("no training subjects")]
     NoSubjects,
+    /// No expression has enough subjects for its model.
+    #[error("no expression can be trained: {reasons}")]
+    NoExpression {
+        /// Each expression's shortfall.
+        reasons: String,
+    },
     /// A subject id is empty.
     #[error("training subject {index} has an empty id")]
     EmptyId {
@@ -310,7 +316,8 @@ impl Model {
     /// neutral (by [`ibug68::STABLE`] for 68-point faces; other schemes are taken as registered
     /// already) and seen through the neutral's frame; each subject's shapes are fitted to it; then, for each expression
     /// that any subject has, the two-step (eq. 3) and global-linear (eq. 1) models are learnt
-    /// from the subjects that have it (fewer than 3 is an error naming the expression).
+    /// from the subjects that have it. An expression fewer than 3 subjects have is left out with a
+    /// warning naming it; only when that leaves none is training an error, naming each.
     pub fn train(
         subjects: &[TrainingSubject],
         options: &TrainOptions,
@@ -365,8 +372,11 @@ impl Model {
             }
             fitted.push(SubjectParams { id: s.id.clone(), neutral: neutral.params, expressions });
         }
-        // Every expression the data holds, contempt included (a CK+ import has it).
+        // Every expression the data holds, contempt included (a CK+ import has it); one held by
+        // too few subjects for its model is left out with a warning, and training fails only
+        // when no expression can be trained.
         let mut expressions = BTreeMap::new();
+        let mut left_out = Vec::new();
         for e in Expression::EVERY {
             let pairs: Vec<(&[f64], &[f64])> = fitted
                 .iter()
@@ -376,11 +386,20 @@ impl Model {
                 log::info!("no training subject has {e}; the model will not synthesize it");
                 continue;
             }
-            let models = ExpressionModels {
-                two_step: TwoStepModel::fit(e, &pairs)?,
-                global_linear: GlobalLinearModel::fit(e, &pairs)?,
+            let two_step = match TwoStepModel::fit(e, &pairs) {
+                Err(too_few @ ExpressionError::TooFewSubjects { .. }) => {
+                    log::warn!("left out of the model: {too_few}");
+                    left_out.push(too_few.to_string());
+                    continue;
+                }
+                fitted => fitted?,
             };
+            let models =
+                ExpressionModels { two_step, global_linear: GlobalLinearModel::fit(e, &pairs)? };
             expressions.insert(e, models);
+        }
+        if expressions.is_empty() && !left_out.is_empty() {
+            return Err(ModelError::NoExpression { reasons: left_out.join("; ") });
         }
         log::info!(
             "trained on {} subjects ({} shapes): {} points, {} modes ({:.1} % of the variance)",
@@ -737,14 +756,21 @@ mod tests {
         let train =
             |set: &[TrainingSubject]| Model::train(set, &TrainOptions::default()).unwrap_err();
 
+        // An expression too few subjects have is left out; the others are trained.
         let mut set = base.clone();
         let n = set[2].neutral.clone();
         set[2].expressions.insert(Expression::Anger, n);
         let n = set[3].neutral.clone();
         set[3].expressions.insert(Expression::Anger, n);
+        let model = Model::train(&set, &TrainOptions::default()).unwrap();
+        assert_eq!(model.expressions(), [Expression::Happy]);
+        // Only when no expression can be trained is it an error, naming each.
+        let few = training_set(2, &[Expression::Happy, Expression::Fear], 5);
         assert_eq!(
-            train(&set).to_string(),
-            "anger: 2 training subjects have both neutral and anger shapes; at least 3 are needed"
+            train(&few).to_string(),
+            "no expression can be trained: fear: 2 training subjects have both neutral and fear \
+             shapes; at least 3 are needed; happy: 2 training subjects have both neutral and happy \
+             shapes; at least 3 are needed"
         );
 
         let mut set = base.clone();
