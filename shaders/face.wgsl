@@ -30,8 +30,8 @@ struct FaceUniforms {
     ratio_size: vec2<f32>,
     // R′ = exp2((code − 128)·ratio_log2_step), code in [0, 255] (render::ratio::RatioCode).
     ratio_log2_step: f32,
-    // Parts of the mix: layers of t_ratio (`PARTS` is what fs_main reads).
-    parts: u32,
+    // Padding to the 16-byte row (the number of parts is the pipeline constant `PARTS`).
+    pad_parts: f32,
     // The mouth interior's factor per channel: the dominant part's mouth gain g (`fs_mouth`),
     // or R at φ = 1 of the target's own mouth (`fs_own_mouth`).
     mouth_gain: vec3<f32>,

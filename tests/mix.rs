@@ -128,6 +128,8 @@ fn a_mix_is_the_photo_at_zero_and_each_part_alone() {
     for (what, part) in [("happy", &happy), ("surprise", &surprise)] {
         let (mean, _, _) = diff(&both, part);
         eprintln!("mix against {what} alone: mean {mean:.3} codes");
+        // Measured 1.1 (surprise) and 1.7 (happy) codes: the other part's brows or mouth
+        // change several thousand pixels. 0.3 is under a fifth of either, over rounding noise.
         assert!(mean > 0.3, "the mix is {what} alone: mean {mean}");
     }
 }

@@ -104,16 +104,7 @@ impl<'a> Mix<'a> {
     /// S(0) + Σ_e φ_e·(S_e(1) − S(0)), summed in part order as the vertex shader sums. For one
     /// part this is [`SynthesisPlan::positions`].
     pub fn positions(&self, weights: &[f32]) -> Vec<Vec2> {
-        let first = self.first();
-        (0..first.pos0.len())
-            .map(|i| {
-                let p0 = first.pos0[i];
-                self.parts
-                    .iter()
-                    .zip(weights)
-                    .fold(p0, |p, (part, &w)| p + (part.pos1[i] - part.pos0[i]) * w)
-            })
-            .collect()
+        mixed_positions(&self.parts, weights)
     }
 
     /// The part whose intensity is largest ([`dominant_part`]): it fills the mouth interior.
@@ -126,19 +117,36 @@ impl<'a> Mix<'a> {
     /// construction). Two shapes that each keep the mesh unfolded can fold it together when
     /// their intensities sum past 1.
     pub fn unfolded(&self, weights: &mut [f32]) -> f32 {
-        if self.parts.len() < 2 {
-            return 1.0;
-        }
-        let first = self.first();
-        let mixed = self.positions(weights);
-        let extent = first.mesh.fold_free_extent(&first.pos0, &mixed);
-        if extent >= 1.0 {
-            return 1.0;
-        }
-        let keep = extent * MIX_BACKOFF;
-        weights.iter_mut().for_each(|w| *w *= keep);
-        keep
+        unfold(&self.parts, weights)
     }
+}
+
+/// [`Mix::positions`] of `parts`, plans already checked to be one mix ([`Mix::new`]): for a
+/// caller that keeps the plans of a mix and must not compare their images again every frame.
+pub fn mixed_positions(parts: &[&SynthesisPlan], weights: &[f32]) -> Vec<Vec2> {
+    let Some(first) = parts.first() else { return Vec::new() };
+    (0..first.pos0.len())
+        .map(|i| {
+            let p0 = first.pos0[i];
+            parts
+                .iter()
+                .zip(weights)
+                .fold(p0, |p, (part, &w)| p + (part.pos1[i] - part.pos0[i]) * w)
+        })
+        .collect()
+}
+
+/// [`Mix::unfolded`] of `parts`, plans already checked to be one mix (as [`mixed_positions`]).
+pub fn unfold(parts: &[&SynthesisPlan], weights: &mut [f32]) -> f32 {
+    let [first, _, ..] = parts else { return 1.0 };
+    let mixed = mixed_positions(parts, weights);
+    let extent = first.mesh.fold_free_extent(&first.pos0, &mixed);
+    if extent >= 1.0 {
+        return 1.0;
+    }
+    let keep = extent * MIX_BACKOFF;
+    weights.iter_mut().for_each(|w| *w *= keep);
+    keep
 }
 
 /// The index of the largest of `weights` (the first of equals; 0 for none).

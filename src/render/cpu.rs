@@ -197,11 +197,6 @@ impl<'a> CpuFace<'a> {
         CpuFace { mix, frame, code, ratios, mask }
     }
 
-    /// The mix drawn.
-    pub fn mix(&self) -> &Mix<'a> {
-        &self.mix
-    }
-
     /// The frame at intensities `weights` (one per part, in [0, 1]).
     pub fn render(&self, weights: &[f32]) -> RgbaImage {
         let (w, h) = self.mix.first().size();

@@ -132,7 +132,7 @@ impl FaceDrawData {
             ratio_origin: frame.origin.map(|v| v as f32),
             ratio_size: frame.size.map(|v| v as f32),
             ratio_log2_step: code.log2_step(),
-            parts: mix.parts().len() as u32,
+            pad_parts: 0.0,
             mouth_gain: [1.0; 3],
             mouth_phi: 0.0,
             mouth_opens_at: 0.0,
@@ -330,7 +330,8 @@ fn bake_ratios(
         // wgpu takes no empty buffer: a part with no masked triangle draws nothing.
         let vertex_buffer =
             init("bake vertices", bytemuck::cast_slice(&vertices), wgpu::BufferUsages::VERTEX);
-        let index_data = if indices.is_empty() { vec![0u32; 3] } else { indices.clone() };
+        let count = indices.len() as u32;
+        let index_data = if indices.is_empty() { vec![0u32; 3] } else { indices };
         let index_buffer =
             init("bake indices", bytemuck::cast_slice(&index_data), wgpu::BufferUsages::INDEX);
         let view = |t: &wgpu::Texture| t.create_view(&wgpu::TextureViewDescriptor::default());
@@ -361,7 +362,6 @@ fn bake_ratios(
             array_layer_count: Some(1),
             ..Default::default()
         });
-        let count = indices.len() as u32;
         pipeline.bake(&mut encoder, &layer_view, &bind_group, &vertex_buffer, &index_buffer, count);
     }
     queue.submit([encoder.finish()]);

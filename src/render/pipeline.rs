@@ -30,8 +30,8 @@ pub struct FaceUniforms {
     pub ratio_size: [f32; 2],
     /// R′ = exp2((code − 128)·step) ([`super::ratio::RatioCode::log2_step`]).
     pub ratio_log2_step: f32,
-    /// Parts of the mix: layers of the baked ratio.
-    pub parts: u32,
+    /// Padding to the 16-byte row (the number of parts is the pipeline constant `PARTS`).
+    pub pad_parts: f32,
     /// The mouth interior's factor per channel: the dominant part's mouth gain (`fs_mouth`) or R
     /// at φ = 1 of the target's own (`fs_own_mouth`); 1 where the plan has no interior rule.
     pub mouth_gain: [f32; 3],
@@ -582,7 +582,7 @@ mod tests {
             ("ratio_origin", offset_of!(FaceUniforms, ratio_origin)),
             ("ratio_size", offset_of!(FaceUniforms, ratio_size)),
             ("ratio_log2_step", offset_of!(FaceUniforms, ratio_log2_step)),
-            ("parts", offset_of!(FaceUniforms, parts)),
+            ("pad_parts", offset_of!(FaceUniforms, pad_parts)),
             ("mouth_gain", offset_of!(FaceUniforms, mouth_gain)),
             ("mouth_phi", offset_of!(FaceUniforms, mouth_phi)),
             ("mouth_opens_at", offset_of!(FaceUniforms, mouth_opens_at)),

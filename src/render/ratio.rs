@@ -35,6 +35,8 @@ const CODE_STEPS: f32 = 127.0;
 pub struct RatioCode {
     /// Codes per unit of ln R′: 127 / L.
     pub per_ln: f32,
+    /// log2(e)·L/127: what a frame multiplies `code − 128` by before `exp2`.
+    log2_step: f32,
 }
 
 impl RatioCode {
@@ -43,7 +45,10 @@ impl RatioCode {
     pub fn of(texture: &TextureOptions) -> RatioCode {
         let span = texture.ratio_max.ln().max(-texture.ratio_min.ln());
         let span = if span.is_finite() { span.max(1e-3) } else { 1e-3 };
-        RatioCode { per_ln: CODE_STEPS / span }
+        RatioCode {
+            per_ln: CODE_STEPS / span,
+            log2_step: std::f32::consts::LOG2_E * span / CODE_STEPS,
+        }
     }
 
     /// The code of R′ (finite, positive): 128 + round(127·ln R′ / L), within [1, 255].
@@ -56,13 +61,13 @@ impl RatioCode {
     /// The factor by which a frame multiplies `code − 128` before `exp2`: log2(e)·L/127. The
     /// uniform `ratio_log2_step` of face.wgsl.
     pub fn log2_step(&self) -> f32 {
-        std::f32::consts::LOG2_E / self.per_ln
+        self.log2_step
     }
 
     /// R′ of a (filtered) code in [0, 255]: exp2((c − 128)·log2 step), as face.wgsl decodes.
     #[inline(always)]
     pub fn decode(&self, code: Vec3) -> Vec3 {
-        let e = (code - Vec3::splat(f32::from(RATIO_ONE))) * self.log2_step();
+        let e = (code - Vec3::splat(f32::from(RATIO_ONE))) * self.log2_step;
         Vec3::new(e.x.exp2(), e.y.exp2(), e.z.exp2())
     }
 }

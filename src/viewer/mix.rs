@@ -13,6 +13,7 @@ use super::gpu;
 use super::keys::PlanKey;
 use super::slots::Built;
 use crate::expression::Expression;
+use crate::plan::mix::unfold;
 use crate::plan::{Mix, SynthesisPlan};
 use crate::render::WindowGpu;
 
@@ -72,8 +73,10 @@ impl MixFace {
     pub fn weights(&self, sliders: &[f32; NUM_SLIDERS], phi: f32) -> (Vec<f32>, f32) {
         let mut weights: Vec<f32> =
             self.cells.iter().map(|&c| sliders.get(c).copied().unwrap_or(0.0) * phi).collect();
-        let keep = Mix::new(self.plans.iter().map(Arc::as_ref))
-            .map_or(1.0, |mix| mix.unfolded(&mut weights));
+        // The plans were checked as one mix when uploaded; a frame does not compare their images
+        // again.
+        let parts: Vec<&SynthesisPlan> = self.plans.iter().map(Arc::as_ref).collect();
+        let keep = unfold(&parts, &mut weights);
         (weights, keep)
     }
 }
