@@ -55,7 +55,7 @@ fn photo_target(width: u32, height: u32) -> Target {
 /// Median milliseconds of the CPU reference renderer over `n` frames at varying φ (the ratio
 /// baked once, as for a sequence).
 fn cpu_frame_ms(plan: &SynthesisPlan, n: usize) -> Result<f64> {
-    let face = render::cpu::CpuFace::new(Mix::one(plan));
+    let face = render::cpu::CpuFace::new(Mix::one(plan))?;
     let mut phi = 0.0f32;
     median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
@@ -197,6 +197,9 @@ fn size_row(
 
 /// Runs the benchmarks and prints a table (or JSON).
 pub fn run(args: BenchArgs) -> Result<()> {
+    if let Some(frames) = args.soak {
+        return crate::soak_cmd::run(&args, frames as usize);
+    }
     let n = args.repeats.max(1);
     let dataset = Dataset::builtin();
     let subjects = dataset.training_subjects();

@@ -113,6 +113,18 @@ pub struct ViewArgs {
     /// With --exit-after-frames: save the window as PNG at that frame, then close.
     #[arg(long, value_name = "FILE", requires = "exit_after_frames")]
     pub screenshot: Option<PathBuf>,
+    /// Switch to the next expression every SECS seconds, and to the next method after the
+    /// model's expressions (soak runs: tests/soak/viewer.sh).
+    #[arg(long, value_name = "SECS", value_parser = parse_seconds)]
+    pub cycle_plans: Option<f32>,
+}
+
+/// A period in seconds: a finite number from 0.05 to one day.
+fn parse_seconds(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (0.05..=86_400.0).contains(&v) => Ok(v),
+        _ => Err(format!("'{s}' is not a number of seconds from 0.05 to 86400")),
+    }
 }
 
 impl From<ViewArgs> for ViewOptions {
@@ -132,6 +144,7 @@ impl From<ViewArgs> for ViewOptions {
             exit_after_frames: a.exit_after_frames,
             window_size: a.window_size,
             screenshot: a.screenshot,
+            cycle_plans: a.cycle_plans,
         }
     }
 }
@@ -202,6 +215,14 @@ pub struct BenchArgs {
     /// Renderer: auto, gpu or cpu (cpu measures the reference only).
     #[arg(long, default_value = "auto", value_parser = one_of(&Backend::ALL, Backend::name))]
     pub backend: Backend,
+    /// Instead of the figures: render N frames of the default face at the first of --sizes,
+    /// a new plan (the next method and expression) every --soak-switch frames, and print the
+    /// resident memory at the start and the end and the frame-time percentiles.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
+    pub soak: Option<u64>,
+    /// Frames per plan in --soak.
+    #[arg(long, value_name = "K", default_value_t = 250, requires = "soak")]
+    pub soak_switch: usize,
 }
 
 /// Where the training data comes from.
@@ -261,9 +282,11 @@ pub struct ExportArgs {
     #[arg(long, default_value = "auto", value_parser = one_of(&Backend::ALL, Backend::name))]
     pub backend: Backend,
     /// Expressions, comma-separated (anger, disgust, fear, happy, sadness, surprise, contempt),
-    /// or "all": every expression the model has (default: happy,surprise, as the paper's
-    /// figure 5). Contempt needs a dataset with contempt faces, such as a CK+ import.
-    #[arg(long, value_delimiter = ',', default_value = "happy,surprise")]
+    /// or "all": every expression the model has. Default: happy,surprise, as the paper's
+    /// figure 5; with an explicit sample pair (--sample-*), the one expression the pair shows,
+    /// recognized from its landmarks, in one sequence named after its expression image.
+    /// Contempt needs a dataset with contempt faces, such as a CK+ import.
+    #[arg(long, value_delimiter = ',')]
     pub expression: Vec<String>,
     /// A mix of expressions, one sequence from the photo to the mix (frame i at φ_i times each
     /// intensity): NAME=X,NAME=X,… with each X in [0, 1] (the sum may exceed 1; a mix that would
@@ -273,8 +296,8 @@ pub struct ExportArgs {
     pub mix: Option<MixSpec>,
     /// A keyframed sequence of mixes (JSON: {"fps": 30, "keyframes": [{"t": 0, "mix": {}},
     /// {"t": 1.5, "mix": {"happy": 0.8}, "ease": "ease-in-out"}]}; README "Mixed expressions and
-    /// timelines"): frames NAME_timeline_METHOD_f00000.png … at the frame rate, written as they
-    /// render (no sheet or GIF: a long sequence is never held in memory).
+    /// timelines"): frames NAME_timeline_METHOD_f00000.png … at the frame rate, streamed to every
+    /// output as they render (a long sequence is never held in memory).
     #[arg(long, value_name = "FILE.json", conflicts_with_all = ["expression", "phi", "frames"])]
     pub timeline: Option<PathBuf>,
     /// Frames per sequence: φ = i / (N − 1), i = 0 … N − 1.
@@ -326,12 +349,18 @@ pub struct ExportArgs {
     /// Output folder (must be absent or empty unless --force).
     #[arg(long)]
     pub out: PathBuf,
-    /// Write a contact sheet (one row of frames) per sequence.
+    /// Write a contact sheet per sequence: its frames in rows of 12 (up to 24 of them, evenly
+    /// spaced), each scaled to at most 256 pixels.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
     pub sheet: bool,
-    /// Write an animated GIF (forward and back) per sequence.
+    /// Write an animated GIF per sequence (forward and back; a timeline forward, at its frame
+    /// rate), one palette for the whole sequence.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set, value_name = "BOOL")]
     pub gif: bool,
+    /// The GIF's longest side, pixels (never enlarged): by default the frames' long side capped
+    /// at 512.
+    #[arg(long, value_name = "PX", default_value_t = facefuse::export::gif::DEFAULT_GIF_SIDE, value_parser = clap::value_parser!(u32).range(16..=4096))]
+    pub gif_size: u32,
     /// Also write the mesh as JSON (triangles and every shape's vertex positions), per sequence.
     #[arg(long)]
     pub dump_mesh: bool,

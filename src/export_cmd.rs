@@ -153,23 +153,85 @@ fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
     }])
 }
 
-/// The expressions of `--expression`; `None` for "all", which means every expression the model
-/// was trained on (the six basic ones, and contempt where the dataset has it).
-fn expressions(args: &ExportArgs) -> Result<Option<Vec<Expression>>> {
+/// The expressions the paper's figure 5 shows: the default of `--expression`.
+const FIGURE5: [Expression; 2] = [Expression::Happy, Expression::Surprise];
+
+/// What `--expression` names.
+#[derive(Debug, PartialEq)]
+enum Named {
+    /// Nothing: figure 5's two, or the one an explicit sample pair shows.
+    Default,
+    /// "all": every expression the model was trained on (the six basic ones, and contempt where
+    /// the dataset has it).
+    All,
+    /// These, in order, once each.
+    These(Vec<Expression>),
+}
+
+/// What `--expression` names, each name checked.
+fn named(args: &ExportArgs) -> Result<Named> {
     let mut out = Vec::new();
     for name in &args.expression {
         if name.trim().eq_ignore_ascii_case("all") {
-            return Ok(None);
+            return Ok(Named::All);
         }
         let e: Expression = name.parse()?;
         if !out.contains(&e) {
             out.push(e);
         }
     }
-    if out.is_empty() {
-        bail!("no expression given");
+    Ok(if out.is_empty() { Named::Default } else { Named::These(out) })
+}
+
+/// An explicit sample pair is one expression: refuses `--expression` naming more than one
+/// with it.
+fn check_pair(args: &ExportArgs) -> Result<()> {
+    if args.sample_neutral.is_none() {
+        return Ok(());
     }
-    Ok(Some(out))
+    let many = match named(args)? {
+        Named::All => "all".to_string(),
+        Named::These(list) if list.len() > 1 => {
+            list.iter().map(|e| e.name()).collect::<Vec<_>>().join(",")
+        }
+        _ => return Ok(()),
+    };
+    bail!(
+        "--expression {many} names several expressions, but --sample-neutral and \
+         --sample-expression are one face making one expression: its ratio image would be \
+         pasted onto every one of them. Name the one it shows (--expression happy), or leave \
+         --expression out and facefuse recognizes it from the pair's landmarks"
+    )
+}
+
+/// The expression an explicit sample pair shows, recognized from its landmarks, and the name of
+/// its sequence (the expression image's file stem).
+fn pair_expression(args: &ExportArgs, model: &Model) -> Result<Option<(Expression, String)>> {
+    let (Some(al), Some(b), Some(bl)) = (
+        &args.sample_neutral_landmarks,
+        &args.sample_expression,
+        &args.sample_expression_landmarks,
+    ) else {
+        return Ok(None);
+    };
+    let read = |p: &Path| facefuse::landmarks::read(p, args.landmarks_origin);
+    let (neutral, expression) = (read(al)?, read(bl)?);
+    let Some((e, cosine)) = model.recognize(&neutral, &expression)? else {
+        bail!(
+            "the sample pair's landmarks {} and {} are the same shape: it shows no expression; \
+             name the one it shows with --expression",
+            al.display(),
+            bl.display()
+        );
+    };
+    let name = b.file_stem().map_or("sample".into(), |s| s.to_string_lossy().into_owned());
+    eprintln!(
+        "the sample pair {} shows {e} (its landmarks move as the model's {e} does, cosine \
+         {cosine:.2}); one sequence named {name}, its shape from the {e} model (--expression \
+         names another)",
+        b.display()
+    );
+    Ok(Some((e, name)))
 }
 
 fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
@@ -191,6 +253,9 @@ fn explicit_sample(args: &ExportArgs, e: Expression) -> Result<Option<Sample>> {
 enum Job {
     /// A sequence per expression, φ from 0 to 1.
     Expressions(Vec<Expression>),
+    /// One sequence from an explicit sample pair with no `--expression`: the expression it
+    /// shows, and the sequence's name.
+    Pair(Expression, String),
     /// One sequence from the photo to a mix.
     Mix(Vec<(Expression, f32)>),
     /// One keyframed sequence.
@@ -199,20 +264,28 @@ enum Job {
 
 impl Job {
     /// The job `args` asks for (expressions checked against the model's by the caller).
-    fn of(args: &ExportArgs, trained: &[Expression]) -> Result<Job> {
+    fn of(args: &ExportArgs, model: &Model) -> Result<Job> {
         if let Some(path) = &args.timeline {
             return Ok(Job::Timeline(Timeline::load(path)?));
         }
         if let Some(mix) = &args.mix {
             return Ok(Job::Mix(mix.0.clone()));
         }
-        Ok(Job::Expressions(expressions(args)?.unwrap_or_else(|| trained.to_vec())))
+        Ok(match named(args)? {
+            Named::Default => match pair_expression(args, model)? {
+                Some((e, name)) => Job::Pair(e, name),
+                None => Job::Expressions(FIGURE5.to_vec()),
+            },
+            Named::All => Job::Expressions(model.expressions()),
+            Named::These(list) => Job::Expressions(list),
+        })
     }
 
     /// Every expression it needs.
     fn expressions(&self) -> Vec<Expression> {
         match self {
             Job::Expressions(list) => list.clone(),
+            Job::Pair(e, _) => vec![*e],
             Job::Mix(mix) => mix.iter().map(|(e, _)| *e).collect(),
             Job::Timeline(t) => t.expressions.clone(),
         }
@@ -222,7 +295,7 @@ impl Job {
     fn frames_per_target(&self, phis: usize) -> usize {
         match self {
             Job::Expressions(list) => list.len() * phis,
-            Job::Mix(_) => phis,
+            Job::Pair(..) | Job::Mix(_) => phis,
             Job::Timeline(t) => t.num_frames(),
         }
     }
@@ -261,7 +334,8 @@ pub fn run(args: ExportArgs) -> Result<()> {
     }
     // Named expressions are checked before any file is read: a typo fails at once.
     if args.mix.is_none() && args.timeline.is_none() {
-        expressions(&args)?;
+        named(&args)?;
+        check_pair(&args)?;
     }
     let dataset = crate::load_dataset(&args.data)?;
     let model = match &args.model {
@@ -269,7 +343,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
         None => crate::train_model(&dataset, ModeChoice::default())?,
     };
     let trained = model.expressions();
-    let job = Job::of(&args, &trained)?;
+    let job = Job::of(&args, &model)?;
     if let Some(missing) = job.expressions().iter().find(|e| !trained.contains(e)) {
         let names: Vec<&str> = trained.iter().map(|e| e.name()).collect();
         let source = match &args.model {
@@ -291,7 +365,8 @@ pub fn run(args: ExportArgs) -> Result<()> {
         Some(ctx) => log::info!("rendering on {} ({:?})", ctx.info.name, ctx.info.backend),
         None => log::info!("rendering on the CPU reference renderer"),
     }
-    let outputs = export::SequenceOutputs { sheet: args.sheet, gif: args.gif };
+    let outputs =
+        export::SequenceOutputs { sheet: args.sheet, gif: args.gif.then_some(args.gif_size) };
     let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
     let bar = crate::progress_bar(total, "rendering");
     let mut written = 0usize;
@@ -302,12 +377,13 @@ pub fn run(args: ExportArgs) -> Result<()> {
             Job::Expressions(list) => {
                 let mut n = 0;
                 for &e in list {
-                    n += export.expression(t, e, &phis, outputs)?;
+                    n += export.expression(t, e, e.name(), &phis, outputs)?;
                 }
                 n
             }
+            Job::Pair(e, name) => export.expression(t, *e, name, &phis, outputs)?,
             Job::Mix(mix) => export.mix(t, mix, &phis, outputs)?,
-            Job::Timeline(timeline) => export.timeline(t, timeline)?,
+            Job::Timeline(timeline) => export.timeline(t, timeline, outputs)?,
         };
     }
     bar.finish_and_clear();
@@ -354,16 +430,17 @@ impl Export<'_> {
         Ok(1)
     }
 
-    /// One expression's sequence; the files written.
+    /// One expression's sequence, named `TARGET_LABEL_METHOD`; the files written.
     fn expression(
         &self,
         t: &NamedTarget,
         e: Expression,
+        label: &str,
         phis: &[f32],
         outputs: export::SequenceOutputs,
     ) -> Result<usize> {
         let plan = self.plan(t, e)?;
-        let stem = format!("{}_{}_{}", t.name, e, self.args.method);
+        let stem = format!("{}_{label}_{}", t.name, self.args.method);
         let meshes = self.dump_mesh(&plan, &stem)?;
         let mut renderer = FrameRenderer::for_plan(self.gpu, &plan, self.args.backend, &t.name)?;
         let bar = self.bar;
@@ -408,36 +485,36 @@ impl Export<'_> {
         let frames: Vec<Vec<f32>> =
             phis.iter().map(|&phi| full.iter().map(|w| w * phi).collect()).collect();
         let name = |i: usize| export::frame_name(&stem, phis[i]);
-        self.write_mix(t, mixed, &stem, &frames, &name, outputs)
+        let frames = export::Frames { weights: &frames, name: &name, pace: export::Pace::PHI };
+        self.write_mix(t, mixed, &stem, &frames, outputs)
     }
 
-    /// Renders `frames` of `mixed` and writes them as `name(i)`, with `outputs`; the files
-    /// written.
+    /// Renders `frames` of `mixed` and writes them with `outputs`; the files written.
     fn write_mix(
         &self,
         t: &NamedTarget,
         mixed: Mix<'_>,
         stem: &str,
-        frames: &[Vec<f32>],
-        name: &dyn Fn(usize) -> String,
+        frames: &export::Frames<'_, Vec<f32>>,
         outputs: export::SequenceOutputs,
     ) -> Result<usize> {
         let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
         let bar = self.bar;
-        let files = export::write_frames(
-            &mut renderer,
-            self.dir,
-            stem,
-            frames,
-            name,
-            outputs,
-            &mut || bar.inc(1),
-        )?;
+        let files =
+            export::write_frames(&mut renderer, self.dir, stem, frames, outputs, &mut || {
+                bar.inc(1)
+            })?;
         Ok(files.len())
     }
 
-    /// The keyframed sequence of `timeline`, frames only, streamed.
-    fn timeline(&self, t: &NamedTarget, timeline: &Timeline) -> Result<usize> {
+    /// The keyframed sequence of `timeline`, streamed: frames, and the sheet and GIF (forward,
+    /// at the timeline's frame rate) that `outputs` asks for.
+    fn timeline(
+        &self,
+        t: &NamedTarget,
+        timeline: &Timeline,
+        outputs: export::SequenceOutputs,
+    ) -> Result<usize> {
         let parts = self.parts(t, &timeline.expressions)?;
         let mixed = Mix::new(&parts)?;
         let mut least = 1.0f32;
@@ -460,7 +537,8 @@ impl Export<'_> {
         }
         let stem = format!("{}_timeline_{}", t.name, self.args.method);
         let name = |i: usize| export::timeline_frame_name(&stem, i);
-        let none = export::SequenceOutputs { sheet: false, gif: false };
-        self.write_mix(t, mixed, &stem, &frames, &name, none)
+        let pace = export::Pace::at_fps(timeline.fps);
+        let frames = export::Frames { weights: &frames, name: &name, pace };
+        self.write_mix(t, mixed, &stem, &frames, outputs)
     }
 }

@@ -3,6 +3,7 @@
 mod bench_cmd;
 mod cli;
 mod export_cmd;
+mod soak_cmd;
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -153,6 +154,11 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
     let bar = progress_bar(dataset.num_images() as u64, "rendering");
     dataset.write(staged.path(), &|| bar.inc(1))?;
     bar.finish_and_clear();
+    // The sheet before the dataset is moved into place: a sheet that cannot be written leaves
+    // no dataset behind.
+    if let Some(path) = &args.sheet {
+        write_sheet(&dataset, path)?;
+    }
     let out = staged.commit()?;
     println!(
         "wrote {} subjects, {} images to {}",
@@ -161,7 +167,6 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
         out.display()
     );
     if let Some(path) = &args.sheet {
-        write_sheet(&dataset, path)?;
         println!("wrote contact sheet {}", path.display());
     }
     Ok(())
@@ -289,7 +294,8 @@ fn train(args: cli::TrainArgs) -> Result<()> {
     let start = std::time::Instant::now();
     let model = train_model(&dataset, modes)?;
     let elapsed = start.elapsed();
-    model.save(&args.out).with_context(|| format!("writing model {}", args.out.display()))?;
+    // The error names the file ("cannot write model file …").
+    model.save(&args.out)?;
     let summary = model.summary();
     println!(
         "trained on {} subjects ({} points, {} modes, {:.1} % of the variance) in {:.1} ms; wrote {}",
@@ -357,8 +363,10 @@ enum Kind {
     Landmarks,
 }
 
-/// What a path given to `inspect` holds: a folder or a JSON file tagged `facefuse-dataset` is a
-/// dataset; anything else is read as landmarks (whose reader names the problem if it is not).
+/// What a path given to `inspect` holds: a folder, or a file tagged `facefuse-dataset`, is a
+/// dataset; a file tagged `facefuse-model` a model, whatever its extension (a model saved as
+/// `model.txt` is still one, and a damaged one is reported as one); anything else, and every
+/// `.pts` file, is read as landmarks (whose reader names the problem if it is not).
 fn kind_of(path: &Path) -> Kind {
     if path.is_dir() {
         return Kind::Dataset;
@@ -368,7 +376,7 @@ fn kind_of(path: &Path) -> Kind {
     struct Tag {
         format: Option<String>,
     }
-    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+    if path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pts")) {
         return Kind::Landmarks;
     }
     let format = std::fs::File::open(path)

@@ -428,9 +428,24 @@ fn mixes_and_timelines_export() {
     .unwrap();
     let t = run("timeline", &["--timeline", timeline.to_str().unwrap()]);
     let names = files(&t);
-    assert_eq!(names.len(), 26);
-    assert_eq!(names[0], "s080_timeline_fusion_f00000.png");
-    assert_eq!(names[25], "s080_timeline_fusion_f00025.png");
+    assert_eq!(names.len(), 28);
+    assert_eq!(names[0], "s080_timeline_fusion.gif");
+    assert_eq!(names[1], "s080_timeline_fusion_f00000.png");
+    assert_eq!(names[26], "s080_timeline_fusion_f00025.png");
+    assert_eq!(names[27], "s080_timeline_fusion_sheet.png");
+    // The timeline's GIF plays forward once per loop, at its frame rate; its sheet shows 24
+    // of the 26 frames.
+    use image::AnimationDecoder as _;
+    let gif = std::fs::File::open(t.join("s080_timeline_fusion.gif")).unwrap();
+    let decoded = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif))
+        .unwrap()
+        .into_frames()
+        .collect_frames()
+        .unwrap();
+    assert_eq!(decoded.len(), 26);
+    assert_eq!(decoded[3].delay().numer_denom_ms(), (100, 1));
+    let sheet = read(t.join("s080_timeline_fusion_sheet.png"));
+    assert_eq!(sheet.dimensions(), (12 * 256 + 13 * 4, 2 * 256 + 3 * 4));
     assert_eq!(read(t.join("s080_timeline_fusion_f00000.png")), photo);
     let at_one = run("at-one", &["--mix", "happy=0.6", "--phi", "1"]);
     assert_eq!(
@@ -487,4 +502,105 @@ fn an_adapter_name_that_matches_nothing_is_an_error_not_a_panic() {
     );
     assert!(!err.contains("panicked"), "{err}");
     assert!(!out.exists());
+}
+
+/// An explicit sample pair is one expression: without `--expression`, one sequence named after
+/// the expression image, its shape from the expression the pair shows (recognized from its
+/// landmarks); the frames are those of `--expression` naming that one. Naming two expressions
+/// with one pair is refused, exit 1, nothing written.
+#[test]
+fn an_explicit_sample_pair_is_one_expression() {
+    use facefuse::expression::Expression;
+    use facefuse::landmarks::pts::{Origin, format};
+    let dir = tempfile::tempdir().unwrap();
+    let at = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 3);
+    for (name, e) in [("calm", None), ("smile", Some((Expression::Happy, 1.0)))] {
+        person.render(e, 256).save(at(&format!("{name}.png"))).unwrap();
+        std::fs::write(at(&format!("{name}.pts")), format(&person.landmarks(e), Origin::OneBased))
+            .unwrap();
+    }
+    let pair = [
+        "--sample-neutral".to_string(),
+        at("calm.png"),
+        "--sample-neutral-landmarks".into(),
+        at("calm.pts"),
+        "--sample-expression".into(),
+        at("smile.png"),
+        "--sample-expression-landmarks".into(),
+        at("smile.pts"),
+        "--frames".into(),
+        "3".into(),
+    ];
+    let run = |out: &str, extra: &[&str]| {
+        let mut args = vec!["export".to_string(), "--out".into(), at(out)];
+        args.extend(pair.iter().cloned());
+        args.extend(extra.iter().map(|s| s.to_string()));
+        Command::new(env!("CARGO_BIN_EXE_facefuse")).args(&args).output().unwrap()
+    };
+    let o = run("one", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains(&format!("the sample pair {} shows happy", at("smile.png"))));
+    let stem = "s080_smile_fusion";
+    let mut want: Vec<String> =
+        ["0.000", "0.500", "1.000"].iter().map(|phi| format!("{stem}_phi{phi}.png")).collect();
+    want.extend([format!("{stem}.gif"), format!("{stem}_sheet.png")]);
+    want.sort();
+    assert_eq!(files(&dir.path().join("one")), want);
+
+    let o = run("named", &["--expression", "happy"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for phi in ["0.000", "0.500", "1.000"] {
+        let a = std::fs::read(dir.path().join("one").join(format!("{stem}_phi{phi}.png")));
+        let b =
+            std::fs::read(dir.path().join("named").join(format!("s080_happy_fusion_phi{phi}.png")));
+        assert_eq!(a.unwrap(), b.unwrap(), "φ = {phi}");
+    }
+
+    for many in ["happy,surprise", "all"] {
+        let o = run("two", &["--expression", many]);
+        assert_eq!(o.status.code(), Some(1), "{many}");
+        assert!(
+            stderr(&o).contains(&format!(
+                "--expression {many} names several expressions, but --sample-neutral and \
+                 --sample-expression are one face making one expression"
+            )),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!dir.path().join("two").exists());
+    }
+}
+
+/// The GIF of the built-in face (256², the GIF at its size: under the default cap): every
+/// frame within a mean CIELab ΔE of 2.5 of its PNG (measured: README "Export").
+#[test]
+fn the_gif_is_close_to_its_frames() {
+    use image::AnimationDecoder as _;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("o");
+    let o = facefuse(&[
+        "export",
+        "--expression",
+        "happy",
+        "--frames",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let gif = std::fs::File::open(out.join("s080_happy_fusion.gif")).unwrap();
+    let decoded = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif))
+        .unwrap()
+        .into_frames()
+        .collect_frames()
+        .unwrap();
+    assert_eq!(decoded.len(), 6); // 0 1 2 3 2 1
+    for (k, i) in [0, 1, 2, 3, 2, 1].into_iter().enumerate() {
+        let phi = facefuse::export::phis(4)[i];
+        let png = image::open(out.join(facefuse::export::frame_name("s080_happy_fusion", phi)));
+        let png = png.unwrap().into_rgba8();
+        let e = facefuse::texture::color::mean_delta_e(&png, decoded[k].buffer()).unwrap();
+        assert!(e < 2.5, "GIF frame {k} is ΔE {e:.2} from frame {i}");
+    }
 }

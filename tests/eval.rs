@@ -196,9 +196,9 @@ fn the_aam_plan_interpolates_its_texture_and_keeps_the_photo_outside_the_face() 
     )
     .unwrap();
     assert_eq!(info.method, Method::Aam);
-    let f0 = facefuse::render::cpu::render(&p, 0.0);
-    let f5 = facefuse::render::cpu::render(&p, 0.5);
-    let f1 = facefuse::render::cpu::render(&p, 1.0);
+    let f0 = facefuse::render::cpu::render(&p, 0.0).unwrap();
+    let f5 = facefuse::render::cpu::render(&p, 0.5).unwrap();
+    let f1 = facefuse::render::cpu::render(&p, 1.0).unwrap();
     // Outside the ring the output is the photo.
     assert_eq!(f1.get_pixel(0, 0), photo.get_pixel(0, 0));
     // The face is the model's, not the photo's, even at φ = 0.
@@ -361,8 +361,8 @@ fn an_appearance_model_trained_once_gives_the_plans_of_the_per_call_path() {
         assert_eq!(once.pos1, per_call.pos1);
         assert_eq!(once.mesh.triangles, per_call.mesh.triangles);
         assert!(
-            facefuse::render::cpu::render(&once, 0.7)
-                == facefuse::render::cpu::render(&per_call, 0.7)
+            facefuse::render::cpu::render(&once, 0.7).unwrap()
+                == facefuse::render::cpu::render(&per_call, 0.7).unwrap()
         );
     }
 }
@@ -411,7 +411,7 @@ fn gpu_frames_give_the_measures_of_the_cpu_reference() {
             let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
             for phi in [0.4, 1.0] {
                 let g = gpu.render_to_image(phi).unwrap();
-                let c = facefuse::render::cpu::render(&plan, phi);
+                let c = facefuse::render::cpu::render(&plan, phi).unwrap();
                 let dp = (metrics::psnr(&g, &truth, Some(&region))
                     - metrics::psnr(&c, &truth, Some(&region)))
                 .abs();

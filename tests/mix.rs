@@ -82,8 +82,8 @@ fn the_baked_ratio_stays_within_the_gpu_tolerance_of_the_direct_synthesis() {
     for phi in [0.0, 0.5, 1.0] {
         within_tolerance(
             &format!("test plan φ = {phi}"),
-            &cpu::render(&test, phi),
-            &cpu::render_direct(&test, phi),
+            &cpu::render(&test, phi).unwrap(),
+            &cpu::render_direct(&test, phi).unwrap(),
         );
     }
     let targets = [
@@ -99,8 +99,8 @@ fn the_baked_ratio_stays_within_the_gpu_tolerance_of_the_direct_synthesis() {
                     let what = format!("{name} {method} {e} φ = {phi}");
                     within_tolerance(
                         &what,
-                        &cpu::render(&plan, phi),
-                        &cpu::render_direct(&plan, phi),
+                        &cpu::render(&plan, phi).unwrap(),
+                        &cpu::render_direct(&plan, phi).unwrap(),
                     );
                 }
             }
@@ -118,10 +118,10 @@ fn a_mix_is_the_photo_at_zero_and_each_part_alone() {
         plan(&target, Method::Fusion, Expression::Surprise),
     ];
     let mix = Mix::new(&parts).unwrap();
-    let face = CpuFace::new(mix);
+    let face = CpuFace::new(mix).unwrap();
     assert_eq!(face.render(&[0.0, 0.0]), target.image);
-    let happy = cpu::render(&parts[0], 0.8);
-    let surprise = cpu::render(&parts[1], 0.6);
+    let happy = cpu::render(&parts[0], 0.8).unwrap();
+    let surprise = cpu::render(&parts[1], 0.6).unwrap();
     assert_eq!(face.render(&[0.8, 0.0]), happy);
     assert_eq!(face.render(&[0.0, 0.6]), surprise);
     let both = face.render(&[0.8, 0.6]);
@@ -147,7 +147,7 @@ fn the_gpu_draws_mixes_as_the_cpu_does() {
         ];
         let mix = Mix::new(&parts).unwrap();
         let mut gpu = OffscreenRenderer::of_mix(&ctx, &mix).unwrap();
-        let face = CpuFace::new(mix);
+        let face = CpuFace::new(mix).unwrap();
         for weights in [[0.0, 0.0, 0.0], [0.5, 0.4, 0.0], [0.0, 0.3, 0.9], [1.0, 1.0, 0.2]] {
             let got = gpu.render_weights(&weights).unwrap();
             let want = face.render(&weights);

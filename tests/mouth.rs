@@ -21,6 +21,7 @@ use facefuse::plan::{Method, PlanOptions, SynthesisPlan, Target};
 use facefuse::planner;
 use facefuse::render::cpu;
 use facefuse::synth;
+use facefuse::texture::color::lab;
 use image::RgbaImage;
 
 static DATASET: LazyLock<Dataset> = LazyLock::new(Dataset::builtin);
@@ -36,21 +37,6 @@ const MAX_BLUE_GREEN: f64 = 0.01;
 const MAX_BRIGHTER: f64 = 0.03;
 /// Blue-green in CIELab: a* and b* both below −3 (a neutral grey or white has both near 0).
 const TINT: f32 = -3.0;
-
-/// CIELab (D65) of an sRGB byte triple.
-fn lab(p: [u8; 3]) -> [f32; 3] {
-    let lin = |c: u8| {
-        let v = c as f32 / 255.0;
-        if v <= 0.04045 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) }
-    };
-    let [r, g, b] = p.map(lin);
-    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
-    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
-    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
-    let f = |t: f32| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
-    let (fx, fy, fz) = (f(x), f(y), f(z));
-    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
-}
 
 /// Pixel indices of the plan's mouth interior at φ = 1.
 fn interior(plan: &SynthesisPlan) -> Vec<usize> {
@@ -97,7 +83,7 @@ fn mouth_measures(plan: &SynthesisPlan, frame: &RgbaImage) -> (f64, f64, usize) 
 }
 
 fn check(name: &str, plan: &SynthesisPlan) {
-    let frame = cpu::render(plan, 1.0);
+    let frame = cpu::render(plan, 1.0).unwrap();
     let (tinted, brighter, n) = mouth_measures(plan, &frame);
     assert!(
         tinted <= MAX_BLUE_GREEN,
@@ -156,7 +142,10 @@ fn a_photo_s_open_mouth_keeps_its_own_teeth_in_colour_and_grey() {
             assert!(matches!(fill, MouthFill::Own { .. }), "{file} {e}: {fill:?}");
             check(&format!("{file} {e}"), &plan);
             // φ = 0 is the photo, its own open mouth included.
-            assert!(cpu::render(&plan, 0.0) == plan.target, "{file} {e}: φ = 0 is not the photo");
+            assert!(
+                cpu::render(&plan, 0.0).unwrap() == plan.target,
+                "{file} {e}: φ = 0 is not the photo"
+            );
         }
     }
 }
@@ -170,7 +159,7 @@ fn the_sample_s_mouth_in_a_photo_is_matched_to_its_skin_and_a_grey_photo_stays_g
             assert!(matches!(plan.mouth.as_ref().unwrap().fill, MouthFill::Sample { .. }));
             check(&format!("{file} {e}, the sample's mouth"), &plan);
             if file.contains("grey") {
-                let frame = cpu::render(&plan, 1.0);
+                let frame = cpu::render(&plan, 1.0).unwrap();
                 assert!(frame.pixels().all(|p| p[0] == p[1] && p[1] == p[2]), "{e}: not grey");
             }
         }
@@ -220,7 +209,7 @@ fn the_gpu_draws_the_mouth_as_the_cpu_reference_does() {
     for (name, plan) in &cases {
         let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, plan).unwrap();
         for phi in [0.0, 0.5, 1.0] {
-            let (got, want) = (gpu.render_to_image(phi).unwrap(), cpu::render(plan, phi));
+            let (got, want) = (gpu.render_to_image(phi).unwrap(), cpu::render(plan, phi).unwrap());
             // Inside the interior of S(1) (which holds that of S(φ)); tests/gpu.rs compares
             // whole frames.
             let mouth = interior(plan);

@@ -102,7 +102,7 @@ fn a_face_in_a_large_rotated_photo_changes_only_the_face() {
     let (img, shape) = photo();
     let target = Target { id: None, image: img.clone(), landmarks: shape.clone() };
     let (plan, info) = build(&target, Method::Fusion, Expression::Surprise);
-    let out = cpu::render(&plan, 1.0);
+    let out = cpu::render(&plan, 1.0).unwrap();
     assert_eq!(out.dimensions(), (1920, 1080));
 
     // Only pixels near the face change: none farther from the face's centre than 2.5 inter-ocular
@@ -154,7 +154,7 @@ fn a_face_in_a_large_rotated_photo_changes_only_the_face() {
     // two inputs (the generator's anti-aliasing at 2.1×, a bilinear warp back). Bound: a
     // quarter of the change.
     let mask = inner_face(&p.landmarks(None));
-    let upright_out = cpu::render(&upright_plan, 1.0);
+    let upright_out = cpu::render(&upright_plan, 1.0).unwrap();
     let change = mean_diff(&upright.image, &upright_out, &mask);
     let floor =
         mean_diff(&normalize::warp_to_canonical(&img, canonical_from_photo), &upright.image, &mask);
@@ -180,7 +180,7 @@ fn a_grey_photo_stays_grey() {
     let target = Target { id: None, image: image.clone(), landmarks };
     for method in [Method::Fusion, Method::Eri] {
         let (plan, _) = build(&target, method, Expression::Happy);
-        let out = cpu::render(&plan, 1.0);
+        let out = cpu::render(&plan, 1.0).unwrap();
         assert!(changed(&image, &out).len() > 10_000, "{method}: the face did not change");
         let coloured = out.pixels().filter(|p| p[0] != p[1] || p[1] != p[2]).count();
         assert_eq!(coloured, 0, "{method}: {coloured} pixels of the grey photo came out coloured");
@@ -196,7 +196,7 @@ fn alpha_is_kept() {
     }
     let target = Target { id: None, image: img.clone(), landmarks: shape };
     let (plan, _) = build(&target, Method::Fusion, Expression::Happy);
-    let out = cpu::render(&plan, 1.0);
+    let out = cpu::render(&plan, 1.0).unwrap();
     for (x, y, p) in out.enumerate_pixels() {
         assert_eq!(p[3], img.get_pixel(x, y)[3], "alpha at ({x}, {y})");
     }
@@ -278,7 +278,7 @@ fn a_photo_larger_than_the_gpu_takes_falls_back_to_the_cpu() {
     assert!(auto.status.success(), "{}", stderr(&auto));
     assert!(
         stderr(&auto).contains(
-            "the target image is 1920×1080; the GPU takes 1 to 1024 pixels a side: photo renders on the CPU"
+            "the target image is 1920×1080; the GPU takes at most 1024 pixels a side: photo renders on the CPU"
         ),
         "{}",
         stderr(&auto)
@@ -292,7 +292,7 @@ fn a_photo_larger_than_the_gpu_takes_falls_back_to_the_cpu() {
     assert_eq!(gpu.status.code(), Some(1));
     assert!(
         stderr(&gpu)
-            .contains("the target image is 1920×1080; the GPU takes 1 to 1024 pixels a side"),
+            .contains("the target image is 1920×1080; the GPU takes at most 1024 pixels a side"),
         "{}",
         stderr(&gpu)
     );
@@ -318,7 +318,7 @@ fn faces_small_or_at_the_border() {
                 planner::build(&MODEL, &DATASET, &target, &PlanOptions::new(Method::Fusion, e));
             let (plan, _) =
                 built.unwrap_or_else(|err| panic!("{canvas:?} ×{scale} {offset}: {e}: {err}"));
-            let out = cpu::render(&plan, 1.0);
+            let out = cpu::render(&plan, 1.0).unwrap();
             assert!(changed(&img, &out).len() > 200, "{canvas:?} ×{scale} {offset} {e}: no change");
         }
     }
@@ -413,15 +413,18 @@ fn a_face_turned_up_to_45_degrees_synthesizes() {
             for method in [Method::Fusion, Method::Eri] {
                 let (plan, info) = build(&target, method, e);
                 assert_eq!(info.extent, 1.0, "{yaw}° {method} {e}: {:?}", info.warnings);
-                let out = cpu::render(&plan, 1.0);
+                let out = cpu::render(&plan, 1.0).unwrap();
                 // The same plan with R = 1: its shape alone.
                 let mut flat = plan.clone();
                 (flat.texture.ratio_min, flat.texture.ratio_max) = (1.0, 1.0);
-                let lines = forehead_lines(&out, &cpu::render(&flat, 1.0), &photo, &shape);
+                let lines = forehead_lines(&out, &cpu::render(&flat, 1.0).unwrap(), &photo, &shape);
                 let error = face_error(&out, &truth, &truth_shape);
                 let (front_plan, _) = build(&front_target, method, e);
-                let front_error =
-                    face_error(&cpu::render(&front_plan, 1.0), &front_truth, &front_truth_shape);
+                let front_error = face_error(
+                    &cpu::render(&front_plan, 1.0).unwrap(),
+                    &front_truth,
+                    &front_truth_shape,
+                );
                 // Before the skin gate and the face frames: up to 390 such pixels (a hairline's
                 // arc); after, none (64 at most with the gate per pixel only).
                 assert!(
@@ -458,7 +461,7 @@ fn a_turned_face_takes_a_users_sample_pair() {
     for method in [Method::Fusion, Method::Eri] {
         let (plan, info) = planner.plan(&target, &PlanOptions::new(method, e), &choice).unwrap();
         assert_eq!(info.extent, 1.0, "{method}: {:?}", info.warnings);
-        assert!(changed(&target.image, &cpu::render(&plan, 1.0)).len() > 2000, "{method}");
+        assert!(changed(&target.image, &cpu::render(&plan, 1.0).unwrap()).len() > 2000, "{method}");
     }
 }
 
@@ -504,7 +507,7 @@ fn write_turned_pictures() {
             (Method::Fusion, Expression::Anger),
             (Method::Eri, Expression::Surprise),
         ] {
-            frames.push(cpu::render(&build(&target, method, e).0, 1.0));
+            frames.push(cpu::render(&build(&target, method, e).0, 1.0).unwrap());
         }
         frames
     };

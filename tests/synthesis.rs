@@ -75,7 +75,7 @@ fn phi_zero_is_the_input_for_every_method() {
     let (_, target) = new_face(0);
     for method in Method::ALL {
         for e in [Expression::Happy, Expression::Surprise, Expression::Anger] {
-            let out = cpu::render(&plan_for(&target, method, e), 0.0);
+            let out = cpu::render(&plan_for(&target, method, e), 0.0).unwrap();
             assert!(
                 max_diff(&out, &target.image) <= ONE_STEP,
                 "{method} {e}: {}",
@@ -89,7 +89,7 @@ fn phi_zero_is_the_input_for_every_method() {
 fn outside_the_ring_the_photo_is_untouched() {
     let (_, target) = new_face(1);
     let plan = plan_for(&target, Method::Fusion, Expression::Surprise);
-    let out = cpu::render(&plan, 1.0);
+    let out = cpu::render(&plan, 1.0).unwrap();
     let ring = ring(&plan);
     let mut outside = 0;
     for (x, y, px) in out.enumerate_pixels() {
@@ -129,7 +129,7 @@ fn an_unchanged_sample_gives_the_pure_warp() {
         plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
             .unwrap();
     for phi in [0.5, 1.0] {
-        let d = max_diff(&cpu::render(&fusion, phi), &cpu::render(&warp, phi));
+        let d = max_diff(&cpu::render(&fusion, phi).unwrap(), &cpu::render(&warp, phi).unwrap());
         assert!(d <= ONE_STEP, "φ = {phi}: {d}");
     }
 }
@@ -162,8 +162,8 @@ fn a_sample_at_half_light_halves_the_face() {
     let jaw: Vec<Vec2> = fusion.pos1[ibug68::JAW].to_vec();
     for phi in [0.25f32, 0.5, 1.0] {
         let lips: Vec<Vec2> = fusion.positions(phi)[ibug68::OUTER_LIPS].to_vec();
-        let got = cpu::render(&fusion, phi);
-        let warped = cpu::render(&warp, phi);
+        let got = cpu::render(&fusion, phi).unwrap();
+        let warped = cpu::render(&warp, phi).unwrap();
         let (mut n, mut worst) = (0, 0i32);
         for (x, y, px) in got.enumerate_pixels() {
             let p = Vec2::new(x as f32, y as f32);
@@ -236,7 +236,7 @@ fn the_targets_moles_survive_fusion_and_eri() {
     assert!(before < MOLE_VISIBLE, "the mole is visible in the input: contrast {before}");
     for method in [Method::Fusion, Method::Eri] {
         let plan = plan_for(&target, method, Expression::Happy);
-        let out = cpu::render(&plan, 1.0);
+        let out = cpu::render(&plan, 1.0).unwrap();
         let c = moved(&plan, mole.centre);
         let after = ring_mean(&out, c, 0.0, mole.radius * 0.5)
             / ring_mean(&out, c, mole.radius * 2.0, mole.radius * 3.0);
@@ -269,14 +269,14 @@ fn dark_sample_regions_do_not_blotch() {
     // Without the skin gate either (which would see the patch as not skin, had it not covered
     // most of the cheeks and nose that the gate measures skin on).
     no_eps.texture.skin_luminance = 0.0;
-    let (good, bad) = (cpu::render(&with_eps, 1.0), cpu::render(&no_eps, 1.0));
+    let (good, bad) = (cpu::render(&with_eps, 1.0).unwrap(), cpu::render(&no_eps, 1.0).unwrap());
     let (_, warp_plan) = (
         0,
         plan::build_with_sample(Some(&MODEL), &target, &sample, &PlanOptions::new(Method::Warp, e))
             .unwrap()
             .0,
     );
-    let warped = cpu::render(&warp_plan, 1.0);
+    let warped = cpu::render(&warp_plan, 1.0).unwrap();
     // Sample the patch's centre as it maps into the output: the centre of the face, a little low.
     let centre = Vec2::new(128.0, 155.0);
     let lum = |img: &RgbaImage| ring_mean(img, centre, 0.0, 4.0);

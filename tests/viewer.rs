@@ -424,7 +424,7 @@ fn keyframes_export_from_the_mix_mode() {
     // within the GPU/CPU tolerance of its CPU reference.
     let (plan, _) = h.state().main_plan().unwrap();
     assert_eq!(read(0), plan.target);
-    let want = facefuse::render::cpu::render(plan, 0.8);
+    let want = facefuse::render::cpu::render(plan, 0.8).unwrap();
     let got = read(10);
     let sum: u64 =
         got.as_raw().iter().zip(want.as_raw()).map(|(a, b)| u64::from(a.abs_diff(*b))).sum();

@@ -175,6 +175,15 @@ pub enum EvalError {
         /// What is wrong.
         problem: String,
     },
+    /// A plan that the renderer refuses (a defect of the plan builder: the planner's plans are
+    /// always drawable).
+    #[error("subject {subject}: {source}")]
+    Render {
+        /// The subject.
+        subject: String,
+        /// The problem.
+        source: crate::render::RenderError,
+    },
     /// An image could not be loaded.
     #[error(transparent)]
     Image(#[from] crate::io::ImageError),

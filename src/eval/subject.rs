@@ -271,7 +271,8 @@ impl<'a> Held<'a> {
                 }
                 _ => crate::render::cpu::render_direct(&plan, phi),
             })
-            .collect();
+            .collect::<Result<_, _>>()
+            .map_err(|source| self.render_error(source))?;
         let mut peak = None;
         for (&phi, out) in phis.iter().zip(&outs) {
             if self.shown.frame(e, phi) {
@@ -367,7 +368,7 @@ impl<'a> Held<'a> {
             }
             let (plan, _) = self.plan(e, Method::Fusion, &p.selection.id, plan::DEFAULT_SIGMA)?;
             // Measured through the fusion plan's warp (`record` below).
-            outs.push((self.ablation_frame(&plan, &peak.plan, truth), p.weight));
+            outs.push((self.ablation_frame(&plan, &peak.plan, truth)?, p.weight));
         }
         for &k in &self.ctx.options.ks {
             let name = format!("fusion-k{k}");
@@ -399,7 +400,7 @@ impl<'a> Held<'a> {
                 continue;
             }
             let (plan, _) = self.plan(e, Method::Fusion, &picks.nearest.id, sigma)?;
-            let out = self.ablation_frame(&plan, &plan, truth);
+            let out = self.ablation_frame(&plan, &plan, truth)?;
             r.texture.push(self.record(&name, e, 1.0, &out, &plan, truth));
         }
         Ok(())
@@ -412,12 +413,18 @@ impl<'a> Held<'a> {
         plan: &SynthesisPlan,
         through: &SynthesisPlan,
         truth: &Truth,
-    ) -> RgbaImage {
+    ) -> Result<RgbaImage, EvalError> {
         if self.ctx.options.whole_frames {
             crate::render::cpu::render_direct(plan, 1.0)
         } else {
             truth.render_measured(plan, 1.0, through, self.size)
         }
+        .map_err(|source| self.render_error(source))
+    }
+
+    /// A plan of this subject that the renderer refused.
+    fn render_error(&self, source: crate::render::RenderError) -> EvalError {
+        EvalError::Render { subject: self.subject.id.clone(), source }
     }
 }
 

@@ -47,7 +47,7 @@ impl Truth {
         phi: f32,
         measured_by: &SynthesisPlan,
         size: u32,
-    ) -> RgbaImage {
+    ) -> Result<RgbaImage, crate::render::RenderError> {
         let c = measured_pixels(
             self.ssim_box,
             self.marks.as_ref(),

@@ -473,6 +473,33 @@ impl Model {
         Ok(shape_pair(&self.pdm, &line, target, &fit.pose, rule)?)
     }
 
+    /// The expression a face's pair of shapes shows (its neutral and its expression landmarks:
+    /// an explicit sample pair): the model's expression whose mean parameter displacement
+    /// (eq. 1's ᾱ_e1) points most nearly the way the pair's displacement does, with the cosine
+    /// of the angle between them. `None` when the two shapes fit to the same parameters.
+    pub fn recognize(
+        &self,
+        neutral: &Shape,
+        expression: &Shape,
+    ) -> Result<Option<(Expression, f64)>, ModelError> {
+        let (n, e) = (self.fit(neutral)?.params, self.fit(expression)?.params);
+        let delta: Vec<f64> = e.iter().zip(&n).map(|(a, b)| a - b).collect();
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let length = norm(&delta);
+        if !(length > 1e-9) {
+            return Ok(None);
+        }
+        let cosine = |d: &[f64]| {
+            let dot: f64 = d.iter().zip(&delta).map(|(a, b)| a * b).sum();
+            dot / (norm(d) * length).max(f64::MIN_POSITIVE)
+        };
+        Ok(self
+            .expressions
+            .iter()
+            .map(|(x, m)| (*x, cosine(m.global_linear.displacement())))
+            .max_by(|a, b| a.1.total_cmp(&b.1)))
+    }
+
     /// Paper eq. (5): the training sample nearest to the target in neutral ASM parameters.
     pub fn select_sample(
         &self,

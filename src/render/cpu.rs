@@ -23,6 +23,7 @@ use image::RgbaImage;
 use rayon::prelude::*;
 
 use super::ratio::{RatioCode, RatioFrame, bake, ratio, sample_ratio};
+use super::{RenderError, check};
 use crate::mesh::raster::RasterTriangle;
 use crate::plan::mouth::{MouthFill, MouthInterior};
 use crate::plan::{Mix, SynthesisPlan};
@@ -179,8 +180,10 @@ pub struct CpuFace<'a> {
 }
 
 impl<'a> CpuFace<'a> {
-    /// Bakes every part's ratio.
-    pub fn new(mix: Mix<'a>) -> CpuFace<'a> {
+    /// Checks the mix as the GPU path does (the same [`RenderError`]s, but no texture size
+    /// limit) and bakes every part's ratio.
+    pub fn new(mix: Mix<'a>) -> Result<CpuFace<'a>, RenderError> {
+        check::mix(&mix, u32::MAX)?;
         let parts = mix.parts();
         let frame = RatioFrame::of(parts);
         let code = RatioCode::of(&mix.first().texture);
@@ -194,7 +197,7 @@ impl<'a> CpuFace<'a> {
                     .fold(f32::MIN, f32::max)
             })
             .collect();
-        CpuFace { mix, frame, code, ratios, mask }
+        Ok(CpuFace { mix, frame, code, ratios, mask })
     }
 
     /// The frame at intensities `weights` (one per part, in [0, 1]).
@@ -241,8 +244,8 @@ impl<'a> CpuFace<'a> {
 
 /// Renders `plan` at intensity `phi` in [0, 1]: a [`CpuFace`] of it alone, baked for this frame.
 /// A sequence bakes once with [`CpuFace`].
-pub fn render(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
-    CpuFace::new(Mix::one(plan)).render(&[phi])
+pub fn render(plan: &SynthesisPlan, phi: f32) -> Result<RgbaImage, RenderError> {
+    Ok(CpuFace::new(Mix::one(plan))?.render(&[phi]))
 }
 
 /// [`CpuFace::render_within`] of one plan at `phi`.
@@ -251,13 +254,14 @@ pub fn render_within(
     phi: f32,
     cols: std::ops::Range<u32>,
     rows: std::ops::Range<u32>,
-) -> RgbaImage {
-    CpuFace::new(Mix::one(plan)).render_within(&[phi], cols, rows)
+) -> Result<RgbaImage, RenderError> {
+    Ok(CpuFace::new(Mix::one(plan))?.render_within(&[phi], cols, rows))
 }
 
 /// The synthesis without the bake (see the module docs): per pixel, b, a and a′ at their own
-/// barycentric points and R = [`ratio`] there; out = b·((R − 1)·φ + 1).
-pub fn render_direct(plan: &SynthesisPlan, phi: f32) -> RgbaImage {
+/// barycentric points and R = [`ratio`] there; out = b·((R − 1)·φ + 1). The plan is checked as
+/// [`CpuFace::new`] checks it.
+pub fn render_direct(plan: &SynthesisPlan, phi: f32) -> Result<RgbaImage, RenderError> {
     let (w, h) = plan.size();
     render_direct_within(plan, phi, 0..w, 0..h)
 }
@@ -271,13 +275,14 @@ pub fn render_direct_within(
     phi: f32,
     cols: std::ops::Range<u32>,
     rows: std::ops::Range<u32>,
-) -> RgbaImage {
+) -> Result<RgbaImage, RenderError> {
+    check::mix(&Mix::one(plan), u32::MAX)?;
     let pos = plan.positions(phi);
     let tris = triangles(plan, &pos, &plan.mesh.mask, plan);
     let codec = Codec::get();
     let t = &plan.texture;
     let gated = t.skin_luminance > 0.0;
-    scan(&plan.target, &tris, cols, rows, |tri, l, b| {
+    Ok(scan(&plan.target, &tris, cols, rows, |tri, l, b| {
         if let (true, Some(mouth)) = (tri.mouth, &plan.mouth) {
             return mouth_pixel(&codec, mouth, tri, l, b, phi);
         }
@@ -289,7 +294,7 @@ pub fn render_direct_within(
         let e = sample(&codec, &plan.sample_expression, interpolate(&tri.expression, l), gated);
         let r = ratio(a, e, m, t);
         b * ((r - Vec3::ONE) * phi + Vec3::ONE)
-    })
+    }))
 }
 
 #[cfg(test)]
@@ -300,8 +305,8 @@ mod tests {
     #[test]
     fn a_part_of_the_frame_has_the_bytes_of_the_whole_and_b_elsewhere() {
         let plan = test_plan(64, 48);
-        let full = render(&plan, 0.7);
-        let part = render_within(&plan, 0.7, 10..40, 5..30);
+        let full = render(&plan, 0.7).unwrap();
+        let part = render_within(&plan, 0.7, 10..40, 5..30).unwrap();
         for (x, y, p) in part.enumerate_pixels() {
             let want = if (10..40).contains(&x) && (5..30).contains(&y) {
                 full.get_pixel(x, y)

@@ -6,6 +6,7 @@ use std::ops::Range;
 use glam::Vec2;
 use wgpu::util::DeviceExt as _;
 
+use super::check;
 use super::pipeline::{BakeUniforms, BakeVertex, RATIO_FORMAT};
 use super::ratio::{RatioCode, RatioFrame, masked_triangles};
 use super::{FaceGeometry, FacePipeline, FaceUniforms, RenderError};
@@ -79,7 +80,6 @@ impl FaceDrawData {
     ) -> Result<FaceDrawData, RenderError> {
         let geometry = FaceGeometry::of_mix(mix)?;
         let first = mix.first();
-        let max = device.limits().max_texture_dimension_2d;
         let white = image::RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
         let fills: Vec<(&image::RgbaImage, PartMouth)> = mix
             .parts()
@@ -97,18 +97,7 @@ impl FaceDrawData {
                 }
             })
             .collect();
-        let mut images = vec![("target", &first.target)];
-        for (p, (mouth, _)) in mix.parts().iter().zip(&fills) {
-            images.push(("sample neutral", &p.sample_neutral));
-            images.push(("sample expression", &p.sample_expression));
-            images.push(("sample mouth", mouth));
-        }
-        for (what, image) in images {
-            let (width, height) = image.dimensions();
-            if width == 0 || height == 0 || width > max || height > max {
-                return Err(RenderError::TextureSize { what, width, height, max });
-            }
-        }
+        check::images(mix, device.limits().max_texture_dimension_2d)?;
 
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         pipeline.prepare_parts(device, mix.parts().len());

@@ -9,6 +9,7 @@ use std::ops::Range;
 
 use glam::Vec2;
 
+use super::check;
 use super::split::{MaskCut, cut_along_mask_edge};
 use super::{FaceVertex, RenderError};
 use crate::plan::{MAX_PARTS, Mix, SynthesisPlan};
@@ -55,7 +56,7 @@ impl FaceGeometry {
         let first = mix.first();
         let parts = mix.parts();
         for plan in parts {
-            check_plan(plan)?;
+            check::plan(plan)?;
         }
         let mut vertices = mix_vertices(mix);
         // A triangle shows B unchanged when every vertex is outside every part's mask and at its
@@ -143,40 +144,6 @@ impl FaceGeometry {
     pub fn outside(&self) -> Range<u32> {
         self.num_inside + self.num_mouth..self.indices.len() as u32
     }
-}
-
-/// Checks a plan's per-vertex arrays for consistent lengths, its triangles' indices, and the
-/// numbers that decide what is drawn for being finite.
-fn check_plan(plan: &SynthesisPlan) -> Result<(), RenderError> {
-    let n = plan.mesh.mask.len();
-    let lengths = [
-        ("pos0", plan.pos0.len()),
-        ("pos1", plan.pos1.len()),
-        ("target_pos", plan.target_pos.len()),
-        ("sample_neutral_pos", plan.sample_neutral_pos.len()),
-        ("sample_expression_pos", plan.sample_expression_pos.len()),
-    ];
-    if let Some(&(what, got)) = lengths.iter().find(|(_, len)| *len != n) {
-        return Err(RenderError::PlanMismatch { what, got, expected: n });
-    }
-    if let Some((t, tri)) =
-        plan.mesh.triangles.iter().enumerate().find(|(_, tri)| tri.iter().any(|&i| i as usize >= n))
-    {
-        return Err(RenderError::BadTriangle { triangle: t, indices: *tri, num_vertices: n });
-    }
-    // The mask decides which fragment shader draws a pixel (`split.rs`).
-    if let Some((vertex, &value)) = plan.mesh.mask.iter().enumerate().find(|(_, w)| !w.is_finite())
-    {
-        return Err(RenderError::NotFinite {
-            what: format!("mask weight of vertex {vertex}"),
-            value,
-        });
-    }
-    if !plan.texture.feather.is_finite() {
-        let value = plan.texture.feather;
-        return Err(RenderError::NotFinite { what: "mask feather".into(), value });
-    }
-    Ok(())
 }
 
 /// The vertices of a checked mix: S(0) and B of the first part, each part's displacement

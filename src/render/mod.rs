@@ -28,6 +28,7 @@
 //! - [`FrameRenderer`] / [`render_frames`]: GPU or CPU reference by [`Backend`].
 
 mod blit;
+mod check;
 pub mod cpu;
 mod device;
 mod draw_data;
@@ -76,8 +77,18 @@ pub enum RenderError {
     /// A validation or out-of-memory error from wgpu.
     #[error("wgpu: {0}")]
     Wgpu(wgpu::Error),
-    /// An image is empty or larger than the device allows.
-    #[error("the {what} image is {width}×{height}; the GPU takes 1 to {max} pixels a side")]
+    /// An image has no pixels.
+    #[error("the {what} image is {width}×{height}: it has no pixels")]
+    EmptyImage {
+        /// Which image.
+        what: &'static str,
+        /// Its width.
+        width: u32,
+        /// Its height.
+        height: u32,
+    },
+    /// An image is larger than the device allows.
+    #[error("the {what} image is {width}×{height}; the GPU takes at most {max} pixels a side")]
     TextureSize {
         /// Which image.
         what: &'static str,
@@ -172,7 +183,7 @@ impl<'a> FrameRenderer<'a> {
     ) -> Result<FrameRenderer<'a>, RenderError> {
         Ok(match context {
             Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::of_mix(ctx, &mix)?)),
-            None => FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix))),
+            None => FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix)?)),
         })
     }
 
@@ -201,7 +212,7 @@ impl<'a> FrameRenderer<'a> {
         match FrameRenderer::of_mix(context, mix.clone()) {
             Err(e @ RenderError::TextureSize { .. }) if backend == Backend::Auto => {
                 log::warn!("{e}: {name} renders on the CPU");
-                Ok(FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix))))
+                Ok(FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix)?)))
             }
             result => result,
         }

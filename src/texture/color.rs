@@ -150,6 +150,35 @@ pub fn to_grayscale(image: &image::RgbaImage) -> image::RgbaImage {
     out
 }
 
+/// CIELab (D65 white) of an sRGB byte triple.
+pub fn lab(p: [u8; 3]) -> [f32; 3] {
+    let [r, g, b] = p.map(decode);
+    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
+    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
+    let f = |t: f32| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+}
+
+/// The mean CIELab distance (ΔE*76) between two images of one size, over every pixel (alpha
+/// ignored); `None` when the sizes differ or they are empty.
+pub fn mean_delta_e(a: &image::RgbaImage, b: &image::RgbaImage) -> Option<f64> {
+    if a.dimensions() != b.dimensions() || a.width() == 0 || a.height() == 0 {
+        return None;
+    }
+    let sum: f64 = a
+        .pixels()
+        .zip(b.pixels())
+        .map(|(p, q)| {
+            let (l, m) = (lab([p[0], p[1], p[2]]), lab([q[0], q[1], q[2]]));
+            let d: f32 = l.iter().zip(&m).map(|(x, y)| (x - y) * (x - y)).sum();
+            f64::from(d.sqrt())
+        })
+        .sum();
+    Some(sum / f64::from(a.width() * a.height()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

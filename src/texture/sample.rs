@@ -44,6 +44,9 @@ fn texel(raw: &[u8], i: usize) -> [u8; 4] {
 #[inline(always)]
 pub fn sample(codec: &Codec, image: &RgbaImage, p: Vec2, with_alpha: bool) -> (Vec3, f32) {
     let (w, h) = (image.width() as i32, image.height() as i32);
+    if w == 0 || h == 0 {
+        return (Vec3::ZERO, 0.0); // nothing to read (the renderers refuse such images first)
+    }
     let (xi, yi) = (floor_i32(p.x), floor_i32(p.y));
     let (fx, fy) = (p.x - xi as f32, p.y - yi as f32);
     let raw = image.as_raw();

@@ -20,6 +20,7 @@ use std::time::Instant;
 use egui::{Color32, RichText, Vec2};
 
 use super::Session;
+use super::cycle::PlanCycle;
 use super::export_job::ExportJob;
 use super::forms::{self, Dropped, ExportForm, OpenForm};
 use super::frames::{AutoExit, Countdown, FrameStats, Outcome, SCREENSHOT_PATIENCE};
@@ -101,6 +102,7 @@ pub struct Viewer {
     /// Frame times.
     pub stats: FrameStats,
     countdown: Countdown,
+    cycle: Option<PlanCycle>,
     show_timings: bool,
     face_rects: Vec<egui::Rect>,
     /// The side panel, shown from a texture while it does not change.
@@ -132,6 +134,7 @@ impl Viewer {
             playback: Playback::default(),
             stats: FrameStats::default(),
             countdown: Countdown::default(),
+            cycle: None,
             show_timings: true,
             face_rects: Vec::new(),
             controls_cache: PanelCache::default(),
@@ -144,6 +147,11 @@ impl Viewer {
     pub fn set_auto_exit(&mut self, auto_exit: AutoExit) -> Arc<Mutex<Outcome>> {
         self.countdown = Countdown::new(auto_exit);
         self.outcome.clone()
+    }
+
+    /// Switches plans on a clock from now on (`view --cycle-plans`).
+    pub fn set_cycle(&mut self, cycle: PlanCycle) {
+        self.cycle = Some(cycle);
     }
 
     /// Shows or hides the frame-time and plan-time readouts (hidden for snapshot tests: they
@@ -347,6 +355,13 @@ impl Viewer {
             ctx.request_repaint();
         }
         self.handle_input(&ctx);
+        if let Some(cycle) = &mut self.cycle {
+            if let Some((method, e)) = cycle.due(start, &self.session.model.expressions()) {
+                self.state.method = method;
+                self.state.set_expression(e);
+            }
+            ctx.request_repaint_after(cycle.wait(start));
+        }
         self.sync(&ctx);
         self.poll_export();
         if self.state.playing {
@@ -645,7 +660,10 @@ impl Viewer {
         let painter = ui.painter_at(rect);
         if overlays.ratio {
             let heat = self.textures.heat.get_or_insert_with(|| {
-                texture(&ctx, "ratio", &overlay::ratio_heat_map(&main.plan))
+                // A plan on screen was drawn, so it passed the same checks; clear if not.
+                let map = overlay::ratio_heat_map(&main.plan)
+                    .unwrap_or_else(|_| image::RgbaImage::new(1, 1));
+                texture(&ctx, "ratio", &map)
             });
             painter.image(
                 heat.id(),

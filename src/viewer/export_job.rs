@@ -1,5 +1,5 @@
 //! Export of the current sequence from the viewer, on a background thread so the window stays
-//! live: frames (PNG), a contact sheet and a GIF, into a folder staged with [`io::StagedDir`]
+//! live: frames (PNG), a contact sheet and a GIF, streamed, into a folder staged with [`io::StagedDir`]
 //! (nothing appears until all is written). The files are those of `facefuse export`.
 
 use std::path::{Path, PathBuf};
@@ -10,6 +10,18 @@ use crate::export::{self, SequenceOutputs};
 use crate::io;
 use crate::plan::{Mix, SynthesisPlan};
 use crate::render::{Backend, FrameRenderer, GpuContext};
+
+/// The frames of a timeline to export: the mix of `plans`, frame i at intensities
+/// `frames[i]`, at `fps`.
+#[derive(Debug)]
+pub struct TimelineFrames {
+    /// The mix's parts.
+    pub plans: Vec<Arc<SynthesisPlan>>,
+    /// Each frame's intensities, one per part.
+    pub frames: Vec<Vec<f32>>,
+    /// Frames per second (the GIF's pace).
+    pub fps: f32,
+}
 
 /// A running or finished export.
 #[derive(Debug)]
@@ -40,19 +52,18 @@ impl ExportJob {
         })
     }
 
-    /// Starts exporting a timeline: frame i of the mix of `plans` at intensities `frames[i]`,
-    /// named `STEM_f00000.png` …, frames only (as `facefuse export --timeline`).
+    /// Starts exporting a timeline, named `STEM_f00000.png` …, with its sheet and its GIF
+    /// (as `facefuse export --timeline`).
     pub fn start_timeline(
-        plans: Vec<Arc<SynthesisPlan>>,
+        timeline: TimelineFrames,
         gpu: Option<GpuContext>,
         stem: String,
-        frames: Vec<Vec<f32>>,
         out: PathBuf,
         force: bool,
         repaint: egui::Context,
     ) -> ExportJob {
-        ExportJob::spawn(frames.len(), repaint, move |tick| {
-            write_timeline(&plans, gpu, &stem, &frames, &out, force, tick)
+        ExportJob::spawn(timeline.frames.len(), repaint, move |tick| {
+            write_timeline(&timeline, gpu, &stem, &out, force, tick)
         })
     }
 
@@ -101,31 +112,45 @@ fn write_sequence(
     let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
     let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), plan, Backend::Auto, stem)
         .map_err(|e| e.to_string())?;
-    let outputs = SequenceOutputs { sheet: true, gif: true };
     let phis = export::phis(num_frames);
-    export::write_sequence(&mut renderer, staged.path(), stem, &phis, outputs, &mut || tick())
-        .map_err(|e| e.to_string())?;
+    export::write_sequence(
+        &mut renderer,
+        staged.path(),
+        stem,
+        &phis,
+        SequenceOutputs::ALL,
+        &mut || tick(),
+    )
+    .map_err(|e| e.to_string())?;
     staged.commit().map_err(|e| e.to_string())
 }
 
 fn write_timeline(
-    plans: &[Arc<SynthesisPlan>],
+    timeline: &TimelineFrames,
     gpu: Option<GpuContext>,
     stem: &str,
-    frames: &[Vec<f32>],
     out: &Path,
     force: bool,
     tick: &(dyn Fn() + Sync),
 ) -> Result<PathBuf, String> {
     let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
-    let mix = Mix::new(plans.iter().map(Arc::as_ref)).map_err(|e| e.to_string())?;
+    let mix = Mix::new(timeline.plans.iter().map(Arc::as_ref)).map_err(|e| e.to_string())?;
     let mut renderer = FrameRenderer::for_mix(gpu.as_ref(), mix, Backend::Auto, stem)
         .map_err(|e| e.to_string())?;
-    let outputs = SequenceOutputs { sheet: false, gif: false };
     let name = |i: usize| export::timeline_frame_name(stem, i);
-    export::write_frames(&mut renderer, staged.path(), stem, frames, &name, outputs, &mut || {
-        tick()
-    })
+    let frames = export::Frames {
+        weights: &timeline.frames,
+        name: &name,
+        pace: export::Pace::at_fps(timeline.fps),
+    };
+    export::write_frames(
+        &mut renderer,
+        staged.path(),
+        stem,
+        &frames,
+        SequenceOutputs::ALL,
+        &mut || tick(),
+    )
     .map_err(|e| e.to_string())?;
     staged.commit().map_err(|e| e.to_string())
 }

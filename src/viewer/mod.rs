@@ -17,6 +17,7 @@
 //! `--screenshot FILE` saves the window as a PNG first.
 
 pub mod app;
+pub mod cycle;
 pub mod export_job;
 pub mod forms;
 pub mod frames;
@@ -75,6 +76,8 @@ pub struct ViewOptions {
     pub window_size: (u32, u32),
     /// With `exit_after_frames`: save the window as PNG at that frame, then close.
     pub screenshot: Option<PathBuf>,
+    /// Switch to the next expression (and method) every this many seconds (soak runs).
+    pub cycle_plans: Option<f32>,
 }
 
 impl Default for ViewOptions {
@@ -95,6 +98,7 @@ impl Default for ViewOptions {
             exit_after_frames: None,
             window_size: DEFAULT_WINDOW,
             screenshot: None,
+            cycle_plans: None,
         }
     }
 }
@@ -267,6 +271,7 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
     let auto_exit =
         AutoExit { after_frames: args.exit_after_frames, screenshot: args.screenshot.clone() };
     let measuring = auto_exit.after_frames.is_some();
+    let cycle = args.cycle_plans;
     let outcome = std::sync::Arc::new(std::sync::Mutex::new(None));
     let slot = outcome.clone();
     let mut options = eframe::NativeOptions {
@@ -295,6 +300,9 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
             let mut viewer = Viewer::new(render_state, session, state);
             if let Some((name, t)) = target {
                 viewer.add_target(name, t);
+            }
+            if let Some(secs) = cycle {
+                viewer.set_cycle(cycle::PlanCycle::new(std::time::Duration::from_secs_f32(secs)));
             }
             if let Ok(mut s) = slot.lock() {
                 *s = Some(viewer.set_auto_exit(auto_exit));

@@ -13,7 +13,7 @@ use glam::Vec2;
 use image::{Rgba, RgbaImage};
 
 use crate::plan::SynthesisPlan;
-use crate::render::cpu;
+use crate::render::{RenderError, cpu};
 use crate::texture::color::{decode, encode};
 
 /// Which overlays are shown.
@@ -35,18 +35,18 @@ const HEAT_SATURATION: f32 = std::f32::consts::LN_2;
 /// The ratio image of `plan` at φ = 1, in output pixels, as a premultiplied-free RGBA heat map:
 /// red where the expression brightens (R > 1), blue where it darkens (R < 1), transparent where
 /// R = 1 (outside the face mask). Paper eq. (4): R = clamp((a' + ε)/(a + ε)), masked by m.
-pub fn ratio_heat_map(plan: &SynthesisPlan) -> RgbaImage {
+pub fn ratio_heat_map(plan: &SynthesisPlan) -> Result<RgbaImage, RenderError> {
     let mut probe = plan.clone();
     let byte = encode(PROBE_LINEAR);
     let grey = decode(byte);
     let (w, h) = plan.size();
     probe.target = RgbaImage::from_pixel(w, h, Rgba([byte, byte, byte, 255]));
-    let out = cpu::render(&probe, 1.0);
-    RgbaImage::from_fn(w, h, |x, y| {
+    let out = cpu::render(&probe, 1.0)?;
+    Ok(RgbaImage::from_fn(w, h, |x, y| {
         let p = out.get_pixel(x, y);
         let ln_r = (0..3).map(|k| (decode(p[k]) / grey).max(1e-4).ln()).sum::<f32>() / 3.0;
         heat_colour(ln_r)
-    })
+    }))
 }
 
 /// The heat-map colour of ln R.
@@ -111,7 +111,7 @@ mod tests {
     #[test]
     fn heat_map_is_clear_where_the_ratio_is_one() {
         let plan = test_plan(64, 48);
-        let heat = ratio_heat_map(&plan);
+        let heat = ratio_heat_map(&plan).unwrap();
         assert_eq!(heat.dimensions(), (64, 48));
         // Border vertices have mask 0: R = 1 at the image corners.
         assert_eq!(heat.get_pixel(0, 0)[3], 0);

@@ -11,7 +11,7 @@ use egui::{RichText, Vec2};
 use super::Viewer;
 use crate::expression::Expression;
 use crate::timeline::{Ease, Timeline, TimelineFile};
-use crate::viewer::export_job::ExportJob;
+use crate::viewer::export_job::{ExportJob, TimelineFrames};
 
 /// The keyframes of the mix mode and the play head.
 #[derive(Debug)]
@@ -258,15 +258,8 @@ impl Viewer {
         let name = self.targets.name(&self.state.target);
         let stem = crate::viewer::forms::timeline_stem(&name, self.state.method);
         let gpu = Some(self.render_state.context().clone());
-        self.export = Some(ExportJob::start_timeline(
-            plans.to_vec(),
-            gpu,
-            stem,
-            frames,
-            out,
-            force,
-            ctx.clone(),
-        ));
+        let timeline = TimelineFrames { plans: plans.to_vec(), frames, fps: timeline.fps };
+        self.export = Some(ExportJob::start_timeline(timeline, gpu, stem, out, force, ctx.clone()));
     }
 }
 

@@ -1,0 +1,176 @@
+//! `facefuse bench --soak N`: N frames of the default face on the chosen backend, a new plan
+//! (the next expression and method) every few hundred frames, as a long viewer or batch session
+//! would draw them; the resident memory at the start and the end, and the frame times.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use facefuse::dataset::Dataset;
+use facefuse::expression::Expression;
+use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::{Method, PlanOptions, Target};
+use facefuse::planner::{PlanCaches, Planner, SampleChoice};
+use facefuse::render::{FrameRenderer, GpuContext};
+use facefuse::synth;
+use serde_json::json;
+
+use crate::cli::BenchArgs;
+
+/// The process's resident set size in bytes (Linux: `VmRSS` of /proc/self/status; `None`
+/// elsewhere).
+fn rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn mib(bytes: Option<u64>) -> Option<f64> {
+    bytes.map(|b| b as f64 / (1024.0 * 1024.0))
+}
+
+/// The `q`-quantile of sorted `times` (nearest rank).
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let k = ((sorted.len() as f64 * q).ceil() as usize).clamp(1, sorted.len().max(1));
+    sorted.get(k - 1).copied().unwrap_or(f64::NAN)
+}
+
+/// The plan of the `k`-th switch: methods and the six expressions in turn (5 and 6 share no
+/// factor, so 30 switches visit every pair).
+fn choice(k: usize) -> (Method, Expression) {
+    (Method::EVERY[k % Method::EVERY.len()], Expression::ALL[k % Expression::ALL.len()])
+}
+
+/// Runs the soak and prints its figures (a line each, or JSON).
+pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
+    let size = args.sizes.first().copied().unwrap_or(synth::CANONICAL_SIZE);
+    let switch = args.soak_switch.max(1);
+    let dataset = Dataset::builtin();
+    let model = Model::train(&dataset.training_subjects(), &TrainOptions::default())?;
+    let gpu = GpuContext::for_backend(args.backend)?;
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let target = Target {
+        id: None,
+        image: person.render(None, size),
+        landmarks: person.landmarks_at(None, size),
+    };
+    // One planner for the session, as the viewer keeps one: its caches are part of what soaks.
+    let caches = PlanCaches::default();
+    let planner = Planner::new(&model, &dataset, &caches);
+    let progress = indicatif::ProgressBar::new(frames as u64).with_style(
+        indicatif::ProgressStyle::with_template("soak {bar:40} {pos}/{len} frames, {msg}")?,
+    );
+
+    let (mut times, mut switch_ms) = (Vec::with_capacity(frames), Vec::new());
+    let (mut rss_start, mut rss_peak, mut rss_after_cycle) = (None, 0, None);
+    let mut done = 0;
+    for k in 0.. {
+        if done >= frames {
+            break;
+        }
+        let (method, expression) = choice(k);
+        progress.set_message(format!("{} {}", method.name(), expression.name()));
+        let t = Instant::now();
+        let options = PlanOptions::new(method, expression);
+        let (plan, _) = planner.plan(&target, &options, &SampleChoice::Auto)?;
+        let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend, "s080")?;
+        switch_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        for i in 0..switch.min(frames - done) {
+            // φ plays back and forth, as the viewer's --play does.
+            let step = (done + i) % 60;
+            let phi = if step < 30 { step as f32 / 30.0 } else { (60 - step) as f32 / 30.0 };
+            let t = Instant::now();
+            std::hint::black_box(renderer.render(phi)?);
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+            if rss_start.is_none() {
+                rss_start = rss_bytes();
+            }
+            rss_peak = rss_peak.max(rss_bytes().unwrap_or(0));
+            progress.inc(1);
+        }
+        done += switch.min(frames - done);
+        if k + 1 == Method::EVERY.len() * Expression::ALL.len() {
+            rss_after_cycle = rss_bytes();
+        }
+    }
+    progress.finish_and_clear();
+    let rss_end = rss_bytes();
+
+    times.sort_by(f64::total_cmp);
+    switch_ms.sort_by(f64::total_cmp);
+    let growth = match (rss_start, rss_end) {
+        (Some(a), Some(b)) => Some((b as f64 - a as f64) / (1024.0 * 1024.0)),
+        _ => None,
+    };
+    let report = json!({
+        "adapter": gpu.as_ref().map(|g| format!("{} ({:?})", g.info.name, g.info.backend)),
+        "size": size,
+        "frames": times.len(),
+        "plans": switch_ms.len(),
+        "frames_per_plan": switch,
+        "rss_start_mib": mib(rss_start),
+        "rss_after_first_cycle_mib": mib(rss_after_cycle),
+        "rss_end_mib": mib(rss_end),
+        "rss_peak_mib": mib(Some(rss_peak)),
+        "rss_growth_mib": growth,
+        "frame_ms": {
+            "p50": quantile(&times, 0.5),
+            "p90": quantile(&times, 0.9),
+            "p99": quantile(&times, 0.99),
+            "max": times.last().copied(),
+        },
+        "plan_switch_ms_median": quantile(&switch_ms, 0.5),
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let m = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.1} MiB"));
+    println!(
+        "soak: {} frames of a {size}² face, {} plans ({switch} frames each), on {}",
+        times.len(),
+        switch_ms.len(),
+        report["adapter"].as_str().unwrap_or("the CPU reference")
+    );
+    println!(
+        "RSS: start {}, after the first cycle of {} plans {}, end {}, peak {}; growth {}",
+        m(mib(rss_start)),
+        Method::EVERY.len() * Expression::ALL.len(),
+        m(mib(rss_after_cycle)),
+        m(mib(rss_end)),
+        m(mib(Some(rss_peak))),
+        m(growth)
+    );
+    println!(
+        "frame (render + readback): p50 {:.2} ms, p90 {:.2} ms, p99 {:.2} ms, max {:.2} ms; \
+         plan switch median {:.0} ms",
+        quantile(&times, 0.5),
+        quantile(&times, 0.9),
+        quantile(&times, 0.99),
+        times.last().copied().unwrap_or(f64::NAN),
+        quantile(&switch_ms, 0.5)
+    );
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_are_nearest_rank() {
+        let t: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(quantile(&t, 0.5), 50.0);
+        assert_eq!(quantile(&t, 0.99), 99.0);
+        assert_eq!(quantile(&t, 1.0), 100.0);
+        assert_eq!(quantile(&[7.0], 0.9), 7.0);
+        assert!(quantile(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn thirty_switches_visit_every_method_and_expression() {
+        let pairs: std::collections::BTreeSet<_> =
+            (0..30).map(|k| (choice(k).0.name(), choice(k).1.name())).collect();
+        assert_eq!(pairs.len(), 30);
+    }
+}
