@@ -217,7 +217,8 @@ pub struct BenchArgs {
     pub backend: Backend,
     /// Instead of the figures: render N frames of the default face at the first of --sizes,
     /// a new plan (the next method and expression) every --soak-switch frames, and print the
-    /// resident memory at the start and the end and the frame-time percentiles.
+    /// resident memory at the start (after a warm-up that builds each plan once) and the end,
+    /// and the frame-time percentiles.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub soak: Option<u64>,
     /// Frames per plan in --soak.

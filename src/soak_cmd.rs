@@ -1,6 +1,8 @@
 //! `facefuse bench --soak N`: N frames of the default face on the chosen backend, a new plan
 //! (the next expression and method) every few hundred frames, as a long viewer or batch session
-//! would draw them; the resident memory at the start and the end, and the frame times.
+//! would draw them; the resident memory at the start and the end, and the frame times. The start
+//! is after a warm-up that builds every plan of the cycle once, so that what fills caches by
+//! design (the planner's blurred samples, aam's appearance model) is not counted as growth.
 
 use std::time::Instant;
 
@@ -61,8 +63,21 @@ pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
         indicatif::ProgressStyle::with_template("soak {bar:40} {pos}/{len} frames, {msg}")?,
     );
 
+    // Warm-up: every plan of the cycle once (the planner's caches, the appearance model of aam,
+    // the pipelines fill here); the soak's memory is measured from after it.
+    let cycle = Method::EVERY.len() * Expression::ALL.len();
+    let rss_cold = rss_bytes();
+    for k in 0..cycle {
+        let (method, expression) = choice(k);
+        progress.set_message(format!("warm-up: {} {}", method.name(), expression.name()));
+        let options = PlanOptions::new(method, expression);
+        let (plan, _) = planner.plan(&target, &options, &SampleChoice::Auto)?;
+        let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend, "s080")?;
+        std::hint::black_box(renderer.render(0.5)?);
+    }
+    let rss_start = rss_bytes();
     let (mut times, mut switch_ms) = (Vec::with_capacity(frames), Vec::new());
-    let (mut rss_start, mut rss_peak, mut rss_after_cycle) = (None, 0, None);
+    let mut rss_peak = 0;
     let mut done = 0;
     for k in 0.. {
         if done >= frames {
@@ -82,16 +97,10 @@ pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
             let t = Instant::now();
             std::hint::black_box(renderer.render(phi)?);
             times.push(t.elapsed().as_secs_f64() * 1e3);
-            if rss_start.is_none() {
-                rss_start = rss_bytes();
-            }
             rss_peak = rss_peak.max(rss_bytes().unwrap_or(0));
             progress.inc(1);
         }
         done += switch.min(frames - done);
-        if k + 1 == Method::EVERY.len() * Expression::ALL.len() {
-            rss_after_cycle = rss_bytes();
-        }
     }
     progress.finish_and_clear();
     let rss_end = rss_bytes();
@@ -108,8 +117,8 @@ pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
         "frames": times.len(),
         "plans": switch_ms.len(),
         "frames_per_plan": switch,
+        "rss_before_warm_up_mib": mib(rss_cold),
         "rss_start_mib": mib(rss_start),
-        "rss_after_first_cycle_mib": mib(rss_after_cycle),
         "rss_end_mib": mib(rss_end),
         "rss_peak_mib": mib(Some(rss_peak)),
         "rss_growth_mib": growth,
@@ -133,10 +142,10 @@ pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
         report["adapter"].as_str().unwrap_or("the CPU reference")
     );
     println!(
-        "RSS: start {}, after the first cycle of {} plans {}, end {}, peak {}; growth {}",
+        "RSS: {} before a warm-up of the {cycle} plans, {} at the start, {} at the end, peak {}; \
+         growth {}",
+        m(mib(rss_cold)),
         m(mib(rss_start)),
-        Method::EVERY.len() * Expression::ALL.len(),
-        m(mib(rss_after_cycle)),
         m(mib(rss_end)),
         m(mib(Some(rss_peak))),
         m(growth)

@@ -5,11 +5,13 @@
 #
 #   cargo build --release && tests/soak/viewer.sh [MINUTES] [SECS]
 #
-# Prints one line per sample (seconds, RSS in MiB) and then the RSS after the first full cycle
-# of plans (5 methods × 6 expressions), at the end, and the growth between them. The viewer
-# keeps recent plans (up to 256 MiB of images), so memory rises during the first cycle by
-# design; after it, every plan is a cache hit or replaces one, and the figure that matters is
-# the growth from there to the end. Exit 1 if the viewer exits early.
+# Prints one line per sample (seconds, RSS in MiB), then the RSS after the first full cycle of
+# plans (5 methods × 6 expressions), at half time and at the end, and the growth over the second
+# half. The viewer keeps recent plans (up to 256 MiB of images) and trains aam's appearance
+# model on its first use, so memory rises during the first cycle (and a little after it, while
+# the last plans of the cycle build) by design; after that every plan is a cache hit or replaces
+# one, and the figure that matters is the growth over the second half. Exit 1 if the viewer
+# exits early.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 minutes=${1:-10}
@@ -35,6 +37,7 @@ rss_mib() { awk '/^VmRSS:/ { printf "%.1f", $2 / 1024 }' "/proc/$viewer/status";
 cycle=$((30 * every))
 start=$SECONDS
 after_cycle=""
+half=""
 echo "seconds rss_mib"
 while [ $((SECONDS - start)) -lt $((minutes * 60)) ]; do
   kill -0 "$viewer" 2>/dev/null || { echo "the viewer exited early" >&2; exit 1; }
@@ -42,10 +45,11 @@ while [ $((SECONDS - start)) -lt $((minutes * 60)) ]; do
   rss=$(rss_mib)
   echo "$t $rss"
   if [ -z "$after_cycle" ] && [ "$t" -ge "$cycle" ]; then after_cycle=$rss; fi
+  if [ -z "$half" ] && [ "$t" -ge $((minutes * 30)) ]; then half=$rss; fi
   sleep 10
 done
 end=$(rss_mib)
-echo "RSS after the first cycle (${cycle} s): ${after_cycle:-n/a} MiB; at the end ($((SECONDS - start)) s): $end MiB"
-if [ -n "$after_cycle" ]; then
-  awk -v a="$after_cycle" -v b="$end" 'BEGIN { printf "growth after the first cycle: %+.1f MiB\n", b - a }'
+echo "RSS after the first cycle (${cycle} s): ${after_cycle:-n/a} MiB; at half time: ${half:-n/a} MiB; at the end ($((SECONDS - start)) s): $end MiB"
+if [ -n "$half" ]; then
+  awk -v a="$half" -v b="$end" 'BEGIN { printf "growth over the second half: %+.1f MiB\n", b - a }'
 fi
