@@ -71,7 +71,7 @@ pub enum AamError {
     #[error("appearance model mesh: {0}")]
     Mesh(#[from] MeshError),
     /// The faces do not have the 68-point scheme the frame needs.
-    #[error(transparent)]
+    #[error("appearance model: {0}")]
     NotIbug68(#[from] ibug68::NotIbug68),
     /// Too few training faces for a texture PCA.
     #[error("the appearance model needs at least {need} training faces, got {got}")]

@@ -10,12 +10,26 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new().prefix(".facefuse-").suffix(".tmp").tempfile_in(dir)?;
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".facefuse-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(without_temp_path)?;
     tmp.write_all(bytes)?;
     set_mode(tmp.as_file(), 0o644)?;
     tmp.as_file().sync_all()?;
     tmp.persist(path).map_err(|e| e.error)?;
     Ok(())
+}
+
+/// tempfile ends its errors in `at path "…/.facefuse-….tmp"`, a name the user never gave, of a
+/// file that is not there: the error without it (the caller names the file it was writing).
+pub(crate) fn without_temp_path(e: std::io::Error) -> std::io::Error {
+    let text = e.to_string();
+    match text.rsplit_once(" at path \"") {
+        Some((cause, _)) => std::io::Error::new(e.kind(), cause.to_string()),
+        None => e,
+    }
 }
 
 /// Temporary files are created private (0600); outputs get the usual mode of a new file.
@@ -161,11 +175,16 @@ impl StagedDir {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
+        // create_dir_all says only "File exists" where a file stands in the folder's way.
+        if let Some(file) = parent.ancestors().find(|a| a.exists()).filter(|a| !a.is_dir()) {
+            let problem = format!("{} is a file, not a folder", file.display());
+            return Err(io(std::io::Error::new(std::io::ErrorKind::NotADirectory, problem)));
+        }
         std::fs::create_dir_all(&parent).map_err(io)?;
         let tmp = tempfile::Builder::new()
             .prefix(".facefuse-staging-")
             .tempdir_in(&parent)
-            .map_err(io)?;
+            .map_err(|e| io(without_temp_path(e)))?;
         Ok(StagedDir { tmp, target: target.to_path_buf() })
     }
 

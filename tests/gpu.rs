@@ -62,7 +62,7 @@ fn assert_matches_cpu(ctx: &GpuContext, width: u32, height: u32) {
     assert_eq!(gpu.size(), (width, height));
     for phi in PHIS {
         let got = gpu.render_to_image(phi).expect("frame");
-        let want = cpu::render(&plan, phi).unwrap();
+        let want = cpu::render(&plan, phi).expect("CPU frame");
         let d = diff(&got, &want);
         eprintln!(
             "{width}×{height} φ = {phi}: mean {:.4} codes, max {} at {:?}, {:.4} % over {DIFF_CODES}",
@@ -81,7 +81,7 @@ fn assert_matches_cpu(ctx: &GpuContext, width: u32, height: u32) {
         );
     }
     // The expression must show: a test that passes with φ ignored is no test.
-    let (zero, one) = (cpu::render(&plan, 0.0).unwrap(), cpu::render(&plan, 1.0).unwrap());
+    let (zero, one) = (cpu::render(&plan, 0.0).expect("CPU frame"), cpu::render(&plan, 1.0).expect("CPU frame"));
     assert!(diff(&zero, &one).mean > 2.0, "the test plan barely changes with φ");
 }
 
@@ -205,7 +205,7 @@ fn backend_choice_renders_with_the_gpu_or_the_reference() {
     let phis = [0.0, 0.5, 1.0];
     let cpu_frames = render_frames(Backend::Cpu, &plan, &phis).expect("CPU frames");
     for (frame, &phi) in cpu_frames.iter().zip(&phis) {
-        assert!(*frame == cpu::render(&plan, phi).unwrap());
+        assert!(*frame == cpu::render(&plan, phi).expect("CPU frame"));
     }
     assert!(!FrameRenderer::new(Backend::Cpu, &plan).expect("cpu").is_gpu());
 
@@ -279,7 +279,7 @@ fn every_method_matches_the_cpu_on_real_faces() {
             let mut gpu = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
             for phi in [0.0, 0.6, 1.0] {
                 let g = gpu.render_to_image(phi).expect("gpu frame");
-                let c = cpu::render(&plan, phi).unwrap();
+                let c = cpu::render(&plan, phi).expect("CPU frame");
                 let d = diff(&g, &c);
                 let size = target.image.dimensions();
                 assert!(d.mean <= MAX_MEAN_DIFF, "{method} {size:?} φ={phi}: mean {}", d.mean);

@@ -423,6 +423,10 @@ impl Loader<'_> {
             ibug68::require(&shape, "the ibug68 landmark scheme")
                 .map_err(|e| err(format!("{}: {e}", landmark_path.display())))?;
         }
+        // A degenerate face is refused here, naming its file, not later by a model or a plan
+        // that no longer knows where it came from.
+        crate::shape::check_shape(&shape, None)
+            .map_err(|p| err(format!("{}: the face {p}", landmark_path.display())))?;
         let (w, h) = crate::io::image_dimensions(&image_path).map_err(|e| err(e.to_string()))?;
         crate::landmarks::check_inside(&shape, w, h)
             .map_err(|p| err(format!("{}: {p}", landmark_path.display())))?;

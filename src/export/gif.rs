@@ -20,7 +20,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicU16, Ordering};
 
 use image::RgbaImage;
-use image::imageops::{self, FilterType};
+use image::imageops;
 
 /// The longest side of a GIF by default, pixels (`export --gif-size`).
 pub const DEFAULT_GIF_SIDE: u32 = 512;
@@ -138,13 +138,15 @@ impl GifFrames {
     }
 }
 
-/// `image` at `size` (itself when it has that size already).
+/// `image` at `size` (itself when it has that size already), each pixel the average of the
+/// frame's pixels it covers (`imageops::thumbnail`: integer area sampling, a few times faster
+/// than a filtered resize, and what a palette of 256 colours can show anyway).
 fn scaled(image: &RgbaImage, size: (u16, u16)) -> Cow<'_, RgbaImage> {
     let (w, h) = (u32::from(size.0), u32::from(size.1));
     if image.dimensions() == (w, h) {
         Cow::Borrowed(image)
     } else {
-        Cow::Owned(imageops::resize(image, w, h, FilterType::Triangle))
+        Cow::Owned(imageops::thumbnail(image, w, h))
     }
 }
 

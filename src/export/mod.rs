@@ -64,7 +64,7 @@ pub fn sheet_cell(frame: &RgbaImage) -> RgbaImage {
         return frame.clone();
     }
     let fit = |v: u32| ((v as u64 * SHEET_CELL as u64 / long as u64) as u32).max(1);
-    image::imageops::resize(frame, fit(w), fit(h), image::imageops::FilterType::Triangle)
+    image::imageops::thumbnail(frame, fit(w), fit(h))
 }
 
 /// The sheet of `cells` ([`sheet_cell`]s): rows of up to 12, the figure-5 strip for 6 frames.

@@ -84,7 +84,7 @@ fn mean(shape: &Shape, range: Range<usize>) -> Vec2 {
 
 /// Eye centres `(image-left, image-right)`: the means of points 36–41 and 42–47.
 pub fn eye_centres(shape: &Shape) -> Result<(Vec2, Vec2), NotIbug68> {
-    require(shape, "eye centres")?;
+    require(shape, "locating the eye centres")?;
     Ok((mean(shape, LEFT_EYE), mean(shape, RIGHT_EYE)))
 }
 
@@ -134,7 +134,7 @@ mod tests {
         let short = Shape::new(vec![Vec2::ZERO; 5]);
         assert_eq!(
             eye_centres(&short).unwrap_err().to_string(),
-            "eye centres needs the iBUG 68-point scheme, but the shape has 5 points"
+            "locating the eye centres needs the iBUG 68-point scheme, but the shape has 5 points"
         );
     }
 }

@@ -85,7 +85,7 @@ pub enum ModelFileError {
     #[error("model file is inconsistent: {0}")]
     Inconsistent(String),
     /// The shape model violates an invariant.
-    #[error("model file has an invalid shape model: {0}")]
+    #[error("model file: {0}")]
     Shape(ShapeError),
     /// An expression model is invalid.
     #[error("model file has an invalid expression model: {0}")]
@@ -145,11 +145,11 @@ impl Model {
             if e.is_eof() {
                 ModelFileError::Truncated { line: e.line(), column: e.column() }
             } else {
-                ModelFileError::Corrupt {
-                    line: e.line(),
-                    column: e.column(),
-                    message: e.to_string(),
-                }
+                // serde_json's text ends in " at line L column C", which the message gives first.
+                let text = e.to_string();
+                let at = format!(" at line {} column {}", e.line(), e.column());
+                let message = text.strip_suffix(&at).unwrap_or(&text).to_string();
+                ModelFileError::Corrupt { line: e.line(), column: e.column(), message }
             }
         })?;
         let field = |name: &str| value.get(name).map_or("missing".to_string(), |v| v.to_string());
@@ -175,7 +175,8 @@ impl Model {
             Some(p) if !p.as_os_str().is_empty() => p,
             _ => Path::new("."),
         };
-        let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(write)?;
+        let mut tmp = tempfile::NamedTempFile::new_in(dir)
+            .map_err(|e| write(crate::io::without_temp_path(e)))?;
         // A temporary file is created private (0600); a model file is an ordinary document.
         #[cfg(unix)]
         {

@@ -486,7 +486,8 @@ impl Model {
         let delta: Vec<f64> = e.iter().zip(&n).map(|(a, b)| a - b).collect();
         let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
         let length = norm(&delta);
-        if !(length > 1e-9) {
+        // Also NaN: parameters of a shape that did not fit.
+        if length.is_nan() || length <= 1e-9 {
             return Ok(None);
         }
         let cosine = |d: &[f64]| {

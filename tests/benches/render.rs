@@ -60,7 +60,7 @@ fn render(c: &mut Criterion) {
             group.throughput(Throughput::Elements(u64::from(size) * u64::from(size)));
         }
         group.bench_with_input(BenchmarkId::new("cpu reference", size), &size, |b, _| {
-            b.iter(|| black_box(cpu::render(&plan, black_box(0.6)).unwrap()))
+            b.iter(|| black_box(cpu::render(&plan, black_box(0.6)).ok()))
         });
     }
     group.finish();

@@ -146,10 +146,19 @@ pub fn read(listing: &Path, options: &ListOptions) -> Result<Imported, ImportErr
     Ok(Imported { dataset, skipped: Vec::new() })
 }
 
+/// The longest subject id, in bytes: a folder name's limit on common file systems.
+const MAX_ID_BYTES: usize = 255;
+
 /// A subject id that is safe as a folder name.
 fn check_id(id: &str) -> Result<(), String> {
     if id.is_empty() {
         return Err("the subject is empty".into());
+    }
+    if id.len() > MAX_ID_BYTES {
+        return Err(format!(
+            "subject '{id}' is too long for a folder name ({} bytes, at most {MAX_ID_BYTES})",
+            id.len()
+        ));
     }
     if id == "." || id == ".." || id.contains(['/', '\\']) || id.chars().any(char::is_control) {
         return Err(format!(

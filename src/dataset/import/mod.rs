@@ -166,6 +166,8 @@ pub(crate) fn normalized_face(
             .map_or(image.display().to_string(), |n| n.to_string_lossy().into_owned());
         format!("{p} {name} (the landmarks do not fit the image's size)")
     })?;
+    // As a dataset's loader refuses it: a face the import wrote must load.
+    crate::shape::check_shape(&shape, None).map_err(|p| format!("the face {p}"))?;
     let canonical_from_image: Affine2 = normalize::canonical_from_image(&shape)?;
     let landmarks = shape.map(|p| canonical_from_image.transform_point2(p));
     crate::landmarks::check_inside(&landmarks, CANONICAL_SIZE, CANONICAL_SIZE)
