@@ -417,7 +417,11 @@ fn keyframes_export_from_the_mix_mode() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names.len(), 21, "{names:?}");
+    // 21 frames, the GIF and the sheet, as `facefuse export --timeline` writes them.
+    assert_eq!(names.len(), 23, "{names:?}");
+    assert_eq!(names[0], "s080_timeline_fusion.gif");
+    assert_eq!(names[22], "s080_timeline_fusion_sheet.png");
+    names.retain(|n| n.contains("_f0"));
     assert_eq!(names[0], "s080_timeline_fusion_f00000.png");
     let read = |i: usize| image::open(out.join(&names[i])).unwrap().into_rgba8();
     // Frame 0 is the photo; frame 10, at the second keyframe, is happy at 0.8 (the main plan),

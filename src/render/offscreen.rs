@@ -89,8 +89,8 @@ impl PixelRect {
         // Saturating casts: a face far off the image clamps to its edge.
         let span = |lo: f32, hi: f32, size: u32| {
             let last = i64::from(size) - 1;
-            let first = (lo.floor() as i64 - 1).clamp(0, last);
-            let end = (hi.ceil() as i64 + 1).clamp(first, last);
+            let first = (lo.floor() as i64).saturating_sub(1).clamp(0, last);
+            let end = (hi.ceil() as i64).saturating_add(1).clamp(first, last);
             (first as u32, (end - first + 1) as u32)
         };
         let ((x, width), (y, height)) = (span(lo.x, hi.x, width), span(lo.y, hi.y, height));

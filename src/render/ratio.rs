@@ -120,8 +120,10 @@ impl RatioFrame {
         }
         let span = |lo: f32, hi: f32, size: u32| {
             let last = i64::from(size.max(1)) - 1;
-            let first = (lo.floor() as i64 - 1).clamp(0, last);
-            let end = (hi.ceil() as i64 + 1).clamp(first, last);
+            // Saturating: a position far outside the image (a hand-built plan) saturates the
+            // cast, and the margin must not overflow it.
+            let first = (lo.floor() as i64).saturating_sub(1).clamp(0, last);
+            let end = (hi.ceil() as i64).saturating_add(1).clamp(first, last);
             (first as u32, (end - first + 1) as u32)
         };
         let ((x, w), (y, h)) = (span(lo.x, hi.x, width), span(lo.y, hi.y, height));
@@ -209,7 +211,8 @@ pub fn sample_ratio(codes: &RgbaImage, code: &RatioCode, p: Vec2) -> Vec3 {
         let t = codes.get_pixel(x, y);
         Vec3::new(f32::from(t[0]), f32::from(t[1]), f32::from(t[2]))
     };
-    let (a, b, c, d) = (at(xi, yi), at(xi + 1, yi), at(xi, yi + 1), at(xi + 1, yi + 1));
+    let (x1, y1) = (xi.saturating_add(1), yi.saturating_add(1)); // far points saturate
+    let (a, b, c, d) = (at(xi, yi), at(x1, yi), at(xi, y1), at(x1, y1));
     let top = a + (b - a) * fx;
     let bottom = c + (d - c) * fx;
     code.decode(top + (bottom - top) * fy)

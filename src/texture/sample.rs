@@ -27,7 +27,7 @@ pub fn sample_rgb(image: &RgbaImage, p: Vec2) -> Vec3 {
 #[inline]
 fn floor_i32(v: f32) -> i32 {
     let t = v as i32;
-    t - ((v < t as f32) as i32)
+    t.saturating_sub((v < t as f32) as i32) // saturating: far outside points stay far outside
 }
 
 /// The four bytes of the texel at byte offset `i` (the offsets are clamped into the image).
@@ -51,9 +51,12 @@ pub fn sample(codec: &Codec, image: &RgbaImage, p: Vec2, with_alpha: bool) -> (V
     let (fx, fy) = (p.x - xi as f32, p.y - yi as f32);
     let raw = image.as_raw();
     let stride = w as usize * 4;
-    let (x0, x1) = (xi.clamp(0, w - 1) as usize * 4, (xi + 1).clamp(0, w - 1) as usize * 4);
-    let (r0, r1) =
-        (yi.clamp(0, h - 1) as usize * stride, (yi + 1).clamp(0, h - 1) as usize * stride);
+    let (x0, x1) =
+        (xi.clamp(0, w - 1) as usize * 4, xi.saturating_add(1).clamp(0, w - 1) as usize * 4);
+    let (r0, r1) = (
+        yi.clamp(0, h - 1) as usize * stride,
+        yi.saturating_add(1).clamp(0, h - 1) as usize * stride,
+    );
     // Each texel read once, as four bytes; the table borrowed once (`Codec`).
     let (a, b, c, d) =
         (texel(raw, r0 + x0), texel(raw, r0 + x1), texel(raw, r1 + x0), texel(raw, r1 + x1));
