@@ -81,7 +81,8 @@ fn assert_matches_cpu(ctx: &GpuContext, width: u32, height: u32) {
         );
     }
     // The expression must show: a test that passes with φ ignored is no test.
-    let (zero, one) = (cpu::render(&plan, 0.0).expect("CPU frame"), cpu::render(&plan, 1.0).expect("CPU frame"));
+    let (zero, one) =
+        (cpu::render(&plan, 0.0).expect("CPU frame"), cpu::render(&plan, 1.0).expect("CPU frame"));
     assert!(diff(&zero, &one).mean > 2.0, "the test plan barely changes with φ");
 }
 
