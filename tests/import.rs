@@ -1,6 +1,6 @@
 //! Importers end to end: a synthetic CK+ tree (`synth --layout ckplus`) imported with the exact
 //! counts and skip reasons, faces in the canonical frame, a model with contempt; the generic CSV
-//! and JSON listings and their errors; the CK+ file parsers on arbitrary bytes.
+//! and JSON listings and their errors. (The CK+ file parsers on arbitrary bytes: tests/fuzz/.)
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
 
@@ -16,7 +16,6 @@ use facefuse::io::StagedDir;
 use facefuse::landmarks::{ckplus as ckfiles, ibug68, pts};
 use facefuse::model::{ExpressionMethod, Model, ResidualRule, TrainOptions};
 use facefuse::synth::{self, CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
-use proptest::prelude::*;
 
 /// Seed of the generated CK+ tree.
 const SEED: u64 = 0xC0FFEE;
@@ -582,29 +581,4 @@ fn listing_errors_name_the_file_and_row() {
         stderr(&o)
     );
     assert!(!out.exists());
-}
-
-proptest! {
-    #[test]
-    fn ckplus_landmark_parser_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
-        match ckfiles::parse_landmarks(&bytes, pts::Origin::ZeroBased) {
-            Ok(shape) => prop_assert!(shape.num_points() >= 1 && shape.first_non_finite().is_none()),
-            Err(e) => prop_assert!(!e.problem.is_empty()),
-        }
-    }
-
-    #[test]
-    fn ckplus_emotion_parser_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..64)) {
-        match ckfiles::parse_emotion(&bytes) {
-            Ok(ckfiles::Emotion::Neutral) => {}
-            Ok(ckfiles::Emotion::Expression(e)) => prop_assert!(Expression::EVERY.contains(&e)),
-            Err(e) => prop_assert!(!e.problem.is_empty()),
-        }
-    }
-
-    #[test]
-    fn ckplus_like_text_never_panics(s in "([-0-9.eE+ naif,]{0,20}\n){0,6}") {
-        let _ = ckfiles::parse_landmarks(s.as_bytes(), pts::Origin::OneBased);
-        let _ = ckfiles::parse_emotion(s.as_bytes());
-    }
 }

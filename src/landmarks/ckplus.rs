@@ -19,7 +19,7 @@
 //! 3 disgust, 4 fear, 5 happy, 6 sadness, 7 surprise.
 //!
 //! Both parsers take arbitrary bytes and return a value or an error naming the line; they never
-//! panic (property-tested).
+//! panic (fuzzed: tests/fuzz/).
 
 use std::path::Path;
 

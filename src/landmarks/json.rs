@@ -84,7 +84,6 @@ pub fn format(shape: &Shape) -> String {
 mod tests {
     use super::*;
     use glam::Vec2;
-    use proptest::prelude::*;
 
     #[test]
     fn round_trips_and_reads_bare_arrays() {
@@ -111,12 +110,5 @@ mod tests {
             "unsupported version 7 (expected 1)"
         );
         assert_eq!(parse(b"[[1e300, 2]]").unwrap_err(), "point 0 (1e300, 2.0) is not finite");
-    }
-
-    proptest! {
-        #[test]
-        fn never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
-            let _ = parse(&bytes);
-        }
     }
 }

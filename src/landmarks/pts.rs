@@ -330,16 +330,6 @@ mod tests {
 
     proptest! {
         #[test]
-        fn never_panics_on_arbitrary_bytes(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
-            let _ = parse(&bytes, Origin::OneBased);
-        }
-
-        #[test]
-        fn never_panics_on_pts_like_text(s in "(version: 1\n)?(n_points: [0-9]{1,6}\n)?\\{?\n([-0-9.eE+ naif]{0,12}\n){0,8}\\}?\n?.{0,4}") {
-            let _ = parse(s.as_bytes(), Origin::ZeroBased);
-        }
-
-        #[test]
         fn round_trips_any_finite_shape(pts in proptest::collection::vec((-5000.0f32..5000.0, -5000.0f32..5000.0), 1..80)) {
             let shape = Shape::new(pts.iter().map(|&(x, y)| Vec2::new(x, y)).collect());
             prop_assert_eq!(parse(format(&shape, Origin::OneBased).as_bytes(), Origin::OneBased).unwrap(), shape);

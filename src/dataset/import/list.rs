@@ -185,6 +185,13 @@ fn role(record: &Record) -> Result<Role, String> {
         None if phi != 0.0 => Err(format!("a neutral face has intensity 0, not {phi}")),
         None => Ok(Role::Neutral),
         Some(_) if phi == 0.0 => Ok(Role::Neutral),
+        // φ is kept in f32: a positive intensity below its smallest would become an
+        // intermediate intensity of 0, which no dataset can hold.
+        Some(_) if phi as f32 == 0.0 => Err(format!(
+            "intensity {phi:e} is above 0 but too small to keep (the smallest is {:e}); 0 is the \
+             neutral face",
+            f32::from_bits(1)
+        )),
         Some(e) => Ok(Role::Expression(e, (phi as f32).to_bits())),
     }
 }
