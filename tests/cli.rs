@@ -24,6 +24,13 @@ fn files(dir: &Path) -> Vec<String> {
     names
 }
 
+/// Every frame of the GIF at `path`, decoded.
+fn gif_frames(path: &Path) -> Vec<image::Frame> {
+    use image::AnimationDecoder as _;
+    let file = std::io::BufReader::new(std::fs::File::open(path).unwrap());
+    image::codecs::gif::GifDecoder::new(file).unwrap().into_frames().collect_frames().unwrap()
+}
+
 fn walk(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
     for e in std::fs::read_dir(dir).unwrap() {
@@ -121,13 +128,7 @@ fn the_default_export_is_figure_5() {
         image::image_dimensions(out.join("s080_surprise_fusion_sheet.png")).unwrap(),
         (6 * 256 + 7 * 4, 256 + 2 * 4)
     );
-    use image::AnimationDecoder as _;
-    let gif = std::fs::File::open(out.join("s080_happy_fusion.gif")).unwrap();
-    let frames = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif))
-        .unwrap()
-        .into_frames()
-        .collect_frames()
-        .unwrap();
+    let frames = gif_frames(&out.join("s080_happy_fusion.gif"));
     assert_eq!(frames.len(), 10); // 6 forward, 4 back
     assert_eq!(frames[0].buffer().dimensions(), (256, 256));
     // φ = 0 is the input face (the built-in s080, outside the training set), within one code.
@@ -435,13 +436,7 @@ fn mixes_and_timelines_export() {
     assert_eq!(names[27], "s080_timeline_fusion_sheet.png");
     // The timeline's GIF plays forward once per loop, at its frame rate; its sheet shows 24
     // of the 26 frames.
-    use image::AnimationDecoder as _;
-    let gif = std::fs::File::open(t.join("s080_timeline_fusion.gif")).unwrap();
-    let decoded = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif))
-        .unwrap()
-        .into_frames()
-        .collect_frames()
-        .unwrap();
+    let decoded = gif_frames(&t.join("s080_timeline_fusion.gif"));
     assert_eq!(decoded.len(), 26);
     assert_eq!(decoded[3].delay().numer_denom_ms(), (100, 1));
     let sheet = read(t.join("s080_timeline_fusion_sheet.png"));
@@ -573,10 +568,11 @@ fn an_explicit_sample_pair_is_one_expression() {
 }
 
 /// The GIF of the built-in face (256², the GIF at its size: under the default cap): every
-/// frame within a mean CIELab ΔE of 2.5 of its PNG (measured: README "Export").
+/// frame within a mean CIELab ΔE of 2.5 of its PNG. Measured 0.56–0.62; 2.5 is about the
+/// smallest difference a viewer notices (a "just noticeable difference" of ΔE ≈ 2.3), so the
+/// bound fails on a palette that visibly misses the face's colours, not on a retrained one.
 #[test]
 fn the_gif_is_close_to_its_frames() {
-    use image::AnimationDecoder as _;
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("o");
     let o = facefuse(&[
@@ -589,12 +585,7 @@ fn the_gif_is_close_to_its_frames() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let gif = std::fs::File::open(out.join("s080_happy_fusion.gif")).unwrap();
-    let decoded = image::codecs::gif::GifDecoder::new(std::io::BufReader::new(gif))
-        .unwrap()
-        .into_frames()
-        .collect_frames()
-        .unwrap();
+    let decoded = gif_frames(&out.join("s080_happy_fusion.gif"));
     assert_eq!(decoded.len(), 6); // 0 1 2 3 2 1
     for (k, i) in [0, 1, 2, 3, 2, 1].into_iter().enumerate() {
         let phi = facefuse::export::phis(4)[i];
