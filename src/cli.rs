@@ -227,7 +227,7 @@ pub struct BenchArgs {
 }
 
 /// Where the training data comes from.
-#[derive(Debug, Args)]
+#[derive(Clone, Debug, Args)]
 pub struct DatasetArgs {
     /// Dataset folder (or its manifest.json), or a CK+ tree (a folder holding
     /// cohn-kanade-images/, read in place as `facefuse import ckplus` reads it). Default: the
@@ -256,7 +256,7 @@ pub struct TrainArgs {
 }
 
 /// `facefuse export`.
-#[derive(Debug, Args)]
+#[derive(Clone, Debug, Args)]
 pub struct ExportArgs {
     #[command(flatten)]
     pub data: DatasetArgs,
@@ -362,10 +362,31 @@ pub struct ExportArgs {
     /// at 512.
     #[arg(long, value_name = "PX", default_value_t = facefuse::export::gif::DEFAULT_GIF_SIDE, value_parser = clap::value_parser!(u32).range(16..=4096))]
     pub gif_size: u32,
+    /// Also write an MP4 video (H.264, constrained baseline: every player and browser plays it)
+    /// of each sequence, φ forward, at --fps: STEM.mp4 beside its frames, or FILE.mp4 when the
+    /// export writes one sequence. Frames larger than 3840×2160 are scaled to fit; an odd side
+    /// is padded to even by repeating its last row or column.
+    #[arg(long, value_name = "FILE.mp4", num_args = 0..=1, conflicts_with = "phi")]
+    pub video: Option<Option<PathBuf>>,
+    /// Frames a second of the video (a timeline's video plays at the timeline's own rate).
+    #[arg(long, value_name = "FPS", default_value_t = facefuse::export::video::DEFAULT_FPS, value_parser = parse_fps, conflicts_with = "timeline")]
+    pub fps: f32,
+    /// With --targets: export only slice K of N (K from 0 to N − 1; target i of the sorted
+    /// targets is in slice i mod N), into an --out shared with the other slices. Each target's
+    /// files are moved in when complete, with a record; a rerun skips complete targets, and a
+    /// failed target is recorded and does not stop the slice (README "Batches on a cluster").
+    /// Without it, SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with
+    /// --shards, choose the slice.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard, requires = "targets")]
+    pub shard: Option<(usize, usize)>,
+    /// With --targets on a Kubernetes Indexed Job: the number of slices (the Job's
+    /// completions); JOB_COMPLETION_INDEX gives this pod's.
+    #[arg(long, value_name = "N", requires = "targets", conflicts_with = "shard", value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub shards: Option<u32>,
     /// Also write the mesh as JSON (triangles and every shape's vertex positions), per sequence.
     #[arg(long)]
     pub dump_mesh: bool,
-    /// Replace a non-empty output folder.
+    /// Replace a non-empty output folder (and an existing --video FILE).
     #[arg(long)]
     pub force: bool,
 }
@@ -558,6 +579,32 @@ fn parse_open_unit(s: &str) -> Result<f32, String> {
             "{v} is not strictly between 0 and 1 (φ = 0 is the neutral face, φ = 1 the peak)"
         ))
     }
+}
+
+/// A video frame rate: 1 to 240 frames a second.
+fn parse_fps(s: &str) -> Result<f32, String> {
+    let v: f32 = s.trim().parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if (1.0..=240.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} frames a second is outside 1 to 240"))
+    }
+}
+
+/// `K/N`: slice K (0-based) of N.
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (k, n) = s.split_once('/').ok_or_else(|| format!("expected K/N, like 0/10, not '{s}'"))?;
+    let number = |v: &str| {
+        v.trim().parse::<usize>().map_err(|_| format!("'{v}' in '{s}' is not a whole number"))
+    };
+    let (k, n) = (number(k)?, number(n)?);
+    if n == 0 {
+        return Err(format!("'{s}': the number of slices N must be at least 1"));
+    }
+    if k >= n {
+        return Err(format!("'{s}': slices are numbered from 0 to {}", n - 1));
+    }
+    Ok((k, n))
 }
 
 /// A yaw bound in degrees, 0 to 80.

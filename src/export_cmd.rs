@@ -96,21 +96,41 @@ fn unique_name(stem: &str, taken: &mut std::collections::BTreeSet<String>) -> St
     name
 }
 
+/// A target of `--targets`, before its files are read.
+struct BatchTarget {
+    /// Its name in output files, unique within the batch.
+    name: String,
+    image: PathBuf,
+    landmarks: PathBuf,
+}
+
+impl BatchTarget {
+    /// Reads its image and landmarks.
+    fn read(&self, origin: facefuse::landmarks::pts::Origin) -> Result<NamedTarget> {
+        let (image, landmarks) = facefuse::face::read(&self.image, &self.landmarks, origin)?;
+        Ok(NamedTarget { name: self.name.clone(), target: Target { id: None, image, landmarks } })
+    }
+}
+
+/// The targets of `--targets`, sorted by image path (the order slices are cut from), each named
+/// after its image's file stem.
+fn batch_targets(list: &Path) -> Result<Vec<BatchTarget>> {
+    let mut pairs = batch(list)?;
+    pairs.sort();
+    let mut taken = std::collections::BTreeSet::new();
+    Ok(pairs
+        .into_iter()
+        .map(|(image, landmarks)| {
+            let stem =
+                image.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
+            BatchTarget { name: unique_name(&stem, &mut taken), image, landmarks }
+        })
+        .collect())
+}
+
 fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
     if let Some(list) = &args.targets {
-        let mut taken = std::collections::BTreeSet::new();
-        return batch(list)?
-            .into_iter()
-            .map(|(img, pts)| {
-                let (image, landmarks) = facefuse::face::read(&img, &pts, args.landmarks_origin)?;
-                let stem =
-                    img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
-                Ok(NamedTarget {
-                    name: unique_name(&stem, &mut taken),
-                    target: Target { id: None, image, landmarks },
-                })
-            })
-            .collect();
+        return batch_targets(list)?.iter().map(|t| t.read(args.landmarks_origin)).collect();
     }
     if let (Some(img), Some(pts)) = (&args.target, &args.target_landmarks) {
         let (image, landmarks) = facefuse::face::read(img, pts, args.landmarks_origin)?;
@@ -291,6 +311,14 @@ impl Job {
         }
     }
 
+    /// Sequences written per target.
+    fn sequences(&self) -> usize {
+        match self {
+            Job::Expressions(list) => list.len(),
+            Job::Pair(..) | Job::Mix(_) | Job::Timeline(_) => 1,
+        }
+    }
+
     /// Frames written per target, for the progress bar.
     fn frames_per_target(&self, phis: usize) -> usize {
         match self {
@@ -337,6 +365,12 @@ pub fn run(args: ExportArgs) -> Result<()> {
         named(&args)?;
         check_pair(&args)?;
     }
+    let shard = match &args.targets {
+        Some(_) => {
+            crate::shard::Shard::choose(args.shard, args.shards, &|v| std::env::var(v).ok())?
+        }
+        None => None,
+    };
     let dataset = crate::load_dataset(&args.data)?;
     let model = match &args.model {
         Some(path) => Model::load(path)?,
@@ -354,42 +388,197 @@ pub fn run(args: ExportArgs) -> Result<()> {
     }
     let caches = PlanCaches::default();
     let planner = Planner::new(&model, &dataset, &caches);
-    let targets = targets(&args, &dataset)?;
     let phis = match args.phi {
         Some(phi) => vec![phi],
         None => export::phis(args.frames as usize),
     };
+    let video_file = args.video.as_ref().and_then(Option::as_ref);
+    if let (Some(shard), Some(list)) = (&shard, &args.targets) {
+        if let Some(file) = video_file {
+            bail!(
+                "--video {} names one video, but a slice of a batch writes a video per \
+                 sequence: give --video alone",
+                file.display()
+            );
+        }
+        let batch = batch_targets(list)?;
+        let gpu = open_gpu(&args)?;
+        let export = Export::new(&args, &planner, gpu.as_ref(), &args.out);
+        return run_shard(&export, &job, &phis, shard, &batch);
+    }
+    let targets = targets(&args, &dataset)?;
+    if let Some(file) = video_file {
+        check_video_file(file, targets.len() * job.sequences(), args.force)?;
+    }
     let staged = io::StagedDir::new(&args.out, args.force)?;
+    let gpu = open_gpu(&args)?;
+    let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
+    let bar = crate::progress_bar(total, "rendering");
+    let mut export = Export::new(&args, &planner, gpu.as_ref(), staged.path());
+    export.bar = bar;
+    let mut written = Vec::new();
+    for t in &targets {
+        written.extend(export.target(t, &job, &phis)?);
+    }
+    export.bar.finish_and_clear();
+    let out = staged.commit()?;
+    let mut count = written.len();
+    if let Some(file) = video_file {
+        let video = written.iter().find(|p| p.extension().is_some_and(|e| e == "mp4"));
+        let video = video.and_then(|p| p.file_name()).context("the export wrote no video")?;
+        move_file(&out.join(video), file, args.force)?;
+        println!("wrote the video {}", file.display());
+        count -= 1;
+    }
+    println!("wrote {count} files to {}", out.display());
+    Ok(())
+}
+
+/// The GPU context `args.backend` asks for (none: the CPU reference renderer).
+fn open_gpu(args: &ExportArgs) -> Result<Option<GpuContext>> {
     let gpu = GpuContext::for_backend(args.backend)?;
     match &gpu {
         Some(ctx) => log::info!("rendering on {} ({:?})", ctx.info.name, ctx.info.backend),
         None => log::info!("rendering on the CPU reference renderer"),
     }
-    let outputs =
-        export::SequenceOutputs { sheet: args.sheet, gif: args.gif.then_some(args.gif_size) };
-    let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
-    let bar = crate::progress_bar(total, "rendering");
-    let mut written = 0usize;
-    let export =
-        Export { args: &args, planner: &planner, gpu: gpu.as_ref(), dir: staged.path(), bar: &bar };
-    for t in &targets {
-        written += match &job {
-            Job::Expressions(list) => {
-                let mut n = 0;
-                for &e in list {
-                    n += export.expression(t, e, e.name(), &phis, outputs)?;
-                }
-                n
+    Ok(gpu)
+}
+
+/// `--video FILE` names one video: refuses it for an export of several sequences, and an
+/// existing file without `force`, before anything renders.
+fn check_video_file(file: &Path, sequences: usize, force: bool) -> Result<()> {
+    if sequences != 1 {
+        bail!(
+            "--video {} names one video, but this export writes {sequences} sequences: give \
+             --video alone for a video per sequence beside its frames (STEM.mp4), or export one \
+             expression",
+            file.display()
+        );
+    }
+    if file.is_dir() {
+        bail!("--video {} is a folder; name the video file", file.display());
+    }
+    if file.exists() && !force {
+        bail!("{} exists (pass --force to replace it)", file.display());
+    }
+    let parent = file.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        bail!("--video {}: the folder {} does not exist", file.display(), parent.display());
+    }
+    Ok(())
+}
+
+/// Moves `from` to `to` (copying where they are on different file systems), replacing `to`
+/// only with `force`.
+fn move_file(from: &Path, to: &Path, force: bool) -> Result<()> {
+    let context = || format!("writing the video {}", to.display());
+    if std::fs::rename(from, to).is_ok() {
+        return Ok(());
+    }
+    let dir = to.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let mut tmp =
+        tempfile::Builder::new().prefix(".facefuse-").tempfile_in(dir).with_context(context)?;
+    std::io::copy(&mut std::fs::File::open(from).with_context(context)?, tmp.as_file_mut())
+        .with_context(context)?;
+    if force {
+        tmp.persist(to).map_err(|e| e.error).with_context(context)?;
+    } else {
+        tmp.persist_noclobber(to).map_err(|e| e.error).with_context(context)?;
+    }
+    std::fs::remove_file(from).with_context(context)?;
+    Ok(())
+}
+
+/// Exports the targets of `shard` into its batch folder, each target's files moved in when
+/// complete with a record; skips complete targets, and records a failed one and goes on.
+/// Fails at the end if any target failed.
+fn run_shard(
+    export: &Export<'_>,
+    job: &Job,
+    phis: &[f32],
+    shard: &crate::shard::Shard,
+    batch: &[BatchTarget],
+) -> Result<()> {
+    let args = export.args;
+    let mine: Vec<&BatchTarget> =
+        batch.iter().enumerate().filter(|(i, _)| shard.takes(*i)).map(|(_, t)| t).collect();
+    let settings =
+        format!("{:?}", ExportArgs { shard: None, shards: None, force: false, ..args.clone() });
+    let mut dir = crate::shard::BatchDir::open(&args.out, shard, &settings)?;
+    let todo: Vec<&BatchTarget> = mine.iter().copied().filter(|t| !dir.is_done(&t.name)).collect();
+    let skipped = mine.len() - todo.len();
+    eprintln!(
+        "slice {} (from {}): {} of the batch's {} targets; {skipped} already complete, skipped",
+        shard.label(),
+        shard.source,
+        mine.len(),
+        batch.len()
+    );
+    let bar =
+        crate::progress_bar((todo.len() * job.frames_per_target(phis.len())) as u64, "rendering");
+    let mut failed = 0;
+    for t in &todo {
+        let started = std::time::Instant::now();
+        let staged = dir.stage(&t.name)?;
+        let target = Export { dir: &staged, bar: bar.clone(), log: Default::default(), ..*export };
+        let outcome =
+            t.read(args.landmarks_origin).and_then(|named| target.target(&named, job, phis));
+        let log = target.log.into_inner();
+        let mut line = serde_json::json!({
+            "target": t.name,
+            "image": t.image,
+            "landmarks": t.landmarks,
+            "shard": shard.label(),
+            "samples": log.samples,
+            "warnings": log.warnings,
+            "seconds": (started.elapsed().as_secs_f64() * 1000.0).round() / 1000.0,
+        });
+        match outcome {
+            Ok(files) => {
+                let names: Vec<String> = files
+                    .iter()
+                    .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+                    .collect();
+                line["status"] = "done".into();
+                line["outputs"] = names.into();
+                dir.complete(&t.name, &staged, &line)?;
             }
-            Job::Pair(e, name) => export.expression(t, *e, name, &phis, outputs)?,
-            Job::Mix(mix) => export.mix(t, mix, &phis, outputs)?,
-            Job::Timeline(timeline) => export.timeline(t, timeline, outputs)?,
-        };
+            Err(e) => {
+                dir.discard(&staged);
+                failed += 1;
+                let message = crate::message(&e);
+                bar.suspend(|| eprintln!("error: target {}: {message}", t.name));
+                line["status"] = "failed".into();
+                line["error"] = message.into();
+            }
+        }
+        dir.log(&line)?;
     }
     bar.finish_and_clear();
-    let out = staged.commit()?;
-    println!("wrote {written} files to {}", out.display());
+    let done = todo.len() - failed;
+    println!(
+        "slice {}: {done} targets exported, {skipped} skipped (already complete), {failed} \
+         failed, into {} (results in {})",
+        shard.label(),
+        args.out.display(),
+        dir.results_path().display()
+    );
+    if failed > 0 {
+        bail!(
+            "{failed} of the slice's {} targets failed (their errors are in {}); a rerun \
+             retries them and skips the complete ones",
+            todo.len(),
+            dir.results_path().display()
+        );
+    }
     Ok(())
+}
+
+/// What a target's export noted: the samples chosen and the warnings shown.
+#[derive(Default)]
+struct TargetLog {
+    samples: Vec<serde_json::Value>,
+    warnings: Vec<String>,
 }
 
 /// What every sequence of one export shares.
@@ -398,10 +587,54 @@ struct Export<'a> {
     planner: &'a Planner<'a>,
     gpu: Option<&'a GpuContext>,
     dir: &'a Path,
-    bar: &'a indicatif::ProgressBar,
+    bar: indicatif::ProgressBar,
+    log: std::cell::RefCell<TargetLog>,
 }
 
-impl Export<'_> {
+impl<'a> Export<'a> {
+    fn new(
+        args: &'a ExportArgs,
+        planner: &'a Planner<'a>,
+        gpu: Option<&'a GpuContext>,
+        dir: &'a Path,
+    ) -> Export<'a> {
+        let bar = indicatif::ProgressBar::hidden();
+        Export { args, planner, gpu, dir, bar, log: Default::default() }
+    }
+
+    /// Every sequence of `job` for target `t`; the files written.
+    fn target(&self, t: &NamedTarget, job: &Job, phis: &[f32]) -> Result<Vec<PathBuf>> {
+        let outputs = self.outputs();
+        match job {
+            Job::Expressions(list) => {
+                let mut files = Vec::new();
+                for &e in list {
+                    files.extend(self.expression(t, e, e.name(), phis, outputs)?);
+                }
+                Ok(files)
+            }
+            Job::Pair(e, name) => self.expression(t, *e, name, phis, outputs),
+            Job::Mix(mix) => self.mix(t, mix, phis, outputs),
+            Job::Timeline(timeline) => {
+                let outputs = export::SequenceOutputs {
+                    video: outputs.video.map(|_| timeline.fps),
+                    ..outputs
+                };
+                self.timeline(t, timeline, outputs)
+            }
+        }
+    }
+
+    /// The outputs the options ask for besides the frames.
+    fn outputs(&self) -> export::SequenceOutputs {
+        let args = self.args;
+        export::SequenceOutputs {
+            sheet: args.sheet,
+            gif: args.gif.then_some(args.gif_size),
+            video: args.video.as_ref().map(|_| args.fps),
+        }
+    }
+
     /// The plan of target `t` in expression `e` (the explicit sample pair where given), its
     /// warnings shown.
     fn plan(&self, t: &NamedTarget, e: Expression) -> Result<SynthesisPlan> {
@@ -412,22 +645,29 @@ impl Export<'_> {
         let method = self.args.method;
         let (plan, info) = self.planner.plan(&t.target, &plan_options(self.args, e), &sample)?;
         log::info!("{} {e} {method}: sample {:?} (d = {:?})", t.name, info.sample, info.distance);
+        let mut log = self.log.borrow_mut();
+        log.samples.push(serde_json::json!({
+            "expression": e.name(),
+            "sample": info.sample,
+            "distance": info.distance,
+        }));
         for w in &info.warnings {
             self.bar.suspend(|| eprintln!("warning: {} {e}: {w}", t.name));
+            log.warnings.push(format!("{e}: {w}"));
         }
         Ok(plan)
     }
 
     /// The mesh of `plan` as JSON beside the sequence `stem`, with --dump-mesh.
-    fn dump_mesh(&self, plan: &SynthesisPlan, stem: &str) -> Result<usize> {
+    fn dump_mesh(&self, plan: &SynthesisPlan, stem: &str) -> Result<Option<PathBuf>> {
         if !self.args.dump_mesh {
-            return Ok(0);
+            return Ok(None);
         }
         let path = self.dir.join(format!("{stem}_mesh.json"));
         let text = serde_json::to_string(&plan.mesh_json())? + "\n";
         io::write_atomic(&path, text.as_bytes())
             .with_context(|| format!("writing {}", path.display()))?;
-        Ok(1)
+        Ok(Some(path))
     }
 
     /// One expression's sequence, named `TARGET_LABEL_METHOD`; the files written.
@@ -438,17 +678,17 @@ impl Export<'_> {
         label: &str,
         phis: &[f32],
         outputs: export::SequenceOutputs,
-    ) -> Result<usize> {
+    ) -> Result<Vec<PathBuf>> {
         let plan = self.plan(t, e)?;
         let stem = format!("{}_{label}_{}", t.name, self.args.method);
         let meshes = self.dump_mesh(&plan, &stem)?;
         let mut renderer = FrameRenderer::for_plan(self.gpu, &plan, self.args.backend, &t.name)?;
-        let bar = self.bar;
+        let bar = &self.bar;
         let files =
             export::write_sequence(&mut renderer, self.dir, &stem, phis, outputs, &mut || {
                 bar.inc(1)
             })?;
-        Ok(meshes + files.len())
+        Ok(meshes.into_iter().chain(files).collect())
     }
 
     /// The plans of a mix's expressions, in order.
@@ -463,7 +703,7 @@ impl Export<'_> {
         mix: &[(Expression, f32)],
         phis: &[f32],
         outputs: export::SequenceOutputs,
-    ) -> Result<usize> {
+    ) -> Result<Vec<PathBuf>> {
         let expressions: Vec<Expression> = mix.iter().map(|(e, _)| *e).collect();
         let parts = self.parts(t, &expressions)?;
         let mixed = Mix::new(&parts)?;
@@ -497,14 +737,14 @@ impl Export<'_> {
         stem: &str,
         frames: &export::Frames<'_, Vec<f32>>,
         outputs: export::SequenceOutputs,
-    ) -> Result<usize> {
+    ) -> Result<Vec<PathBuf>> {
         let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
-        let bar = self.bar;
+        let bar = &self.bar;
         let files =
             export::write_frames(&mut renderer, self.dir, stem, frames, outputs, &mut || {
                 bar.inc(1)
             })?;
-        Ok(files.len())
+        Ok(files)
     }
 
     /// The keyframed sequence of `timeline`, streamed: frames, and the sheet and GIF (forward,
@@ -514,7 +754,7 @@ impl Export<'_> {
         t: &NamedTarget,
         timeline: &Timeline,
         outputs: export::SequenceOutputs,
-    ) -> Result<usize> {
+    ) -> Result<Vec<PathBuf>> {
         let parts = self.parts(t, &timeline.expressions)?;
         let mixed = Mix::new(&parts)?;
         let mut least = 1.0f32;

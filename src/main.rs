@@ -3,6 +3,7 @@
 mod bench_cmd;
 mod cli;
 mod export_cmd;
+mod shard;
 mod soak_cmd;
 
 use std::path::Path;

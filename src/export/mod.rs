@@ -1,8 +1,9 @@
 //! Sequences on disk (docs/design.md "Sequences and export"): frames as PNG named by φ, a contact
-//! sheet (one row of frames, as the paper's figure 5), and an animated GIF, every output fed
-//! frame by frame as the frames render.
+//! sheet (one row of frames, as the paper's figure 5), an animated GIF and an MP4 video, every
+//! output fed frame by frame as the frames render.
 
 pub mod gif;
+pub mod video;
 
 use std::path::{Path, PathBuf};
 
@@ -32,6 +33,11 @@ pub fn sheet_name(stem: &str) -> String {
 /// File name of a sequence's GIF.
 pub fn gif_name(stem: &str) -> String {
     format!("{stem}.gif")
+}
+
+/// File name of a sequence's video.
+pub fn video_name(stem: &str) -> String {
+    format!("{stem}.mp4")
 }
 
 /// Gap between the frames of a sheet, pixels.
@@ -96,20 +102,22 @@ impl Pace {
 }
 
 /// What to write for a sequence besides its frames.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SequenceOutputs {
     /// Write the contact sheet.
     pub sheet: bool,
     /// Write the GIF, its longest side at most this many pixels.
     pub gif: Option<u32>,
+    /// Write the video (forward, each frame once) at this many frames a second.
+    pub video: Option<f32>,
 }
 
 impl SequenceOutputs {
     /// Frames only.
-    pub const FRAMES: SequenceOutputs = SequenceOutputs { sheet: false, gif: None };
-    /// The sheet and the GIF at its default size, as `facefuse export` writes them.
+    pub const FRAMES: SequenceOutputs = SequenceOutputs { sheet: false, gif: None, video: None };
+    /// The sheet and the GIF at its default size, as `facefuse export` writes them by default.
     pub const ALL: SequenceOutputs =
-        SequenceOutputs { sheet: true, gif: Some(gif::DEFAULT_GIF_SIDE) };
+        SequenceOutputs { sheet: true, gif: Some(gif::DEFAULT_GIF_SIDE), video: None };
 }
 
 /// A sequence that could not be written.
@@ -126,6 +134,28 @@ pub enum ExportError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The video could not be encoded.
+    #[error("writing the video {}: {message}", path.display())]
+    Video {
+        /// The file.
+        path: PathBuf,
+        /// What the encoder or the container said.
+        message: String,
+    },
+}
+
+impl ExportError {
+    /// The error of writing the video `path`.
+    fn video(path: &Path, e: video::VideoError) -> ExportError {
+        match e {
+            video::VideoError::Io(source) => {
+                ExportError::Write { path: path.to_path_buf(), source }
+            }
+            video::VideoError::Encode(message) => {
+                ExportError::Video { path: path.to_path_buf(), message }
+            }
+        }
+    }
 }
 
 /// Renders the frames of `phis` with `renderer` and writes the sequence `stem` into `dir` (see
@@ -157,10 +187,10 @@ pub struct Frames<'a, F> {
 
 /// Renders `frames` with `renderer` and writes the sequence `stem` into `dir`, streamed: each
 /// frame is encoded on the rayon pool while later frames render (its PNG, its sheet cell if
-/// the sheet shows it, its GIF frame) and written in order as soon as it is ready; the sheet
-/// keeps only its cells and the GIF only a file of its way back, so memory does not grow with
-/// the number of frames. `tick` is called once per frame written. Returns the files written,
-/// frames first.
+/// the sheet shows it, its GIF frame, its video picture) and written in order as soon as it is
+/// ready; the sheet keeps only its cells, the GIF only a file of its way back and the video
+/// only its encoder's reference frames, so memory does not grow with the number of frames.
+/// `tick` is called once per frame written. Returns the files written, frames first.
 pub fn write_frames<F: AsRef<[f32]> + Sync>(
     renderer: &mut FrameRenderer<'_>,
     dir: &Path,
@@ -191,17 +221,25 @@ pub fn write_frames<F: AsRef<[f32]> + Sync>(
         _ => None,
     };
     let (spec, mut stream) = gif.unzip();
+    let video_path = dir.join(video_name(stem));
+    let video_fps = outputs.video.filter(|_| n > 1);
+    // Created with the first frame, whose size it takes.
+    let mut video: Option<video::VideoStream> = None;
     let mut cells = Vec::with_capacity(shown.len());
-    let mut written = Vec::with_capacity(n + 2);
+    let mut written = Vec::with_capacity(n + 3);
     let mut failure = None;
     renderer.render_mix_sequence(
         frames.weights,
         |i, frame| {
             let cell = shown.binary_search(&i).is_ok().then(|| sheet_cell(&frame));
             let gif = spec.as_ref().map(|s| s.prepare(&frame));
-            (crate::io::encode_png(&frame), cell, gif)
+            let picture = video_fps.map(|_| {
+                let spec = video::VideoFrames::new(frame.width(), frame.height());
+                (spec, spec.prepare(&frame))
+            });
+            (crate::io::encode_png(&frame), cell, gif, picture)
         },
-        |i, (png, cell, gif)| {
+        |i, (png, cell, gif, picture)| {
             if failure.is_some() {
                 return;
             }
@@ -214,7 +252,17 @@ pub fn write_frames<F: AsRef<[f32]> + Sync>(
             if let (Some(s), Some(g)) = (&mut stream, gif)
                 && let Err(e) = s.push(g)
             {
-                failure = Some(ExportError::Write { path: gif_path.clone(), source: e });
+                return failure = Some(ExportError::Write { path: gif_path.clone(), source: e });
+            }
+            if let (Some(fps), Some((spec, yuv))) = (video_fps, picture) {
+                let pushed = match &mut video {
+                    Some(v) => v.push(&yuv),
+                    None => video::VideoStream::create(&video_path, &spec, fps)
+                        .and_then(|v| video.insert(v).push(&yuv)),
+                };
+                if let Err(e) = pushed {
+                    return failure = Some(ExportError::video(&video_path, e));
+                }
             }
             tick();
         },
@@ -230,6 +278,10 @@ pub fn write_frames<F: AsRef<[f32]> + Sync>(
     if let Some(s) = stream {
         s.finish().map_err(failed(&gif_path))?;
         written.push(gif_path);
+    }
+    if let Some(v) = video {
+        v.finish().map_err(|e| ExportError::video(&video_path, e))?;
+        written.push(video_path);
     }
     Ok(written)
 }
@@ -314,7 +366,7 @@ mod tests {
         let weights = [[0.0f32], [0.5], [1.0]];
         let name = |i: usize| format!("f{i}.png");
         let frames = Frames { weights: &weights, name: &name, pace: Pace::at_fps(25.0) };
-        let outputs = SequenceOutputs { sheet: false, gif: Some(20) };
+        let outputs = SequenceOutputs { sheet: false, gif: Some(20), video: None };
         write_frames(&mut renderer, dir.path(), "u", &frames, outputs, &mut || {}).unwrap();
         let forward = read("u.gif");
         assert_eq!(forward.len(), 3);

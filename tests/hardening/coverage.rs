@@ -1,9 +1,10 @@
 //! Keeps the tables complete. It reads the sources: every variant of every error type (each
 //! `#[derive(thiserror::Error)]` enum, and each such struct as one), and every message the binary
-//! makes itself (`bail!`, `.context`, `.with_context` in `main.rs` and `*_cmd.rs`). Each variant
-//! must be named by a row's `covers` or listed in [`UNREACHABLE`] with the reason; each of the
-//! binary's messages must be matched by a row's message or listed in [`UNREACHED_MESSAGES`]. A new
-//! variant or message fails this test until it gets a row or a reason.
+//! makes itself (`bail!`, `.context`, `.with_context` in `main.rs` and the modules it declares).
+//! Each variant must be named by a row's `covers` or listed in [`UNREACHABLE`] with the reason;
+//! each of the binary's messages must be matched by a row's message or listed in
+//! [`UNREACHED_MESSAGES`]. A new variant or message fails this test until it gets a row or a
+//! reason.
 
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -26,6 +27,15 @@ const UNREACHABLE: &[(&str, &str)] = &[
     (
         "ExportError::Render",
         "a renderer that fails mid-sequence: a lost device; a plan's checks and the texture size are refused before the first frame",
+    ),
+    (
+        "ExportError::Video",
+        "the H.264 encoder or the MP4 writer refusing a picture: sizes are fitted to H.264's limits first (video::video_size: scaled into 3840×2160, odd sides padded), and a 15×15 photo's face encodes (16×16)",
+    ),
+    ("VideoError::Encode", "becomes ExportError::Video, above"),
+    (
+        "VideoError::Io",
+        "writing the video into the staging folder just made: only the disk can fail it (it becomes ExportError::Write, which has rows)",
     ),
     ("RenderError::RequestDevice", "an adapter that refuses a device with the downlevel limits"),
     ("RenderError::Wgpu", "a wgpu validation or out-of-memory error: a bug or a full GPU"),
@@ -179,6 +189,35 @@ const UNREACHABLE: &[(&str, &str)] = &[
 
 /// The binary's own messages (their text up to the first placeholder) that no input reaches.
 const UNREACHED_MESSAGES: &[(&str, &str)] = &[
+    (
+        "{failed} of the slice's {} targets failed (their errors are in {}); a rerun retries them and skips the complete ones",
+        "a slice that ran has written its batch folder and results log, which the rows' nothing-written check forbids: tests/export_scale.rs a_killed_slice_resumes_and_a_failed_target_does_not_stop_it checks the message",
+    ),
+    (
+        "output folder {} holds a batch exported with other options than this run's (its record: {}); run every slice with the same options, or give a new --out",
+        "needs a batch a slice has started (written): tests/export_scale.rs sharded_slices_add_up_to_the_unsharded_batch checks it",
+    ),
+    (
+        "reading output folder {}",
+        "an --out that exists but cannot be listed: root lists every folder",
+    ),
+    (
+        "reading the batch record {}",
+        "batch.json is written whole (a temporary file persisted without clobbering) by facefuse itself",
+    ),
+    (
+        "cannot clear {}",
+        "a target's partial folder inside the batch folder facefuse made: only the disk can fail it",
+    ),
+    (
+        "moving {} into place",
+        "a rename inside the batch folder facefuse made: only the disk can fail it",
+    ),
+    ("removing {}", "as above"),
+    (
+        "the export wrote no video",
+        "an export of one sequence with --video writes its video, or fails before (an invariant)",
+    ),
     (
         "reading targets folder {}",
         "a folder that exists but cannot be listed (no read permission): these tests may run as root, who lists every folder",
@@ -389,15 +428,23 @@ pub fn error_variants() -> BTreeSet<String> {
     out
 }
 
+/// The binary's files: `main.rs` and each `mod NAME;` it declares (`NAME.rs` beside it).
+fn binary_files() -> Vec<PathBuf> {
+    let main = src().join("main.rs");
+    let text = std::fs::read_to_string(&main).unwrap();
+    let mods = text.lines().filter_map(|l| l.strip_prefix("mod ")?.strip_suffix(';'));
+    let mods = mods.filter(|m| m.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
+    let mut files: Vec<PathBuf> = mods.map(|m| src().join(format!("{m}.rs"))).collect();
+    assert!(files.iter().all(|f| f.is_file()), "a module of main.rs is not a file: {files:?}");
+    files.push(main);
+    files
+}
+
 /// The binary's own messages: the text of the first string literal after each `bail!(`,
-/// `.context(` and `.with_context(` in `main.rs` and `*_cmd.rs`, escapes resolved.
+/// `.context(` and `.with_context(` in [`binary_files`], escapes resolved.
 pub fn binary_messages() -> BTreeSet<String> {
     let mut out = BTreeSet::new();
-    for path in rust_files(&src()) {
-        let name = path.file_name().unwrap().to_str().unwrap();
-        if !(name == "main.rs" || name.ends_with("_cmd.rs")) {
-            continue;
-        }
+    for path in binary_files() {
         let text = std::fs::read_to_string(&path).unwrap();
         let text = before_tests(&text);
         let code = String::from_utf8(code_only(text)).unwrap();

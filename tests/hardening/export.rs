@@ -36,7 +36,92 @@ pub fn rows() -> Vec<Row> {
     rows.extend(target_files());
     rows.extend(models());
     rows.extend(planning());
+    rows.extend(scale());
     rows
+}
+
+/// Videos and slices of a batch: their options and the environment that chooses a slice.
+fn scale() -> Vec<Row> {
+    let happy = ["--expression", "happy"];
+    let slice = |extra: &[&'static str]| [&["--targets", "batch"][..], &happy, extra].concat();
+    vec![
+        export(&["clap"], &["--fps", "0"], "0 frames a second is outside 1 to 240").usage(),
+        export(&["clap"], &["--video", "--phi", "0.5"], "cannot be used with").usage(),
+        export(&["clap"], &["--shard", "2/2", "--targets", "batch"], "'2/2': slices are numbered from 0 to 1")
+            .usage(),
+        export(&["clap"], &["--shard", "1/0", "--targets", "batch"], "'1/0': the number of slices N must be at least 1")
+            .usage(),
+        export(&["clap"], &["--shard", "a/2", "--targets", "batch"], "'a' in 'a/2' is not a whole number")
+            .usage(),
+        export(&["clap"], &["--shard", "1", "--targets", "batch"], "expected K/N, like 0/10, not '1'").usage(),
+        export(&["clap"], &["--shard", "0/2"], "--targets <DIR|LIST>").usage(),
+        export(
+            &["bail: --video {} names one video, but this export"],
+            &["--video", "one.mp4"],
+            "--video one.mp4 names one video, but this export writes 2 sequences: give --video alone for a video per sequence beside its frames (STEM.mp4), or export one expression",
+        ),
+        export(
+            &["bail: {} exists (pass --force"],
+            &[&["--video", "taken.mp4"][..], &happy].concat(),
+            "taken.mp4 exists (pass --force to replace it)",
+        ),
+        export(
+            &["bail: --video {} is a folder"],
+            &[&["--video", "emptydir"][..], &happy].concat(),
+            "--video emptydir is a folder; name the video file",
+        ),
+        export(
+            &["bail: --video {}: the folder"],
+            &[&["--video", "nowhere/me.mp4"][..], &happy].concat(),
+            "--video nowhere/me.mp4: the folder nowhere does not exist",
+        ),
+        export(
+            &["bail: --video {} names one video, but a slice"],
+            &slice(&["--shard", "0/2", "--video", "me.mp4"]),
+            "--video me.mp4 names one video, but a slice of a batch writes a video per sequence: give --video alone",
+        ),
+        row(
+            &["bail: output folder {} holds files"],
+            &[&["export"][..], &slice(&["--shard", "0/2", "--out", "mine"])].concat(),
+            "output folder mine holds files and is not a batch that --shard started: give a new or empty --out (every slice of the batch the same)",
+        ),
+        row(
+            &["bail: output {} exists and is not a folder"],
+            &[&["export"][..], &slice(&["--shard", "0/2", "--out", "taken.mp4"])].concat(),
+            "output taken.mp4 exists and is not a folder",
+        ),
+        export(
+            &["bail: --shards {} takes this pod's slice"],
+            &slice(&["--shards", "4"]),
+            "--shards 4 takes this pod's slice from JOB_COMPLETION_INDEX, which is not set (a Kubernetes Indexed Job sets it; elsewhere give --shard K/4)",
+        ),
+        export(
+            &["bail: JOB_COMPLETION_INDEX is {}"],
+            &slice(&["--shards", "4"]),
+            "JOB_COMPLETION_INDEX is 6, but --shards 4 numbers the slices from 0 to 3 (set --shards to the Job's completions)",
+        )
+        .env("JOB_COMPLETION_INDEX", "6"),
+        export(
+            &["bail: the environment variable"],
+            &slice(&["--shards", "4"]),
+            "the environment variable JOB_COMPLETION_INDEX is 'seven', not a whole number",
+        )
+        .env("JOB_COMPLETION_INDEX", "seven"),
+        export(
+            &["bail: SLURM_ARRAY_TASK_ID is set but"],
+            &slice(&[]),
+            "SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not: give --shard K/N",
+        )
+        .env("SLURM_ARRAY_TASK_ID", "3"),
+        export(
+            &["bail: SLURM_ARRAY_TASK_ID {} is not one of"],
+            &slice(&[]),
+            "SLURM_ARRAY_TASK_ID 9 is not one of 4 array tasks from 1 in steps of 1: give --shard K/N",
+        )
+        .env("SLURM_ARRAY_TASK_ID", "9")
+        .env("SLURM_ARRAY_TASK_MIN", "1")
+        .env("SLURM_ARRAY_TASK_COUNT", "4"),
+    ]
 }
 
 /// The options themselves, checked before any file is read, and the output folder.

@@ -187,6 +187,12 @@ impl Fixture {
         std::fs::create_dir(self.at("long")).unwrap();
         std::fs::copy(self.at("face.png"), self.at(&format!("{long}.png"))).unwrap();
         std::fs::copy(self.at("face.pts"), self.at(&format!("{long}.pts"))).unwrap();
+        std::fs::create_dir(self.at("batch")).unwrap();
+        std::fs::copy(self.at("face.png"), self.at("batch/face.png")).unwrap();
+        std::fs::copy(self.at("face.pts"), self.at("batch/face.pts")).unwrap();
+        std::fs::create_dir(self.at("mine")).unwrap();
+        self.write("mine/keep.txt", "mine\n");
+        self.write("taken.mp4", "a video the user has\n");
         std::fs::create_dir(self.at("lonely")).unwrap();
         std::fs::copy(self.at("face.png"), self.at("lonely/face.png")).unwrap();
         self.write("targets-one-field.txt", "# image, then landmarks\nface.png\n");
