@@ -10,6 +10,7 @@
 
 pub mod aam;
 pub mod dataset;
+pub mod detect;
 pub mod eval;
 pub mod export;
 pub mod expression;

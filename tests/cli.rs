@@ -592,6 +592,7 @@ fn the_gif_is_close_to_its_frames() {
         let png = image::open(out.join(facefuse::export::frame_name("s080_happy_fusion", phi)));
         let png = png.unwrap().into_rgba8();
         let e = facefuse::texture::color::mean_delta_e(&png, decoded[k].buffer()).unwrap();
+        eprintln!("GIF frame {k}: ΔE {e:.2} from frame {i}");
         assert!(e < 2.5, "GIF frame {k} is ΔE {e:.2} from frame {i}");
     }
 }

@@ -69,7 +69,7 @@ fn video_delta_e(png: &image::RgbaImage, rgb: &[u8], width: usize) -> f64 {
 }
 
 /// The bound on a video frame's mean CIELab ΔE from its PNG. Measured on the built-in face:
-/// 1.94 to 2.02. The floor is 4:2:0 itself: converting a frame to limited-range Y′CbCr 4:2:0 and
+/// 1.75 to 1.78. The floor is 4:2:0 itself: converting a frame to limited-range Y′CbCr 4:2:0 and
 /// back, with no encoding, is ΔE 1.55 on the built-in face (its drawn features have sharp
 /// coloured edges, which a quarter-resolution chroma blurs).
 const VIDEO_DELTA_E: f64 = 2.5;

@@ -20,16 +20,17 @@ use std::path::Path;
 use std::sync::atomic::{AtomicU16, Ordering};
 
 use image::RgbaImage;
-use image::imageops;
 
 /// The longest side of a GIF by default, pixels (`export --gif-size`).
 pub const DEFAULT_GIF_SIDE: u32 = 512;
-/// NeuQuant's sampling factor at most: 1 learns from every pixel of the key frames, 10 (the
-/// setting image-rs's encoder calls its default speed) from a tenth.
-const SAMPLE_FACTOR: i32 = 10;
+/// NeuQuant's sampling factor at most: 1 learns from every pixel of the key frames, 30 (its
+/// largest) from a thirtieth.
+const SAMPLE_FACTOR: i32 = 30;
 /// Pixels NeuQuant learns from at least (when the key frames have that many): fewer leave
-/// some of its 256 colours untrained.
-const MIN_SAMPLES: usize = 100_000;
+/// some of its 256 colours untrained. Learning runs before the first GIF frame, alone, so it
+/// is kept short: 40 000 samples, about 0.1 s (the colour error of tests/cli.rs
+/// `the_gif_is_close_to_its_frames` is the check).
+const MIN_SAMPLES: usize = 40_000;
 /// Bits per channel of the index table's cells.
 const CELL_BITS: u32 = 6;
 /// A table cell not looked up yet.
@@ -139,15 +140,10 @@ impl GifFrames {
 }
 
 /// `image` at `size` (itself when it has that size already), each pixel the average of the
-/// frame's pixels it covers (`imageops::thumbnail`: integer area sampling, a few times faster
-/// than a filtered resize, and what a palette of 256 colours can show anyway).
+/// frame's pixels it covers ([`super::shrink`]: area sampling, what a palette of 256 colours can
+/// show anyway).
 fn scaled(image: &RgbaImage, size: (u16, u16)) -> Cow<'_, RgbaImage> {
-    let (w, h) = (u32::from(size.0), u32::from(size.1));
-    if image.dimensions() == (w, h) {
-        Cow::Borrowed(image)
-    } else {
-        Cow::Owned(imageops::thumbnail(image, w, h))
-    }
+    super::shrink(image, u32::from(size.0), u32::from(size.1))
 }
 
 /// One frame's LZW-compressed indices.

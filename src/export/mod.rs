@@ -70,7 +70,63 @@ pub fn sheet_cell(frame: &RgbaImage) -> RgbaImage {
         return frame.clone();
     }
     let fit = |v: u32| ((v as u64 * SHEET_CELL as u64 / long as u64) as u32).max(1);
-    image::imageops::thumbnail(frame, fit(w), fit(h))
+    shrink(frame, fit(w), fit(h)).into_owned()
+}
+
+/// `image` scaled down to `width` × `height` (itself when it has that size), each pixel about
+/// the average of the pixels it covers. Fast: first a box reduction by the whole factor k the
+/// sizes allow (each pixel the integer mean of k × k pixels; a remainder of fewer than k rows
+/// or columns at the far edges is left out), then `imageops::thumbnail`'s area sampling for
+/// what is left of the ratio, on k² times fewer pixels. A 1024² frame to 512² is the box
+/// reduction alone, about ten times faster than `thumbnail` of the whole frame.
+pub fn shrink(image: &RgbaImage, width: u32, height: u32) -> std::borrow::Cow<'_, RgbaImage> {
+    use std::borrow::Cow;
+    let (w, h) = (width.max(1), height.max(1));
+    if image.dimensions() == (w, h) {
+        return Cow::Borrowed(image);
+    }
+    let k = (image.width() / w).min(image.height() / h).max(1);
+    let reduced = if k > 1 { Cow::Owned(box_reduce(image, k)) } else { Cow::Borrowed(image) };
+    if reduced.dimensions() == (w, h) {
+        reduced
+    } else {
+        Cow::Owned(image::imageops::thumbnail(reduced.as_ref(), w, h))
+    }
+}
+
+/// `image` reduced by `k` a side: each pixel the rounded mean of a k × k block.
+fn box_reduce(image: &RgbaImage, k: u32) -> RgbaImage {
+    let (w, h) = (image.width() / k, image.height() / k);
+    let stride = image.width() as usize * 4;
+    let (k, area) = (k as usize, k * k);
+    let mut out = vec![0u8; w as usize * h as usize * 4];
+    let mut sums = vec![[0u32; 4]; w as usize];
+    // n / area without a division per channel: n · ⌈2³²/area⌉ / 2³² is exact for n < 2³²/area,
+    // which holds for every sum of k × k bytes while k² < 4096.
+    let reciprocal = (1u64 << 32) / u64::from(area) + 1;
+    let divide = |n: u32| match area < 4096 {
+        true => ((u64::from(n) * reciprocal) >> 32) as u8,
+        false => (n / area) as u8,
+    };
+    for (row, band) in out.chunks_exact_mut(w as usize * 4).zip(image.as_raw().chunks(stride * k)) {
+        sums.fill([0; 4]);
+        for line in band.chunks_exact(stride) {
+            for (sum, block) in sums.iter_mut().zip(line.chunks_exact(4 * k)) {
+                for px in block.chunks_exact(4) {
+                    sum[0] += u32::from(px[0]);
+                    sum[1] += u32::from(px[1]);
+                    sum[2] += u32::from(px[2]);
+                    sum[3] += u32::from(px[3]);
+                }
+            }
+        }
+        for (o, s) in row.chunks_exact_mut(4).zip(&sums) {
+            for c in 0..4 {
+                o[c] = divide(s[c] + area / 2);
+            }
+        }
+    }
+    RgbaImage::from_raw(w, h, out).unwrap_or_else(|| RgbaImage::new(w, h))
 }
 
 /// The sheet of `cells` ([`sheet_cell`]s): rows of up to 12, the figure-5 strip for 6 frames.
@@ -313,6 +369,35 @@ mod tests {
         assert_eq!(sheet_cell(&big).dimensions(), (256, 128));
         assert_eq!(Pace::at_fps(30.0).delay_cs, 3);
         assert_eq!(Pace::at_fps(100.0).delay_cs, 2);
+    }
+
+    #[test]
+    fn shrinking_averages_what_each_pixel_covers() {
+        // A 2 × 2 checker of 0 and 255 per pixel: every 2 × 2 block averages to 128.
+        let checker = RgbaImage::from_fn(8, 6, |x, y| {
+            let v = if (x + y) % 2 == 0 { 255 } else { 0 };
+            image::Rgba([v, v, 255 - v, 255])
+        });
+        let half = shrink(&checker, 4, 3);
+        assert_eq!(half.dimensions(), (4, 3));
+        assert!(half.pixels().all(|p| p.0 == [128, 128, 128, 255]), "{:?}", half.get_pixel(0, 0));
+        // A ratio that is not whole: the box reduction, then area sampling of the rest.
+        let ramp = RgbaImage::from_fn(30, 20, |x, _| image::Rgba([(x * 8) as u8, 0, 0, 255]));
+        let small = shrink(&ramp, 8, 5);
+        assert_eq!(small.dimensions(), (8, 5));
+        let reds: Vec<u8> = (0..8).map(|x| small.get_pixel(x, 2)[0]).collect();
+        assert!(reds.windows(2).all(|w| w[0] < w[1]), "{reds:?}");
+        let thumb = image::imageops::thumbnail(&ramp, 8, 5);
+        for x in 0..8 {
+            let d = i32::from(small.get_pixel(x, 2)[0]) - i32::from(thumb.get_pixel(x, 2)[0]);
+            assert!(
+                d.abs() <= 12,
+                "column {x}: {} against thumbnail's {}",
+                small.get_pixel(x, 2)[0],
+                thumb.get_pixel(x, 2)[0]
+            );
+        }
+        assert!(matches!(shrink(&ramp, 30, 20), std::borrow::Cow::Borrowed(_)));
     }
 
     /// The sequence's files, streamed: frames, a row sheet, a GIF that ping-pongs (φ) or plays

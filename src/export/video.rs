@@ -4,8 +4,8 @@
 //! - **Encoder**: Cisco's OpenH264 (`openh264`, BSD-2-Clause, built from its C++ source with the
 //!   crate: nothing to install, no codec download at run time). Constrained baseline profile,
 //!   which every player and browser decodes; an IDR frame every [`KEY_INTERVAL`] frames so that
-//!   players can seek; rate control off (a fixed quantizer: the same quality at any size, and
-//!   no frame ever skipped, so the video has exactly the sequence's frames).
+//!   players can seek; the quantizer held within QP 10–18 (the same quality at any size, skin
+//!   texture kept), no frame ever skipped, so the video has exactly the sequence's frames.
 //! - **Container**: `mp4` (MIT), one video track, `avc1` with the encoder's SPS and PPS, one
 //!   sample per frame at a 90 kHz time scale.
 //! - **Colour**: RGB to 4:2:0 Y′CbCr with BT.601 limited-range coefficients (the encoder
@@ -24,7 +24,7 @@ use std::path::Path;
 use image::RgbaImage;
 use openh264::encoder::{
     ColorPrimaries, Encoder, EncoderConfig, FrameRate, FrameType, IntraFramePeriod,
-    MatrixCoefficients, RateControlMode, TransferCharacteristics, VuiConfig,
+    MatrixCoefficients, QpRange, RateControlMode, TransferCharacteristics, VuiConfig,
 };
 use openh264::formats::{RgbaSliceU8, YUVBuffer};
 
@@ -34,6 +34,13 @@ pub const DEFAULT_FPS: f32 = 30.0;
 pub const MAX_VIDEO: (u32, u32) = (3840, 2160);
 /// Frames between key (IDR) frames: two seconds at 30 fps.
 const KEY_INTERVAL: u32 = 60;
+/// The quantizer's range. At OpenH264's default (26, with rate control off) a photo's skin
+/// loses its fine texture, moles and freckles, which facefuse exists to keep; at 18 and below
+/// it keeps them (a 512² crop of the fixture photo: mean CIELab ΔE 1.54 at QP ≤ 16, 1.83 at ≤ 20,
+/// 2.02 at ≤ 24 from its PNG). 0 means "the encoder's default" to OpenH264.
+const MIN_QP: u8 = 10;
+/// See [`MIN_QP`].
+const MAX_QP: u8 = 18;
 /// The time scale of the track, ticks per second (the usual one for video: 30, 25, 24 and
 /// 29.97 fps are whole numbers of ticks).
 const TIMESCALE: u32 = 90_000;
@@ -98,11 +105,7 @@ impl VideoFrames {
 
     /// Frame `frame` as the encoder takes it: scaled, padded, in Y′CbCr 4:2:0.
     pub fn prepare(&self, frame: &RgbaImage) -> YUVBuffer {
-        let scaled = if frame.dimensions() == self.scaled {
-            std::borrow::Cow::Borrowed(frame)
-        } else {
-            std::borrow::Cow::Owned(image::imageops::thumbnail(frame, self.scaled.0, self.scaled.1))
-        };
+        let scaled = super::shrink(frame, self.scaled.0, self.scaled.1);
         let (w, h) = self.picture;
         let padded = if scaled.dimensions() == self.picture {
             scaled
@@ -132,12 +135,13 @@ pub struct VideoStream {
 impl VideoStream {
     /// Creates the video file `path` for pictures of `spec` at `fps` frames a second.
     pub fn create(path: &Path, spec: &VideoFrames, fps: f32) -> Result<VideoStream, VideoError> {
-        // Rate control off: OpenH264's fixed quantizer (QP 26), the same quality at any size and
-        // one picture per frame (the other modes may skip frames, and warn on stderr when told
-        // not to).
+        // Buffer-based rate control within QP 10–18: the quantizer, not a bit rate, sets the
+        // quality, so it is the same at any size; one picture per frame (the modes that aim
+        // at a bit rate may skip frames, and warn on stderr when told not to).
         let config = EncoderConfig::new()
             .max_frame_rate(FrameRate::from_hz(fps))
-            .rate_control_mode(RateControlMode::Off)
+            .rate_control_mode(RateControlMode::Bufferbased)
+            .qp(QpRange::new(MIN_QP, MAX_QP))
             .skip_frames(false)
             .intra_frame_period(IntraFramePeriod::from_num_frames(KEY_INTERVAL))
             .vui(
