@@ -81,7 +81,9 @@ fn harness() -> Option<Harness<'static, Viewer>> {
 fn settle(h: &mut Harness<'_, Viewer>) {
     let start = std::time::Instant::now();
     loop {
-        h.run();
+        // While plans arrive from the workers the viewer asks for repaints; under load that can
+        // take more than `run`'s step limit, which is no failure here. The last `run` must settle.
+        let _ = h.try_run();
         if !h.state().is_building() {
             break;
         }

@@ -9,6 +9,9 @@
 //!   cascade's cost grows with the pixels, and a face that fills less than 1/25 of a 1024-pixel
 //!   side (40 pixels) is too small to fit landmarks to anyway ([`MIN_FACE`]).
 //! - Faces come largest first; the box is in the photo's own pixels.
+//! - [`place`]: the first guess of the landmarks in a box, learned from faces with landmarks.
+
+pub mod place;
 
 use image::RgbaImage;
 

@@ -94,9 +94,30 @@ pub fn inter_ocular(shape: &Shape) -> Result<f32, NotIbug68> {
     Ok(l.distance(r))
 }
 
+/// The normalized mean error of `found` against `truth` (300-W's NME): the mean distance
+/// between corresponding points over the 68, divided by the distance between the outer eye
+/// corners of `truth` (points 36 and 45, 0-based).
+pub fn nme(found: &Shape, truth: &Shape) -> Result<f32, NotIbug68> {
+    require(found, "measuring landmark error")?;
+    require(truth, "measuring landmark error")?;
+    let corners = truth.points[LEFT_EYE.start].distance(truth.points[RIGHT_EYE.end - 3]);
+    let total: f32 = found.points.iter().zip(&truth.points).map(|(a, b)| a.distance(*b)).sum();
+    Ok(total / NUM_POINTS as f32 / corners.max(f32::EPSILON))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn nme_is_the_mean_error_over_the_outer_corner_distance() {
+        let mut truth = Shape::new(vec![Vec2::ZERO; NUM_POINTS]);
+        truth.points[36] = Vec2::new(0.0, 0.0);
+        truth.points[45] = Vec2::new(10.0, 0.0);
+        let moved = Shape::new(truth.points.iter().map(|p| *p + Vec2::new(0.0, 0.5)).collect());
+        assert!((nme(&moved, &truth).unwrap() - 0.05).abs() < 1e-6);
+        assert!(nme(&Shape::new(vec![Vec2::ZERO; 5]), &truth).is_err());
+    }
 
     #[test]
     fn regions_partition_the_scheme() {
