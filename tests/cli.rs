@@ -568,7 +568,7 @@ fn an_explicit_sample_pair_is_one_expression() {
 }
 
 /// The GIF of the built-in face (256², the GIF at its size: under the default cap): every
-/// frame within a mean CIELab ΔE of 2.5 of its PNG. Measured 0.56–0.62; 2.5 is about the
+/// frame within a mean CIELab ΔE of 2.5 of its PNG. Measured 0.63–0.68; 2.5 is about the
 /// smallest difference a viewer notices (a "just noticeable difference" of ΔE ≈ 2.3), so the
 /// bound fails on a palette that visibly misses the face's colours, not on a retrained one.
 #[test]
