@@ -64,7 +64,10 @@ fn the_fixture_photo_has_one_face_where_its_landmarks_are() {
     let big = image::imageops::resize(&image, 720, 720, image::imageops::FilterType::Triangle);
     let mut canvas = RgbaImage::from_pixel(1920, 1080, image::Rgba([90, 100, 110, 255]));
     image::imageops::overlay(&mut canvas, &big, 700, 150);
+    let started = std::time::Instant::now();
     let found = detect(&canvas);
+    // A figure to read (`cargo test --release --test detect -- --nocapture`), not a bound.
+    eprintln!("1920×1080 detected in {:.0} ms", started.elapsed().as_secs_f64() * 1000.0);
     assert_eq!(found.len(), 1, "{found:?}");
     let moved: Vec<[f32; 2]> =
         points.iter().map(|p| [p[0] * 2.5 + 700.0, p[1] * 2.5 + 150.0]).collect();
