@@ -22,6 +22,7 @@ pub mod model;
 pub mod plan;
 pub mod planner;
 pub mod render;
+pub mod search;
 pub mod shape;
 pub mod sheet;
 pub mod synth;
