@@ -11,8 +11,13 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+#[path = "support/source.rs"]
+mod source;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+
+use source::{before_tests, binary_files, code_only, rust_files, src};
 
 /// Lines of a source file before its `#[cfg(test)]` module: a file longer than this holds more
 /// than one room's work.
@@ -20,110 +25,11 @@ const MAX_FILE_LINES: usize = 800;
 /// Lines of a function outside tests: longer ones mix steps that deserve names.
 const MAX_FN_LINES: usize = 120;
 
-/// Every `.rs` file under `dir`, sorted.
-fn rust_files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            out.extend(rust_files(&path));
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-    out.sort();
-    out
-}
-
-fn src() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
-}
-
-/// The code of a file with comments, string and char literals blanked to spaces (newlines kept,
-/// so line numbers stay).
-fn code_only(text: &str) -> String {
-    let b = text.as_bytes();
-    let mut out = String::with_capacity(text.len());
-    let mut i = 0;
-    let blank = |out: &mut String, s: &str| {
-        out.extend(s.chars().map(|c| if c == '\n' { '\n' } else { ' ' }));
-    };
-    while i < b.len() {
-        let rest = &text[i..];
-        if rest.starts_with("//") {
-            let end = rest.find('\n').unwrap_or(rest.len());
-            blank(&mut out, &rest[..end]);
-            i += end;
-        } else if rest.starts_with("/*") {
-            let end = rest.find("*/").map_or(rest.len(), |e| e + 2);
-            blank(&mut out, &rest[..end]);
-            i += end;
-        } else if rest.starts_with("r#\"") || rest.starts_with("r\"") {
-            let hashes = rest[1..].chars().take_while(|&c| c == '#').count();
-            let close = format!("\"{}", "#".repeat(hashes));
-            let body = 2 + hashes;
-            let end = rest[body..].find(&close).map_or(rest.len(), |e| body + e + close.len());
-            blank(&mut out, &rest[..end]);
-            i += end;
-        } else if rest.starts_with('"') {
-            let mut j = 1;
-            while j < rest.len() {
-                match rest.as_bytes()[j] {
-                    b'\\' => j += 2,
-                    b'"' => break,
-                    _ => j += 1,
-                }
-            }
-            let end = (j + 1).min(rest.len());
-            blank(&mut out, &rest[..end]);
-            i += end;
-        } else if let Some(len) = char_literal(rest) {
-            blank(&mut out, &rest[..len]);
-            i += len;
-        } else {
-            let c = rest.chars().next().unwrap();
-            out.push(c);
-            i += c.len_utf8();
-        }
-    }
-    out
-}
-
-/// The length of a char literal at the start of `s` ('x', '\n', '\u{..}'), not a lifetime.
-fn char_literal(s: &str) -> Option<usize> {
-    let mut chars = s.char_indices();
-    chars.next().filter(|&(_, c)| c == '\'')?;
-    let (_, c) = chars.next()?;
-    if c == '\\' {
-        let end = s[2..].find('\'')?;
-        return Some(2 + end + 1);
-    }
-    let (k, close) = chars.next()?;
-    (close == '\'').then_some(k + 1)
-}
-
-/// The part of a file before its `#[cfg(test)]` module.
-fn before_tests(text: &str) -> &str {
-    text.find("\n#[cfg(test)]").map_or(text, |i| &text[..i])
-}
-
 /// The top-level module a file of the library belongs to (`render` for src/render/cpu.rs).
 fn top_module(path: &Path) -> String {
     let rel = path.strip_prefix(src()).unwrap();
     let first = rel.components().next().unwrap().as_os_str().to_string_lossy().into_owned();
     first.trim_end_matches(".rs").to_string()
-}
-
-/// The files of the binary: main.rs and the modules it declares.
-fn binary_files() -> BTreeSet<PathBuf> {
-    let main = std::fs::read_to_string(src().join("main.rs")).unwrap();
-    let mut files: BTreeSet<PathBuf> = code_only(&main)
-        .lines()
-        .filter_map(|l| l.trim().strip_prefix("mod ")?.strip_suffix(';').map(str::to_string))
-        .map(|m| src().join(format!("{m}.rs")))
-        .collect();
-    files.insert(src().join("main.rs"));
-    files
 }
 
 /// Names used after `crate::` in `code`: `crate::a::b` gives `a`, `crate::{a, b::c}` gives `a`

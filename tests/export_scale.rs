@@ -71,7 +71,8 @@ fn video_delta_e(png: &image::RgbaImage, rgb: &[u8], width: usize) -> f64 {
 /// The bound on a video frame's mean CIELab ΔE from its PNG. Measured on the built-in face:
 /// 1.75 to 1.78. The floor is 4:2:0 itself: converting a frame to limited-range Y′CbCr 4:2:0 and
 /// back, with no encoding, is ΔE 1.55 on the built-in face (its drawn features have sharp
-/// coloured edges, which a quarter-resolution chroma blurs).
+/// coloured edges, which a quarter-resolution chroma blurs). 2.5 is the GIF's bound too (tests/cli.rs),
+/// about the smallest difference a viewer notices.
 const VIDEO_DELTA_E: f64 = 2.5;
 
 #[test]
@@ -167,7 +168,8 @@ fn an_odd_frame_is_padded_and_one_sequence_takes_a_file_name() {
     assert_eq!((frames.len(), dims), (3, (252, 252)));
     let png = image::open(out.join("odd_surprise_fusion_phi1.000.png")).unwrap().into_rgba8();
     assert!(video_delta_e(&png, &frames[2], 252) < VIDEO_DELTA_E);
-    // The padding repeats the last column: pixel 251 of a row is near pixel 250.
+    // The padding repeats the last column: pixel 251 of a row is near pixel 250 (within the few
+    // codes the quantizer moves neighbouring pixels by; another colour is tens of codes off).
     let row = 120 * 252 * 3;
     let (edge, pad) =
         (&frames[2][row + 250 * 3..row + 251 * 3], &frames[2][row + 251 * 3..row + 252 * 3]);

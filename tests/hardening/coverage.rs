@@ -7,7 +7,8 @@
 //! reason.
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
+
+use crate::source::{before_tests, binary_files, code_only, rust_files, src};
 
 /// Variants no command can return from what a user gives it, with the reason. Each is an
 /// internal invariant, a failure of the machine (disk, GPU), or a check that an earlier one
@@ -237,92 +238,6 @@ const UNREACHED_MESSAGES: &[(&str, &str)] = &[
 /// Row tags that name no variant: clap's usage errors, and the bare `facefuse` without a display.
 const TAGS: [&str; 4] = ["clap", "bail", "context", "bare facefuse"];
 
-/// The code of a Rust file with comments and the contents of string and char literals blanked
-/// (byte for byte, so that positions match the text's; newlines kept).
-fn code_only(text: &str) -> Vec<u8> {
-    let b = text.as_bytes();
-    let mut out = b.to_vec();
-    let mut i = 0;
-    let blank = |out: &mut Vec<u8>, from: usize, to: usize| {
-        for c in &mut out[from..to] {
-            if *c != b'\n' {
-                *c = b' ';
-            }
-        }
-    };
-    while i < b.len() {
-        if b[i..].starts_with(b"//") {
-            let end = b[i..].iter().position(|&c| c == b'\n').map_or(b.len(), |k| i + k);
-            blank(&mut out, i, end);
-            i = end;
-        } else if b[i..].starts_with(b"/*") {
-            let end = text[i + 2..].find("*/").map_or(b.len(), |k| i + 2 + k + 2);
-            blank(&mut out, i, end);
-            i = end;
-        } else if b[i] == b'r' && (b.get(i + 1) == Some(&b'"') || b.get(i + 1) == Some(&b'#')) {
-            let hashes = b[i + 1..].iter().take_while(|&&c| c == b'#').count();
-            if b.get(i + 1 + hashes) != Some(&b'"') {
-                i += 1;
-                continue;
-            }
-            let close = format!("\"{}", "#".repeat(hashes));
-            let start = i + 2 + hashes;
-            let end = text[start..].find(&close).map_or(b.len(), |k| start + k);
-            blank(&mut out, start, end);
-            i = end + close.len();
-        } else if b[i] == b'"' {
-            let mut j = i + 1;
-            while j < b.len() && b[j] != b'"' {
-                j += if b[j] == b'\\' { 2 } else { 1 };
-            }
-            blank(&mut out, i + 1, j);
-            i = j + 1;
-        } else if b[i] == b'\'' {
-            // A char literal ('x', '\n', '\u{..}'), not a lifetime ('a).
-            let end = if b.get(i + 1) == Some(&b'\\') {
-                b[i + 2..].iter().position(|&c| c == b'\'').map(|k| i + 2 + k)
-            } else {
-                let len = text[i + 1..].chars().next().map_or(1, char::len_utf8);
-                (b.get(i + 1 + len) == Some(&b'\'')).then_some(i + 1 + len)
-            };
-            match end {
-                Some(end) => {
-                    blank(&mut out, i + 1, end);
-                    i = end + 1;
-                }
-                None => i += 1,
-            }
-        } else {
-            i += 1;
-        }
-    }
-    out
-}
-
-/// The part of a file before its `#[cfg(test)]` module.
-fn before_tests(text: &str) -> &str {
-    text.find("\n#[cfg(test)]").map_or(text, |i| &text[..i])
-}
-
-/// Every `.rs` file under `dir`, sorted.
-fn rust_files(dir: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        if path.is_dir() {
-            out.extend(rust_files(&path));
-        } else if path.extension().is_some_and(|e| e == "rs") {
-            out.push(path);
-        }
-    }
-    out.sort();
-    out
-}
-
-fn src() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("src")
-}
-
 /// The index just past the bracket group that opens at `open` (`(`, `[` or `{`).
 fn group_end(code: &[u8], open: usize) -> usize {
     let mut depth = 0i64;
@@ -386,37 +301,37 @@ pub fn error_variants() -> BTreeSet<String> {
     let mut out = BTreeSet::new();
     for path in rust_files(&src()) {
         let text = std::fs::read_to_string(&path).unwrap();
-        let code = code_only(before_tests(&text));
-        let as_text = String::from_utf8(code.clone()).unwrap();
+        let as_text = code_only(before_tests(&text));
+        let code = as_text.as_bytes();
         let mut from = 0;
         while let Some(k) = as_text[from..].find("#[derive(") {
             let at = from + k;
-            let end = group_end(&code, at + 1);
+            let end = group_end(code, at + 1);
             from = end;
             if !as_text[at..end].contains("thiserror::Error") {
                 continue;
             }
             // Past further attributes and the visibility to `enum Name` or `struct Name`.
-            let mut i = skip_space(&code, end);
+            let mut i = skip_space(code, end);
             while code[i] == b'#' {
-                i = skip_space(&code, group_end(&code, i + 1));
+                i = skip_space(code, group_end(code, i + 1));
             }
             if as_text[i..].starts_with("pub") {
                 i += 3;
                 if code[i] == b'(' {
-                    i = group_end(&code, i);
+                    i = group_end(code, i);
                 }
-                i = skip_space(&code, i);
+                i = skip_space(code, i);
             }
-            let kind = ident(&code, i);
-            let name = ident(&code, skip_space(&code, i + kind.len()));
+            let kind = ident(code, i);
+            let name = ident(code, skip_space(code, i + kind.len()));
             match kind {
                 "struct" => {
                     out.insert(name.to_string());
                 }
                 "enum" => {
                     let open = i + as_text[i..].find('{').unwrap();
-                    let body = &code[open + 1..group_end(&code, open) - 1];
+                    let body = &code[open + 1..group_end(code, open) - 1];
                     for v in variants(body) {
                         out.insert(format!("{name}::{v}"));
                     }
@@ -428,18 +343,6 @@ pub fn error_variants() -> BTreeSet<String> {
     out
 }
 
-/// The binary's files: `main.rs` and each `mod NAME;` it declares (`NAME.rs` beside it).
-fn binary_files() -> Vec<PathBuf> {
-    let main = src().join("main.rs");
-    let text = std::fs::read_to_string(&main).unwrap();
-    let mods = text.lines().filter_map(|l| l.strip_prefix("mod ")?.strip_suffix(';'));
-    let mods = mods.filter(|m| m.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
-    let mut files: Vec<PathBuf> = mods.map(|m| src().join(format!("{m}.rs"))).collect();
-    assert!(files.iter().all(|f| f.is_file()), "a module of main.rs is not a file: {files:?}");
-    files.push(main);
-    files
-}
-
 /// The binary's own messages: the text of the first string literal after each `bail!(`,
 /// `.context(` and `.with_context(` in [`binary_files`], escapes resolved.
 pub fn binary_messages() -> BTreeSet<String> {
@@ -447,7 +350,7 @@ pub fn binary_messages() -> BTreeSet<String> {
     for path in binary_files() {
         let text = std::fs::read_to_string(&path).unwrap();
         let text = before_tests(&text);
-        let code = String::from_utf8(code_only(text)).unwrap();
+        let code = code_only(text);
         for call in ["bail!(", ".context(", ".with_context("] {
             for (at, _) in code.match_indices(call) {
                 let quote = at + code[at..].find('"').unwrap();
@@ -513,7 +416,7 @@ pub enum E {
     C,
 }
 let s = '}'; fn f<'a>() {}"#;
-    let text = String::from_utf8(code_only(source)).unwrap();
+    let text = code_only(source);
     assert_eq!(text.len(), source.len());
     let open = text.find('{').unwrap();
     let body = &text.as_bytes()[open + 1..group_end(text.as_bytes(), open) - 1];

@@ -11,6 +11,8 @@ mod commands;
 mod coverage;
 mod export;
 mod fixture;
+#[path = "../support/source.rs"]
+mod source;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
