@@ -34,6 +34,9 @@ pub enum Command {
     Train(TrainArgs),
     /// Summarize a landmark file (.pts, .json), a dataset folder, or a model file.
     Inspect(InspectArgs),
+    /// Find a photo's 68 landmarks: detect the face, place the mean shape in its box, and
+    /// search the image with the shape model's profiles (no other tool, nothing downloaded).
+    Landmarks(LandmarksArgs),
     /// Synthesize expression sequences and write frames, contact sheets and GIFs.
     ///
     /// With no options but --out it writes the paper's figure 5: happy and surprise at
@@ -63,6 +66,30 @@ fn one_of<T: Copy + Send + Sync + 'static>(
     })
 }
 
+/// `facefuse landmarks`.
+#[derive(Clone, Debug, Args)]
+pub struct LandmarksArgs {
+    /// The photo (PNG or JPEG).
+    pub image: PathBuf,
+    /// Where to write the landmarks: .pts (iBUG, 1-based) or .json. Default: the photo's name
+    /// with .pts, beside it.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Print a JSON report on stdout (every face found, the one fitted, its landmarks, the steps
+    /// and the fit score) instead of the summary lines.
+    #[arg(long)]
+    pub json: bool,
+    /// A model file from `facefuse train` to search with (default: the built-in faces' model).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// Which face to fit, from 1, largest first (default: the largest).
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
+    pub face: Option<u32>,
+    /// Replace an existing landmark file.
+    #[arg(long)]
+    pub force: bool,
+}
+
 /// `facefuse view`: the viewer.
 #[derive(Clone, Debug, Args)]
 pub struct ViewArgs {
@@ -72,8 +99,9 @@ pub struct ViewArgs {
     /// A trained model file (default: train on the dataset at start, which takes milliseconds).
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
-    /// Open this face image (PNG or JPEG) as the target, with --target-landmarks.
-    #[arg(long, value_name = "IMG", requires = "target_landmarks")]
+    /// Open this face image (PNG or JPEG) as the target. Without --target-landmarks its
+    /// landmarks are found in it (see `facefuse landmarks`) and written beside it.
+    #[arg(long, value_name = "IMG")]
     pub target: Option<PathBuf>,
     /// The target's 68 landmarks (.pts, 1-based, or .json).
     #[arg(long, value_name = "PTS", requires = "target")]
@@ -267,8 +295,10 @@ pub struct ExportArgs {
     /// face outside the training set; with --dataset, its first subject (never its own sample).
     #[arg(long, value_name = "ID", conflicts_with = "target")]
     pub subject: Option<String>,
-    /// Target: any neutral face image (PNG or JPEG), with --target-landmarks.
-    #[arg(long, value_name = "IMG", requires = "target_landmarks")]
+    /// Target: any neutral face image (PNG or JPEG). Without --target-landmarks its landmarks
+    /// are found in it (see `facefuse landmarks`) and written beside the outputs as
+    /// landmarks.pts.
+    #[arg(long, value_name = "IMG")]
     pub target: Option<PathBuf>,
     /// The target's 68 landmarks (.pts or .json).
     #[arg(long, value_name = "PTS", requires = "target")]

@@ -17,6 +17,7 @@ pub mod expression;
 pub mod face;
 pub mod io;
 pub mod landmarks;
+pub mod locate;
 pub mod mesh;
 pub mod model;
 pub mod plan;

@@ -3,6 +3,7 @@
 mod bench_cmd;
 mod cli;
 mod export_cmd;
+mod landmarks_cmd;
 mod shard;
 mod soak_cmd;
 
@@ -27,11 +28,15 @@ fn main() -> ExitCode {
         Some(cli::Command::Import(args)) => import(args),
         Some(cli::Command::Train(args)) => train(args),
         Some(cli::Command::Inspect(args)) => inspect(args),
+        Some(cli::Command::Landmarks(args)) => landmarks_cmd::run(&args),
         Some(cli::Command::Export(args)) => export_cmd::run(*args),
         Some(cli::Command::Bench(args)) => bench_cmd::run(args),
         Some(cli::Command::Eval(args)) => eval(&args),
-        Some(cli::Command::View(args)) => view(&(*args).into(), viewer::Mode::View),
-        Some(cli::Command::Demo(args)) => view(&args.view.into(), viewer::Mode::Demo),
+        Some(cli::Command::View(args)) => {
+            landmarks_cmd::for_viewer(*args).and_then(|args| view(&args.into(), viewer::Mode::View))
+        }
+        Some(cli::Command::Demo(args)) => landmarks_cmd::for_viewer(args.view)
+            .and_then(|args| view(&args.into(), viewer::Mode::Demo)),
         // `facefuse` alone: the viewer with its defaults.
         None if viewer::has_display() => view(&viewer::ViewOptions::default(), viewer::Mode::View),
         None => {
@@ -295,6 +300,24 @@ fn train(args: cli::TrainArgs) -> Result<()> {
     let start = std::time::Instant::now();
     let model = train_model(&dataset, modes)?;
     let elapsed = start.elapsed();
+    // The profiles for finding landmarks in photos (68-point faces only): every face's image.
+    let model = if dataset.num_points() == landmarks::ibug68::NUM_POINTS {
+        let bar = progress_bar(0, "learning the profiles for finding landmarks");
+        let learnt = facefuse::locate::learn(&dataset, model, &|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        });
+        bar.finish_and_clear();
+        learnt?
+    } else {
+        eprintln!(
+            "note: {} has {}-point faces; the model finds no landmarks in photos (68-point faces \
+             only)",
+            dataset.name,
+            dataset.num_points()
+        );
+        model
+    };
     // The error names the file ("cannot write model file …").
     model.save(&args.out)?;
     let summary = model.summary();

@@ -60,7 +60,9 @@ pub enum ModelFileError {
         found: String,
     },
     /// A model of another version.
-    #[error("model file version {found} is not supported; this build reads version {VERSION}")]
+    #[error(
+        "model file version {found} is not supported; this build reads versions {OLDEST_VERSION} to {VERSION}"
+    )]
     UnsupportedVersion {
         /// The `version` value found, as JSON, or `missing`.
         found: String,
@@ -130,6 +132,7 @@ impl Model {
                 })
                 .collect(),
             subjects: self.subjects.clone(),
+            search: self.search.clone(),
         };
         let mut text = serde_json::to_string_pretty(&file).map_err(ModelFileError::Encode)?;
         text.push('\n');
@@ -156,7 +159,8 @@ impl Model {
         if value.get("format").and_then(|v| v.as_str()) != Some(FORMAT) {
             return Err(ModelFileError::NotAModel { found: field("format") });
         }
-        if value.get("version").and_then(|v| v.as_u64()) != Some(u64::from(VERSION)) {
+        let readable = u64::from(OLDEST_VERSION)..=u64::from(VERSION);
+        if !value.get("version").and_then(|v| v.as_u64()).is_some_and(|v| readable.contains(&v)) {
             return Err(ModelFileError::UnsupportedVersion { found: field("version") });
         }
         let file: ModelFile = serde_json::from_value(value)
@@ -199,7 +203,7 @@ impl Model {
     }
 }
 
-/// The on-disk layout, version 1.
+/// The on-disk layout, version 2 (version 1: the same without `search`).
 #[derive(Serialize, Deserialize)]
 struct ModelFile {
     format: String,
@@ -209,6 +213,8 @@ struct ModelFile {
     shape_model: ShapeModelFile,
     expressions: BTreeMap<Expression, ExpressionFile>,
     subjects: Vec<SubjectParams>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    search: Option<crate::search::SearchModel>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -250,6 +256,43 @@ fn check_len(
     } else {
         Err(ModelFileError::SizeMismatch { what: what(), got, expected })
     }
+}
+
+/// The search's profile models agree with the shape model and hold finite numbers.
+fn check_search(
+    search: &crate::search::SearchModel,
+    num_points: usize,
+) -> Result<(), ModelFileError> {
+    let n = search.profile_len;
+    if n == 0 || n % 2 == 0 || n > 63 {
+        return Err(ModelFileError::Inconsistent(format!(
+            "search.profile_len is {n}; a profile has an odd number of samples, at most 63"
+        )));
+    }
+    if search.levels.is_empty() || search.levels.len() > crate::search::LEVELS {
+        return Err(ModelFileError::Inconsistent(format!(
+            "search.levels has {} levels; this build searches 1 to {}",
+            search.levels.len(),
+            crate::search::LEVELS
+        )));
+    }
+    let p = &search.placement;
+    if !(p.scale.is_finite() && p.scale > 0.0 && p.offset.iter().all(|v| v.is_finite())) {
+        return Err(ModelFileError::Inconsistent("search.placement is not finite".into()));
+    }
+    for (l, level) in search.levels.iter().enumerate() {
+        check_len(|| format!("search.levels[{l}] (num_points)"), level.len(), num_points)?;
+        for (i, profile) in level.iter().enumerate() {
+            check_len(|| format!("search.levels[{l}][{i}].mean"), profile.mean.len(), n)?;
+            check_len(|| format!("search.levels[{l}][{i}].inverse"), profile.inverse.len(), n * n)?;
+            if profile.mean.iter().chain(&profile.inverse).any(|v| !v.is_finite()) {
+                return Err(ModelFileError::Inconsistent(format!(
+                    "search.levels[{l}][{i}] has a non-finite value"
+                )));
+            }
+        }
+    }
+    Ok(())
 }
 
 impl ModelFile {
@@ -326,6 +369,9 @@ impl ModelFile {
             };
             expressions.insert(e, models);
         }
-        Ok(Model { pdm, expressions, subjects: self.subjects })
+        if let Some(search) = &self.search {
+            check_search(search, self.num_points)?;
+        }
+        Ok(Model { pdm, expressions, subjects: self.subjects, search: self.search })
     }
 }

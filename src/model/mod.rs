@@ -32,8 +32,12 @@ use select::{SelectError, SelectTarget, Selection, WeightedSelection};
 /// The `format` field of a model file.
 pub const FORMAT: &str = "facefuse-model";
 
-/// The model file version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The model file version this build writes. Version 2 added the search's profile models
+/// (`search`, optional); this build also reads version 1, as a model without them.
+pub const VERSION: u32 = 2;
+
+/// The oldest model file version this build reads.
+pub const OLDEST_VERSION: u32 = 1;
 
 /// Unix permissions of a saved model file: rw-r--r--, what a plain `File::create` gives under
 /// the usual umask 022.
@@ -287,6 +291,7 @@ pub struct Model {
     pdm: PointDistributionModel,
     expressions: BTreeMap<Expression, ExpressionModels>,
     subjects: Vec<SubjectParams>,
+    search: Option<crate::search::SearchModel>,
 }
 
 /// An expression shape moved onto its neutral face by the similarity that best aligns the
@@ -409,12 +414,23 @@ impl Model {
             pdm.num_modes(),
             100.0 * pdm.explained_variance_ratio(pdm.num_modes())
         );
-        Ok(Model { pdm, expressions, subjects: fitted })
+        Ok(Model { pdm, expressions, subjects: fitted, search: None })
     }
 
     /// The ASM point distribution model.
     pub fn shape_model(&self) -> &PointDistributionModel {
         &self.pdm
+    }
+
+    /// The profile models for finding landmarks in a photo (`None`: trained without images, or
+    /// read from a version 1 file).
+    pub fn search_model(&self) -> Option<&crate::search::SearchModel> {
+        self.search.as_ref()
+    }
+
+    /// The model with `search` as its profile models for finding landmarks.
+    pub fn with_search(self, search: crate::search::SearchModel) -> Model {
+        Model { search: Some(search), ..self }
     }
 
     /// Every training subject's parameters, in training order.
@@ -896,9 +912,15 @@ mod tests {
         };
 
         assert_eq!(
-            edit(&|v| v["version"] = 2.into()),
-            "model file version 2 is not supported; this build reads version 1"
+            edit(&|v| v["version"] = 3.into()),
+            "model file version 3 is not supported; this build reads versions 1 to 2"
         );
+        // A version 1 file (no profiles) reads as a model without them.
+        let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+        v["version"] = 1.into();
+        let old = Model::from_json_str(&v.to_string()).unwrap();
+        assert_eq!(old.search_model(), None);
+        assert_eq!(old.shape_model(), model().shape_model());
         assert_eq!(
             edit(&|v| v["format"] = "something-else".into()),
             "not a facefuse model file: format is \"something-else\", expected \"facefuse-model\""

@@ -6,45 +6,10 @@
 //! profile from that mean.
 
 use glam::Vec2;
-use image::RgbaImage;
 use nalgebra::{DMatrix, DVector};
 
+use super::pyramid::Grey;
 use crate::landmarks::{Shape, ibug68};
-
-/// A grey image, luma in [0, 1] (BT.601 weights of the sRGB codes: the detector's grey too).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Grey {
-    width: usize,
-    height: usize,
-    data: Vec<f32>,
-}
-
-impl Grey {
-    /// The luma of `image`.
-    pub fn of(image: &RgbaImage) -> Grey {
-        let data = image
-            .pixels()
-            .map(|p| (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32) / 255.0)
-            .collect();
-        Grey { width: image.width() as usize, height: image.height() as usize, data }
-    }
-
-    /// The value at `p` (pixel centres at integers), bilinear, clamped to the edges.
-    pub fn at(&self, p: Vec2) -> f32 {
-        if self.width == 0 || self.height == 0 {
-            return 0.0;
-        }
-        let x = p.x.clamp(0.0, (self.width - 1) as f32);
-        let y = p.y.clamp(0.0, (self.height - 1) as f32);
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
-        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-        let v = |x: usize, y: usize| self.data[y * self.width + x];
-        let top = v(x0, y0) * (1.0 - fx) + v(x1, y0) * fx;
-        let bottom = v(x0, y1) * (1.0 - fx) + v(x1, y1) * fx;
-        top * (1.0 - fy) + bottom * fy
-    }
-}
 
 /// The unit normal of each point of a 68-point shape: perpendicular to the line through its
 /// neighbours on its contour (jaw, brows, nose bridge, lower nose, eyes and lips closed), or to
@@ -161,6 +126,7 @@ impl PointProfile {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::RgbaImage;
 
     /// A dark-to-bright edge at column `edge`.
     fn edge(edge: f32) -> Grey {

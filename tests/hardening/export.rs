@@ -412,7 +412,7 @@ fn models() -> Vec<Row> {
         export(
             &["ModelFileError::InFile", "ModelFileError::UnsupportedVersion"],
             &["--model", "model-version.json"],
-            "model-version.json: model file version 2 is not supported; this build reads version 1",
+            "model-version.json: model file version 3 is not supported; this build reads versions 1 to 2",
         ),
         export(
             &["ModelFileError::InFile", "ModelFileError::Structure"],

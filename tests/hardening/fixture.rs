@@ -337,7 +337,7 @@ impl Fixture {
         self.write("model-untagged.json", &text[..5]);
         std::fs::create_dir(self.at("model-dir.json")).unwrap();
         variant("model-format.json", &|m| m["format"] = json!("facefuse-modl"));
-        variant("model-version.json", &|m| m["version"] = json!(2));
+        variant("model-version.json", &|m| m["version"] = json!(3));
         variant("model-structure.json", &|m| {
             m.as_object_mut().unwrap().remove("subjects");
         });

@@ -1,177 +1,22 @@
 //! `facefuse export`: targets × expressions → sequences on disk.
 
+mod targets;
+
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::{Context as _, Result, bail};
-use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, ResidualRule};
-use facefuse::plan::{Mix, PlanOptions, Sample, SynthesisPlan, Target, TextureOptions};
+use facefuse::plan::{Mix, PlanOptions, Sample, SynthesisPlan, TextureOptions};
 use facefuse::planner::{PlanCaches, Planner, SampleChoice};
 use facefuse::render::{FrameRenderer, GpuContext};
 use facefuse::shape::asm::ModeChoice;
 use facefuse::timeline::Timeline;
-use facefuse::{export, io, synth};
+use facefuse::{export, io};
 
 use crate::cli::ExportArgs;
-
-/// A target with the name its files carry.
-struct NamedTarget {
-    name: String,
-    target: Target,
-}
-
-/// Image extensions a batch folder is searched for.
-const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
-
-/// The (image, landmarks) pairs of `--targets`: a folder or a list file.
-fn batch(path: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
-    if path.is_dir() {
-        let mut images: Vec<PathBuf> = std::fs::read_dir(path)
-            .with_context(|| format!("reading targets folder {}", path.display()))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension()
-                    .and_then(|e| e.to_str())
-                    .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
-            })
-            .collect();
-        images.sort();
-        if images.is_empty() {
-            bail!("targets folder {} holds no PNG or JPEG images", path.display());
-        }
-        return images
-            .into_iter()
-            .map(|img| {
-                let pts = ["pts", "json"]
-                    .iter()
-                    .map(|e| img.with_extension(e))
-                    .find(|p| p.is_file())
-                    .with_context(|| {
-                        format!(
-                            "target {} has no landmark file beside it ({} or .json)",
-                            img.display(),
-                            img.with_extension("pts").display()
-                        )
-                    })?;
-                Ok((img, pts))
-            })
-            .collect();
-    }
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading targets list {}", path.display()))?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    let mut pairs = Vec::new();
-    for (no, line) in text.lines().enumerate() {
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
-            continue;
-        }
-        let fields: Vec<&str> =
-            line.split(|c: char| c.is_whitespace() || c == ',').filter(|f| !f.is_empty()).collect();
-        let [img, pts] = fields[..] else {
-            bail!(
-                "targets list {}:{}: expected 'IMAGE LANDMARKS', found '{line}'",
-                path.display(),
-                no + 1
-            );
-        };
-        pairs.push((base.join(img), base.join(pts)));
-    }
-    if pairs.is_empty() {
-        bail!("targets list {} names no targets", path.display());
-    }
-    Ok(pairs)
-}
-
-/// A file stem that names a target in output files, made unique within a batch.
-fn unique_name(stem: &str, taken: &mut std::collections::BTreeSet<String>) -> String {
-    let mut name = stem.to_string();
-    let mut k = 2;
-    while !taken.insert(name.clone()) {
-        name = format!("{stem}-{k}");
-        k += 1;
-    }
-    name
-}
-
-/// A target of `--targets`, before its files are read.
-struct BatchTarget {
-    /// Its name in output files, unique within the batch.
-    name: String,
-    image: PathBuf,
-    landmarks: PathBuf,
-}
-
-impl BatchTarget {
-    /// Reads its image and landmarks.
-    fn read(&self, origin: facefuse::landmarks::pts::Origin) -> Result<NamedTarget> {
-        let (image, landmarks) = facefuse::face::read(&self.image, &self.landmarks, origin)?;
-        Ok(NamedTarget { name: self.name.clone(), target: Target { id: None, image, landmarks } })
-    }
-}
-
-/// The targets of `--targets`, sorted by image path (the order slices are cut from), each named
-/// after its image's file stem.
-fn batch_targets(list: &Path) -> Result<Vec<BatchTarget>> {
-    let mut pairs = batch(list)?;
-    pairs.sort();
-    let mut taken = std::collections::BTreeSet::new();
-    Ok(pairs
-        .into_iter()
-        .map(|(image, landmarks)| {
-            let stem =
-                image.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
-            BatchTarget { name: unique_name(&stem, &mut taken), image, landmarks }
-        })
-        .collect())
-}
-
-fn targets(args: &ExportArgs, dataset: &Dataset) -> Result<Vec<NamedTarget>> {
-    if let Some(list) = &args.targets {
-        return batch_targets(list)?.iter().map(|t| t.read(args.landmarks_origin)).collect();
-    }
-    if let (Some(img), Some(pts)) = (&args.target, &args.target_landmarks) {
-        let (image, landmarks) = facefuse::face::read(img, pts, args.landmarks_origin)?;
-        let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
-        return Ok(vec![NamedTarget { name, target: Target { id: None, image, landmarks } }]);
-    }
-    if let Some(id) = &args.subject {
-        let s = dataset.subject(id).with_context(|| {
-            let ids: Vec<_> = dataset.subjects.iter().take(5).map(|s| s.id.as_str()).collect();
-            format!(
-                "subject '{id}' is not in {} (its subjects are {}, …)",
-                dataset.name,
-                ids.join(", ")
-            )
-        })?;
-        let image = s.neutral.load_image()?;
-        return Ok(vec![NamedTarget {
-            name: id.clone(),
-            target: Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() },
-        }]);
-    }
-    if args.data.dataset.is_none() {
-        // A face the model never saw, as the paper's figure 5 ("we input a new target face").
-        let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-        let image = person.render(None, synth::CANONICAL_SIZE);
-        let landmarks = person.landmarks_at(None, synth::CANONICAL_SIZE);
-        return Ok(vec![NamedTarget {
-            name: person.id().to_string(),
-            target: Target { id: None, image, landmarks },
-        }]);
-    }
-    let first = dataset.subjects.first().context("the dataset has no subjects")?;
-    Ok(vec![NamedTarget {
-        name: first.id.clone(),
-        target: Target {
-            id: Some(first.id.clone()),
-            image: first.neutral.load_image()?,
-            landmarks: first.neutral.landmarks.clone(),
-        },
-    }])
-}
+use targets::{BatchTarget, NamedTarget, batch_targets, targets};
 
 /// The expressions the paper's figure 5 shows: the default of `--expression`.
 const FIGURE5: [Expression; 2] = [Expression::Happy, Expression::Surprise];
@@ -406,11 +251,14 @@ pub fn run(args: ExportArgs) -> Result<()> {
         let export = Export::new(&args, &planner, gpu.as_ref(), &args.out);
         return run_shard(&export, &job, &phis, shard, &batch);
     }
-    let targets = targets(&args, &dataset)?;
+    let (targets, found) = targets(&args, &dataset, &model)?;
     if let Some(file) = video_file {
         check_video_file(file, targets.len() * job.sequences(), args.force)?;
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
+    if let Some(shape) = &found {
+        crate::landmarks_cmd::write_beside(staged.path(), shape)?;
+    }
     let gpu = open_gpu(&args)?;
     let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
     let bar = crate::progress_bar(total, "rendering");
@@ -429,6 +277,9 @@ pub fn run(args: ExportArgs) -> Result<()> {
         move_file(&out.join(video), file, args.force)?;
         println!("wrote the video {}", file.display());
         count -= 1;
+    }
+    if found.is_some() {
+        println!("wrote the landmarks it found to {}", out.join("landmarks.pts").display());
     }
     println!("wrote {count} files to {}", out.display());
     Ok(())

@@ -1,0 +1,217 @@
+//! The faces an export renders: a `--target` photo (with its landmark file, or with landmarks
+//! found in it), the photos of a `--targets` batch, a dataset subject, or the built-in new face.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result, bail};
+use facefuse::dataset::Dataset;
+use facefuse::landmarks::Shape;
+use facefuse::model::Model;
+use facefuse::plan::Target;
+use facefuse::{io, synth};
+use image::RgbaImage;
+
+use crate::cli::ExportArgs;
+
+/// A target with the name its files carry.
+pub(super) struct NamedTarget {
+    pub(super) name: String,
+    pub(super) target: Target,
+}
+
+/// Image extensions a batch folder is searched for.
+const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
+
+/// The (image, landmarks) pairs of `--targets`: a folder or a list file.
+fn batch(path: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
+    if path.is_dir() {
+        let mut images: Vec<PathBuf> = std::fs::read_dir(path)
+            .with_context(|| format!("reading targets folder {}", path.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+            })
+            .collect();
+        images.sort();
+        if images.is_empty() {
+            bail!("targets folder {} holds no PNG or JPEG images", path.display());
+        }
+        return images
+            .into_iter()
+            .map(|img| {
+                let pts = ["pts", "json"]
+                    .iter()
+                    .map(|e| img.with_extension(e))
+                    .find(|p| p.is_file())
+                    .with_context(|| {
+                        format!(
+                            "target {} has no landmark file beside it ({} or .json)",
+                            img.display(),
+                            img.with_extension("pts").display()
+                        )
+                    })?;
+                Ok((img, pts))
+            })
+            .collect();
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading targets list {}", path.display()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut pairs = Vec::new();
+    for (no, line) in text.lines().enumerate() {
+        let line = line.split('#').next().unwrap_or("").trim();
+        if line.is_empty() {
+            continue;
+        }
+        let fields: Vec<&str> =
+            line.split(|c: char| c.is_whitespace() || c == ',').filter(|f| !f.is_empty()).collect();
+        let [img, pts] = fields[..] else {
+            bail!(
+                "targets list {}:{}: expected 'IMAGE LANDMARKS', found '{line}'",
+                path.display(),
+                no + 1
+            );
+        };
+        pairs.push((base.join(img), base.join(pts)));
+    }
+    if pairs.is_empty() {
+        bail!("targets list {} names no targets", path.display());
+    }
+    Ok(pairs)
+}
+
+/// A file stem that names a target in output files, made unique within a batch.
+fn unique_name(stem: &str, taken: &mut std::collections::BTreeSet<String>) -> String {
+    let mut name = stem.to_string();
+    let mut k = 2;
+    while !taken.insert(name.clone()) {
+        name = format!("{stem}-{k}");
+        k += 1;
+    }
+    name
+}
+
+/// A target of `--targets`, before its files are read.
+pub(super) struct BatchTarget {
+    /// Its name in output files, unique within the batch.
+    pub(super) name: String,
+    pub(super) image: PathBuf,
+    pub(super) landmarks: PathBuf,
+}
+
+impl BatchTarget {
+    /// Reads its image and landmarks.
+    pub(super) fn read(&self, origin: facefuse::landmarks::pts::Origin) -> Result<NamedTarget> {
+        let (image, landmarks) = facefuse::face::read(&self.image, &self.landmarks, origin)?;
+        Ok(NamedTarget { name: self.name.clone(), target: Target { id: None, image, landmarks } })
+    }
+}
+
+/// The targets of `--targets`, sorted by image path (the order slices are cut from), each named
+/// after its image's file stem.
+pub(super) fn batch_targets(list: &Path) -> Result<Vec<BatchTarget>> {
+    let mut pairs = batch(list)?;
+    pairs.sort();
+    let mut taken = std::collections::BTreeSet::new();
+    Ok(pairs
+        .into_iter()
+        .map(|(image, landmarks)| {
+            let stem =
+                image.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
+            BatchTarget { name: unique_name(&stem, &mut taken), image, landmarks }
+        })
+        .collect())
+}
+
+/// The target of `--target IMG` given without its landmarks: found in the photo (with the
+/// model file's profiles, or the built-in faces'), reported on stderr.
+fn located_target(img: &Path, args: &ExportArgs, model: &Model) -> Result<(RgbaImage, Shape)> {
+    let image = io::read_image(img)?;
+    let built_in;
+    let finder = match &args.model {
+        Some(path) => {
+            crate::landmarks_cmd::check_profiles(path, model)?;
+            model
+        }
+        None => {
+            built_in = crate::landmarks_cmd::landmark_model(None)?;
+            &built_in
+        }
+    };
+    let located = crate::landmarks_cmd::find(&image, img, finder, None)?;
+    eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
+    Ok((image, located.found.shape))
+}
+
+/// The targets of this export, and the landmarks found for a `--target` given without them
+/// (written beside the outputs).
+pub(super) fn targets(
+    args: &ExportArgs,
+    dataset: &Dataset,
+    model: &Model,
+) -> Result<(Vec<NamedTarget>, Option<Shape>)> {
+    if let Some(list) = &args.targets {
+        let read: Result<_> =
+            batch_targets(list)?.iter().map(|t| t.read(args.landmarks_origin)).collect();
+        return Ok((read?, None));
+    }
+    if let Some(img) = &args.target {
+        let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
+        let (image, landmarks, found) = match &args.target_landmarks {
+            Some(pts) => {
+                let (image, landmarks) = facefuse::face::read(img, pts, args.landmarks_origin)?;
+                (image, landmarks, None)
+            }
+            None => {
+                let (image, landmarks) = located_target(img, args, model)?;
+                (image, landmarks.clone(), Some(landmarks))
+            }
+        };
+        return Ok((
+            vec![NamedTarget { name, target: Target { id: None, image, landmarks } }],
+            found,
+        ));
+    }
+    Ok((vec![default_target(args, dataset)?], None))
+}
+
+/// The target when none is named: the subject `--subject`, the built-in new face, or the
+/// dataset's first subject.
+fn default_target(args: &ExportArgs, dataset: &Dataset) -> Result<NamedTarget> {
+    if let Some(id) = &args.subject {
+        let s = dataset.subject(id).with_context(|| {
+            let ids: Vec<_> = dataset.subjects.iter().take(5).map(|s| s.id.as_str()).collect();
+            format!(
+                "subject '{id}' is not in {} (its subjects are {}, …)",
+                dataset.name,
+                ids.join(", ")
+            )
+        })?;
+        let image = s.neutral.load_image()?;
+        return Ok(NamedTarget {
+            name: id.clone(),
+            target: Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() },
+        });
+    }
+    if args.data.dataset.is_none() {
+        // A face the model never saw, as the paper's figure 5 ("we input a new target face").
+        let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+        let image = person.render(None, synth::CANONICAL_SIZE);
+        let landmarks = person.landmarks_at(None, synth::CANONICAL_SIZE);
+        return Ok(NamedTarget {
+            name: person.id().to_string(),
+            target: Target { id: None, image, landmarks },
+        });
+    }
+    let first = dataset.subjects.first().context("the dataset has no subjects")?;
+    Ok(NamedTarget {
+        name: first.id.clone(),
+        target: Target {
+            id: Some(first.id.clone()),
+            image: first.neutral.load_image()?,
+            landmarks: first.neutral.landmarks.clone(),
+        },
+    })
+}

@@ -1,0 +1,158 @@
+//! `facefuse landmarks`, and the landmarks of a target photo given without a landmark file
+//! (`export --target`, `view --target`): found by [`facefuse::locate`] and written where the
+//! user can correct and reuse them.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result, bail};
+use facefuse::landmarks::{self, Shape, pts::Origin};
+use facefuse::locate::{self, Located};
+use facefuse::model::Model;
+
+use crate::cli::LandmarksArgs;
+
+/// The model whose profiles find landmarks: the model file's, or the built-in faces' (learnt
+/// on the spot, with a progress bar).
+pub(crate) fn landmark_model(path: Option<&Path>) -> Result<Model> {
+    let Some(path) = path else {
+        let bar = crate::progress_bar(0, "learning the built-in faces' profiles");
+        let model = locate::builtin(&|done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        });
+        bar.finish_and_clear();
+        return Ok(model?);
+    };
+    let model = Model::load(path)?;
+    check_profiles(path, &model)?;
+    Ok(model)
+}
+
+/// Refuses the model file `path` (read as `model`) for finding landmarks where it cannot.
+pub(crate) fn check_profiles(path: &Path, model: &Model) -> Result<()> {
+    let points = model.shape_model().num_points();
+    if points != landmarks::ibug68::NUM_POINTS {
+        bail!(
+            "model file {} has {points}-point faces; landmarks are found with 68-point models only",
+            path.display()
+        );
+    }
+    if model.search_model().is_none() {
+        bail!(
+            "model file {0} has no profiles for finding landmarks; retrain it with `facefuse \
+             train --out {0}` (add the --dataset it was trained on)",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// Finds the landmarks of face `face` (from 0) of the photo `path`, clamped inside it (the
+/// shape model may put a jaw point past the photo's edge).
+pub(crate) fn find(
+    photo: &image::RgbaImage,
+    path: &Path,
+    model: &Model,
+    face: Option<usize>,
+) -> Result<Located> {
+    let mut located = locate::locate(photo, path, model, face)?;
+    let (w, h) = (photo.width() as f32 - 1.0, photo.height() as f32 - 1.0);
+    located.found.shape = located.found.shape.map(|p| p.clamp(glam::Vec2::ZERO, glam::vec2(w, h)));
+    Ok(located)
+}
+
+/// One line on how the fit went, for stderr where a command fits a target on the way.
+pub(crate) fn summary(path: &Path, located: &Located) -> String {
+    let b = &located.faces[located.chosen];
+    format!(
+        "found {}'s landmarks: face {} of {} at ({:.0}, {:.0}), {:.0}×{:.0} pixels; {} search \
+         steps, fit score {:.1} (lower: the photo looks more like the training faces there)",
+        path.display(),
+        located.chosen + 1,
+        located.faces.len(),
+        b.x,
+        b.y,
+        b.width,
+        b.height,
+        located.found.steps,
+        located.found.score
+    )
+}
+
+/// `landmarks.pts` in `dir`: the landmarks a command found for its target, 1-based.
+pub(crate) fn write_beside(dir: &Path, shape: &Shape) -> Result<PathBuf> {
+    let path = dir.join("landmarks.pts");
+    landmarks::write(&path, shape, Origin::OneBased)?;
+    Ok(path)
+}
+
+/// The first of `STEM.pts`, `STEM-2.pts`, … beside `image` that does not exist.
+fn free_name_beside(image: &Path) -> PathBuf {
+    let stem = image.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
+    (1..)
+        .map(|k| match k {
+            1 => image.with_file_name(format!("{stem}.pts")),
+            k => image.with_file_name(format!("{stem}-{k}.pts")),
+        })
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| image.with_extension("pts"))
+}
+
+/// `view --target IMG` (and the demo's) without `--target-landmarks`: the landmarks found in
+/// the photo, written beside it under a name no file has yet, then opened as its landmarks.
+pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::ViewArgs> {
+    let (Some(image), None) = (&args.target, &args.target_landmarks) else {
+        return Ok(args);
+    };
+    let photo = facefuse::io::read_image(image)?;
+    let model = landmark_model(args.model.as_deref())?;
+    let located = find(&photo, image, &model, None)?;
+    eprintln!("{}", summary(image, &located));
+    let path = free_name_beside(image);
+    landmarks::write(&path, &located.found.shape, Origin::OneBased)?;
+    eprintln!(
+        "wrote them to {0}; correct them there if need be, and give --target-landmarks {0} next time",
+        path.display()
+    );
+    args.target_landmarks = Some(path);
+    Ok(args)
+}
+
+/// `facefuse landmarks`.
+pub(crate) fn run(args: &LandmarksArgs) -> Result<()> {
+    let out = args.out.clone().unwrap_or_else(|| args.image.with_extension("pts"));
+    let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    if !matches!(ext.as_deref(), Some("pts" | "json")) {
+        bail!("landmark file {} must end in .pts or .json", out.display());
+    }
+    if out.exists() && !args.force {
+        bail!("landmark file {} exists (pass --force to replace it)", out.display());
+    }
+    let photo = facefuse::io::read_image(&args.image)?;
+    let model = landmark_model(args.model.as_deref())?;
+    let started = std::time::Instant::now();
+    let face = args.face.map(|k| k as usize - 1);
+    let located = find(&photo, &args.image, &model, face)?;
+    let elapsed = started.elapsed().as_secs_f64() * 1e3;
+    landmarks::write(&out, &located.found.shape, Origin::OneBased)
+        .with_context(|| format!("writing the landmarks of {}", args.image.display()))?;
+    if args.json {
+        let report = serde_json::json!({
+            "image": args.image.display().to_string(),
+            "width": photo.width(),
+            "height": photo.height(),
+            "faces": located.faces,
+            "face": located.chosen + 1,
+            "landmarks": located.found.shape.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+            "steps": located.found.steps,
+            "score": located.found.score,
+            "milliseconds": elapsed,
+            "out": out.display().to_string(),
+        });
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!("{} in {elapsed:.0} ms", summary(&args.image, &located));
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,205 @@
+//! A photo's 68 landmarks without another tool: the face detector's box ([`detect`]), the mean
+//! shape placed in it ([`detect::place`]), then the ASM search ([`search`]); and the training of
+//! the placement and the profile models from a dataset's faces, stored with the shape model.
+
+use std::path::{Path, PathBuf};
+
+use glam::Vec2;
+use image::RgbaImage;
+
+use crate::dataset::Dataset;
+use crate::detect::{self, FaceBox, place::Placement};
+use crate::landmarks::{Shape, ibug68};
+use crate::model::Model;
+use crate::search::{self, Found, Learner};
+use crate::shape::ShapeError;
+
+/// The narrowest face box landmarks are fitted in, in the photo's pixels. Measured on the
+/// fixture photo shrunk (tests/locate.rs): boxes of 29–30 pixels gave NME up to 9 %, boxes of
+/// 31–35 pixels at most 6.9 %; the detector finds nothing much smaller.
+pub const MIN_FACE_WIDTH: f32 = 32.0;
+
+/// Why landmarks could not be found.
+#[derive(Debug, thiserror::Error)]
+pub enum LocateError {
+    /// The model was trained without images, or read from a version 1 file.
+    #[error("the model has no profiles for finding landmarks")]
+    NoProfiles,
+    /// The model is not of the 68-point scheme.
+    #[error("landmarks can only be found with a 68-point model; this one has {0} points")]
+    NotIbug68(usize),
+    /// The detector found no face.
+    #[error("no face found in {}", image.display())]
+    NoFace {
+        /// The photo.
+        image: PathBuf,
+    },
+    /// `--face K` beyond the faces found.
+    #[error("{} has {found} face(s); there is no face {chosen}", image.display())]
+    NoSuchFace {
+        /// The photo.
+        image: PathBuf,
+        /// Faces found.
+        found: usize,
+        /// The face asked for, from 1.
+        chosen: usize,
+    },
+    /// The face is too small to fit.
+    #[error(
+        "the face in {} is {width:.0} pixels wide; landmarks need a face at least {MIN_FACE_WIDTH:.0} pixels wide (a larger or closer photo)",
+        image.display()
+    )]
+    TooSmall {
+        /// The photo.
+        image: PathBuf,
+        /// The face box's width.
+        width: f32,
+    },
+    /// The shape model could not be fitted (degenerate points).
+    #[error("cannot fit the shape model to {}: {source}", image.display())]
+    Fit {
+        /// The photo.
+        image: PathBuf,
+        /// The cause.
+        source: ShapeError,
+    },
+}
+
+/// The landmarks found in a photo and the faces seen there.
+#[derive(Clone, Debug)]
+pub struct Located {
+    /// Every face the detector found, largest first.
+    pub faces: Vec<FaceBox>,
+    /// The one fitted (index into `faces`).
+    pub chosen: usize,
+    /// The search's result.
+    pub found: Found,
+}
+
+/// The model's mean shape as points (the placement's reference).
+fn mean_shape(model: &Model) -> Shape {
+    let points = model.shape_model().mean_points();
+    Shape::new(points.iter().map(|p| Vec2::new(p[0] as f32, p[1] as f32)).collect())
+}
+
+fn check(model: &Model) -> Result<&search::SearchModel, LocateError> {
+    let points = model.shape_model().num_points();
+    if points != ibug68::NUM_POINTS {
+        return Err(LocateError::NotIbug68(points));
+    }
+    model.search_model().ok_or(LocateError::NoProfiles)
+}
+
+/// Finds the landmarks of face `face` (from 0, largest first; `None`: the largest) of `photo`,
+/// whose file `path` the messages name.
+pub fn locate(
+    photo: &RgbaImage,
+    path: &Path,
+    model: &Model,
+    face: Option<usize>,
+) -> Result<Located, LocateError> {
+    let search = check(model)?;
+    let faces = detect::detect(photo);
+    if faces.is_empty() {
+        return Err(LocateError::NoFace { image: path.to_path_buf() });
+    }
+    let chosen = face.unwrap_or(0);
+    let Some(b) = faces.get(chosen) else {
+        return Err(LocateError::NoSuchFace {
+            image: path.to_path_buf(),
+            found: faces.len(),
+            chosen: chosen + 1,
+        });
+    };
+    if b.width < MIN_FACE_WIDTH {
+        return Err(LocateError::TooSmall { image: path.to_path_buf(), width: b.width });
+    }
+    let start = search.placement.place(&mean_shape(model), b);
+    let found = search
+        .search(model.shape_model(), photo, &start)
+        .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
+    Ok(Located { faces, chosen, found })
+}
+
+/// Searches again from points a user gave (the landmark editor's "fit again").
+pub fn refit(
+    photo: &RgbaImage,
+    path: &Path,
+    model: &Model,
+    from: &Shape,
+) -> Result<Found, LocateError> {
+    check(model)?
+        .search(model.shape_model(), photo, from)
+        .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })
+}
+
+/// A dataset's faces that could not be used to learn the profiles.
+#[derive(Debug, thiserror::Error)]
+pub enum LearnError {
+    /// The dataset is not of the 68-point scheme.
+    #[error("profiles for finding landmarks need 68-point faces; {name} has {points} points")]
+    NotIbug68 {
+        /// The dataset's name.
+        name: String,
+        /// Its point count.
+        points: usize,
+    },
+    /// An image could not be read.
+    #[error("learning profiles: {0}")]
+    Image(#[from] crate::io::ImageError),
+    /// The shape model could not be trained.
+    #[error(transparent)]
+    Train(#[from] crate::model::ModelError),
+    /// The detector found none of the training faces.
+    #[error("the face detector found none of the neutral faces of {0}; no placement can be learnt")]
+    NoBoxes(String),
+}
+
+/// `model` with the search's placement and profiles learnt from `dataset`'s faces (every
+/// neutral and peak face; the placement from the detector's boxes on the neutral ones).
+/// `progress(done, total)` is called after each face.
+pub fn learn(
+    dataset: &Dataset,
+    model: Model,
+    progress: &dyn Fn(usize, usize),
+) -> Result<Model, LearnError> {
+    let points = dataset.num_points();
+    if points != ibug68::NUM_POINTS || model.shape_model().num_points() != points {
+        return Err(LearnError::NotIbug68 { name: dataset.name.clone(), points });
+    }
+    let total = dataset.subjects.iter().map(|s| 1 + s.expressions.len()).sum();
+    let mut learner = Learner::new(points);
+    let mut boxes = Vec::new();
+    let mut done = 0;
+    for subject in &dataset.subjects {
+        let neutral = subject.neutral.load_image()?;
+        learner.add(&neutral, &subject.neutral.landmarks);
+        let centre = subject.neutral.landmarks.centroid();
+        let around = detect::detect(&neutral).into_iter().find(|b| {
+            (b.x..b.x + b.width).contains(&centre.x) && (b.y..b.y + b.height).contains(&centre.y)
+        });
+        if let Some(b) = around {
+            boxes.push((b, subject.neutral.landmarks.clone()));
+        }
+        done += 1;
+        progress(done, total);
+        for face in subject.expressions.values() {
+            learner.add(&face.load_image()?, &face.landmarks);
+            done += 1;
+            progress(done, total);
+        }
+    }
+    let placement = Placement::learn(&mean_shape(&model), &boxes)
+        .ok_or_else(|| LearnError::NoBoxes(dataset.name.clone()))?;
+    let search =
+        learner.finish(placement).ok_or_else(|| LearnError::NoBoxes(dataset.name.clone()))?;
+    Ok(model.with_search(search))
+}
+
+/// The built-in faces' model with its profiles: what finds landmarks when no model file is
+/// given (learnt from the rendered built-in faces on every call).
+pub fn builtin(progress: &dyn Fn(usize, usize)) -> Result<Model, LearnError> {
+    let dataset = Dataset::builtin();
+    let model = Model::train(&dataset.training_subjects(), &crate::model::TrainOptions::default())?;
+    learn(&dataset, model, progress)
+}
