@@ -47,20 +47,6 @@ pub(crate) fn check_profiles(path: &Path, model: &Model) -> Result<()> {
     Ok(())
 }
 
-/// Finds the landmarks of face `face` (from 0) of the photo `path`, clamped inside it (the
-/// shape model may put a jaw point past the photo's edge).
-pub(crate) fn find(
-    photo: &image::RgbaImage,
-    path: &Path,
-    model: &Model,
-    face: Option<usize>,
-) -> Result<Located> {
-    let mut located = locate::locate(photo, path, model, face)?;
-    let (w, h) = (photo.width() as f32 - 1.0, photo.height() as f32 - 1.0);
-    located.found.shape = located.found.shape.map(|p| p.clamp(glam::Vec2::ZERO, glam::vec2(w, h)));
-    Ok(located)
-}
-
 /// One line on how the fit went, for stderr where a command fits a target on the way.
 pub(crate) fn summary(path: &Path, located: &Located) -> String {
     let b = &located.faces[located.chosen];
@@ -106,7 +92,7 @@ pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::V
     };
     let photo = facefuse::io::read_image(image)?;
     let model = landmark_model(args.model.as_deref())?;
-    let located = find(&photo, image, &model, None)?;
+    let located = locate::locate(&photo, image, &model, None)?;
     eprintln!("{}", summary(image, &located));
     let path = free_name_beside(image);
     landmarks::write(&path, &located.found.shape, Origin::OneBased)?;
@@ -132,7 +118,7 @@ pub(crate) fn run(args: &LandmarksArgs) -> Result<()> {
     let model = landmark_model(args.model.as_deref())?;
     let started = std::time::Instant::now();
     let face = args.face.map(|k| k as usize - 1);
-    let located = find(&photo, &args.image, &model, face)?;
+    let located = locate::locate(&photo, &args.image, &model, face)?;
     let elapsed = started.elapsed().as_secs_f64() * 1e3;
     landmarks::write(&out, &located.found.shape, Origin::OneBased)
         .with_context(|| format!("writing the landmarks of {}", args.image.display()))?;

@@ -10,6 +10,7 @@ use image::RgbaImage;
 use crate::dataset::Dataset;
 use crate::detect::{self, FaceBox, place::Placement};
 use crate::landmarks::{Shape, ibug68};
+use crate::mesh::FaceMesh;
 use crate::model::Model;
 use crate::search::{self, Found, Learner};
 use crate::shape::ShapeError;
@@ -118,7 +119,32 @@ pub fn locate(
     let found = search
         .search(model.shape_model(), photo, &start)
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
-    Ok(Located { faces, chosen, found })
+    Ok(Located { faces, chosen, found: usable(model, found, photo) })
+}
+
+/// `found`, inside the photo and with a face mesh: the box |b_k| ≤ 3√λ_k admits combinations
+/// of extreme parameters that no face makes (an eye closed past shut, its lids crossing), which
+/// synthesis refuses, so the parameters are drawn toward the mean, a tenth at a time, until
+/// the mesh builds; points the shape model puts past the photo's edge (a jaw cut off by the
+/// frame) are moved onto it.
+fn usable(model: &Model, found: Found, photo: &RgbaImage) -> Found {
+    let (w, h) = photo.dimensions();
+    let inside = |shape: Shape| {
+        let far = Vec2::new(w as f32 - 1.0, h as f32 - 1.0);
+        shape.map(|p| p.clamp(Vec2::ZERO, far))
+    };
+    for tenth in (0..=10).rev() {
+        let f = f64::from(tenth) / 10.0;
+        let params: Vec<f64> = found.params.iter().map(|b| b * f).collect();
+        let Ok(shape) = model.shape_model().to_image(&params, &found.pose) else {
+            break;
+        };
+        let shape = inside(shape);
+        if FaceMesh::build(&shape, w, h).is_ok() {
+            return Found { shape, params, ..found };
+        }
+    }
+    Found { shape: inside(found.shape.clone()), ..found }
 }
 
 /// Searches again from points a user gave (the landmark editor's "fit again").
@@ -128,9 +154,10 @@ pub fn refit(
     model: &Model,
     from: &Shape,
 ) -> Result<Found, LocateError> {
-    check(model)?
+    let found = check(model)?
         .search(model.shape_model(), photo, from)
-        .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })
+        .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
+    Ok(usable(model, found, photo))
 }
 
 /// A dataset's faces that could not be used to learn the profiles.

@@ -121,3 +121,78 @@ fn a_face_too_small_to_fit_is_refused_with_its_size() {
          (a larger or closer photo)"
     );
 }
+
+fn facefuse(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_facefuse")).args(args).output().unwrap()
+}
+
+/// `facefuse landmarks PHOTO --json`: the landmarks beside the photo (1-based .pts) are the
+/// report's, near the manual annotation; a second run refuses to replace them.
+#[test]
+fn the_command_writes_the_landmarks_beside_the_photo_and_reports_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let photo = dir.path().join("astronaut.png");
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
+    std::fs::copy(fixtures.join("astronaut.png"), &photo).unwrap();
+    let o = facefuse(&["landmarks".as_ref(), photo.as_os_str(), "--json".as_ref()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["faces"].as_array().unwrap().len(), 1, "{report}");
+    assert_eq!(report["face"], 1);
+    assert!(report["steps"].as_u64().unwrap() > 0, "{report}");
+    let written = dir.path().join("astronaut.pts");
+    let shape = facefuse::landmarks::read(&written, Origin::OneBased).unwrap();
+    let reported = report["landmarks"].as_array().unwrap();
+    assert_eq!(reported.len(), 68);
+    for (p, r) in shape.points.iter().zip(reported) {
+        let r = glam::Vec2::new(r[0].as_f64().unwrap() as f32, r[1].as_f64().unwrap() as f32);
+        assert!(p.distance(r) < 0.01, "{p} in the file, {r} in the report");
+    }
+    let (_, truth) = fixture();
+    let e = nme(&shape, &truth).unwrap();
+    assert!(e < 0.08, "NME {e:.3}");
+
+    let before = std::fs::read(&written).unwrap();
+    let again = facefuse(&["landmarks".as_ref(), photo.as_os_str()]);
+    assert_eq!(again.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&again.stderr).trim(),
+        format!("error: landmark file {} exists (pass --force to replace it)", written.display())
+    );
+    assert_eq!(std::fs::read(&written).unwrap(), before);
+}
+
+/// `facefuse export --target PHOTO` with no landmark file: found, said on stderr, and written
+/// beside the frames as landmarks.pts.
+#[test]
+fn export_finds_the_landmarks_of_a_target_given_without_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let photo =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut/astronaut.png");
+    let args: [&std::ffi::OsStr; 11] = [
+        "export".as_ref(),
+        "--target".as_ref(),
+        photo.as_os_str(),
+        "--expression".as_ref(),
+        "happy".as_ref(),
+        "--frames".as_ref(),
+        "2".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ];
+    let o = facefuse(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(&format!("found {}'s landmarks: face 1 of 1", photo.display())),
+        "{stderr}"
+    );
+    let shape = facefuse::landmarks::read(&out.join("landmarks.pts"), Origin::OneBased).unwrap();
+    let (_, truth) = fixture();
+    let e = nme(&shape, &truth).unwrap();
+    assert!(e < 0.08, "NME {e:.3}");
+    assert!(out.join("happy").is_dir() || std::fs::read_dir(&out).unwrap().count() > 2);
+}

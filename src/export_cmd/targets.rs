@@ -140,7 +140,7 @@ fn located_target(img: &Path, args: &ExportArgs, model: &Model) -> Result<(RgbaI
             &built_in
         }
     };
-    let located = crate::landmarks_cmd::find(&image, img, finder, None)?;
+    let located = facefuse::locate::locate(&image, img, finder, None)?;
     eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
     Ok((image, located.found.shape))
 }

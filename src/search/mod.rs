@@ -15,7 +15,7 @@ use image::RgbaImage;
 
 use crate::detect::place::Placement;
 use crate::landmarks::Shape;
-use crate::shape::{PointDistributionModel, ShapeError};
+use crate::shape::{PointDistributionModel, ShapeError, Similarity};
 use profile::PointProfile;
 use pyramid::Frame;
 
@@ -49,6 +49,10 @@ pub struct SearchModel {
 pub struct Found {
     /// The points, in the photo's pixels.
     pub shape: Shape,
+    /// The shape model's parameters of `shape`, each within ±3√λ_k.
+    pub params: Vec<f64>,
+    /// Its pose: `photo_from_model`.
+    pub pose: Similarity,
     /// Search steps taken, all levels together.
     pub steps: usize,
     /// The mean over points of the profile's Mahalanobis distance (squared) at the found
@@ -126,7 +130,8 @@ impl SearchModel {
         let frame = Frame::around(photo, start, MARGIN, levels);
         let ones = vec![1.0; pdm.num_points()];
         // Level 0's pixels throughout; a level's steps are in its own.
-        let mut current = fit::fit(pdm, &frame.shape_to_level(start, 0), &ones)?.shape;
+        let mut fitted = fit::fit(pdm, &frame.shape_to_level(start, 0), &ones)?;
+        let mut current = fitted.shape.clone();
         let mut steps = 0;
         for level in (0..levels).rev() {
             let grey = &frame.levels[level];
@@ -143,7 +148,8 @@ impl SearchModel {
                         (*p + *n * offset as f32) / to_level
                     })
                     .collect();
-                let next = fit::fit(pdm, &Shape::new(moved), &ones)?.shape;
+                fitted = fit::fit(pdm, &Shape::new(moved), &ones)?;
+                let next = fitted.shape.clone();
                 steps += 1;
                 let still = next
                     .points
@@ -158,7 +164,13 @@ impl SearchModel {
             }
         }
         let score = self.score(&frame, &current);
-        Ok(Found { shape: frame.shape_to_photo(&current, 0), steps, score })
+        Ok(Found {
+            shape: frame.shape_to_photo(&current, 0),
+            params: fitted.params,
+            pose: frame.photo_pose(&fitted.pose),
+            steps,
+            score,
+        })
     }
 
     /// The mean profile distance per sample at the finest level (`shape` in its pixels).

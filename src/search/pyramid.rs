@@ -6,6 +6,7 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use crate::landmarks::Shape;
+use crate::shape::Similarity;
 
 /// A pixel's luma in [0, 1] (BT.601 weights of the sRGB codes).
 fn luma(p: &image::Rgba<u8>) -> f32 {
@@ -167,6 +168,17 @@ impl Frame {
         p * (1u32 << level) as f32 / self.scale + self.origin
     }
 
+    /// A pose into level 0's pixels (`level0_from_model`) as a pose into the photo's.
+    pub fn photo_pose(&self, level0_from_model: &Similarity) -> Similarity {
+        let s = f64::from(self.scale);
+        let [x, y] = level0_from_model.translation;
+        Similarity {
+            scale: level0_from_model.scale / s,
+            rotation: level0_from_model.rotation,
+            translation: [x / s + f64::from(self.origin.x), y / s + f64::from(self.origin.y)],
+        }
+    }
+
     /// A shape in level `level`'s pixels.
     pub fn shape_to_level(&self, shape: &Shape, level: usize) -> Shape {
         Shape::new(shape.points.iter().map(|p| self.to_level(*p, level)).collect())
@@ -232,6 +244,13 @@ mod tests {
         let (a, b) = (frame.levels[0].at(q), Grey::of(&photo).at(p));
         assert!((a - b).abs() < 0.02, "{a} against {b}");
         assert_eq!(frame.levels[1].width, frame.levels[0].width.div_ceil(2));
+        // A pose into level 0 becomes the pose into the photo.
+        let pose = Similarity { scale: 30.0, rotation: 0.2, translation: [40.0, 50.0] };
+        let photo_pose = frame.photo_pose(&pose);
+        let q = pose.apply_point([0.3, -0.4]);
+        let expected = frame.to_photo(Vec2::new(q[0] as f32, q[1] as f32), 0);
+        let [x, y] = photo_pose.apply_point([0.3, -0.4]);
+        assert!(Vec2::new(x as f32, y as f32).distance(expected) < 1e-3);
         // A region past the photo's corner repeats its edge pixels.
         let corner = Grey::crop(&photo, Vec2::new(-3.0, -2.0), Vec2::new(5.0, 4.0));
         assert_eq!(corner.at(Vec2::ZERO), Grey::of(&photo).at(Vec2::ZERO));

@@ -27,7 +27,71 @@ pub fn rows() -> Vec<Row> {
     rows.extend(inspect());
     rows.extend(import());
     rows.extend(eval_bench_view());
+    rows.extend(landmarks());
     rows
+}
+
+/// `facefuse landmarks`, and the targets given without landmarks that other commands fit.
+fn landmarks() -> Vec<Row> {
+    vec![
+        row(
+            &["bail: landmark file"],
+            &["landmarks", "face.png", "--out", "face.txt"],
+            "landmark file face.txt must end in .pts or .json",
+        ),
+        row(
+            &["bail: landmark file"],
+            &["landmarks", "face.png"],
+            "landmark file face.pts exists (pass --force to replace it)",
+        ),
+        row(
+            &["ImageError"],
+            &["landmarks", "notes.png", "--out", "n.pts"],
+            "image notes.png: cannot decode (truncated, or not an image): Format error decoding Png: Invalid PNG signature.",
+        ),
+        row(&["LocateError::NoFace"], &["landmarks", "wall.png"], "no face found in wall.png"),
+        row(
+            &["LocateError::NoSuchFace"],
+            &["landmarks", "face.png", "--out", "f.pts", "--face", "2", "--model", "model.json"],
+            "face.png has 1 face(s); there is no face 2",
+        ),
+        row(
+            &["LocateError::TooSmall"],
+            &["landmarks", "tiny.png", "--model", "model.json"],
+            "the face in tiny.png is 30 pixels wide; landmarks need a face at least 32 pixels wide (a larger or closer photo)",
+        ),
+        row(
+            &["bail: model file"],
+            &["landmarks", "face.png", "--out", "f.pts", "--model", "model-v1.json"],
+            "model file model-v1.json has no profiles for finding landmarks; retrain it with `facefuse train --out model-v1.json` (add the --dataset it was trained on)",
+        ),
+        row(
+            &["LocateError::NoFace"],
+            &["export", "--target", "wall.png", "--out", "x", "--model", "model.json"],
+            "no face found in wall.png",
+        ),
+        row(
+            &["LocateError::NoFace"],
+            &["view", "--target", "wall.png", "--model", "model.json"],
+            "no face found in wall.png",
+        )
+        .env("DISPLAY", NO_SERVER),
+        row(
+            &["context: writing the landmarks of", "LandmarkError::Write"],
+            &["landmarks", "face.png", "--out", "missing/f.pts", "--model", "model.json"],
+            "writing the landmarks of face.png: cannot write landmarks missing/f.pts: No such file or directory (os error 2)",
+        ),
+        row(
+            &["LearnError::Image", "ImageError"],
+            &["train", "--dataset", "ds/cut-images.json", "--out", "m.json"],
+            "learning profiles: image ds/cut.png: cannot decode (truncated, or not an image): unexpected end of file",
+        ),
+        row(
+            &["LearnError::NoBoxes"],
+            &["train", "--dataset", "ds/faceless.json", "--out", "m.json"],
+            "the face detector found none of the neutral faces of ds; no placement can be learnt",
+        ),
+    ]
 }
 
 fn synth_and_train() -> Vec<Row> {

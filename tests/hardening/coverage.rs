@@ -179,9 +179,22 @@ const UNREACHABLE: &[(&str, &str)] = &[
         "as EvalError::Dataset: the report folder is staged by main.rs (OutputError rows)",
     ),
     (
-        "LandmarkError::Write",
-        "landmarks::write is used by no command (datasets write .pts through io::write_atomic)",
+        "LocateError::NoProfiles",
+        "the binary checks a model file for profiles first and names the file (its 'has no profiles' message, which has a row); the built-in model always has them",
     ),
+    (
+        "LocateError::NotIbug68",
+        "as LocateError::NoProfiles: the binary checks the model's point count first, naming the file",
+    ),
+    (
+        "LocateError::Fit",
+        "the search starts from the mean shape placed in a detector box at least 32 pixels wide, which has extent, and every step's shape is the model's",
+    ),
+    (
+        "LearnError::NotIbug68",
+        "facefuse train learns profiles only for 68-point datasets and says so (main.rs); the built-in faces have 68",
+    ),
+    ("LearnError::Train", "training on the built-in faces, which always trains"),
     (
         "ViewerError::Run",
         "a screenshot that cannot be written, in an open window (tests/viewer.rs runs the window)",
@@ -190,6 +203,10 @@ const UNREACHABLE: &[(&str, &str)] = &[
 
 /// The binary's own messages (their text up to the first placeholder) that no input reaches.
 const UNREACHED_MESSAGES: &[(&str, &str)] = &[
+    (
+        "model file {} has {points}-point faces; landmarks are found with 68-point models only",
+        "needs a model trained on a dataset of another landmark scheme; every dataset facefuse writes or imports has 68 points",
+    ),
     (
         "{failed} of the slice's {} targets failed (their errors are in {}); a rerun retries them and skips the complete ones",
         "a slice that ran has written its batch folder and results log, which the rows' nothing-written check forbids: tests/export_scale.rs a_killed_slice_resumes_and_a_failed_target_does_not_stop_it checks the message",

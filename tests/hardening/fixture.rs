@@ -138,6 +138,17 @@ impl Fixture {
         self.write("empty.pts", "");
         self.write("huge.pts", "1 2\n".repeat(400_000));
         self.write("face.txt", pts(&good));
+        // For finding landmarks: a photo with no face, and the fixture photo shrunk until its
+        // face box is 30 pixels wide (tests/locate.rs).
+        image::RgbaImage::from_pixel(300, 200, image::Rgba([120, 130, 140, 255]))
+            .save(self.at("wall.png"))
+            .unwrap();
+        let astronaut = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
+        let photo = image::open(astronaut.join("astronaut.png")).unwrap().into_rgba8();
+        let h = (photo.height() as f32 * 84.0 / photo.width() as f32).round() as u32;
+        image::imageops::resize(&photo, 84, h, image::imageops::FilterType::Triangle)
+            .save(self.at("tiny.png"))
+            .unwrap();
         self.write("bad.json", "[[1, 2], [3]]");
         let mut dup = good.clone();
         dup[41] = dup[40];
@@ -270,6 +281,11 @@ impl Fixture {
             m["frame"] = json!("raw");
             m["subjects"][0]["neutral"]["landmarks"] = json!("eyes.pts");
         });
+        // Every neutral face a blank wall: the detector finds no face to learn the placement on.
+        image::RgbaImage::from_pixel(256, 256, image::Rgba([120, 130, 140, 255]))
+            .save(self.at("ds/wall.png"))
+            .unwrap();
+        variant("faceless.json", &|m| each(m, &|s| s["neutral"]["image"] = json!("wall.png")));
         variant("format.json", &|m| m["format"] = json!("facefuse-datasets"));
         variant("version.json", &|m| m["version"] = json!(9));
         variant("structure.json", &|m| m["subjects"][0]["neutral"] = json!("s000/neutral.png"));
@@ -336,6 +352,10 @@ impl Fixture {
         self.write("model-corrupt.json", format!("{}@{}", &text[..2000], &text[2000..]));
         self.write("model-untagged.json", &text[..5]);
         std::fs::create_dir(self.at("model-dir.json")).unwrap();
+        variant("model-v1.json", &|m| {
+            m["version"] = json!(1);
+            m.as_object_mut().unwrap().remove("search");
+        });
         variant("model-format.json", &|m| m["format"] = json!("facefuse-modl"));
         variant("model-version.json", &|m| m["version"] = json!(3));
         variant("model-structure.json", &|m| {
