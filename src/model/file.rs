@@ -264,7 +264,7 @@ fn check_search(
     num_points: usize,
 ) -> Result<(), ModelFileError> {
     let n = search.profile_len;
-    if n == 0 || n % 2 == 0 || n > 63 {
+    if n == 0 || n.is_multiple_of(2) || n > 63 {
         return Err(ModelFileError::Inconsistent(format!(
             "search.profile_len is {n}; a profile has an odd number of samples, at most 63"
         )));

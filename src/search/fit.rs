@@ -52,7 +52,7 @@ fn weighted_similarity(from: &[f64], to: &[f64], weights: &[f64]) -> Option<Simi
         cross += w * (fx * ty - fy * tx);
         norm += w * (fx * fx + fy * fy);
     }
-    if !(norm > f64::EPSILON) {
+    if norm.is_nan() || norm <= f64::EPSILON {
         return None;
     }
     let scale = dot.hypot(cross) / norm;

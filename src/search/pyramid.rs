@@ -150,11 +150,13 @@ impl Frame {
                 data.push(source.at(region_p * source_scale));
             }
         }
-        let mut pyramid = vec![Grey { width: w, height: h, data }];
-        while pyramid.len() < levels.max(1) {
-            let next = pyramid.last().expect("a level").half();
-            pyramid.push(next);
+        let mut finest = Grey { width: w, height: h, data };
+        let mut pyramid = Vec::with_capacity(levels.max(1));
+        for _ in 1..levels.max(1) {
+            let next = finest.half();
+            pyramid.push(std::mem::replace(&mut finest, next));
         }
+        pyramid.push(finest);
         Frame { origin, scale, levels: pyramid }
     }
 
@@ -253,7 +255,8 @@ mod tests {
         assert!(Vec2::new(x as f32, y as f32).distance(expected) < 1e-3);
         // A region past the photo's corner repeats its edge pixels.
         let corner = Grey::crop(&photo, Vec2::new(-3.0, -2.0), Vec2::new(5.0, 4.0));
-        assert_eq!(corner.at(Vec2::ZERO), Grey::of(&photo).at(Vec2::ZERO));
-        assert_eq!(corner.at(Vec2::new(4.0, 3.0)), Grey::of(&photo).at(Vec2::new(1.0, 1.0)));
+        let whole = Grey::of(&photo);
+        assert!((corner.at(Vec2::ZERO) - whole.at(Vec2::ZERO)).abs() < 1e-6);
+        assert!((corner.at(Vec2::new(4.0, 3.0)) - whole.at(Vec2::new(1.0, 1.0))).abs() < 1e-6);
     }
 }

@@ -31,14 +31,23 @@ pub fn before_tests(text: &str) -> &str {
     text.find("\n#[cfg(test)]").map_or(text, |i| &text[..i])
 }
 
-/// The binary's files: `main.rs` and each `mod NAME;` it declares (`NAME.rs` beside it), sorted.
+/// The binary's files: `main.rs` and each `mod NAME;` it declares (`NAME.rs` beside it, or the
+/// folder `NAME/` with its `mod.rs` and every file under it), sorted.
 pub fn binary_files() -> Vec<PathBuf> {
     let main = src().join("main.rs");
     let code = code_only(&std::fs::read_to_string(&main).unwrap());
     let mods = code.lines().filter_map(|l| l.strip_prefix("mod ")?.strip_suffix(';'));
     let mods = mods.filter(|m| m.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'));
-    let mut files: Vec<PathBuf> = mods.map(|m| src().join(format!("{m}.rs"))).collect();
-    assert!(files.iter().all(|f| f.is_file()), "a module of main.rs is not a file: {files:?}");
+    let mut files = Vec::new();
+    for m in mods {
+        let (file, folder) = (src().join(format!("{m}.rs")), src().join(m));
+        if file.is_file() {
+            files.push(file);
+        } else {
+            assert!(folder.join("mod.rs").is_file(), "module {m} of main.rs has no file");
+            files.extend(rust_files(&folder));
+        }
+    }
     files.push(main);
     files.sort();
     files
