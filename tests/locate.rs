@@ -194,5 +194,7 @@ fn export_finds_the_landmarks_of_a_target_given_without_them() {
     let (_, truth) = fixture();
     let e = nme(&shape, &truth).unwrap();
     assert!(e < 0.08, "NME {e:.3}");
-    assert!(out.join("happy").is_dir() || std::fs::read_dir(&out).unwrap().count() > 2);
+    // The sequence's last frame is there, at the photo's size.
+    let last = image::open(out.join("astronaut_happy_fusion_phi1.000.png")).unwrap();
+    assert_eq!((last.width(), last.height()), (288, 288));
 }

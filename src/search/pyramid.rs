@@ -112,8 +112,8 @@ pub struct Frame {
 
 /// The root-mean-square distance of the points from their centroid.
 pub fn radius(shape: &Shape) -> f32 {
+    let c = shape.centroid();
     let n = shape.points.len().max(1) as f32;
-    let c = shape.points.iter().copied().sum::<Vec2>() / n;
     (shape.points.iter().map(|p| p.distance_squared(c)).sum::<f32>() / n).sqrt()
 }
 
@@ -124,11 +124,7 @@ impl Frame {
     /// photo, the photo's edge pixels repeat.
     pub fn around(photo: &RgbaImage, shape: &Shape, margin: f32, levels: usize) -> Frame {
         let scale = FACE_RADIUS / radius(shape).max(1e-3);
-        let (lo, hi) =
-            shape.points.iter().fold(
-                (Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)),
-                |(lo, hi), p| (lo.min(*p), hi.max(*p)),
-            );
+        let (lo, hi) = shape.bounds().unwrap_or((Vec2::ZERO, Vec2::ZERO));
         let grow = (hi - lo).max_element() * margin;
         let origin = (lo - Vec2::splat(grow)).floor();
         let far = (hi + Vec2::splat(grow)).ceil();
