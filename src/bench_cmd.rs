@@ -168,6 +168,35 @@ fn photo(
     Ok(row)
 }
 
+/// Finding landmarks in the photo-like case, with the built-in profiles: the face detector
+/// alone, and detection and search together (what `facefuse landmarks` spends), with the NME of
+/// the points found against the face's own.
+fn landmarks(args: &BenchArgs) -> Result<serde_json::Value> {
+    let n = args.repeats.max(1);
+    let (width, height) = args.photo;
+    let photo = photo_target(width, height);
+    let finder = facefuse::locate::builtin()?;
+    let detect_ms = median_ms(n, || {
+        std::hint::black_box(facefuse::detect::detect(&photo.image));
+        Ok(())
+    })?;
+    let path = std::path::Path::new("the benchmark's photo");
+    let found = facefuse::locate::locate(&photo.image, path, &finder, None)?.found;
+    let located_ms = median_ms(n, || {
+        std::hint::black_box(facefuse::locate::locate(&photo.image, path, &finder, None)?);
+        Ok(())
+    })?;
+    let nme = facefuse::landmarks::ibug68::nme(&found.shape, &photo.landmarks)?;
+    Ok(json!({
+        "width": width,
+        "height": height,
+        "detect_ms": detect_ms,
+        "detect_and_fit_ms": located_ms,
+        "steps": found.steps,
+        "nme": nme,
+    }))
+}
+
 /// The square-size figures: CPU and GPU frames, the export's throughput, a mix of three.
 fn size_row(
     args: &BenchArgs,
@@ -215,9 +244,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
     for &size in &args.sizes {
         sizes.push(size_row(&args, &model, &dataset, gpu.as_ref(), size)?);
     }
-    let photo = match args.photo {
-        (0, _) | (_, 0) => None,
-        _ => Some(photo(&args, &model, &dataset, gpu.as_ref())?),
+    let (photo, landmarks) = match args.photo {
+        (0, _) | (_, 0) => (None, None),
+        _ => (Some(photo(&args, &model, &dataset, gpu.as_ref())?), Some(landmarks(&args)?)),
     };
 
     // Batches: plan building and six frames per target, one device for the whole batch.
@@ -255,6 +284,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "train_ms": train_ms,
         "sizes": sizes,
         "photo": photo,
+        "landmarks": landmarks,
         "batches": batches,
         "figure5_export_ms": figure5_ms,
     });
@@ -299,6 +329,9 @@ pub fn run(args: BenchArgs) -> Result<()> {
             f("export_fps_with_png")
         );
     }
+    if let Some(l) = &landmarks {
+        print_landmarks(l);
+    }
     for b in &batches {
         println!(
             "batch of {}: {:.0} ms ({:.0} ms per target, plan + 6 frames)",
@@ -308,4 +341,19 @@ pub fn run(args: BenchArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The landmark figures of [`landmarks`] as a line of the table.
+fn print_landmarks(l: &serde_json::Value) {
+    let f = |k: &str| l[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
+    println!(
+        "landmarks in the photo {}×{}: detection {} ms, detection and search {} ms ({} \
+         steps), NME {:.1} %",
+        l["width"],
+        l["height"],
+        f("detect_ms"),
+        f("detect_and_fit_ms"),
+        l["steps"],
+        100.0 * l["nme"].as_f64().unwrap_or(f64::NAN)
+    );
 }

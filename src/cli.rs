@@ -131,6 +131,9 @@ pub struct ViewArgs {
     /// Show the landmarks, the mesh and the ratio image over the face.
     #[arg(long)]
     pub overlays: bool,
+    /// Open in the landmark editor (drag the target's points; the preview follows).
+    #[arg(long, conflicts_with_all = ["mix", "compare"])]
+    pub edit_landmarks: bool,
     /// Close the window N frames after its plans are built (tests, measurements); prints the
     /// frame times.
     #[arg(long, value_name = "N")]
@@ -169,6 +172,7 @@ impl From<ViewArgs> for ViewOptions {
             play: a.play,
             phi: a.phi,
             overlays: a.overlays,
+            edit_landmarks: a.edit_landmarks,
             exit_after_frames: a.exit_after_frames,
             window_size: a.window_size,
             screenshot: a.screenshot,
@@ -237,7 +241,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 48)]
     pub frames: usize,
     /// Canvas of the photo-like case, WIDTHxHEIGHT: the built-in face posed off-centre in a
-    /// larger picture, as in a photograph. `0x0` skips it.
+    /// larger picture, as in a photograph (rendered, and its landmarks found). `0x0` skips it.
     #[arg(long, default_value = "1920x1080", value_parser = parse_size)]
     pub photo: (u32, u32),
     /// Renderer: auto, gpu or cpu (cpu measures the reference only).
@@ -304,8 +308,10 @@ pub struct ExportArgs {
     #[arg(long, value_name = "PTS", requires = "target")]
     pub target_landmarks: Option<PathBuf>,
     /// Targets in batch: a folder of neutral face images, each beside a landmark file of the same
-    /// name (face.png + face.pts or face.json), or a text file listing "IMAGE LANDMARKS" per line
-    /// (paths relative to the list's folder; # starts a comment). One device renders them all.
+    /// name (face.png + face.pts or face.json), or a text file listing "IMAGE [LANDMARKS]" per
+    /// line (paths relative to the list's folder; # starts a comment). An image without a
+    /// landmark file has its landmarks found, written beside the outputs as NAME-landmarks.pts.
+    /// One device renders them all.
     #[arg(long, value_name = "DIR|LIST", conflicts_with_all = ["subject", "target"])]
     pub targets: Option<PathBuf>,
     /// Renderer: auto (the GPU, or the CPU reference with a warning when no adapter exists), gpu

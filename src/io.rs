@@ -109,6 +109,21 @@ pub fn image_dimensions(path: &Path) -> Result<(u32, u32), ImageError> {
     Ok((w, h))
 }
 
+/// `path` if no file is there, or else the first of `STEM-2.EXT`, `STEM-3.EXT`, … beside it
+/// that does not exist: a name to write under that loses nothing a user had.
+pub fn first_free(path: &Path) -> PathBuf {
+    let stem = path.file_stem().map_or("file".into(), |s| s.to_string_lossy().into_owned());
+    let ext = path.extension().map(|e| e.to_string_lossy().into_owned());
+    (1..10_000)
+        .map(|k| match (k, &ext) {
+            (1, _) => path.to_path_buf(),
+            (k, Some(ext)) => path.with_file_name(format!("{stem}-{k}.{ext}")),
+            (k, None) => path.with_file_name(format!("{stem}-{k}")),
+        })
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| path.to_path_buf())
+}
+
 /// Encodes an RGBA image as PNG and writes it atomically.
 pub fn write_png(path: &Path, image: &image::RgbaImage) -> std::io::Result<()> {
     write_atomic(path, &encode_png(image)?)
@@ -228,6 +243,17 @@ impl StagedDir {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_first_free_name_is_the_path_then_numbered() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("face.pts");
+        assert_eq!(first_free(&path), path);
+        std::fs::write(&path, "x").unwrap();
+        assert_eq!(first_free(&path), dir.path().join("face-2.pts"));
+        std::fs::write(dir.path().join("face-2.pts"), "x").unwrap();
+        assert_eq!(first_free(&path), dir.path().join("face-3.pts"));
+    }
 
     #[test]
     fn staged_dir_refuses_non_empty_and_replaces_with_force() {

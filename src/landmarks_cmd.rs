@@ -11,17 +11,10 @@ use facefuse::model::Model;
 
 use crate::cli::LandmarksArgs;
 
-/// The model whose profiles find landmarks: the model file's, or the built-in faces' (learnt
-/// on the spot, with a progress bar).
+/// The model whose profiles find landmarks: the model file's, or the built-in faces'.
 pub(crate) fn landmark_model(path: Option<&Path>) -> Result<Model> {
     let Some(path) = path else {
-        let bar = crate::progress_bar(0, "learning the built-in faces' profiles");
-        let model = locate::builtin(&|done, total| {
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        });
-        bar.finish_and_clear();
-        return Ok(model?);
+        return Ok(locate::builtin()?);
     };
     let model = Model::load(path)?;
     check_profiles(path, &model)?;
@@ -65,23 +58,11 @@ pub(crate) fn summary(path: &Path, located: &Located) -> String {
     )
 }
 
-/// `landmarks.pts` in `dir`: the landmarks a command found for its target, 1-based.
-pub(crate) fn write_beside(dir: &Path, shape: &Shape) -> Result<PathBuf> {
-    let path = dir.join("landmarks.pts");
+/// `file` in `dir`: the landmarks a command found for a target, 1-based.
+pub(crate) fn write_beside(dir: &Path, file: &str, shape: &Shape) -> Result<PathBuf> {
+    let path = dir.join(file);
     landmarks::write(&path, shape, Origin::OneBased)?;
     Ok(path)
-}
-
-/// The first of `STEM.pts`, `STEM-2.pts`, … beside `image` that does not exist.
-fn free_name_beside(image: &Path) -> PathBuf {
-    let stem = image.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
-    (1..)
-        .map(|k| match k {
-            1 => image.with_file_name(format!("{stem}.pts")),
-            k => image.with_file_name(format!("{stem}-{k}.pts")),
-        })
-        .find(|p| !p.exists())
-        .unwrap_or_else(|| image.with_extension("pts"))
 }
 
 /// `view --target IMG` (and the demo's) without `--target-landmarks`: the landmarks found in
@@ -94,7 +75,7 @@ pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::V
     let model = landmark_model(args.model.as_deref())?;
     let located = locate::locate(&photo, image, &model, None)?;
     eprintln!("{}", summary(image, &located));
-    let path = free_name_beside(image);
+    let path = facefuse::io::first_free(&image.with_extension("pts"));
     landmarks::write(&path, &located.found.shape, Origin::OneBased)?;
     eprintln!(
         "wrote them to {0}; correct them there if need be, and give --target-landmarks {0} next time",

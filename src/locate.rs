@@ -180,6 +180,9 @@ pub enum LearnError {
     /// The detector found none of the training faces.
     #[error("the face detector found none of the neutral faces of {0}; no placement can be learnt")]
     NoBoxes(String),
+    /// The profiles kept in the repository do not read (a build from a damaged checkout).
+    #[error("the built-in profiles do not read: {0}")]
+    Embedded(String),
 }
 
 /// `model` with the search's placement and profiles learnt from `dataset`'s faces (every
@@ -223,10 +226,31 @@ pub fn learn(
     Ok(model.with_search(search))
 }
 
-/// The built-in faces' model with its profiles: what finds landmarks when no model file is
-/// given (learnt from the rendered built-in faces on every call).
-pub fn builtin(progress: &dyn Fn(usize, usize)) -> Result<Model, LearnError> {
+/// The built-in faces' profiles, learnt by [`learn_builtin`] and kept in the repository (the
+/// test `the_embedded_profiles_are_the_built_in_faces_own` relearns them and compares;
+/// `UPDATE_SNAPSHOTS=1` rewrites the file): learning them takes seconds on every run otherwise.
+const BUILTIN_PROFILES: &str = include_str!("../assets_synthetic/search_profiles.json");
+
+/// The built-in faces' shape model.
+fn builtin_shape_model() -> Result<Model, LearnError> {
     let dataset = Dataset::builtin();
-    let model = Model::train(&dataset.training_subjects(), &crate::model::TrainOptions::default())?;
-    learn(&dataset, model, progress)
+    Ok(Model::train(&dataset.training_subjects(), &crate::model::TrainOptions::default())?)
+}
+
+/// The built-in faces' model with its profiles: what finds landmarks when no model file is
+/// given. The profiles are the ones kept in the repository ([`learn_builtin`] made them).
+pub fn builtin() -> Result<Model, LearnError> {
+    Ok(builtin_shape_model()?.with_search(builtin_search()?))
+}
+
+/// The built-in faces' placement and profiles alone: they search with any 68-point shape
+/// model (the profiles are per point; the placement puts that model's mean shape in a box).
+pub fn builtin_search() -> Result<search::SearchModel, LearnError> {
+    serde_json::from_str(BUILTIN_PROFILES).map_err(|e| LearnError::Embedded(e.to_string()))
+}
+
+/// The built-in faces' model with its profiles learnt from the rendered built-in faces (560
+/// images: seconds); [`builtin`] has the same without the wait.
+pub fn learn_builtin(progress: &dyn Fn(usize, usize)) -> Result<Model, LearnError> {
+    learn(&Dataset::builtin(), builtin_shape_model()?, progress)
 }

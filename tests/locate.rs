@@ -7,24 +7,54 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use facefuse::dataset::Dataset;
 use facefuse::landmarks::ibug68::nme;
 use facefuse::landmarks::{Shape, pts::Origin};
 use facefuse::locate::{self, LocateError};
-use facefuse::model::{Model, TrainOptions};
+use facefuse::model::Model;
 use image::RgbaImage;
 
-/// The built-in model with its profiles (learnt once for all tests here).
+/// The built-in model with its profiles (the ones kept in the repository).
 fn model() -> &'static Model {
     static MODEL: OnceLock<Model> = OnceLock::new();
-    MODEL.get_or_init(|| {
-        let dataset = Dataset::builtin();
-        let model = Model::train(&dataset.training_subjects(), &TrainOptions::default()).unwrap();
-        let started = std::time::Instant::now();
-        let model = locate::learn(&dataset, model, &|_, _| {}).unwrap();
-        eprintln!("profiles learnt in {:.1} s", started.elapsed().as_secs_f64());
-        model
-    })
+    MODEL.get_or_init(|| locate::builtin().unwrap())
+}
+
+/// The profiles kept in assets_synthetic/search_profiles.json are what learning them from the
+/// built-in faces gives (to float precision); `UPDATE_SNAPSHOTS=1` rewrites the file after a
+/// change to the faces, the search or the shape model.
+#[test]
+fn the_embedded_profiles_are_the_built_in_faces_own() {
+    let started = std::time::Instant::now();
+    let learnt = locate::learn_builtin(&|_, _| {}).unwrap();
+    eprintln!("profiles learnt in {:.1} s", started.elapsed().as_secs_f64());
+    let learnt = learnt.search_model().unwrap();
+    if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1") {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("assets_synthetic/search_profiles.json");
+        std::fs::write(&path, serde_json::to_string(learnt).unwrap()).unwrap();
+        eprintln!("wrote {}; build again to embed it", path.display());
+        return;
+    }
+    let kept = model().search_model().unwrap();
+    assert_eq!(kept.profile_len, learnt.profile_len);
+    let close = |a: f32, b: f32| (a - b).abs() <= 1e-5 * (1.0 + a.abs().max(b.abs()));
+    let p = (kept.placement, learnt.placement);
+    assert!(close(p.0.scale, p.1.scale), "{p:?}");
+    assert!(close(p.0.offset[0], p.1.offset[0]) && close(p.0.offset[1], p.1.offset[1]), "{p:?}");
+    assert_eq!(kept.levels.len(), learnt.levels.len());
+    for (level, (k, l)) in kept.levels.iter().zip(&learnt.levels).enumerate() {
+        assert_eq!(k.len(), l.len());
+        for (point, (k, l)) in k.iter().zip(l).enumerate() {
+            let same = |a: &[f32], b: &[f32]| {
+                a.len() == b.len() && a.iter().zip(b).all(|(a, b)| close(*a, *b))
+            };
+            assert!(
+                same(&k.mean, &l.mean) && same(&k.inverse, &l.inverse),
+                "level {level}, point {point}: the kept profile is not the learnt one; run the \
+                 test with UPDATE_SNAPSHOTS=1"
+            );
+        }
+    }
 }
 
 fn fixture() -> (RgbaImage, Shape) {
@@ -197,4 +227,48 @@ fn export_finds_the_landmarks_of_a_target_given_without_them() {
     // The sequence's last frame is there, at the photo's size.
     let last = image::open(out.join("astronaut_happy_fusion_phi1.000.png")).unwrap();
     assert_eq!((last.width(), last.height()), (288, 288));
+}
+
+/// `export --targets DIR` where one photo has no landmark file: its landmarks are found and
+/// written beside the outputs as NAME-landmarks.pts; the one with a file uses it.
+#[test]
+fn a_batch_finds_the_landmarks_of_photos_without_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let batch = dir.path().join("batch");
+    std::fs::create_dir(&batch).unwrap();
+    let fixture_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
+    std::fs::copy(fixture_dir.join("astronaut.png"), batch.join("astronaut.png")).unwrap();
+    let person = facefuse::synth::subject(7, 3);
+    person.render(None, 200).save(batch.join("visitor.png")).unwrap();
+    let pts = batch.join("visitor.pts");
+    facefuse::landmarks::write(&pts, &person.landmarks_at(None, 200), Origin::OneBased).unwrap();
+    let out = dir.path().join("out");
+    let args: [&std::ffi::OsStr; 11] = [
+        "export".as_ref(),
+        "--targets".as_ref(),
+        batch.as_os_str(),
+        "--expression".as_ref(),
+        "happy".as_ref(),
+        "--frames".as_ref(),
+        "2".as_ref(),
+        "--backend".as_ref(),
+        "cpu".as_ref(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ];
+    let o = facefuse(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    let found = batch.join("astronaut.png");
+    assert!(stderr.contains(&format!("found {}'s landmarks", found.display())), "{stderr}");
+    assert!(!stderr.contains("visitor.png's landmarks"), "{stderr}");
+    let shape =
+        facefuse::landmarks::read(&out.join("astronaut-landmarks.pts"), Origin::OneBased).unwrap();
+    let e = nme(&shape, &fixture().1).unwrap();
+    assert!(e < 0.08, "NME {e:.3}");
+    assert!(!out.join("visitor-landmarks.pts").exists());
+    for name in ["astronaut", "visitor"] {
+        let last = out.join(format!("{name}_happy_fusion_phi1.000.png"));
+        assert!(last.is_file(), "{} missing", last.display());
+    }
 }

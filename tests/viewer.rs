@@ -557,6 +557,76 @@ fn the_cached_side_panel_looks_as_drawn_and_follows_changes() {
     assert_eq!(drawn.state().controls_cache_stats(), Default::default());
 }
 
+/// The landmark editor, driven by the pointer: a point dragged moves by the pointer's path and
+/// is held as placed by hand, its neighbours follow, the preview is rebuilt on the edited face,
+/// Ctrl+Z puts the points back, and the file saved reads back.
+#[test]
+fn the_landmark_editor_drags_pins_undoes_and_saves() {
+    let Some(mut h) = harness() else { return };
+    settle(&mut h);
+    assert!(h.state_mut().edit_landmarks(), "no face to edit");
+    settle(&mut h);
+    let editor = h.state().landmark_editor().unwrap();
+    let before = editor.points().clone();
+    let view = editor.view;
+    let area = h.state().landmark_area().unwrap();
+    // "Fit face" zoom: the new face's 256 pixels are shown larger than in the plain view.
+    assert!(view.scale > 1.0, "zoom {}", view.scale);
+    let screen = |p: glam::Vec2| {
+        let s = view.to_screen(p);
+        area.center() + egui::vec2(s.x, s.y)
+    };
+    // The chin (point 8) down by 24 points, in steps, as a hand would.
+    let from = screen(before.points[8]);
+    h.hover_at(from);
+    h.run();
+    h.drag_at(from);
+    h.run();
+    for k in 1..=6 {
+        h.hover_at(from + egui::vec2(0.0, 4.0 * k as f32));
+        h.run();
+    }
+    h.drop_at(from + egui::vec2(0.0, 24.0));
+    settle(&mut h);
+    let editor = h.state().landmark_editor().unwrap();
+    let after = editor.points().clone();
+    let moved = after.points[8] - before.points[8];
+    let expected = 24.0 / view.scale;
+    assert!(moved.x.abs() < 0.01 && (moved.y - expected).abs() < 0.05, "{moved} vs {expected}");
+    assert!(editor.pinned()[8] && editor.pinned().iter().filter(|&&p| p).count() == 1);
+    let jaw = after.points[7].y - before.points[7].y;
+    assert!(jaw > 0.5 && jaw < expected, "point 7 moved {jaw} with the chin's {expected}");
+    assert_eq!(h.state().state.target, TargetKey::Edited(1));
+    let (_, info) = h.state().main_plan().unwrap();
+    let neutral = info.shapes.at(0.0);
+    assert!((neutral.points[8] - after.points[8]).length() < 1e-3, "the preview is not rebuilt");
+
+    // Ctrl+Z: the points as they were, and the preview on them.
+    h.key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().landmark_editor().unwrap().points(), &before);
+    let (_, info) = h.state().main_plan().unwrap();
+    assert!((info.shapes.at(0.0).points[8] - before.points[8]).length() < 1e-3);
+    h.key_press_modifiers(egui::Modifiers::COMMAND | egui::Modifiers::SHIFT, egui::Key::Z);
+    settle(&mut h);
+    assert_eq!(h.state().landmark_editor().unwrap().points(), &after);
+
+    // Saved, read back; saved again without Replace, refused and the file kept.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("edited.pts");
+    h.state_mut().save_landmarks(&path, false);
+    let message = h.state().message().cloned().unwrap();
+    assert_eq!(message.text, format!("saved the landmarks to {}", path.display()));
+    let origin = facefuse::landmarks::pts::Origin::OneBased;
+    let back = facefuse::landmarks::read(&path, origin).unwrap();
+    assert!(back.rmse(&after).unwrap() < 1e-3);
+    let written = std::fs::read(&path).unwrap();
+    h.state_mut().save_landmarks(&path, false);
+    let message = h.state().message().cloned().unwrap();
+    assert!(message.error && message.text.contains("exists; Replace overwrites it"), "{message:?}");
+    assert_eq!(std::fs::read(&path).unwrap(), written);
+}
+
 #[test]
 fn snapshot_of_the_default_view() {
     let Some(mut h) = harness_with(ViewState::default(), SNAPSHOT_WINDOW) else { return };
@@ -653,6 +723,55 @@ fn the_binary_opens_the_viewer_and_screenshots_the_face() {
     let var = lum.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / lum.len() as f64;
     // A flat fill has variance 0; eyes, nose and mouth give hundreds.
     assert!(var > 50.0, "the centre is nearly flat (variance {var:.1}): no face drawn");
+}
+
+/// `view --edit-landmarks` on the real fixture photo and its landmarks, under Xvfb: the editor
+/// shows the photo with its 68 points (green dots on her face), the preview beside it.
+#[test]
+fn the_binary_opens_the_landmark_editor_on_a_photo() {
+    if context_for_tests().is_none() {
+        return;
+    }
+    let Some(x) = start_xvfb() else { return };
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("editor.png");
+    let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["view", "--edit-landmarks", "--exit-after-frames", "20", "--screenshot"])
+        .arg(&shot)
+        .arg("--target")
+        .arg(fixture.join("astronaut.png"))
+        .arg("--target-landmarks")
+        .arg(fixture.join("astronaut.pts"))
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "facefuse view failed:\n{stderr}");
+    let img = image::open(&shot).unwrap().to_rgba8();
+    // The editor is the left 62 % of the area right of the side panel, the preview the rest.
+    let split = 290 + (img.width() - 290) * 62 / 100;
+    let point = |p: &image::Rgba<u8>| {
+        p[0].abs_diff(90) <= 8 && p[1].abs_diff(230) <= 8 && p[2].abs_diff(120) <= 8
+    };
+    let count = |x0: u32, x1: u32| {
+        (0..img.height())
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| point(img.get_pixel(x, y)))
+            .count()
+    };
+    // 68 dots of radius 3 (about 20 pixels of fill each, some overlapping).
+    let dots = count(290, split);
+    assert!(dots > 68 * 8, "{dots} point-coloured pixels in the editor");
+    assert_eq!(count(split, img.width()), 0, "points drawn over the preview");
+    // The preview is drawn: her face, not the empty panel.
+    let (cx, cy) = ((split + img.width()) / 2, img.height() / 2);
+    let varied = (cy - 40..cy + 40).filter(|&y| {
+        let (a, b) = (img.get_pixel(cx, y), img.get_pixel(cx, y + 1));
+        (0..3).any(|k| a[k].abs_diff(b[k]) > 3)
+    });
+    assert!(varied.count() > 10, "the preview is flat: no face drawn");
 }
 
 #[test]

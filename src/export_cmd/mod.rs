@@ -16,7 +16,7 @@ use facefuse::timeline::Timeline;
 use facefuse::{export, io};
 
 use crate::cli::ExportArgs;
-use targets::{BatchTarget, NamedTarget, batch_targets, targets};
+use targets::{BatchTarget, Finder, NamedTarget, batch_targets, targets};
 
 /// The expressions the paper's figure 5 shows: the default of `--expression`.
 const FIGURE5: [Expression; 2] = [Expression::Happy, Expression::Surprise];
@@ -249,15 +249,16 @@ pub fn run(args: ExportArgs) -> Result<()> {
         let batch = batch_targets(list)?;
         let gpu = open_gpu(&args)?;
         let export = Export::new(&args, &planner, gpu.as_ref(), &args.out);
-        return run_shard(&export, &job, &phis, shard, &batch);
+        return run_shard(&export, &job, &phis, shard, &batch, &Finder::new(&args, &model));
     }
-    let (targets, found) = targets(&args, &dataset, &model)?;
+    let finder = Finder::new(&args, &model);
+    let (targets, found) = targets(&args, &dataset, &finder)?;
     if let Some(file) = video_file {
         check_video_file(file, targets.len() * job.sequences(), args.force)?;
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
-    if let Some(shape) = &found {
-        crate::landmarks_cmd::write_beside(staged.path(), shape)?;
+    for f in &found {
+        crate::landmarks_cmd::write_beside(staged.path(), &f.file, &f.shape)?;
     }
     let gpu = open_gpu(&args)?;
     let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
@@ -278,8 +279,14 @@ pub fn run(args: ExportArgs) -> Result<()> {
         println!("wrote the video {}", file.display());
         count -= 1;
     }
-    if found.is_some() {
-        println!("wrote the landmarks it found to {}", out.join("landmarks.pts").display());
+    match &found[..] {
+        [] => {}
+        [one] => println!("wrote the landmarks it found to {}", out.join(&one.file).display()),
+        many => println!(
+            "wrote the landmarks it found for {} targets to {} (NAME-landmarks.pts)",
+            many.len(),
+            out.display()
+        ),
     }
     println!("wrote {count} files to {}", out.display());
     Ok(())
@@ -349,6 +356,7 @@ fn run_shard(
     phis: &[f32],
     shard: &crate::shard::Shard,
     batch: &[BatchTarget],
+    finder: &Finder<'_>,
 ) -> Result<()> {
     let args = export.args;
     let mine: Vec<&BatchTarget> =
@@ -372,8 +380,14 @@ fn run_shard(
         let started = std::time::Instant::now();
         let staged = dir.stage(&t.name)?;
         let target = Export { dir: &staged, bar: bar.clone(), log: Default::default(), ..*export };
-        let outcome =
-            t.read(args.landmarks_origin).and_then(|named| target.target(&named, job, phis));
+        let outcome = t.read(finder).and_then(|(named, found)| {
+            let mut files = Vec::new();
+            if let Some(f) = found {
+                files.push(crate::landmarks_cmd::write_beside(&staged, &f.file, &f.shape)?);
+            }
+            files.extend(target.target(&named, job, phis)?);
+            Ok(files)
+        });
         let log = target.log.into_inner();
         let mut line = serde_json::json!({
             "target": t.name,

@@ -22,8 +22,9 @@ pub(super) struct NamedTarget {
 /// Image extensions a batch folder is searched for.
 const IMAGE_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
 
-/// The (image, landmarks) pairs of `--targets`: a folder or a list file.
-fn batch(path: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
+/// The (image, landmarks) pairs of `--targets`: a folder or a list file; an image without a
+/// landmark file has its landmarks found.
+fn batch(path: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>> {
     if path.is_dir() {
         let mut images: Vec<PathBuf> = std::fs::read_dir(path)
             .with_context(|| format!("reading targets folder {}", path.display()))?
@@ -38,23 +39,14 @@ fn batch(path: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
         if images.is_empty() {
             bail!("targets folder {} holds no PNG or JPEG images", path.display());
         }
-        return images
+        return Ok(images
             .into_iter()
             .map(|img| {
-                let pts = ["pts", "json"]
-                    .iter()
-                    .map(|e| img.with_extension(e))
-                    .find(|p| p.is_file())
-                    .with_context(|| {
-                        format!(
-                            "target {} has no landmark file beside it ({} or .json)",
-                            img.display(),
-                            img.with_extension("pts").display()
-                        )
-                    })?;
-                Ok((img, pts))
+                let pts =
+                    ["pts", "json"].iter().map(|e| img.with_extension(e)).find(|p| p.is_file());
+                (img, pts)
             })
-            .collect();
+            .collect());
     }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading targets list {}", path.display()))?;
@@ -67,14 +59,16 @@ fn batch(path: &Path) -> Result<Vec<(PathBuf, PathBuf)>> {
         }
         let fields: Vec<&str> =
             line.split(|c: char| c.is_whitespace() || c == ',').filter(|f| !f.is_empty()).collect();
-        let [img, pts] = fields[..] else {
-            bail!(
-                "targets list {}:{}: expected 'IMAGE LANDMARKS', found '{line}'",
+        let pair = match fields[..] {
+            [img] => (base.join(img), None),
+            [img, pts] => (base.join(img), Some(base.join(pts))),
+            _ => bail!(
+                "targets list {}:{}: expected 'IMAGE [LANDMARKS]', found '{line}'",
                 path.display(),
                 no + 1
-            );
+            ),
         };
-        pairs.push((base.join(img), base.join(pts)));
+        pairs.push(pair);
     }
     if pairs.is_empty() {
         bail!("targets list {} names no targets", path.display());
@@ -98,14 +92,69 @@ pub(super) struct BatchTarget {
     /// Its name in output files, unique within the batch.
     pub(super) name: String,
     pub(super) image: PathBuf,
-    pub(super) landmarks: PathBuf,
+    /// Its landmark file; `None`: found in the image.
+    pub(super) landmarks: Option<PathBuf>,
+}
+
+/// Landmarks a command found, and the file in its output folder they are written to.
+pub(super) struct Found {
+    pub(super) file: String,
+    pub(super) shape: Shape,
 }
 
 impl BatchTarget {
-    /// Reads its image and landmarks.
-    pub(super) fn read(&self, origin: facefuse::landmarks::pts::Origin) -> Result<NamedTarget> {
-        let (image, landmarks) = facefuse::face::read(&self.image, &self.landmarks, origin)?;
-        Ok(NamedTarget { name: self.name.clone(), target: Target { id: None, image, landmarks } })
+    /// Reads its image and landmarks, finding them with `finder` where it has no landmark file
+    /// (then also returned, to be written as `NAME-landmarks.pts`).
+    pub(super) fn read(&self, finder: &Finder<'_>) -> Result<(NamedTarget, Option<Found>)> {
+        let (image, landmarks, found) = match &self.landmarks {
+            Some(pts) => {
+                let (image, landmarks) =
+                    facefuse::face::read(&self.image, pts, finder.args.landmarks_origin)?;
+                (image, landmarks, None)
+            }
+            None => {
+                let (image, shape) = finder.locate(&self.image)?;
+                let found = Found { file: format!("{}-landmarks.pts", self.name), shape };
+                (image, found.shape.clone(), Some(found))
+            }
+        };
+        let target = Target { id: None, image, landmarks };
+        Ok((NamedTarget { name: self.name.clone(), target }, found))
+    }
+}
+
+/// Finds the landmarks of targets given without them: with the model file's profiles, or the
+/// built-in faces' (read when first needed).
+pub(super) struct Finder<'a> {
+    args: &'a ExportArgs,
+    model: &'a Model,
+    built_in: std::cell::OnceCell<Model>,
+}
+
+impl<'a> Finder<'a> {
+    /// The finder of an export with `args`, whose shape model is `model`.
+    pub(super) fn new(args: &'a ExportArgs, model: &'a Model) -> Finder<'a> {
+        Finder { args, model, built_in: std::cell::OnceCell::new() }
+    }
+
+    fn model(&self) -> Result<&Model> {
+        if let Some(path) = &self.args.model {
+            crate::landmarks_cmd::check_profiles(path, self.model)?;
+            return Ok(self.model);
+        }
+        if let Some(m) = self.built_in.get() {
+            return Ok(m);
+        }
+        let m = crate::landmarks_cmd::landmark_model(None)?;
+        Ok(self.built_in.get_or_init(|| m))
+    }
+
+    /// The photo `img` and the landmarks found in it, reported on stderr.
+    fn locate(&self, img: &Path) -> Result<(RgbaImage, Shape)> {
+        let image = io::read_image(img)?;
+        let located = facefuse::locate::locate(&image, img, self.model()?, None)?;
+        eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
+        Ok((image, located.found.shape))
     }
 }
 
@@ -125,56 +174,31 @@ pub(super) fn batch_targets(list: &Path) -> Result<Vec<BatchTarget>> {
         .collect())
 }
 
-/// The target of `--target IMG` given without its landmarks: found in the photo (with the
-/// model file's profiles, or the built-in faces'), reported on stderr.
-fn located_target(img: &Path, args: &ExportArgs, model: &Model) -> Result<(RgbaImage, Shape)> {
-    let image = io::read_image(img)?;
-    let built_in;
-    let finder = match &args.model {
-        Some(path) => {
-            crate::landmarks_cmd::check_profiles(path, model)?;
-            model
-        }
-        None => {
-            built_in = crate::landmarks_cmd::landmark_model(None)?;
-            &built_in
-        }
-    };
-    let located = facefuse::locate::locate(&image, img, finder, None)?;
-    eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
-    Ok((image, located.found.shape))
-}
-
-/// The targets of this export, and the landmarks found for a `--target` given without them
-/// (written beside the outputs).
+/// The targets of this export, and the landmarks found for those given without them (to be
+/// written beside the outputs: `landmarks.pts` for `--target`, `NAME-landmarks.pts` for each
+/// of a batch).
 pub(super) fn targets(
     args: &ExportArgs,
     dataset: &Dataset,
-    model: &Model,
-) -> Result<(Vec<NamedTarget>, Option<Shape>)> {
+    finder: &Finder<'_>,
+) -> Result<(Vec<NamedTarget>, Vec<Found>)> {
     if let Some(list) = &args.targets {
-        let read: Result<_> =
-            batch_targets(list)?.iter().map(|t| t.read(args.landmarks_origin)).collect();
-        return Ok((read?, None));
+        let (mut targets, mut found) = (Vec::new(), Vec::new());
+        for t in batch_targets(list)? {
+            let (target, f) = t.read(finder)?;
+            targets.push(target);
+            found.extend(f);
+        }
+        return Ok((targets, found));
     }
     if let Some(img) = &args.target {
         let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
-        let (image, landmarks, found) = match &args.target_landmarks {
-            Some(pts) => {
-                let (image, landmarks) = facefuse::face::read(img, pts, args.landmarks_origin)?;
-                (image, landmarks, None)
-            }
-            None => {
-                let (image, landmarks) = located_target(img, args, model)?;
-                (image, landmarks.clone(), Some(landmarks))
-            }
-        };
-        return Ok((
-            vec![NamedTarget { name, target: Target { id: None, image, landmarks } }],
-            found,
-        ));
+        let t = BatchTarget { name, image: img.clone(), landmarks: args.target_landmarks.clone() };
+        let (target, found) = t.read(finder)?;
+        let found = found.map(|f| Found { file: "landmarks.pts".into(), shape: f.shape });
+        return Ok((vec![target], found.into_iter().collect()));
     }
-    Ok((vec![default_target(args, dataset)?], None))
+    Ok((vec![default_target(args, dataset)?], Vec::new()))
 }
 
 /// The target when none is named: the subject `--subject`, the built-in new face, or the

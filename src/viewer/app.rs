@@ -11,6 +11,7 @@
 //! ([`gpu::upload`]) and draws.
 
 mod controls;
+mod editing;
 mod strip;
 
 use std::path::{Path, PathBuf};
@@ -94,6 +95,12 @@ pub struct Viewer {
     textures: MainTextures,
     /// The photo shown while no face is built, for the target it is of.
     photo: Option<(TargetKey, egui::TextureHandle)>,
+    /// The landmark editor, once opened.
+    landmarks: Option<editing::EditorPanel>,
+    /// Whether the editor is shown.
+    editing: bool,
+    /// The model that finds landmarks ("fit again"), once needed.
+    finder: Option<crate::model::Model>,
     message: Option<Message>,
     open_form: OpenForm,
     export_form: ExportForm,
@@ -127,6 +134,9 @@ impl Viewer {
             strip: strip::KeyframeStrip::default(),
             textures: MainTextures::default(),
             photo: None,
+            landmarks: None,
+            editing: false,
+            finder: None,
             message: None,
             open_form: OpenForm::default(),
             export_form: ExportForm::default(),
@@ -202,9 +212,10 @@ impl Viewer {
         self.export.as_ref()
     }
 
-    /// Adds a face and makes it the target.
-    pub fn add_target(&mut self, name: String, target: Target) {
-        let key = self.targets.add_file(name, target);
+    /// Adds a face (its landmarks read from `landmarks`, where known: the editor saves beside
+    /// it) and makes it the target.
+    pub fn add_target(&mut self, name: String, target: Target, landmarks: Option<PathBuf>) {
+        let key = self.targets.add_file(name, target, landmarks);
         self.state.set_target(key);
     }
 
@@ -234,7 +245,7 @@ impl Viewer {
         for opened in self.builder.opened() {
             match opened.result {
                 Ok(target) => {
-                    self.add_target(opened.name.clone(), target);
+                    self.add_target(opened.name.clone(), target, Some(opened.landmarks));
                     self.notice(format!("opened {}", opened.name));
                 }
                 Err(e) => self.error(e),
@@ -411,6 +422,7 @@ impl Viewer {
         if ctx.egui_wants_keyboard_input() {
             return;
         }
+        self.landmark_keys(ctx);
         let keys = [
             egui::Key::Num1,
             egui::Key::Num2,
@@ -548,6 +560,10 @@ impl Viewer {
                 self.message = None;
             }
             line.add(egui::Label::new(RichText::new(&m.text).color(colour)).truncate());
+        }
+        if self.editing {
+            self.landmarks_view(ui);
+            return;
         }
         let phi = self.state.phi;
         if let Some(sliders) = self.state.mix {

@@ -17,6 +17,8 @@ pub enum TargetKey {
     Subject(String),
     /// The n-th face opened from files.
     File(usize),
+    /// The landmark editor's face after its n-th change (only the latest is kept).
+    Edited(u64),
 }
 
 /// Where the ratio image comes from.

@@ -18,6 +18,7 @@
 
 pub mod app;
 pub mod cycle;
+pub mod editor;
 pub mod export_job;
 pub mod forms;
 pub mod frames;
@@ -70,6 +71,8 @@ pub struct ViewOptions {
     pub phi: f32,
     /// Show the landmarks, the mesh and the ratio image over the face.
     pub overlays: bool,
+    /// Open in the landmark editor, once the face is there.
+    pub edit_landmarks: bool,
     /// Close the window this many frames after its plans are built (tests, measurements).
     pub exit_after_frames: Option<u64>,
     /// The window's size in points.
@@ -95,6 +98,7 @@ impl Default for ViewOptions {
             play: false,
             phi: 1.0,
             overlays: false,
+            edit_landmarks: false,
             exit_after_frames: None,
             window_size: DEFAULT_WINDOW,
             screenshot: None,
@@ -249,7 +253,7 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
     let target = match &args.target {
         Some((i, l)) => {
             let name = i.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
-            Some((name, targets::read_face(i, l).map_err(ViewerError::Target)?))
+            Some((name, targets::read_face(i, l).map_err(ViewerError::Target)?, l.clone()))
         }
         _ => None,
     };
@@ -272,6 +276,7 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
         AutoExit { after_frames: args.exit_after_frames, screenshot: args.screenshot.clone() };
     let measuring = auto_exit.after_frames.is_some();
     let cycle = args.cycle_plans;
+    let edit = args.edit_landmarks;
     let outcome = std::sync::Arc::new(std::sync::Mutex::new(None));
     let slot = outcome.clone();
     let mut options = eframe::NativeOptions {
@@ -298,8 +303,11 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
             let render_state = crate::render::WindowGpu::from_creation_context(cc)
                 .ok_or("eframe started without a wgpu renderer")?;
             let mut viewer = Viewer::new(render_state, session, state);
-            if let Some((name, t)) = target {
-                viewer.add_target(name, t);
+            if let Some((name, t, landmarks)) = target {
+                viewer.add_target(name, t, Some(landmarks));
+            }
+            if edit {
+                viewer.open_editor_when_ready();
             }
             if let Some(secs) = cycle {
                 viewer.set_cycle(cycle::PlanCycle::new(std::time::Duration::from_secs_f32(secs)));

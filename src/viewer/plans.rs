@@ -39,6 +39,8 @@ pub struct Finished {
 pub struct Opened {
     /// The image's file stem.
     pub name: String,
+    /// The landmark file read.
+    pub landmarks: PathBuf,
     /// The face, or the problem, naming the file.
     pub result: Result<Target, String>,
 }
@@ -96,6 +98,7 @@ impl Builder {
     /// reads one); `ctx` is asked to repaint when it is read.
     pub fn open(&mut self, ctx: &egui::Context, image: PathBuf, landmarks: PathBuf) {
         let (send, ctx) = (self.send_opened.clone(), ctx.clone());
+        let file = landmarks.clone();
         let job = move || {
             let name =
                 image.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
@@ -103,7 +106,7 @@ impl Builder {
             let result = std::panic::catch_unwind(read).unwrap_or_else(|_| {
                 Err(format!("{}: reading it failed unexpectedly", image.display()))
             });
-            let _ = send.send(Opened { name, result });
+            let _ = send.send(Opened { name, landmarks, result });
             ctx.request_repaint();
         };
         match std::thread::Builder::new().name("facefuse open".into()).spawn(job) {
@@ -111,6 +114,7 @@ impl Builder {
             Err(e) => {
                 let _ = self.send_opened.send(Opened {
                     name: "face".into(),
+                    landmarks: file,
                     result: Err(format!("cannot start a thread to read the face: {e}")),
                 });
             }

@@ -2,7 +2,7 @@
 //! ([`make_target`], on a plan's worker thread) or read from files ([`read_face`]).
 
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::Session;
 use super::keys::TargetKey;
@@ -20,13 +20,41 @@ pub struct Targets {
     known: HashMap<TargetKey, (String, Target)>,
     /// The opened faces' names, in the order they were opened.
     files: Vec<String>,
+    /// The landmark files the opened faces were read from.
+    landmark_files: HashMap<TargetKey, PathBuf>,
+    /// Changes the landmark editor made.
+    edits: u64,
 }
 
 impl Targets {
-    /// Adds a face opened from files; returns its key.
-    pub fn add_file(&mut self, name: String, target: Target) -> TargetKey {
+    /// Adds a face opened from files (its landmarks read from `landmarks`, where known);
+    /// returns its key.
+    pub fn add_file(
+        &mut self,
+        name: String,
+        target: Target,
+        landmarks: Option<PathBuf>,
+    ) -> TargetKey {
         let key = TargetKey::File(self.files.len());
         self.files.push(name.clone());
+        self.known.insert(key.clone(), (name, target));
+        if let Some(path) = landmarks {
+            self.landmark_files.insert(key.clone(), path);
+        }
+        key
+    }
+
+    /// The landmark file the face of `key` was read from, for a face opened from files.
+    pub fn landmark_file(&self, key: &TargetKey) -> Option<&Path> {
+        self.landmark_files.get(key).map(PathBuf::as_path)
+    }
+
+    /// Adds the landmark editor's face as it is now, in place of its last one (whose plans
+    /// are no longer wanted); returns its key.
+    pub fn add_edited(&mut self, name: String, target: Target) -> TargetKey {
+        self.known.retain(|k, _| !matches!(k, TargetKey::Edited(_)));
+        self.edits += 1;
+        let key = TargetKey::Edited(self.edits);
         self.known.insert(key.clone(), (name, target));
         key
     }
@@ -50,6 +78,7 @@ impl Targets {
             (None, TargetKey::NewFace) => "new face".into(),
             (None, TargetKey::Subject(id)) => id.clone(),
             (None, TargetKey::File(n)) => format!("file {n}"),
+            (None, TargetKey::Edited(_)) => "edited face".into(),
         }
     }
 
@@ -85,6 +114,7 @@ pub fn make_target(session: &Session, key: &TargetKey) -> Result<(String, Target
             ))
         }
         TargetKey::File(n) => Err(format!("opened face {n} is gone")),
+        TargetKey::Edited(_) => Err("the edited face is gone (a later edit took its place)".into()),
     }
 }
 
@@ -118,12 +148,29 @@ mod tests {
         assert_eq!(targets.name(&TargetKey::File(0)), "file 0");
         assert_eq!(targets.name(&TargetKey::NewFace), "new face");
         assert_eq!(targets.name(&TargetKey::Subject("s004".into())), "s004");
-        assert_eq!(targets.add_file("visitor".into(), face(64)), TargetKey::File(0));
-        assert_eq!(targets.add_file("guest".into(), face(80)), TargetKey::File(1));
+        assert_eq!(targets.add_file("visitor".into(), face(64), None), TargetKey::File(0));
+        assert_eq!(
+            targets.add_file("guest".into(), face(80), Some("guest.pts".into())),
+            TargetKey::File(1)
+        );
         assert_eq!(targets.name(&TargetKey::File(1)), "guest");
         assert_eq!(targets.get(&TargetKey::File(1)).map(|t| t.image.width()), Some(80));
         let files: Vec<_> = targets.files().collect();
         assert_eq!(files, [(TargetKey::File(0), "visitor"), (TargetKey::File(1), "guest")]);
+        assert_eq!(targets.landmark_file(&TargetKey::File(1)), Some(Path::new("guest.pts")));
+        assert_eq!(targets.landmark_file(&TargetKey::File(0)), None);
+    }
+
+    #[test]
+    fn only_the_latest_edit_is_kept() {
+        let mut targets = Targets::default();
+        let first = targets.add_edited("s080 (edited)".into(), face(64));
+        let second = targets.add_edited("s080 (edited)".into(), face(72));
+        assert_eq!((first.clone(), second.clone()), (TargetKey::Edited(1), TargetKey::Edited(2)));
+        assert!(targets.get(&first).is_none());
+        assert_eq!(targets.get(&second).map(|t| t.image.width()), Some(72));
+        assert_eq!(targets.name(&first), "edited face");
+        assert_eq!(targets.name(&second), "s080 (edited)");
     }
 
     #[test]

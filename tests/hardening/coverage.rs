@@ -196,6 +196,10 @@ const UNREACHABLE: &[(&str, &str)] = &[
     ),
     ("LearnError::Train", "training on the built-in faces, which always trains"),
     (
+        "LearnError::Embedded",
+        "the built-in profiles are compiled in, and tests/locate.rs reads them on every run",
+    ),
+    (
         "ViewerError::Run",
         "a screenshot that cannot be written, in an open window (tests/viewer.rs runs the window)",
     ),

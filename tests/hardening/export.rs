@@ -358,14 +358,14 @@ fn target_files() -> Vec<Row> {
             "targets folder no-images holds no PNG or JPEG images",
         ),
         export(
-            &["context: target"],
+            &["LocateError::NoFace"],
             &["--targets", "lonely"],
-            "target lonely/face.png has no landmark file beside it (lonely/face.pts or .json)",
+            "no face found in lonely/face.png",
         ),
         export(
             &["bail: targets list"],
-            &["--targets", "targets-one-field.txt"],
-            "targets list targets-one-field.txt:2: expected 'IMAGE LANDMARKS', found 'face.png'",
+            &["--targets", "targets-three-fields.txt"],
+            "targets list targets-three-fields.txt:2: expected 'IMAGE [LANDMARKS]', found 'face.png face.pts x'",
         ),
         export(
             &["bail: targets list"],

@@ -205,8 +205,9 @@ impl Fixture {
         self.write("mine/keep.txt", "mine\n");
         self.write("taken.mp4", "a video the user has\n");
         std::fs::create_dir(self.at("lonely")).unwrap();
-        std::fs::copy(self.at("face.png"), self.at("lonely/face.png")).unwrap();
-        self.write("targets-one-field.txt", "# image, then landmarks\nface.png\n");
+        // A batch image without landmarks, whose landmarks cannot be found: no face in it.
+        std::fs::copy(self.at("wall.png"), self.at("lonely/face.png")).unwrap();
+        self.write("targets-three-fields.txt", "# image, then landmarks\nface.png face.pts x\n");
         self.write("targets-none.txt", "# nothing yet\n\n");
         self.write("sheet.png", std::fs::read(self.at("face.png")).unwrap());
     }

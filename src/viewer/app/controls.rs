@@ -121,6 +121,10 @@ impl Viewer {
             .response
             .on_hover_text("target face: the new built-in face, an opened one, or a subject");
         self.state.set_target(choice);
+        self.landmark_controls(ui);
+        if self.editing {
+            return;
+        }
         ui.add_space(2.0);
         ui.label(RichText::new("or open a face (or drop both files here):").small().weak());
         let w = PANEL_WIDTH - 40.0;
