@@ -108,6 +108,17 @@ fn the_search_finds_the_fixture_photo() {
     let (photo, truth) = fixture();
     let found = locate::locate(&photo, Path::new("astronaut.png"), model(), None).unwrap();
     let e = nme(&found.found.shape, &truth).unwrap();
+    // Where the error is, per feature (mean point error over the eye-corner distance, and the
+    // mean vertical offset: positive is too low).
+    let iod = truth.points[36].distance(truth.points[45]);
+    let features = [("jaw", 0..17), ("brows", 17..27), ("nose", 27..36), ("eyes", 36..48)];
+    for (name, r) in features.into_iter().chain([("mouth", 48..68)]) {
+        let n = r.len() as f32 * iod;
+        let points = r.map(|i| (found.found.shape.points[i], truth.points[i]));
+        let (err, dy) =
+            points.fold((0.0, 0.0), |(e, d), (f, t)| (e + f.distance(t), d + f.y - t.y));
+        eprintln!("  {name}: {:.3} (vertical {:+.3})", err / n, dy / n);
+    }
     eprintln!(
         "astronaut: NME {e:.3} after {} steps, score {:.2}",
         found.found.steps, found.found.score
