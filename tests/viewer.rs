@@ -557,6 +557,85 @@ fn the_cached_side_panel_looks_as_drawn_and_follows_changes() {
     assert_eq!(drawn.state().controls_cache_stats(), Default::default());
 }
 
+/// A photo larger than the window: *fit face* zooms the main face onto its landmarks, the
+/// window shows the face's own pixels magnified (the CPU reference's, at the same place), and
+/// *whole photo* fits it again.
+#[test]
+fn the_main_face_zooms_onto_its_landmarks() {
+    let Some(mut h) = harness() else { return };
+    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 81);
+    let pose = facefuse::synth::Pose {
+        scale: 0.8,
+        offset: glam::Vec2::new(200.0, 60.0),
+        canvas: (1280, 720),
+        ..Default::default()
+    };
+    let (image, landmarks) = person.render_posed(None, &pose);
+    let target = facefuse::plan::Target { id: None, image, landmarks: landmarks.clone() };
+    h.state_mut().add_target("wide photo".into(), target, None);
+    settle(&mut h);
+    let cell = h.state().face_rects()[0];
+    let fitted = cell.width() / 1280.0;
+    assert_eq!(h.state().face_scale(), None);
+    h.state_mut().zoom_to_face(1.0);
+    let shot = frame(&mut h);
+    let scale = h.state().face_scale().expect("not zoomed");
+    assert!(scale > 3.0 * fitted, "zoom {scale} against the fitted {fitted}");
+    assert_eq!(h.state().face_rects()[0], cell, "the face's cell moved");
+
+    // The cell's centre shows the middle of the landmarks' box: compare a patch there with the
+    // CPU reference's pixels under it.
+    let (plan, _) = h.state().main_plan().unwrap();
+    let reference = facefuse::render::cpu::render(plan, 1.0).unwrap();
+    let (lo, hi) = landmarks.bounds().unwrap();
+    let middle = (lo + hi + glam::Vec2::ONE) / 2.0;
+    let c = cell.center();
+    // Mean colour of a square of `side` around `at` in `img`.
+    let mean = |img: &RgbaImage, at: glam::Vec2, side: f32| {
+        let (x0, y0) = ((at.x - side / 2.0) as u32, (at.y - side / 2.0) as u32);
+        let n = side.max(1.0) as u32;
+        let mut sum = [0.0f64; 3];
+        for (x, y) in (y0..y0 + n).flat_map(|y| (x0..x0 + n).map(move |x| (x, y))) {
+            let p = img.get_pixel(x, y);
+            (0..3).for_each(|k| sum[k] += f64::from(p[k]));
+        }
+        sum.map(|v| v / f64::from(n * n))
+    };
+    // Each quarter of the cell against the photo's pixels under it: a wrong zoom or centre
+    // shifts the features between quarters by tens of levels.
+    let quarter = glam::Vec2::new(cell.width(), cell.height()) / 4.0;
+    let side = quarter.x.min(quarter.y) * 1.6;
+    let mut worst = 0.0f64;
+    for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
+        let d = quarter * glam::Vec2::new(sx, sy);
+        let window = mean(&shot, glam::Vec2::new(c.x, c.y) + d, side);
+        let cpu = mean(&reference, middle - glam::Vec2::splat(0.5) + d / scale, side / scale);
+        worst = (0..3).map(|k| (window[k] - cpu[k]).abs()).fold(worst, f64::max);
+    }
+    // The same patches, magnified by the blit's bilinear filter on one side and read as
+    // whole texels on the other: a few levels.
+    assert!(worst <= 4.0, "the zoomed window differs from the photo under it by {worst:.1}");
+    let whole = {
+        h.state_mut().zoom_whole();
+        frame(&mut h)
+    };
+    assert_eq!(h.state().face_scale(), None);
+    assert!(count_diff(&shot, &whole, face_box(&h, 0), SAME) > 10_000, "zoom changed nothing");
+
+    // The wheel over the face zooms it in, about the pointer.
+    h.hover_at(cell.center());
+    h.event(egui::Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: egui::vec2(0.0, 120.0),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Unknown,
+        modifiers: egui::Modifiers::NONE,
+    });
+    settle(&mut h);
+    let wheel = h.state().face_scale().expect("the wheel did not zoom");
+    assert!(wheel > 1.3 * fitted, "zoom {wheel} against the fitted {fitted}");
+}
+
 /// The landmark editor, driven by the pointer: a point dragged moves by the pointer's path and
 /// is held as placed by hand, its neighbours follow, the preview is rebuilt on the edited face,
 /// Ctrl+Z puts the points back, and the file saved reads back.
@@ -625,6 +704,17 @@ fn the_landmark_editor_drags_pins_undoes_and_saves() {
     let message = h.state().message().cloned().unwrap();
     assert!(message.error && message.text.contains("exists; Replace overwrites it"), "{message:?}");
     assert_eq!(std::fs::read(&path).unwrap(), written);
+
+    // Fit again: the search from these points (the built-in profiles), the chin kept where it
+    // was put, and the preview on the result.
+    h.state_mut().fit_landmarks_again();
+    settle(&mut h);
+    let message = h.state().message().cloned().unwrap();
+    assert!(!message.error && message.text.starts_with("fitted again: "), "{message:?}");
+    let refitted = h.state().landmark_editor().unwrap().points().clone();
+    assert!((refitted.points[8] - after.points[8]).length() < 1e-3);
+    let (_, info) = h.state().main_plan().unwrap();
+    assert!(info.shapes.at(0.0).rmse(&refitted).unwrap() < 1e-3);
 }
 
 #[test]

@@ -55,7 +55,10 @@ pub use offscreen::{
 pub use panel::PanelTexture;
 pub use pipeline::{FACE_WGSL, FacePipeline, FaceUniforms, FaceVertex, shader_encodes_srgb};
 pub use target::{FaceTarget, TargetUse};
-pub use window::{FaceId, WindowGpu, paint_face, paint_mix, present_without_vsync};
+pub use window::{
+    FaceId, MAX_ZOOMED_SIDE, WindowGpu, paint_face, paint_face_zoomed, paint_mix,
+    present_without_vsync,
+};
 
 use crate::plan::{Mix, SynthesisPlan};
 

@@ -172,7 +172,29 @@ pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, id: FaceId, phi: f3
 pub fn paint_mix(painter: &egui::Painter, rect: egui::Rect, id: FaceId, weights: &[f32]) {
     let mut all = [0.0; MAX_PARTS];
     all.iter_mut().zip(weights).for_each(|(a, &w)| *a = w);
-    painter.add(egui_wgpu::Callback::new_paint_callback(rect, FaceCallback { id, weights: all }));
+    let callback = FaceCallback { id, weights: all, zoomed: None };
+    painter.add(egui_wgpu::Callback::new_paint_callback(rect, callback));
+}
+
+/// The longest side, in pixels, of a face drawn zoomed ([`paint_face_zoomed`]): wgpu refuses a
+/// viewport longer than the device's largest texture (8192 by default), and the face's texture
+/// has no more detail to show past a few screen pixels per texel anyway.
+pub const MAX_ZOOMED_SIDE: f32 = 4096.0;
+
+/// [`paint_face`] zoomed: the face's texture stretched over `face` (points), which may reach
+/// past `rect`, the part of the window it shows in; what lies outside `rect` is not drawn.
+/// A `face` longer than [`MAX_ZOOMED_SIDE`] pixels is drawn over `rect` instead.
+pub fn paint_face_zoomed(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    face: egui::Rect,
+    id: FaceId,
+    phi: f32,
+) {
+    let mut weights = [0.0; MAX_PARTS];
+    weights[0] = phi;
+    let callback = FaceCallback { id, weights, zoomed: Some(face) };
+    painter.with_clip_rect(rect).add(egui_wgpu::Callback::new_paint_callback(rect, callback));
 }
 
 /// One face: its plan on the GPU, the texture it is drawn into, and the blit's bind group for
@@ -203,6 +225,8 @@ struct FaceSlots {
 struct FaceCallback {
     id: FaceId,
     weights: [f32; MAX_PARTS],
+    /// Where the whole face is, points, when it reaches past the callback's rectangle.
+    zoomed: Option<egui::Rect>,
 }
 
 impl CallbackTrait for FaceCallback {
@@ -231,13 +255,23 @@ impl CallbackTrait for FaceCallback {
 
     fn paint(
         &self,
-        _info: egui::PaintCallbackInfo,
+        info: egui::PaintCallbackInfo,
         pass: &mut wgpu::RenderPass<'static>,
         resources: &CallbackResources,
     ) {
         if let Some(slots) = resources.get::<FaceSlots>()
             && let Some(face) = slots.faces.get(&self.id)
         {
+            // egui-wgpu set the viewport to the callback's rectangle (clamped to the window)
+            // and the scissor to its clip: a zoomed face takes a viewport of its own, the
+            // scissor keeps it inside the rectangle.
+            if let Some(z) = self.zoomed {
+                let ppp = info.pixels_per_point;
+                let (w, h) = (z.width() * ppp, z.height() * ppp);
+                if w.max(h) <= MAX_ZOOMED_SIDE {
+                    pass.set_viewport(z.min.x * ppp, z.min.y * ppp, w, h, 0.0, 1.0);
+                }
+            }
             slots.blitter.draw(pass, &face.shown);
         }
     }

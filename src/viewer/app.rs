@@ -12,6 +12,7 @@
 
 mod controls;
 mod editing;
+mod face_zoom;
 mod strip;
 
 use std::path::{Path, PathBuf};
@@ -101,6 +102,8 @@ pub struct Viewer {
     editing: bool,
     /// The model that finds landmarks ("fit again"), once needed.
     finder: Option<crate::model::Model>,
+    /// The main face's zoom; `None`: the whole face.
+    face_zoom: Option<face_zoom::FaceZoom>,
     message: Option<Message>,
     open_form: OpenForm,
     export_form: ExportForm,
@@ -137,6 +140,7 @@ impl Viewer {
             landmarks: None,
             editing: false,
             finder: None,
+            face_zoom: None,
             message: None,
             open_form: OpenForm::default(),
             export_form: ExportForm::default(),
@@ -602,9 +606,11 @@ impl Viewer {
                 size: c.plan.size(),
             });
         }
-        let paint = |p: &egui::Painter, r, slot| gpu::paint_face(p, r, slot, phi);
+        let size = main.plan.size();
+        let paint = |p: &egui::Painter, r, slot| self.paint_zoomable(p, r, size, slot, phi);
         self.face_rects = grid(ui, &cells, cells.len(), &paint);
         if let Some(&rect) = self.face_rects.first() {
+            self.zoom_input(ui, rect, size);
             self.paint_overlays(ui, rect);
         }
     }
@@ -667,13 +673,14 @@ impl Viewer {
         ui.allocate_rect(area, egui::Sense::hover());
     }
 
-    fn paint_overlays(&mut self, ui: &mut egui::Ui, rect: egui::Rect) {
+    fn paint_overlays(&mut self, ui: &mut egui::Ui, cell: egui::Rect) {
         let phi = self.state.phi;
         let overlays = self.state.overlays;
         let ctx = ui.ctx().clone();
         let Some(main) = self.slots.main() else { return };
+        let rect = self.zoomed(cell, main.plan.size());
         let t = ScreenFromImage::new(rect, main.plan.size());
-        let painter = ui.painter_at(rect);
+        let painter = ui.painter_at(cell);
         if overlays.ratio {
             let heat = self.textures.heat.get_or_insert_with(|| {
                 // A plan on screen was drawn, so it passed the same checks; clear if not.

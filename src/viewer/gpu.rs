@@ -58,6 +58,18 @@ pub fn release(gpu: &WindowGpu, slot: Slot) {
     gpu.release_face(slot.face());
 }
 
+/// Shows `slot` at `phi` stretched over `face` (points), only the part inside `rect`: a face
+/// zoomed in.
+pub fn paint_face_zoomed(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    face: egui::Rect,
+    slot: Slot,
+    phi: f32,
+) {
+    render::paint_face_zoomed(painter, rect, face, slot.face(), phi);
+}
+
 /// Shows `slot` at `phi` over `rect` (points) in `painter`.
 pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, slot: Slot, phi: f32) {
     render::paint_face(painter, rect, slot.face(), phi);

@@ -31,6 +31,7 @@ pub mod plans;
 pub mod slots;
 pub mod state;
 pub mod targets;
+pub mod zoom;
 
 use std::path::PathBuf;
 
