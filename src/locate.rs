@@ -229,7 +229,7 @@ pub fn learn(
 /// The built-in faces' profiles, learnt by [`learn_builtin`] and kept in the repository (the
 /// test `the_embedded_profiles_are_the_built_in_faces_own` relearns them and compares;
 /// `UPDATE_SNAPSHOTS=1` rewrites the file): learning them takes seconds on every run otherwise.
-const BUILTIN_PROFILES: &str = include_str!("../assets_synthetic/search_profiles.json");
+const BUILTIN_PROFILES: &str = include_str!("search/builtin_profiles.json");
 
 /// The built-in faces' shape model.
 fn builtin_shape_model() -> Result<Model, LearnError> {

@@ -19,7 +19,7 @@ fn model() -> &'static Model {
     MODEL.get_or_init(|| locate::builtin().unwrap())
 }
 
-/// The profiles kept in assets_synthetic/search_profiles.json are what learning them from the
+/// The profiles kept in src/search/builtin_profiles.json are what learning them from the
 /// built-in faces gives (to float precision); `UPDATE_SNAPSHOTS=1` rewrites the file after a
 /// change to the faces, the search or the shape model.
 #[test]
@@ -29,8 +29,7 @@ fn the_embedded_profiles_are_the_built_in_faces_own() {
     eprintln!("profiles learnt in {:.1} s", started.elapsed().as_secs_f64());
     let learnt = learnt.search_model().unwrap();
     if std::env::var("UPDATE_SNAPSHOTS").is_ok_and(|v| v == "1") {
-        let path =
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("assets_synthetic/search_profiles.json");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/search/builtin_profiles.json");
         std::fs::write(&path, serde_json::to_string(learnt).unwrap()).unwrap();
         eprintln!("wrote {}; build again to embed it", path.display());
         return;
@@ -203,18 +202,12 @@ fn the_command_writes_the_landmarks_beside_the_photo_and_reports_them() {
     assert_eq!(std::fs::read(&written).unwrap(), before);
 }
 
-/// `facefuse export --target PHOTO` with no landmark file: found, said on stderr, and written
-/// beside the frames as landmarks.pts.
-#[test]
-fn export_finds_the_landmarks_of_a_target_given_without_them() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    let photo =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut/astronaut.png");
+/// `facefuse export FLAG TARGET --expression happy --frames 2 --backend cpu --out OUT`.
+fn export_happy(flag: &str, target: &Path, out: &Path) -> std::process::Output {
     let args: [&std::ffi::OsStr; 11] = [
         "export".as_ref(),
-        "--target".as_ref(),
-        photo.as_os_str(),
+        flag.as_ref(),
+        target.as_os_str(),
         "--expression".as_ref(),
         "happy".as_ref(),
         "--frames".as_ref(),
@@ -224,7 +217,18 @@ fn export_finds_the_landmarks_of_a_target_given_without_them() {
         "--out".as_ref(),
         out.as_os_str(),
     ];
-    let o = facefuse(&args);
+    facefuse(&args)
+}
+
+/// `facefuse export --target PHOTO` with no landmark file: found, said on stderr, and written
+/// beside the frames as landmarks.pts.
+#[test]
+fn export_finds_the_landmarks_of_a_target_given_without_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let photo =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut/astronaut.png");
+    let o = export_happy("--target", &photo, &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     assert!(
@@ -254,20 +258,7 @@ fn a_batch_finds_the_landmarks_of_photos_without_them() {
     let pts = batch.join("visitor.pts");
     facefuse::landmarks::write(&pts, &person.landmarks_at(None, 200), Origin::OneBased).unwrap();
     let out = dir.path().join("out");
-    let args: [&std::ffi::OsStr; 11] = [
-        "export".as_ref(),
-        "--targets".as_ref(),
-        batch.as_os_str(),
-        "--expression".as_ref(),
-        "happy".as_ref(),
-        "--frames".as_ref(),
-        "2".as_ref(),
-        "--backend".as_ref(),
-        "cpu".as_ref(),
-        "--out".as_ref(),
-        out.as_os_str(),
-    ];
-    let o = facefuse(&args);
+    let o = export_happy("--targets", &batch, &out);
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{stderr}");
     let found = batch.join("astronaut.png");

@@ -778,16 +778,16 @@ fn skin(p: &image::Rgba<u8>) -> bool {
     r > 110 && r < 250 && r > g + 15 && g > b && g > 50
 }
 
-#[test]
-fn the_binary_opens_the_viewer_and_screenshots_the_face() {
-    if context_for_tests().is_none() {
-        return;
-    }
-    let Some(x) = start_xvfb() else { return };
+/// `facefuse view ARGS --screenshot FILE` run under Xvfb: the screenshot, or `None` (said) where
+/// no display can be had.
+fn screenshot_of_view<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Option<RgbaImage> {
+    let x = start_xvfb()?;
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("out.png");
     let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))
-        .args(["view", "--exit-after-frames", "30", "--screenshot"])
+        .arg("view")
+        .args(args)
+        .arg("--screenshot")
         .arg(&shot)
         .env("DISPLAY", &x.display)
         .env_remove("WAYLAND_DISPLAY")
@@ -795,7 +795,15 @@ fn the_binary_opens_the_viewer_and_screenshots_the_face() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(0), "facefuse view failed:\n{stderr}");
-    let img = image::open(&shot).unwrap().to_rgba8();
+    Some(image::open(&shot).unwrap().to_rgba8())
+}
+
+#[test]
+fn the_binary_opens_the_viewer_and_screenshots_the_face() {
+    if context_for_tests().is_none() {
+        return;
+    }
+    let Some(img) = screenshot_of_view(&["--exit-after-frames", "30"]) else { return };
     assert!(img.width() >= 720 && img.height() >= 480, "{:?}", img.dimensions());
     // The face sits in the middle of the area right of the 290-point side panel.
     let (cx, cy) = (290 + (img.width() - 290) / 2, img.height() / 2);
@@ -822,24 +830,18 @@ fn the_binary_opens_the_landmark_editor_on_a_photo() {
     if context_for_tests().is_none() {
         return;
     }
-    let Some(x) = start_xvfb() else { return };
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
-    let dir = tempfile::tempdir().unwrap();
-    let shot = dir.path().join("editor.png");
-    let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))
-        .args(["view", "--edit-landmarks", "--exit-after-frames", "20", "--screenshot"])
-        .arg(&shot)
-        .arg("--target")
-        .arg(fixture.join("astronaut.png"))
-        .arg("--target-landmarks")
-        .arg(fixture.join("astronaut.pts"))
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(0), "facefuse view failed:\n{stderr}");
-    let img = image::open(&shot).unwrap().to_rgba8();
+    let (image, pts) = (fixture.join("astronaut.png"), fixture.join("astronaut.pts"));
+    let args: [&std::ffi::OsStr; 7] = [
+        "--edit-landmarks".as_ref(),
+        "--exit-after-frames".as_ref(),
+        "20".as_ref(),
+        "--target".as_ref(),
+        image.as_os_str(),
+        "--target-landmarks".as_ref(),
+        pts.as_os_str(),
+    ];
+    let Some(img) = screenshot_of_view(&args) else { return };
     // The editor is the left 62 % of the area right of the side panel, the preview the rest.
     let split = 290 + (img.width() - 290) * 62 / 100;
     let point = |p: &image::Rgba<u8>| {
