@@ -103,9 +103,11 @@ impl Editor {
         &self.face.image
     }
 
-    /// The face with the points now: what the preview is built from.
+    /// The face with the points now: what the preview is built from (a dataset subject stays
+    /// itself: never its own sample).
     pub fn edited(&self) -> Target {
-        Target { id: None, image: self.face.image.clone(), landmarks: self.now.points.clone() }
+        let (id, image) = (self.face.id.clone(), self.face.image.clone());
+        Target { id, image, landmarks: self.now.points.clone() }
     }
 
     /// Whether there is a step to undo, or to redo.
@@ -353,6 +355,20 @@ mod tests {
         e.end_drag();
         assert_eq!(e.points().points[57], placed);
         assert!(e.pinned()[51] && e.pinned()[57]);
+    }
+
+    #[test]
+    fn an_edited_subject_is_still_that_subject() {
+        let pdm = model().shape_model();
+        let mut face = editor().edited();
+        face.id = Some("s003".into());
+        let mut e = Editor::new("s003".into(), face);
+        e.begin_drag(pdm, 8);
+        e.drag_to(pdm, e.points().points[8] + Vec2::new(0.0, 3.0));
+        assert!(e.end_drag());
+        let edited = e.edited();
+        assert_eq!(edited.id.as_deref(), Some("s003"));
+        assert_eq!(&edited.landmarks, e.points());
     }
 
     #[test]

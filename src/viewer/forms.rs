@@ -123,7 +123,7 @@ pub fn timeline_stem(target_name: &str, method: crate::plan::Method) -> String {
 
 /// The first word of `name`, with anything but ASCII letters, digits, `-` and `_` replaced by
 /// `_`: safe in a file name on every system.
-fn file_safe(name: &str) -> String {
+pub(crate) fn file_safe(name: &str) -> String {
     let stem = name.split_whitespace().next().unwrap_or("face");
     stem.chars()
         .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' { c } else { '_' })

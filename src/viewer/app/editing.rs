@@ -49,8 +49,7 @@ pub(in crate::viewer) struct EditorPanel {
 /// file they were read from, as `STEM-edited.pts` (or the first free `-2`, `-3`…), or in the
 /// current folder.
 fn default_save_path(name: &str, read_from: Option<&Path>) -> PathBuf {
-    let file: String =
-        name.chars().map(|c| if c.is_alphanumeric() || c == '-' { c } else { '_' }).collect();
+    let file = crate::viewer::forms::file_safe(name);
     let path = match read_from {
         Some(p) => {
             let stem = p.file_stem().map_or(file, |s| s.to_string_lossy().into_owned());
@@ -444,9 +443,6 @@ mod tests {
         assert_eq!(default_save_path("me", Some(&read)), dir.path().join("me-edited.pts"));
         std::fs::write(dir.path().join("me-edited.pts"), "taken").unwrap();
         assert_eq!(default_save_path("me", Some(&read)), dir.path().join("me-edited-2.pts"));
-        assert_eq!(
-            default_save_path("s080 (new face)", None),
-            PathBuf::from("s080__new_face_-edited.pts")
-        );
+        assert_eq!(default_save_path("s080 (new face)", None), PathBuf::from("s080-edited.pts"));
     }
 }
