@@ -94,21 +94,25 @@ impl Viewer {
             if ui.checkbox(&mut self.state.demo, "all six expressions (demo)").changed() {
                 self.state.mix = None;
             }
-            ui.horizontal(|ui| {
-                let ppp = ui.ctx().pixels_per_point();
-                if ui
-                    .button("fit face")
-                    .on_hover_text("zoom onto the face (or scroll over it)")
-                    .clicked()
-                {
-                    self.zoom_to_face(ppp);
-                }
-                if ui
-                    .add_enabled(self.face_zoom.is_some(), egui::Button::new("whole photo"))
-                    .clicked()
-                {
-                    self.zoom_whole();
-                }
+            // The main face zooms (and the comparison with it); the demo and the mix do not.
+            let zoomable = !self.state.demo && self.state.mix.is_none();
+            ui.add_enabled_ui(zoomable, |ui| {
+                ui.horizontal(|ui| {
+                    let ppp = ui.ctx().pixels_per_point();
+                    if ui
+                        .button("fit face")
+                        .on_hover_text("zoom onto the face (or scroll over it)")
+                        .clicked()
+                    {
+                        self.zoom_to_face(ppp);
+                    }
+                    if ui
+                        .add_enabled(self.face_zoom.is_some(), egui::Button::new("whole photo"))
+                        .clicked()
+                    {
+                        self.zoom_whole();
+                    }
+                })
             });
         });
         section(ui, "Export", |ui| self.export_controls(ui));
