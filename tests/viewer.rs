@@ -634,6 +634,18 @@ fn the_main_face_zooms_onto_its_landmarks() {
     settle(&mut h);
     let wheel = h.state().face_scale().expect("the wheel did not zoom");
     assert!(wheel > 1.3 * fitted, "zoom {wheel} against the fitted {fitted}");
+
+    // On a GPU whose textures are smaller than the photo, the editor shows it shrunk (egui
+    // asserts a texture's size; wgpu refuses one past its limit).
+    h.input_mut().max_texture_side = Some(1024);
+    assert!(h.state_mut().edit_landmarks());
+    let editor = frame(&mut h);
+    let area = h.state().landmark_area().unwrap();
+    let (cx, cy) = (area.center().x as u32, area.center().y as u32);
+    let patch: Vec<_> =
+        (cy - 30..cy + 30).flat_map(|y| (cx - 30..cx + 30).map(move |x| (x, y))).collect();
+    let skinned = patch.iter().filter(|&&(x, y)| skin(editor.get_pixel(x, y))).count();
+    assert!(skinned * 2 > patch.len(), "no face in the editor: {skinned} of {} skin", patch.len());
 }
 
 /// The landmark editor, driven by the pointer: a point dragged moves by the pointer's path and

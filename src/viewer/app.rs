@@ -765,7 +765,15 @@ fn grid(
     rects
 }
 
+/// An egui texture of `image`, shrunk to the GPU's largest texture side where it is larger (a
+/// photo of 16384 pixels a side is a valid target; shown as an image it needs no more pixels
+/// than the window has).
 fn texture(ctx: &egui::Context, name: &str, image: &image::RgbaImage) -> egui::TextureHandle {
+    let max = ctx.input(|i| i.max_texture_side).max(1) as u32;
+    let (w, h) = image.dimensions();
+    let fit = (max as f32 / w.max(h).max(1) as f32).min(1.0);
+    let side = |n: u32| ((n as f32 * fit).floor() as u32).clamp(1, max);
+    let image = crate::export::shrink(image, side(w), side(h));
     let size = [image.width() as usize, image.height() as usize];
     let colour = egui::ColorImage::from_rgba_unmultiplied(size, image.as_raw());
     ctx.load_texture(name, colour, egui::TextureOptions::LINEAR)
