@@ -856,6 +856,8 @@ fn the_binary_opens_the_landmark_editor_on_a_photo() {
     let Some(img) = screenshot_of_view(&args) else { return };
     // The editor is the left 62 % of the area right of the side panel, the preview the rest.
     let split = 290 + (img.width() - 290) * 62 / 100;
+    // The points' fill colour; within 8 levels for the window's sRGB store and the dots'
+    // feathered edges (exact inside on lavapipe).
     let point = |p: &image::Rgba<u8>| {
         p[0].abs_diff(90) <= 8 && p[1].abs_diff(230) <= 8 && p[2].abs_diff(120) <= 8
     };

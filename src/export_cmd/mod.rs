@@ -238,6 +238,7 @@ pub fn run(args: ExportArgs) -> Result<()> {
         None => export::phis(args.frames as usize),
     };
     let video_file = args.video.as_ref().and_then(Option::as_ref);
+    let finder = Finder::new(&args, &model);
     if let (Some(shard), Some(list)) = (&shard, &args.targets) {
         if let Some(file) = video_file {
             bail!(
@@ -249,9 +250,8 @@ pub fn run(args: ExportArgs) -> Result<()> {
         let batch = batch_targets(list)?;
         let gpu = open_gpu(&args)?;
         let export = Export::new(&args, &planner, gpu.as_ref(), &args.out);
-        return run_shard(&export, &job, &phis, shard, &batch, &Finder::new(&args, &model));
+        return run_shard(&export, &job, &phis, shard, &batch, &finder);
     }
-    let finder = Finder::new(&args, &model);
     let (targets, found) = targets(&args, &dataset, &finder)?;
     if let Some(file) = video_file {
         check_video_file(file, targets.len() * job.sequences(), args.force)?;

@@ -101,7 +101,7 @@ pub struct Viewer {
     /// Whether the editor is shown.
     editing: bool,
     /// The model that finds landmarks ("fit again"), once needed.
-    finder: Option<crate::model::Model>,
+    finder: Option<Arc<crate::model::Model>>,
     /// The main face's zoom; `None`: the whole face.
     face_zoom: Option<face_zoom::FaceZoom>,
     message: Option<Message>,
@@ -763,6 +763,11 @@ fn grid(
     }
     ui.allocate_rect(area, egui::Sense::hover());
     rects
+}
+
+/// The size of `rect` as the zoom's vectors ([`crate::viewer::zoom::View`]) take it.
+fn size_of(rect: egui::Rect) -> glam::Vec2 {
+    glam::Vec2::new(rect.width(), rect.height())
 }
 
 /// An egui texture of `image`, shrunk to the GPU's largest texture side where it is larger (a

@@ -1,5 +1,6 @@
-//! The landmark editor's data ([`Editor`]) and where the photo sits on screen ([`View`]):
-//! plain data and maths, no egui (the window's part is `app/landmarks.rs`).
+//! The landmark editor's data ([`Editor`]): the points, which were placed by hand, their
+//! history and where the photo sits on screen ([`View`]); plain data and maths, no egui (the
+//! window's part is `app/editing.rs`).
 //!
 //! Dragging a point moves its neighbours with it: the shape model is fitted twice with the
 //! dragged point and every point placed by hand before pinned ([`crate::search::fit`]), once
@@ -148,10 +149,7 @@ impl Editor {
             .flatten()
             .map(|c| c.shape);
         let points = &self.now.points;
-        let centre = points.centroid();
-        let radius = points.points.iter().map(|p| p.distance_squared(centre)).sum::<f32>()
-            / points.num_points().max(1) as f32;
-        let reach = (REACH * radius.sqrt()).max(1.0);
+        let reach = (REACH * crate::search::pyramid::radius(points)).max(1.0);
         let at = points.points[index];
         let fade =
             points.points.iter().map(|p| (-(p.distance(at) / reach).powi(2)).exp()).collect();
@@ -266,22 +264,20 @@ impl Editor {
 
     /// Shows the face (its points' box with a margin) as large as `area` (screen points) takes.
     pub fn fit_face(&mut self, area: Vec2) {
-        if let Some((lo, hi)) = self.now.points.bounds() {
-            let margin = (hi - lo) * FACE_MARGIN;
-            // Pixel centres: the box of the points' pixels runs from lo to hi + 1.
-            self.view = View::fitting(area, lo - margin, hi + Vec2::ONE + margin);
+        if let Some(view) = View::around(area, &self.now.points, FACE_MARGIN) {
+            self.view = view;
         }
     }
 
     /// Shows the whole photo in `area`.
     pub fn fit_photo(&mut self, area: Vec2) {
-        self.view = View::fitting(area, Vec2::ZERO, self.photo_size());
+        self.view = View::whole(area, self.photo_size());
     }
 
     /// Zooms by `factor` about the screen point `at` (from the area's centre), within the
     /// editor's limits for a photo shown in `area`.
     pub fn zoom(&mut self, area: Vec2, at: Vec2, factor: f32) {
-        let whole = View::fitting(area, Vec2::ZERO, self.photo_size()).scale;
+        let whole = View::whole(area, self.photo_size()).scale;
         let limits = (whole * MIN_SCALE_OF_FIT, zoom::MAX_SCALE.max(whole));
         self.view.zoom_about(at, factor, limits);
     }

@@ -33,6 +33,20 @@ impl View {
         View { scale, centre: (lo + hi) / 2.0 }
     }
 
+    /// The view that shows a whole photo of `size` pixels in `area`.
+    pub fn whole(area: Vec2, size: Vec2) -> View {
+        View::fitting(area, Vec2::ZERO, size)
+    }
+
+    /// The view that shows the box of `shape`'s points (pixel centres) grown by `margin` of its
+    /// size on every side; `None` for a shape without points.
+    pub fn around(area: Vec2, shape: &crate::landmarks::Shape, margin: f32) -> Option<View> {
+        let (lo, hi) = shape.bounds()?;
+        let grow = (hi - lo) * margin;
+        // The box of the points' pixels runs from lo to hi + 1 in pixel edges.
+        Some(View::fitting(area, lo - grow, hi + Vec2::ONE + grow))
+    }
+
     /// A landmark (pixel-centre coordinates) on the screen.
     pub fn to_screen(&self, p: Vec2) -> Vec2 {
         (p + Vec2::splat(0.5) - self.centre) * self.scale
@@ -84,6 +98,13 @@ mod tests {
         v.zoom_about(at, 100.0, (0.5, 16.0));
         assert!((v.scale - 16.0).abs() < 1e-6);
         v.pan(Vec2::new(16.0, 0.0));
+        let shape =
+            crate::landmarks::Shape::new(vec![Vec2::new(10.0, 20.0), Vec2::new(29.0, 59.0)]);
+        let around = View::around(Vec2::new(100.0, 100.0), &shape, 0.25).unwrap();
+        // The points' pixels span 20 × 40 edges; grown by a quarter of the points' own box
+        // (19 × 39) each side, 29.5 × 59.5 around the same centre.
+        assert_eq!(around, View { scale: 100.0 / 59.5, centre: Vec2::new(20.0, 40.0) });
+        assert_eq!(View::around(Vec2::ONE, &crate::landmarks::Shape::new(vec![]), 0.25), None);
         assert!((v.to_photo(at) - under + Vec2::new(1.0, 0.0)).length() < 1e-3);
     }
 }

@@ -8,10 +8,11 @@
 //! new one is there. Ctrl+Z undoes, Ctrl+Shift+Z (or Ctrl+Y) redoes.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use egui::{Color32, Pos2, Rect, RichText, Sense, Stroke, Vec2};
 
-use super::{Cell, Viewer, grid, texture};
+use super::{Cell, Viewer, grid, size_of, texture};
 use crate::landmarks::ibug68;
 use crate::model::Model;
 use crate::viewer::editor::{Editor, PICK_RADIUS};
@@ -160,7 +161,7 @@ impl Viewer {
 
     /// The model whose profiles search the photo: the session's, or the session's shape model
     /// with the built-in faces' profiles (made once).
-    fn landmark_finder(&mut self) -> Result<Model, String> {
+    fn landmark_finder(&mut self) -> Result<Arc<Model>, String> {
         if let Some(m) = &self.finder {
             return Ok(m.clone());
         }
@@ -169,13 +170,13 @@ impl Viewer {
         if points != ibug68::NUM_POINTS {
             return Err(format!("landmarks are found with 68-point models; this one has {points}"));
         }
-        let finder = match model.search_model() {
+        let finder = Arc::new(match model.search_model() {
             Some(_) => model.clone(),
             None => {
                 let search = crate::locate::builtin_search().map_err(|e| e.to_string())?;
                 model.clone().with_search(search)
             }
-        };
+        });
         self.finder = Some(finder.clone());
         Ok(finder)
     }
@@ -245,26 +246,26 @@ impl Viewer {
             .on_hover_text("off: the other points follow the dragged one by the shape model");
         let placed = panel.editor.pinned().iter().filter(|&&p| p).count();
         let (can_undo, can_redo) = (panel.editor.can_undo(), panel.editor.can_redo());
-        let mut save = None;
+        let mut action = None;
         ui.horizontal(|ui| {
             if ui.add_enabled(can_undo, egui::Button::new("undo")).clicked() {
-                save = Some(Action::Undo);
+                action = Some(Action::Undo);
             }
             if ui.add_enabled(can_redo, egui::Button::new("redo")).clicked() {
-                save = Some(Action::Redo);
+                action = Some(Action::Redo);
             }
             if ui
                 .button("fit again")
                 .on_hover_text("search the photo again from these points; placed points stay")
                 .clicked()
             {
-                save = Some(Action::FitAgain);
+                action = Some(Action::FitAgain);
             }
         });
         ui.horizontal(|ui| {
             ui.label(RichText::new(format!("{placed} placed by hand")).small().weak());
             if ui.add_enabled(placed > 0, egui::Button::new("release").small()).clicked() {
-                save = Some(Action::Release);
+                action = Some(Action::Release);
             }
         });
         let label = ui.label(RichText::new("save to").small().weak());
@@ -274,14 +275,14 @@ impl Viewer {
         .labelled_by(label.id);
         ui.horizontal(|ui| {
             if ui.button("Save").on_hover_text("write the points as .pts (1-based)").clicked() {
-                save = Some(Action::Save(false));
+                action = Some(Action::Save(false));
             }
             if ui.button("Replace").on_hover_text("save over an existing file").clicked() {
-                save = Some(Action::Save(true));
+                action = Some(Action::Save(true));
             }
         });
         let path = PathBuf::from(panel.save_to.trim());
-        match save {
+        match action {
             Some(Action::Undo) => self.undo_landmarks(),
             Some(Action::Redo) => self.redo_landmarks(),
             Some(Action::FitAgain) => self.fit_landmarks_again(),
@@ -376,11 +377,6 @@ impl Viewer {
             self.landmarks_changed();
         }
     }
-}
-
-/// The size of `rect`, in the editor's vectors.
-fn size_of(rect: Rect) -> glam::Vec2 {
-    glam::Vec2::new(rect.width(), rect.height())
 }
 
 /// A button of the editor's section, done after the section is drawn.

@@ -8,7 +8,7 @@
 
 use egui::{Rect, Sense, Vec2};
 
-use super::Viewer;
+use super::{Viewer, size_of};
 use crate::render::MAX_ZOOMED_SIDE;
 use crate::viewer::gpu::{self, Slot};
 use crate::viewer::zoom::{self, View};
@@ -49,10 +49,8 @@ impl Viewer {
             return;
         };
         let size = main.plan.size();
-        let Some((lo, hi)) = main.info.shapes.at(self.state.phi).bounds() else { return };
-        let margin = (hi - lo) * FACE_MARGIN;
-        let area = glam::Vec2::new(cell.width(), cell.height());
-        let mut view = View::fitting(area, lo - margin, hi + glam::Vec2::ONE + margin);
+        let face = main.info.shapes.at(self.state.phi);
+        let Some(mut view) = View::around(size_of(cell), &face, FACE_MARGIN) else { return };
         let (fitted, closest) = limits(cell, size, pixels_per_point);
         view.scale = view.scale.clamp(fitted, closest);
         self.face_zoom = Some(FaceZoom { size, view });
@@ -98,14 +96,9 @@ impl Viewer {
         let response = ui.interact(cell, ui.scope_id().with("face zoom"), Sense::drag());
         let ppp = ui.ctx().pixels_per_point();
         let (fitted, closest) = limits(cell, size, ppp);
-        let whole = || {
-            let area = glam::Vec2::new(cell.width(), cell.height());
-            let hi = glam::Vec2::new(size.0 as f32, size.1 as f32);
-            View::fitting(area, glam::Vec2::ZERO, hi)
-        };
         let mut view = match self.face_zoom {
             Some(z) if z.size == size => z.view,
-            _ => whole(),
+            _ => View::whole(size_of(cell), glam::Vec2::new(size.0 as f32, size.1 as f32)),
         };
         let mut changed = false;
         if let Some(at) = response.hover_pos() {
@@ -140,11 +133,7 @@ mod tests {
         assert!((fitted - 0.25).abs() < 1e-6);
         // 4096 pixels over the photo's 1920: a zoom of 2.13 at most.
         assert!((closest - 4096.0 / 1920.0).abs() < 1e-5, "{closest}");
-        let whole = View::fitting(
-            glam::Vec2::new(480.0, 270.0),
-            glam::Vec2::ZERO,
-            glam::Vec2::new(1920.0, 1080.0),
-        );
+        let whole = View::whole(size_of(cell), glam::Vec2::new(1920.0, 1080.0));
         let r = face_rect(cell, size, &whole);
         assert!((r.min - cell.min).length() < 1e-3 && (r.max - cell.max).length() < 1e-3);
         let mut view = whole;
