@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use glam::Vec2;
 use image::RgbaImage;
+use rayon::prelude::*;
 
 use crate::dataset::Dataset;
 use crate::detect::{self, FaceBox, place::Placement};
@@ -115,11 +116,44 @@ pub fn locate(
     if b.width < MIN_FACE_WIDTH {
         return Err(LocateError::TooSmall { image: path.to_path_buf(), width: b.width });
     }
-    let start = search.placement.place(&mean_shape(model), b);
-    let found = search
-        .search(model.shape_model(), photo, &start)
+    let placed = search.placement.place(&mean_shape(model), b);
+    let found = starts(&placed, b.width)
+        .par_iter()
+        .map(|start| search.search(model.shape_model(), photo, start))
+        .try_reduce_with(|best, f| Ok(if f.score < best.score { f } else { best }))
+        .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed))
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
     Ok(Located { faces, chosen, found: usable(model, found, photo) })
+}
+
+/// Where the search starts from a detector's box: the placed mean shape, and the same a tenth
+/// larger and smaller, a twentieth of the box higher and lower, and rolled by ±0.15 rad. The
+/// detector's box moves by that much between two nearly equal pictures of a face, and it is
+/// upright while faces roll; from a start that far off the search can settle on the wrong edges
+/// (the jaw on the neck's shadow). The search that fits the profiles best ([`Found::score`])
+/// wins.
+fn starts(placed: &Shape, box_width: f32) -> Vec<Shape> {
+    let centre = placed.points.iter().copied().sum::<Vec2>() / placed.points.len().max(1) as f32;
+    let moved = |scale: f32, roll: f32, shift: f32| {
+        let turn = Vec2::from_angle(roll);
+        let offset = Vec2::new(0.0, shift * box_width);
+        Shape::new(
+            placed
+                .points
+                .iter()
+                .map(|p| centre + turn.rotate(*p - centre) * scale + offset)
+                .collect(),
+        )
+    };
+    vec![
+        placed.clone(),
+        moved(1.1, 0.0, 0.0),
+        moved(0.9, 0.0, 0.0),
+        moved(1.0, 0.0, -0.05),
+        moved(1.0, 0.0, 0.05),
+        moved(1.0, 0.15, 0.0),
+        moved(1.0, -0.15, 0.0),
+    ]
 }
 
 /// `found`, inside the photo and with a face mesh: the box |b_k| ≤ 3√λ_k admits combinations

@@ -15,6 +15,41 @@ pub(crate) fn coverage(sd: f32, aa: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
 }
 
+/// Coverage of the region where `sd` is negative over a pixel footprint `aa` centred on `q`, as
+/// the mean of 4 × 4 subsamples, each smoothed over its own share of the footprint plus `soft`
+/// beyond it. For an edge whose "distance" changes faster than one unit per pixel (a contour made
+/// jagged by noise, as at the hair's tips), where [`coverage`] of one sample per pixel steps.
+pub(crate) fn coverage_sampled(q: Vec2, aa: f32, soft: f32, sd: impl Fn(Vec2) -> f32) -> f32 {
+    const N: usize = 4;
+    let step = aa / N as f32;
+    let ramp = step + soft;
+    let mut sum = 0.0;
+    for j in 0..N {
+        for i in 0..N {
+            let o = Vec2::new(i as f32 + 0.5, j as f32 + 0.5) * step - Vec2::splat(0.5 * aa);
+            sum += coverage(sd(q + o), ramp);
+        }
+    }
+    sum / (N * N) as f32
+}
+
+/// Coverage of a signed distance `sd_at` (`here` at `q`) over a pixel footprint `aa`, as a pixel
+/// box sees a straight edge: the ramp is `aa·(|nx| + |ny|)` wide across the edge's normal `n`
+/// (found by differences), so a slanted edge ramps over more than one pixel and does not step; a
+/// plain [`coverage`] ramps over one pixel at every angle, sharper than the pixel at 45°.
+pub(crate) fn edge_coverage(q: Vec2, aa: f32, here: f32, sd_at: impl Fn(Vec2) -> f32) -> f32 {
+    if here.abs() > aa + 1.0 {
+        return coverage(here, aa);
+    }
+    let h = 0.25 * aa;
+    let n = Vec2::new(sd_at(q + Vec2::new(h, 0.0)) - here, sd_at(q + Vec2::new(0.0, h)) - here) / h;
+    let len = n.length();
+    if len < 1e-4 {
+        return coverage(here, aa);
+    }
+    coverage(here / len, aa * (n.x.abs() + n.y.abs()) / len)
+}
+
 /// `floor(x)` as an integer without a libm call (values within ±2³¹).
 #[inline]
 pub(crate) fn floor_i(x: f32) -> i32 {
@@ -375,6 +410,56 @@ pub(crate) fn encode(c: Vec3) -> [u8; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The area of the pixel box of side `aa` centred on `q` where `sd` < 0, by 200 × 200 points.
+    fn box_area(q: Vec2, aa: f32, sd: impl Fn(Vec2) -> f32) -> f32 {
+        let n = 200;
+        let inside = (0..n * n)
+            .filter(|k| {
+                let o = Vec2::new((k % n) as f32 + 0.5, (k / n) as f32 + 0.5) / n as f32 - 0.5;
+                sd(q + o * aa) < 0.0
+            })
+            .count();
+        inside as f32 / (n * n) as f32
+    }
+
+    #[test]
+    fn edge_coverage_is_a_pixel_box_over_a_slanted_edge() {
+        for degrees in [0.0f32, 20.0, 45.0, 70.0] {
+            let n = Vec2::from_angle(degrees.to_radians());
+            let sd = |p: Vec2| p.dot(n) - 0.3;
+            let (mut worst, mut worst_plain) = (0.0f32, 0.0f32);
+            for k in -12..=12 {
+                let q = Vec2::new(5.0, -3.0) + n * (0.3 + k as f32 * 0.1);
+                let exact = box_area(q, 1.0, sd);
+                worst = worst.max((edge_coverage(q, 1.0, sd(q), sd) - exact).abs());
+                worst_plain = worst_plain.max((coverage(sd(q), 1.0) - exact).abs());
+                let sampled = coverage_sampled(q, 1.0, 0.0, sd);
+                assert!((sampled - exact).abs() < 0.03, "{degrees}°: {sampled} vs {exact}");
+            }
+            // A smoothstep over the box's ramp, not the box's own piecewise quadratic: within
+            // 0.037 of the area at 45°.
+            assert!(worst < 0.04, "{degrees}°: off by {worst}");
+            // One sample smoothed over one pixel is too sharp across a slanted edge: 0.065 off
+            // at 45°.
+            if degrees == 45.0 {
+                assert!(worst_plain > 1.5 * worst, "45°: {worst_plain} against {worst}");
+            }
+        }
+    }
+
+    #[test]
+    fn sampled_coverage_follows_a_jagged_edge() {
+        // An edge pushed in and out by a sine of two pixels' period: one sample per pixel sees
+        // it at the pixel centre only; the sampled coverage sees the area.
+        let sd = |p: Vec2| p.y - 0.8 * (p.x * std::f32::consts::PI).sin();
+        for x in 0..8 {
+            let q = Vec2::new(x as f32 * 0.37, 0.0);
+            let exact = box_area(q, 1.0, sd);
+            let sampled = coverage_sampled(q, 1.0, 0.0, sd);
+            assert!((sampled - exact).abs() < 0.05, "x {}: {sampled} vs {exact}", q.x);
+        }
+    }
 
     #[test]
     fn square_polygon_distances() {

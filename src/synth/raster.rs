@@ -9,6 +9,14 @@
 //! light), tone patches and wrinkles ([`super::details`]) are evaluated in the expression's
 //! geometry, and brows, eyes, nostrils, lips, mouth interior and teeth are drawn from the
 //! expression landmarks with anti-aliased signed distances.
+//!
+//! Anti-aliasing: a pixel's coverage of a shape is that of its box, not of its centre. Most small
+//! features use [`coverage`] (a smoothstep over one pixel). The long edges a viewer's eye follows
+//! — the face's outline, the neck and shoulders, the neckline — use [`edge_coverage`], whose ramp
+//! widens with the edge's slant as a pixel box's does (one pixel across a 45° edge was too sharp
+//! and showed stair steps); the hair's outline, pushed in and out by noise at a 2-px scale, is
+//! box-filtered by 4 × 4 samples ([`coverage_sampled`]), where one sample per pixel gave jagged
+//! tips.
 
 use glam::{Vec2, Vec3};
 
@@ -16,7 +24,8 @@ use super::Subject;
 use super::details::{Details, TileIndex, details};
 use super::face::{Appearance, EYE_Y, Geometry, MID_X};
 use super::prims::{
-    Line, Poly, SdGrid, coverage, exp_neg, sd_ellipse, smoothstep, spline, value_noise,
+    Line, Poly, SdGrid, coverage, coverage_sampled, edge_coverage, exp_neg, sd_ellipse, smoothstep,
+    spline, value_noise,
 };
 use crate::expression::Expression;
 
@@ -303,7 +312,7 @@ impl<'a> Scene<'a> {
             Vec3::ZERO
         };
         if sd < aa {
-            let cov = coverage(sd, aa);
+            let cov = edge_coverage(q, aa, sd, |p| self.face_sd(p, aa));
             col = col.lerp(self.skin(q, aa), cov);
         }
         self.hair_front(q, aa, sk, col)
@@ -331,13 +340,26 @@ impl<'a> Scene<'a> {
         let look = &self.s.look;
         let side_w = self.skull_axes.x - 1.0;
         let bottom = self.skull_c.y + look.hair_length;
-        let sides = ((q.x - MID_X).abs() - side_w).max(q.y - bottom).max(self.skull_c.y - q.y);
-        let sd = sk.min(sides);
-        if sd > 2.0 * aa + 2.0 {
+        let sd = |q: Vec2, sk: f32| {
+            let sides = ((q.x - MID_X).abs() - side_w).max(q.y - bottom).max(self.skull_c.y - q.y);
+            sk.min(sides)
+        };
+        let here = sd(q, sk);
+        if here > 2.0 * aa + 2.0 {
             return col;
         }
-        let jag = 1.5 * (value_noise(q * 0.5, look.noise_seed ^ 0x53) - 0.5);
-        col.lerp(self.hair_colour(q) * 0.8, coverage(sd + jag, aa.max(1.0)))
+        // The tips: the outline pushed in and out by noise at a 2-px scale, box-filtered over
+        // the pixel (one sample per pixel gave stair steps).
+        let jagged = |p: Vec2| {
+            let jag = 1.5 * (value_noise(p * 0.5, look.noise_seed ^ 0x53) - 0.5);
+            sd(p, sd_ellipse(p, self.skull_c, self.skull_axes)) + jag
+        };
+        let cov = if here < -(2.0 * aa + 2.0) {
+            1.0
+        } else {
+            coverage_sampled(q, aa, (1.0 - aa).max(0.0), jagged)
+        };
+        col.lerp(self.hair_colour(q) * 0.8, cov)
     }
 
     fn neck(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
@@ -347,9 +369,15 @@ impl<'a> Scene<'a> {
             return col;
         }
         let y_sh = g.chin_y() + 14.0;
-        let flare = ((q.y - y_sh).max(0.0)).powi(2) * 0.12;
-        let half = 0.27 * g.fw + flare;
-        let sd = (q.x - MID_X).abs() - half;
+        // A distance across the side, which flares into the shoulder (there the horizontal
+        // distance changes several times faster than one per pixel, and stepped).
+        let to_side = |p: Vec2| {
+            let below = (p.y - y_sh).max(0.0);
+            let half = 0.27 * g.fw + 0.12 * below * below;
+            let flare_slope = 0.24 * below;
+            ((p.x - MID_X).abs() - half) / (1.0 + flare_slope * flare_slope).sqrt()
+        };
+        let sd = to_side(q);
         if sd > aa {
             return col;
         }
@@ -359,16 +387,19 @@ impl<'a> Scene<'a> {
             let dj = self.jaw_grid.at(q).unwrap_or(JAW_SHADOW_REACH).max(0.0);
             c *= 1.0 - 0.6 * exp_neg(-dj / 8.0);
         }
-        // Clothes below a rounded neckline.
-        let u = (q.x - MID_X) / (0.3 * g.fw);
-        let neckline = y_sh + 14.0 + 10.0 * (1.0 - u * u).max(0.0);
-        // A distance across the edge, not down it: the neckline is steep at its ends, where a
-        // vertical distance gave stair steps.
-        let slope = if u.abs() < 1.0 { 20.0 * u / (0.3 * g.fw) } else { 0.0 };
-        let shirt = coverage((neckline - q.y) / (1.0 + slope * slope).sqrt(), aa);
+        // Clothes below a rounded neckline, box-filtered over the pixel near the edge (a
+        // smoothstep of one sample per pixel is sharper than a pixel and stepped along it).
+        let to_neckline = |p: Vec2| {
+            let u = (p.x - MID_X) / (0.3 * g.fw);
+            let neckline = y_sh + 14.0 + 10.0 * (1.0 - u * u).max(0.0);
+            // Across the edge, not down it: the neckline is steep at its ends.
+            let slope = if u.abs() < 1.0 { 20.0 * u / (0.3 * g.fw) } else { 0.0 };
+            (neckline - p.y) / (1.0 + slope * slope).sqrt()
+        };
+        let shirt = edge_coverage(q, aa, to_neckline(q), to_neckline);
         let fold = 0.85 + 0.15 * value_noise(Vec2::new(q.x * 0.08, q.y * 0.2), look.noise_seed ^ 7);
         c = c.lerp(look.shirt * fold, shirt);
-        col.lerp(c, coverage(sd, aa))
+        col.lerp(c, edge_coverage(q, aa, sd, to_side))
     }
 
     fn ears(&self, q: Vec2, aa: f32, col: Vec3) -> Vec3 {
@@ -395,14 +426,25 @@ impl<'a> Scene<'a> {
         if sk > 2.0 * aa + 2.0 {
             return col;
         }
-        let (yh, slope) = hairline_curve(&self.s.look, &self.s.geo, q.x);
-        let line = (q.y - yh) / (1.0 + slope * slope).sqrt();
-        let sd = sk.max(line);
-        if sd > 2.0 * aa + 2.0 {
+        let sd = |q: Vec2, sk: f32| {
+            let (yh, slope) = hairline_curve(&self.s.look, &self.s.geo, q.x);
+            sk.max((q.y - yh) / (1.0 + slope * slope).sqrt())
+        };
+        let here = sd(q, sk);
+        if here > 2.0 * aa + 2.0 {
             return col;
         }
-        let jag = 1.2 * (value_noise(q * Vec2::new(0.6, 0.3), self.s.look.noise_seed ^ 0x54) - 0.5);
-        col.lerp(self.hair_colour(q), coverage(sd + jag, aa.max(1.2)))
+        let seed = self.s.look.noise_seed ^ 0x54;
+        let jagged = |p: Vec2| {
+            let jag = 1.2 * (value_noise(p * Vec2::new(0.6, 0.3), seed) - 0.5);
+            sd(p, sd_ellipse(p, self.skull_c, self.skull_axes)) + jag
+        };
+        let cov = if here < -(2.0 * aa + 2.0) {
+            1.0
+        } else {
+            coverage_sampled(q, aa, (1.2 - aa).max(0.0), jagged)
+        };
+        col.lerp(self.hair_colour(q), cov)
     }
 
     /// Signed distance to the face outline; exact within a few pixels of the edge (where
