@@ -387,8 +387,8 @@ impl<'a> Scene<'a> {
             let dj = self.jaw_grid.at(q).unwrap_or(JAW_SHADOW_REACH).max(0.0);
             c *= 1.0 - 0.6 * exp_neg(-dj / 8.0);
         }
-        // Clothes below a rounded neckline, box-filtered over the pixel near the edge (a
-        // smoothstep of one sample per pixel is sharper than a pixel and stepped along it).
+        // Clothes below a rounded neckline, covered as a pixel box covers it (`edge_coverage`;
+        // one pixel's ramp at every slant was sharper than a pixel and stepped along it).
         let to_neckline = |p: Vec2| {
             let u = (p.x - MID_X) / (0.3 * g.fw);
             let neckline = y_sh + 14.0 + 10.0 * (1.0 - u * u).max(0.0);
