@@ -58,7 +58,7 @@ pub struct Found {
     /// The mean over points of the profile's Mahalanobis distance (squared) at the found
     /// position, per profile sample: below 1 for training faces at their own landmarks, larger
     /// the less the photo looks like them under the points (measured: held-out built-in faces
-    /// 3–105, the fixture photo 17). A hint of where to look, not an error in pixels.
+    /// 3–41, the fixture photo 15). A hint of where to look, not an error in pixels.
     pub score: f32,
 }
 
