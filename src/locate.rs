@@ -121,6 +121,7 @@ pub fn locate(
         .par_iter()
         .map(|start| search.search(model.shape_model(), photo, start))
         .try_reduce_with(|best, f| Ok(if f.score < best.score { f } else { best }))
+        // `starts` is never empty; were it, the placed mean alone.
         .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed))
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
     Ok(Located { faces, chosen, found: usable(model, found, photo) })

@@ -434,6 +434,8 @@ mod tests {
                 let exact = box_area(q, 1.0, sd);
                 worst = worst.max((edge_coverage(q, 1.0, sd(q), sd) - exact).abs());
                 worst_plain = worst_plain.max((coverage(sd(q), 1.0) - exact).abs());
+                // 4 × 4 samples, each smoothed over its own quarter pixel: measured within 0.006
+                // of a straight edge's area; 0.03 is five times that.
                 let sampled = coverage_sampled(q, 1.0, 0.0, sd);
                 assert!((sampled - exact).abs() < 0.03, "{degrees}°: {sampled} vs {exact}");
             }
@@ -457,6 +459,8 @@ mod tests {
             let q = Vec2::new(x as f32 * 0.37, 0.0);
             let exact = box_area(q, 1.0, sd);
             let sampled = coverage_sampled(q, 1.0, 0.0, sd);
+            // A curve between the samples costs more than a straight edge: measured within
+            // 0.02 here; 0.05 is under one sample's share (1/16) of the pixel.
             assert!((sampled - exact).abs() < 0.05, "x {}: {sampled} vs {exact}", q.x);
         }
     }
