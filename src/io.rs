@@ -85,14 +85,43 @@ fn reader(
     Ok(reader)
 }
 
+thread_local! {
+    /// Set while this thread runs a decoder inside [`read_image`]'s `catch_unwind`.
+    static DECODING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Installs a panic hook that stays silent for a decoder's panic that [`read_image`] catches
+/// (and reports as a damaged file) and hands every other panic to the hook before it. The
+/// command line calls it once at start; without it such a panic is still caught, only printed.
+pub fn quiet_decoder_panics() {
+    let previous = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if !DECODING.with(std::cell::Cell::get) {
+            previous(info);
+        }
+    }));
+}
+
 /// Reads an image (PNG, JPEG, GIF) as 8-bit sRGB RGBA, refusing images larger than
 /// [`MAX_IMAGE_SIDE`] or [`MAX_IMAGE_BYTES`] before decoding them.
+///
+/// A decoder that panics on damaged data is a damaged file to the user, not a crash: zune-jpeg
+/// 0.5.15's AVX2 inverse DCT unwraps a slice past the end of its output on some corrupt JPEGs
+/// (tests/fuzz, `regression_image_jpeg_decoder_panic`).
 pub fn read_image(path: &Path) -> Result<image::RgbaImage, ImageError> {
-    let img = reader(path)?.decode().map_err(|e| ImageError {
-        path: path.to_path_buf(),
-        problem: format!("cannot decode (truncated, or not an image): {e}"),
-    })?;
-    Ok(img.into_rgba8())
+    let err = |problem: String| ImageError { path: path.to_path_buf(), problem };
+    let reader = reader(path)?;
+    let format = reader.format().map_or("image".into(), |f| format!("{f:?}").to_uppercase());
+    DECODING.with(|d| d.set(true));
+    let decoded = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| reader.decode()));
+    DECODING.with(|d| d.set(false));
+    match decoded {
+        Ok(Ok(img)) => Ok(img.into_rgba8()),
+        Ok(Err(e)) => Err(err(format!("cannot decode (truncated, or not an image): {e}"))),
+        Err(_) => Err(err(format!(
+            "cannot decode: the {format} data is damaged (its decoder failed on it)"
+        ))),
+    }
 }
 
 /// Reads an image's dimensions from its header, with the limits of [`read_image`].

@@ -21,6 +21,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> ExitCode {
     quiet_mesa_runtime_dir();
+    io::quiet_decoder_panics();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
     let cli = cli::Cli::parse();
     let result = match cli.command {

@@ -166,6 +166,56 @@ fn the_sample_s_mouth_in_a_photo_is_matched_to_its_skin_and_a_grey_photo_stays_g
     }
 }
 
+/// The most an open mouth's lips and teeth may brighten over the warped photo at φ = 1 (a
+/// linear-light luminance ratio, anywhere in the box of the outer lips). Measured on the fixture:
+/// 1.01–1.10 now; 1.13–1.35 before the ratio faded out towards open inner lips (the sample's
+/// ratio along its closed lips' meeting line, a white rim along the teeth; 1.5–2.0 with the
+/// landmarks `facefuse landmarks` finds).
+const MAX_LIP_BRIGHTENING: f32 = 1.15;
+
+/// The largest luminance ratio of `frame` over `warped` in the bounding box of S(1)'s outer lips.
+fn lip_brightening(plan: &SynthesisPlan, frame: &RgbaImage, warped: &RgbaImage) -> f32 {
+    let lips = &plan.pos1[48..60];
+    let (lo, hi) = lips.iter().fold((lips[0], lips[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    let y = |p: &image::Rgba<u8>| {
+        let l = |c: u8| facefuse::texture::color::decode(c);
+        0.2126 * l(p[0]) + 0.7152 * l(p[1]) + 0.0722 * l(p[2]) + 1e-3
+    };
+    let mut worst = 0.0f32;
+    for j in lo.y.ceil() as u32..=hi.y.floor() as u32 {
+        for i in lo.x.ceil() as u32..=hi.x.floor() as u32 {
+            worst = worst.max(y(frame.get_pixel(i, j)) / y(warped.get_pixel(i, j)));
+        }
+    }
+    worst
+}
+
+#[test]
+fn a_photo_s_open_lips_and_teeth_are_not_brightened_by_the_sample_s_lip_line() {
+    let manual = astronaut("astronaut.png");
+    // Found landmarks put the inner lips a pixel or two onto the teeth (the fixture's found
+    // contour is 1–3 px inside its own): the same, made by pulling them towards their centre.
+    let mut pulled = manual.clone();
+    let points = &mut pulled.landmarks.points;
+    let centre = points[60..68].iter().copied().sum::<glam::Vec2>() / 8.0;
+    for p in &mut points[60..68] {
+        *p += (centre - *p).normalize_or_zero() * 1.5;
+    }
+    for (which, target) in [("its own landmarks", &manual), ("inner lips pulled in", &pulled)] {
+        for e in OPENING {
+            let fused = plan(target, Method::Fusion, e, MouthChoice::Auto);
+            let warped = plan(target, Method::Warp, e, MouthChoice::Auto);
+            assert_eq!(fused.pos1, warped.pos1, "{e}: warp has another shape");
+            let frame = cpu::render(&fused, 1.0).unwrap();
+            let worst = lip_brightening(&fused, &frame, &cpu::render(&warped, 1.0).unwrap());
+            assert!(
+                worst <= MAX_LIP_BRIGHTENING,
+                "{e}, {which}: the lips brighten {worst:.2}× over the warped photo"
+            );
+        }
+    }
+}
+
 /// The mouth interior on the GPU is the CPU reference's, both fills: inside the interior at
 /// φ = 1 at most this many codes apart in a pixel (the tolerance of tests/gpu.rs: filter weights
 /// and sRGB tables round differently from the CPU's f32 maths), and nowhere else different

@@ -278,6 +278,10 @@ pub fn build_with_sample(
         }
     };
     gate_forehead(&mut mesh, &textures);
+    if options.method != Method::Warp && mouth::fade_open_lips(&mut mesh, &target.landmarks.points)
+    {
+        log::info!("the target's mouth is open: the ratio fades out towards its inner lips");
+    }
     let mouth = mouth_interior(&mesh, target, sample, (&pos0, &pos1), &textures, options);
     let plan = SynthesisPlan {
         target_pos: mesh.vertices.clone(),

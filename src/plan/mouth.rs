@@ -15,7 +15,8 @@
 //! - `warp` (R = 1 everywhere) keeps its own; `aam` has no interior rule (its ratio is an exact
 //!   texture change).
 //!
-//! The lips themselves, between the outer and inner contours, keep the ratio.
+//! The lips themselves, between the outer and inner contours, keep the ratio, except at the
+//! inner edge of lips already apart ([`fade_open_lips`]).
 
 use glam::{Vec2, Vec3};
 use image::RgbaImage;
@@ -204,6 +205,28 @@ pub fn is_open(landmarks: &[Vec2]) -> bool {
     let shape = crate::landmarks::Shape::new(landmarks.to_vec());
     let Ok(iod) = ibug68::inter_ocular(&shape) else { return false };
     polygon_area(lips) >= OPEN_MOUTH_AREA * iod * iod
+}
+
+/// The mask weight of the inner-lip vertices of a target whose mouth is already open: the ratio
+/// fades to nothing over the inner part of the lips (the face mask m is 0 below weight
+/// 1 − feather, so over about two thirds of the way from the inner to the outer lip contour).
+pub const OPEN_LIPS_WEIGHT: f32 = 0.0;
+
+/// Fades the ratio out towards the inner lips when the target's mouth is already open
+/// ([`is_open`]): its mask weight at the inner-lip vertices becomes [`OPEN_LIPS_WEIGHT`]. A
+/// closed sample neutral shows the dark line where its lips meet, its expression a lit lip edge
+/// beside teeth, so the sample's ratio along its inner lips brightens by half again; that is
+/// right on a closed target (its own lip line opens into lit lip) and wrong on an open one, whose
+/// lips' inner edge and teeth are lit already: they glowed as a white rim, wider where the
+/// landmarks put the inner lips a pixel or two onto the teeth. Returns whether it faded.
+pub fn fade_open_lips(mesh: &mut FaceMesh, target_landmarks: &[Vec2]) -> bool {
+    if !is_open(target_landmarks) {
+        return false;
+    }
+    for w in mesh.mask.get_mut(ibug68::INNER_LIPS).into_iter().flatten() {
+        *w = w.min(OPEN_LIPS_WEIGHT);
+    }
+    true
 }
 
 /// g = (robust mean of the target's skin) / (robust mean of the sample's skin), in linear

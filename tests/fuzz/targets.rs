@@ -52,7 +52,7 @@ impl Scratch {
     }
 
     /// Writes `bytes` as the file `name` of the folder.
-    fn write(&self, name: &str, bytes: &[u8]) -> PathBuf {
+    pub fn write(&self, name: &str, bytes: &[u8]) -> PathBuf {
         let path = self.dir.path().join(name);
         std::fs::write(&path, bytes).unwrap();
         path
