@@ -40,12 +40,23 @@ pub(crate) fn check_profiles(path: &Path, model: &Model) -> Result<()> {
     Ok(())
 }
 
+/// The search's turn in words: "frontal" within 2.5°, else the degrees and the side the nose
+/// points to in the image.
+fn turn_words(degrees: f32) -> String {
+    match degrees {
+        d if d.abs() < 2.5 => "frontal".into(),
+        d if d > 0.0 => format!("turned {d:.0}° (nose to the image's right)"),
+        d => format!("turned {:.0}° (nose to the image's left)", -d),
+    }
+}
+
 /// One line on how the fit went, for stderr where a command fits a target on the way.
 pub(crate) fn summary(path: &Path, located: &Located) -> String {
     let b = &located.faces[located.chosen];
     format!(
-        "found {}'s landmarks: face {} of {} at ({:.0}, {:.0}), {:.0}×{:.0} pixels; {} search \
-         steps, fit score {:.1} (lower: the photo looks more like the training faces there)",
+        "found {}'s landmarks: face {} of {} at ({:.0}, {:.0}), {:.0}×{:.0} pixels, {}; \
+         {} search steps, fit score {:.1} (lower: the photo looks more like the training faces \
+         there)",
         path.display(),
         located.chosen + 1,
         located.faces.len(),
@@ -53,6 +64,7 @@ pub(crate) fn summary(path: &Path, located: &Located) -> String {
         b.y,
         b.width,
         b.height,
+        turn_words(located.found.yaw.to_degrees()),
         located.found.steps,
         located.found.score
     )
@@ -113,6 +125,7 @@ pub(crate) fn run(args: &LandmarksArgs) -> Result<()> {
             "landmarks": located.found.shape.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
             "steps": located.found.steps,
             "score": located.found.score,
+            "yaw_degrees": located.found.yaw.to_degrees(),
             "milliseconds": elapsed,
             "out": out.display().to_string(),
         });

@@ -10,6 +10,7 @@ use rayon::prelude::*;
 
 use crate::dataset::Dataset;
 use crate::detect::{self, FaceBox, place::Placement};
+use crate::landmarks::turn::HeadTurn;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
 use crate::model::Model;
@@ -119,10 +120,10 @@ pub fn locate(
     let placed = search.placement.place(&mean_shape(model), b);
     let found = starts(&placed, b.width)
         .par_iter()
-        .map(|start| search.search(model.shape_model(), photo, start))
+        .map(|start| search.search(model.shape_model(), photo, start, 0.0))
         .try_reduce_with(|best, f| Ok(if f.score < best.score { f } else { best }))
         // `starts` is never empty; were it, the placed mean alone.
-        .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed))
+        .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed, 0.0))
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
     Ok(Located { faces, chosen, found: usable(model, found, photo) })
 }
@@ -171,7 +172,8 @@ fn usable(model: &Model, found: Found, photo: &RgbaImage) -> Found {
     for tenth in (0..=10).rev() {
         let f = f64::from(tenth) / 10.0;
         let params: Vec<f64> = found.params.iter().map(|b| b * f).collect();
-        let Ok(shape) = model.shape_model().to_image(&params, &found.pose) else {
+        let Ok(shape) = search::fit::shape_of(model.shape_model(), &params, &found.pose, found.yaw)
+        else {
             break;
         };
         let shape = inside(shape);
@@ -182,15 +184,17 @@ fn usable(model: &Model, found: Found, photo: &RgbaImage) -> Found {
     Found { shape: inside(found.shape.clone()), ..found }
 }
 
-/// Searches again from points a user gave (the landmark editor's "fit again").
+/// Searches again from points a user gave (the landmark editor's "fit again"), from the turn
+/// they show.
 pub fn refit(
     photo: &RgbaImage,
     path: &Path,
     model: &Model,
     from: &Shape,
 ) -> Result<Found, LocateError> {
+    let yaw = HeadTurn::of(from).map_or(0.0, |t| t.yaw);
     let found = check(model)?
-        .search(model.shape_model(), photo, from)
+        .search(model.shape_model(), photo, from, yaw)
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
     Ok(usable(model, found, photo))
 }

@@ -85,25 +85,97 @@ fn the_search_finds_held_out_built_in_faces() {
             Shape::new(m.iter().map(|p| glam::Vec2::new(p[0] as f32, p[1] as f32)).collect());
         let placed = model.search_model().unwrap().placement.place(&mean, &found.faces[0]);
         eprintln!(
-            "held-out s{:03} (placed {:.3}, scale {}, roll {}): NME {e:.3} after {} steps, score {:.2}",
+            "held-out s{:03} (placed {:.3}, scale {}, roll {}): NME {e:.3} after {} steps, score {:.2}, yaw {:.0}°",
             80 + k,
             nme(&placed, &truth).unwrap(),
             pose.scale,
             pose.rotation,
             found.found.steps,
-            found.found.score
+            found.found.score,
+            found.found.yaw.to_degrees()
         );
         errors.push(e);
     }
     let mean = errors.iter().sum::<f32>() / errors.len() as f32;
     eprintln!("search NME on held-out built-in faces: mean {mean:.3}");
-    // Measured: mean 3.4 %, each face 1.0–5.9 % but s082 (the placement alone: mean 11 %).
-    // s082 (dark skin, 2.3× and rolled 0.2 rad) ends 19.7 % off: the detector's upright box cuts
-    // its chin, and from no start of the search (scaled, shifted, rolled) does the best-scoring
-    // result come nearer than 15 %; README "Known limitations".
+    // Measured: mean 3.7 %, each face 1.1–3.7 % but s082 (the placement alone: mean 11 %).
+    // s082 (dark skin, 2.3× and rolled 0.2 rad) ends 24 % off (19.7 % before the search fitted
+    // the turn): the detector's upright box cuts its chin, and from no start of the search
+    // (scaled, shifted, rolled) does the best-scoring result come nearer than 15 %; README
+    // "Known limitations".
     assert!(mean < 0.05, "mean NME {mean:.3}");
     let far: Vec<_> = errors.iter().filter(|&&e| e >= 0.08).collect();
     assert!(far.len() <= 1 && far.iter().all(|&&e| e < 0.25), "{errors:?}");
+}
+
+/// The constrained fit of the 68-point model's mean, turned on its own head cylinder and posed:
+/// the fit with a free turn finds it; the frontal fit cannot reach it.
+#[test]
+fn the_shape_model_fits_a_turned_face_with_its_turn() {
+    use facefuse::landmarks::turn::Cylinder;
+    use facefuse::search::fit::{Turn, fit, fit_turned, shape_of};
+    let pdm = model().shape_model();
+    let mean = facefuse::shape::vector_to_shape(pdm.mean());
+    let cylinder = Cylinder::of_frontal(&mean).unwrap().unwrap();
+    let pose =
+        facefuse::shape::Similarity { scale: 300.0, rotation: 0.1, translation: [400.0, 300.0] };
+    let ones = vec![1.0; pdm.num_points()];
+    for degrees in [25.0f32, -35.0] {
+        let yaw = degrees.to_radians();
+        let turned = pose.apply_shape(&mean.map(|p| cylinder.turn(p, yaw)));
+        let fitted = fit_turned(pdm, &turned, &ones, Turn::Free(0.0)).unwrap();
+        let worst = |s: &Shape| {
+            s.points.iter().zip(&turned.points).map(|(a, b)| a.distance(*b)).fold(0.0, f32::max)
+        };
+        assert!((fitted.yaw - yaw).abs() < 0.02, "{degrees}°: fitted {}°", fitted.yaw.to_degrees());
+        // Measured 0.001 px at 25°, 0.8 px at −35° (the far jaw near the outline, where
+        // turning back is ill-conditioned), on faces 53–59 px between the eye corners.
+        assert!(worst(&fitted.shape) < 1.5, "{degrees}°: {} px off", worst(&fitted.shape));
+        // Frontally the model cannot reach it: 8.7 and 11.9 px off (measured).
+        let frontal = fit(pdm, &turned, &ones).unwrap();
+        assert_eq!(frontal.yaw, 0.0);
+        assert!(
+            worst(&frontal.shape) > 5.0,
+            "{degrees}°: frontal {} px off",
+            worst(&frontal.shape)
+        );
+        assert_eq!(shape_of(pdm, &fitted.params, &fitted.pose, fitted.yaw).unwrap(), fitted.shape);
+    }
+}
+
+/// Held-out built-in faces turned on the generator's head cylinder by 15–35° either way.
+#[test]
+fn the_search_finds_turned_built_in_faces() {
+    let model = model();
+    let mut errors = Vec::new();
+    let turns = [-35.0f32, -25.0, -15.0, 15.0, 25.0, 35.0, 30.0, -30.0];
+    for (k, degrees) in turns.into_iter().enumerate() {
+        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 80 + k);
+        let pose = facefuse::synth::Pose {
+            scale: [1.6, 2.0][k % 2],
+            rotation: [0.0, 0.1, -0.1][k % 3],
+            offset: glam::Vec2::new([0.0, -60.0, 80.0][k % 3], [0.0, 40.0][k % 2]),
+            canvas: (800, 600),
+            yaw: degrees.to_radians(),
+        };
+        let (image, truth) = person.render_posed(None, &pose);
+        let found = locate::locate(&image, Path::new("turned.png"), model, None).unwrap();
+        let e = nme(&found.found.shape, &truth).unwrap();
+        eprintln!(
+            "turned s{:03} {degrees}°: NME {e:.3}, yaw found {:.0}°, score {:.2}",
+            80 + k,
+            found.found.yaw.to_degrees(),
+            found.found.score
+        );
+        errors.push(e);
+    }
+    let mean = errors.iter().sum::<f32>() / errors.len() as f32;
+    eprintln!("search NME on turned built-in faces: mean {mean:.3}");
+    // Measured: mean 4.6 %, 1.4–6.0 % but s085 at 35° (11 %: its found yaw 20°); with the
+    // search frontal only (the turn held at 0) mean 6.5 %, 25–30° turns 5.5–7.6 %.
+    assert!(mean < 0.055, "mean NME {mean:.3}: {errors:?}");
+    let far: Vec<_> = errors.iter().filter(|&&e| e >= 0.08).collect();
+    assert!(far.len() <= 1 && far.iter().all(|&&e| e < 0.15), "{errors:?}");
 }
 
 #[test]
@@ -123,8 +195,10 @@ fn the_search_finds_the_fixture_photo() {
         eprintln!("  {name}: {:.3} (vertical {:+.3})", err / n, dy / n);
     }
     eprintln!(
-        "astronaut: NME {e:.3} after {} steps, score {:.2}",
-        found.found.steps, found.found.score
+        "astronaut: NME {e:.3} after {} steps, score {:.2}, yaw {:.0}°",
+        found.found.steps,
+        found.found.score,
+        found.found.yaw.to_degrees()
     );
     // Measured: 6.6 % (the placement alone: 8.4 %); the bar for frontal photos is 8 %.
     assert!(e < 0.08, "NME {e:.3}");

@@ -3,6 +3,8 @@
 //! far outline (foreshortening). A 2-D model for faces turned up to about 60°: the head is a
 //! vertical cylinder seen in the eye line's frame (roll removed).
 
+use std::f32::consts::FRAC_PI_2;
+
 use glam::Vec2;
 
 use super::Shape;
@@ -80,6 +82,53 @@ impl HeadTurn {
     }
 }
 
+/// The head cylinder of a face taken as frontal (an ASM's mean shape, a start placed in a
+/// detector's box), to turn it: the axis through the bridge (27), across the eye line, of
+/// radius [`HEAD_RADIUS`] half face widths (between 0 and 16). What [`HeadTurn::of`] reads back
+/// from a face turned on it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cylinder {
+    axis: Vec2,
+    across: Vec2,
+    radius: f32,
+}
+
+impl Cylinder {
+    /// The cylinder of `shape` (68 points) seen frontally; `None` for a face with no width.
+    pub fn of_frontal(shape: &Shape) -> Result<Option<Cylinder>, NotIbug68> {
+        ibug68::require(shape, "the head cylinder")?;
+        let (l, r) = ibug68::eye_centres(shape)?;
+        let across = (r - l).normalize_or(Vec2::X);
+        let width = (shape.points[16] - shape.points[0]).dot(across);
+        let radius = HEAD_RADIUS * 0.5 * width;
+        Ok((radius.is_finite() && radius > 1e-6).then_some(Cylinder {
+            axis: shape.points[27],
+            across,
+            radius,
+        }))
+    }
+
+    /// Where point `p` of the frontal face is seen with the head turned by `yaw` radians (the
+    /// sign of [`HeadTurn::yaw`]): azimuth β goes to β + yaw, a point turned out of sight lies on
+    /// the outline. Points off the cylinder (|u| > 1) move as its edge does.
+    pub fn turn(&self, p: Vec2, yaw: f32) -> Vec2 {
+        self.map(p, |beta| beta + yaw)
+    }
+
+    /// The inverse of [`Cylinder::turn`] on what is seen: the frontal point shown at `p` (a
+    /// point on the far outline goes back to where the outline is, β = ±90° − yaw).
+    pub fn unturn(&self, p: Vec2, yaw: f32) -> Vec2 {
+        self.map(p, |beta| beta - yaw)
+    }
+
+    fn map(&self, p: Vec2, azimuth: impl Fn(f32) -> f32) -> Vec2 {
+        let u = (p - self.axis).dot(self.across) / self.radius;
+        let on = u.clamp(-1.0, 1.0);
+        let beta = azimuth(on.asin()).clamp(-FRAC_PI_2, FRAC_PI_2);
+        p + self.across * ((beta.sin() - on) * self.radius)
+    }
+}
+
 /// The face's yaw in degrees ([`HeadTurn::of`]).
 pub fn yaw_degrees(shape: &Shape) -> Result<f32, NotIbug68> {
     Ok(HeadTurn::of(shape)?.degrees())
@@ -143,6 +192,36 @@ mod tests {
             assert!((turn.radius - 100.0).abs() < 1.0, "{theta}°: R = {}", turn.radius);
             assert!((turn.axis.x - 20.0).abs() < 1.0, "{theta}°: axis {}", turn.axis);
         }
+    }
+
+    #[test]
+    fn a_face_turned_on_its_cylinder_reads_the_turn_and_turns_back() {
+        let frontal = turned(0.0);
+        let cylinder = Cylinder::of_frontal(&frontal).unwrap().unwrap();
+        for theta in [10.0f32, 30.0, 45.0, -40.0] {
+            let yaw = theta.to_radians();
+            let shape = Shape::new(frontal.points.iter().map(|&p| cylinder.turn(p, yaw)).collect());
+            // Every point the test's face places (contour tops, bridge, eyes) where its own
+            // turned face has it, and the turn read back.
+            let placed = [0, 16, 27].into_iter().chain(LEFT_EYE).chain(RIGHT_EYE);
+            for i in placed {
+                let (a, b) = (shape.points[i], turned(theta).points[i]);
+                assert!(a.distance(b) < 1e-3, "{theta}°, point {i}: {a} against {b}");
+            }
+            let read = HeadTurn::of(&shape).unwrap().degrees();
+            assert!((read - theta).abs() < 0.5, "{theta}° read as {read}°");
+            // What is in sight turns back onto the frontal face.
+            for (p, q) in shape.points.iter().zip(&frontal.points) {
+                let back = cylinder.unturn(*p, yaw);
+                let beta = ((q.x - 20.0) / 100.0).clamp(-1.0, 1.0).asin() + yaw;
+                let in_sight = beta.abs() < FRAC_PI_2 - 1e-3;
+                assert!(
+                    !in_sight || back.distance(*q) < 1e-2,
+                    "{theta}°: {p} back to {back}, not {q}"
+                );
+            }
+        }
+        assert!(Cylinder::of_frontal(&Shape::new(vec![Vec2::ZERO; NUM_POINTS])).unwrap().is_none());
     }
 
     #[test]

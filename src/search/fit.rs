@@ -3,11 +3,21 @@
 //! |b_k| held within 3√λ_k so that the result stays a plausible face however far the points
 //! wander. Points may carry weights: a large one pins a point (the landmark editor's dragged
 //! points), a zero one lets the model place it alone.
+//!
+//! A 68-point model can also be fitted to a turned face ([`fit_turned`]): the model's shapes are
+//! frontal, so the shape is T(turn_θ(x̄ + P·b)), turned on the head cylinder of the mean
+//! ([`Cylinder`]) by a yaw θ that the fit finds with the pose; b is solved on the points turned
+//! back. Without it a frontal model fitted to a turned face bends its parameters to the limits
+//! and still lands the far half of the face on the background.
 
+use glam::Vec2;
 use nalgebra::{DMatrix, DVector};
 
-use crate::landmarks::Shape;
-use crate::shape::{PointDistributionModel, ShapeError, Similarity, shape_to_vector};
+use crate::landmarks::turn::Cylinder;
+use crate::landmarks::{Shape, ibug68};
+use crate::shape::{
+    PointDistributionModel, ShapeError, Similarity, shape_to_vector, vector_to_shape,
+};
 
 /// How far a parameter may go: |b_k| ≤ `LIMIT`·√λ_k (3 standard deviations, Cootes & Taylor).
 pub const LIMIT: f64 = 3.0;
@@ -15,6 +25,24 @@ pub const LIMIT: f64 = 3.0;
 const ROUNDS: usize = 12;
 /// The weight of a pinned point against 1 for the others.
 pub const PINNED: f64 = 1000.0;
+/// Rounds when the yaw is free: it walks by [`YAW_STEP`] a round until it settles.
+const TURNED_ROUNDS: usize = 30;
+/// The yaw's first step per round, radians (4°); halved each round it stays.
+const YAW_STEP: f32 = 0.07;
+/// The yaw's smallest step (0.3°), at which it counts as settled.
+const YAW_SETTLED: f32 = 0.005;
+/// The largest yaw a fit takes (70°): beyond, a face shows one eye and the model's half face
+/// does not describe it.
+pub const MAX_YAW: f32 = 1.22;
+
+/// How a fit treats the head's turn about the vertical.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Turn {
+    /// Held at this yaw (radians).
+    Held(f32),
+    /// Found by the fit, starting here.
+    Free(f32),
+}
 
 /// A fit of the model to points.
 #[derive(Clone, Debug, PartialEq)]
@@ -25,6 +53,9 @@ pub struct Constrained {
     pub params: Vec<f64>,
     /// T: `image_from_model`.
     pub pose: Similarity,
+    /// The head's turn θ on the mean's cylinder, radians, with [`crate::landmarks::turn::HeadTurn`]'s
+    /// sign; 0 for a frontal fit.
+    pub yaw: f32,
 }
 
 /// The similarity T minimizing Σ w_i ‖T(x_i) − y_i‖² (interleaved shapes, weights per point);
@@ -62,17 +93,30 @@ fn weighted_similarity(from: &[f64], to: &[f64], weights: &[f64]) -> Option<Simi
 }
 
 /// Fits `pdm` to `points` (in image pixels) with a weight per point (1 for an ordinary point;
-/// [`PINNED`] pins one). Pinned points (weight ≥ [`PINNED`]) keep exactly their given place in
-/// the result; the others are the model's. The pose (the face's place, size and roll) is taken
-/// from the points that are not pinned, where they have extent, and the parameters bend the
-/// shape to reach the pinned ones: a point dragged alone moves its neighbours, not the face
-/// (weighting the pose too would let one heavy point drag the whole face, and the alternation
-/// of pose and parameters would take thousands of rounds to undo it). Fails when the points
-/// carry no extent or a weight is negative or not finite.
+/// [`PINNED`] pins one), frontally: [`fit_turned`] with the turn held at 0.
 pub fn fit(
     pdm: &PointDistributionModel,
     points: &Shape,
     weights: &[f64],
+) -> Result<Constrained, ShapeError> {
+    fit_turned(pdm, points, weights, Turn::Held(0.0))
+}
+
+/// Fits `pdm` to `points` (in image pixels) with a weight per point and the head turned as
+/// `turn` says. Pinned points (weight ≥ [`PINNED`]) keep exactly their given place in
+/// the result; the others are the model's. The pose (the face's place, size and roll) is taken
+/// from the points that are not pinned, where they have extent, and the parameters bend the
+/// shape to reach the pinned ones: a point dragged alone moves its neighbours, not the face
+/// (weighting the pose too would let one heavy point drag the whole face, and the alternation
+/// of pose and parameters would take thousands of rounds to undo it). A free yaw moves by a
+/// step each round to whichever of θ − step, θ, θ + step leaves the smaller weighted residual;
+/// a model other than 68 points is fitted frontally. Fails when the points carry no extent or
+/// a weight is negative or not finite.
+pub fn fit_turned(
+    pdm: &PointDistributionModel,
+    points: &Shape,
+    weights: &[f64],
+    turn: Turn,
 ) -> Result<Constrained, ShapeError> {
     let n = pdm.num_points();
     let target = shape_to_vector(points);
@@ -100,33 +144,119 @@ pub fn fit(
         .cholesky()
         .ok_or(ShapeError::NoConvergence("the weighted shape fit"))?;
     let free: Vec<f64> = weights.iter().map(|&w| if w >= PINNED { 0.0 } else { w }).collect();
+    let cylinder = mean_cylinder(pdm);
+    let (mut yaw, turning) = match (turn, cylinder) {
+        (_, None) => (0.0, false),
+        (Turn::Held(y), Some(_)) => (y.clamp(-MAX_YAW, MAX_YAW), false),
+        (Turn::Free(y), Some(_)) => (y.clamp(-MAX_YAW, MAX_YAW), true),
+    };
+    let turned = |v: &DVector<f64>, yaw: f32| match &cylinder {
+        Some(c) if yaw != 0.0 => map_points(v, |p| c.turn(p, yaw)),
+        _ => v.clone(),
+    };
+    let degenerate = || {
+        ShapeError::Invalid(crate::shape::ShapeProblem::Degenerate(
+            crate::shape::Degeneracy::Coincident,
+        ))
+    };
+    let pose_of = |model: &DVector<f64>| {
+        weighted_similarity(model.as_slice(), target.as_slice(), &free)
+            .or_else(|| weighted_similarity(model.as_slice(), target.as_slice(), weights))
+            .ok_or_else(degenerate)
+    };
     let mut params = vec![0.0; pdm.num_modes()];
     let mut pose = Similarity::IDENTITY;
-    for _ in 0..ROUNDS {
+    let mut step = YAW_STEP;
+    for _ in 0..if turning { TURNED_ROUNDS } else { ROUNDS } {
         let model = pdm.reconstruct(&params)?;
-        pose = weighted_similarity(model.as_slice(), target.as_slice(), &free)
-            .or_else(|| weighted_similarity(model.as_slice(), target.as_slice(), weights))
-            .ok_or(ShapeError::Invalid(crate::shape::ShapeProblem::Degenerate(
-                crate::shape::Degeneracy::Coincident,
-            )))?;
-        let in_model = pose.inverse().apply_vector(&target);
+        let mut settled_yaw = true;
+        if turning {
+            let residual = |yaw: f32| -> Result<(f64, Similarity), ShapeError> {
+                let m = turned(&model, yaw);
+                let pose = pose_of(&m)?;
+                let r = pose.apply_vector(&m) - &target;
+                let e = r
+                    .as_slice()
+                    .chunks_exact(2)
+                    .zip(&free)
+                    .map(|(d, w)| w * (d[0] * d[0] + d[1] * d[1]));
+                Ok((e.sum(), pose))
+            };
+            let here = residual(yaw)?;
+            let mut best = (here.0, yaw);
+            for candidate in [yaw - step, yaw + step] {
+                if candidate.abs() <= MAX_YAW {
+                    let (e, _) = residual(candidate)?;
+                    if e < best.0 {
+                        best = (e, candidate);
+                    }
+                }
+            }
+            if best.1 == yaw {
+                step *= 0.5;
+            }
+            settled_yaw = step < YAW_SETTLED;
+            yaw = best.1;
+        }
+        let shown = turned(&model, yaw);
+        pose = pose_of(&shown)?;
+        let seen = pose.inverse().apply_vector(&target);
+        let in_model = match &cylinder {
+            Some(c) if yaw != 0.0 => map_points(&seen, |p| c.unturn(p, yaw)),
+            _ => seen,
+        };
         let rhs = weighted_modes.tr_mul(&(in_model - pdm.mean()));
         let solved = solver.solve(&rhs);
         let next: Vec<f64> =
             solved.iter().zip(&limits).map(|(b, limit)| b.clamp(-limit, *limit)).collect();
         let moved = next.iter().zip(&params).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         params = next;
-        if moved < 1e-7 {
+        if moved < 1e-7 && settled_yaw {
             break;
         }
     }
-    let mut shape = pdm.to_image(&params, &pose)?;
+    let mut shape = shape_of(pdm, &params, &pose, yaw)?;
     for (i, w) in weights.iter().enumerate() {
         if *w >= PINNED {
             shape.points[i] = points.points[i];
         }
     }
-    Ok(Constrained { shape, params, pose })
+    Ok(Constrained { shape, params, pose, yaw })
+}
+
+/// The model's shape T(turn_θ(x̄ + P·b)) in the image (frontal for θ = 0 or a model other than
+/// 68 points).
+pub fn shape_of(
+    pdm: &PointDistributionModel,
+    params: &[f64],
+    pose: &Similarity,
+    yaw: f32,
+) -> Result<Shape, ShapeError> {
+    let model = pdm.reconstruct(params)?;
+    let model = match mean_cylinder(pdm) {
+        Some(c) if yaw != 0.0 => map_points(&model, |p| c.turn(p, yaw)),
+        _ => model,
+    };
+    Ok(vector_to_shape(&pose.apply_vector(&model)))
+}
+
+/// The head cylinder of the model's mean shape, in the model's frame; `None` unless 68 points.
+fn mean_cylinder(pdm: &PointDistributionModel) -> Option<Cylinder> {
+    if pdm.num_points() != ibug68::NUM_POINTS {
+        return None;
+    }
+    Cylinder::of_frontal(&vector_to_shape(pdm.mean())).ok().flatten()
+}
+
+/// `f` applied to each point of an interleaved shape vector.
+fn map_points(v: &DVector<f64>, f: impl Fn(Vec2) -> Vec2) -> DVector<f64> {
+    DVector::from_iterator(
+        v.len(),
+        v.as_slice().chunks_exact(2).flat_map(|p| {
+            let q = f(Vec2::new(p[0] as f32, p[1] as f32));
+            [f64::from(q.x), f64::from(q.y)]
+        }),
+    )
 }
 
 #[cfg(test)]

@@ -53,6 +53,8 @@ pub struct Found {
     pub params: Vec<f64>,
     /// Its pose: `photo_from_model`.
     pub pose: Similarity,
+    /// The head's turn on the model's cylinder, radians ([`fit::fit_turned`]).
+    pub yaw: f32,
     /// Search steps taken, all levels together.
     pub steps: usize,
     /// The mean over points of the profile's Mahalanobis distance (squared) at the found
@@ -119,18 +121,21 @@ impl Learner {
 
 impl SearchModel {
     /// Searches `photo` for the face whose points are roughly `start` (the placement of a
-    /// detector's box, or points a user gave), coarse to fine.
+    /// detector's box, or points a user gave), turned by about `yaw` radians, coarse to fine;
+    /// the turn is fitted with the shape at every step ([`fit::Turn::Free`]).
     pub fn search(
         &self,
         pdm: &PointDistributionModel,
         photo: &RgbaImage,
         start: &Shape,
+        yaw: f32,
     ) -> Result<Found, ShapeError> {
         let levels = self.levels.len().min(LEVELS);
         let frame = Frame::around(photo, start, MARGIN, levels);
         let ones = vec![1.0; pdm.num_points()];
         // Level 0's pixels throughout; a level's steps are in its own.
-        let mut fitted = fit::fit(pdm, &frame.shape_to_level(start, 0), &ones)?;
+        let start = frame.shape_to_level(start, 0);
+        let mut fitted = fit::fit_turned(pdm, &start, &ones, fit::Turn::Free(yaw))?;
         let mut current = fitted.shape.clone();
         let mut steps = 0;
         for level in (0..levels).rev() {
@@ -148,7 +153,8 @@ impl SearchModel {
                         (*p + *n * offset as f32) / to_level
                     })
                     .collect();
-                fitted = fit::fit(pdm, &Shape::new(moved), &ones)?;
+                fitted =
+                    fit::fit_turned(pdm, &Shape::new(moved), &ones, fit::Turn::Free(fitted.yaw))?;
                 let next = fitted.shape.clone();
                 steps += 1;
                 let still = next
@@ -168,6 +174,7 @@ impl SearchModel {
             shape: frame.shape_to_photo(&current, 0),
             params: fitted.params,
             pose: frame.photo_pose(&fitted.pose),
+            yaw: fitted.yaw,
             steps,
             score,
         })
