@@ -14,6 +14,7 @@ use crate::landmarks::turn::HeadTurn;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
 use crate::model::Model;
+use crate::search::fit::Turn;
 use crate::search::{self, Found, Learner};
 use crate::shape::ShapeError;
 
@@ -120,21 +121,24 @@ pub fn locate(
     let placed = search.placement.place(&mean_shape(model), b);
     let found = starts(&placed, b.width)
         .par_iter()
-        .map(|start| search.search(model.shape_model(), photo, start, 0.0))
+        .map(|(start, turn)| search.search(model.shape_model(), photo, start, *turn))
         .try_reduce_with(|best, f| Ok(if f.score < best.score { f } else { best }))
         // `starts` is never empty; were it, the placed mean alone.
-        .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed, 0.0))
+        .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed, Turn::Held(0.0)))
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
     Ok(Located { faces, chosen, found: usable(model, found, photo) })
 }
 
 /// Where the search starts from a detector's box: the placed mean shape, and the same a tenth
-/// larger and smaller, a twentieth of the box higher and lower, and rolled by ±0.15 rad. The
-/// detector's box moves by that much between two nearly equal pictures of a face, and it is
-/// upright while faces roll; from a start that far off the search can settle on the wrong edges
-/// (the jaw on the neck's shadow). The search that fits the profiles best ([`Found::score`])
-/// wins.
-fn starts(placed: &Shape, box_width: f32) -> Vec<Shape> {
+/// larger and smaller, a twentieth of the box higher and lower, and rolled by ±0.15 rad, each
+/// searched frontally (the turn held at 0); and the first three again with the turn fitted
+/// ([`Turn::Free`]). The detector's box moves by that much between two nearly equal pictures of
+/// a face, and it is upright while faces roll; from a start that far off the search can settle
+/// on the wrong edges (the jaw on the neck's shadow). The search that fits the profiles best
+/// ([`Found::score`]) wins: on a frontal face that is nearly always a frontal one, as before the
+/// turn was fitted (every start fitting the turn moved the fixture photo's brows onto its lids,
+/// 7.9 → 15.7 %), and on a face turned 15–35° a turned one.
+fn starts(placed: &Shape, box_width: f32) -> Vec<(Shape, Turn)> {
     let centre = placed.points.iter().copied().sum::<Vec2>() / placed.points.len().max(1) as f32;
     let moved = |scale: f32, roll: f32, shift: f32| {
         let turn = Vec2::from_angle(roll);
@@ -147,7 +151,7 @@ fn starts(placed: &Shape, box_width: f32) -> Vec<Shape> {
                 .collect(),
         )
     };
-    vec![
+    let frontal = [
         placed.clone(),
         moved(1.1, 0.0, 0.0),
         moved(0.9, 0.0, 0.0),
@@ -155,7 +159,10 @@ fn starts(placed: &Shape, box_width: f32) -> Vec<Shape> {
         moved(1.0, 0.0, 0.05),
         moved(1.0, 0.15, 0.0),
         moved(1.0, -0.15, 0.0),
-    ]
+    ];
+    let turning = [frontal[0].clone(), frontal[1].clone(), frontal[2].clone()];
+    let held = frontal.into_iter().map(|s| (s, Turn::Held(0.0)));
+    held.chain(turning.into_iter().map(|s| (s, Turn::Free(0.0)))).collect()
 }
 
 /// `found`, inside the photo and with a face mesh: the box |b_k| ≤ 3√λ_k admits combinations
@@ -194,7 +201,7 @@ pub fn refit(
 ) -> Result<Found, LocateError> {
     let yaw = HeadTurn::of(from).map_or(0.0, |t| t.yaw);
     let found = check(model)?
-        .search(model.shape_model(), photo, from, yaw)
+        .search(model.shape_model(), photo, from, Turn::Free(yaw))
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
     Ok(usable(model, found, photo))
 }

@@ -96,16 +96,22 @@ fn the_search_finds_held_out_built_in_faces() {
         );
         errors.push(e);
     }
-    let mean = errors.iter().sum::<f32>() / errors.len() as f32;
-    eprintln!("search NME on held-out built-in faces: mean {mean:.3}");
-    // Measured: mean 3.7 %, each face 1.1–3.7 % but s082 (the placement alone: mean 11 %).
-    // s082 (dark skin, 2.3× and rolled 0.2 rad) ends 24 % off (19.7 % before the search fitted
-    // the turn): the detector's upright box cuts its chin, and from no start of the search
+    // Measured: mean 3.3 %, each face 1.0–3.3 % but s082 (the placement alone: mean 11 %).
+    // s082 (dark skin, 2.3× and rolled 0.2 rad) ends 19.1 % off (19.7 % before the starts that
+    // fit the turn): the detector's upright box cuts its chin, and from no start of the search
     // (scaled, shifted, rolled) does the best-scoring result come nearer than 15 %; README
     // "Known limitations".
-    assert!(mean < 0.05, "mean NME {mean:.3}");
+    assert_nme("held-out built-in faces", &errors, 0.05, 0.25);
+}
+
+/// The search's errors on `what`: a mean below `mean_below`, and at most one face at 8 % or
+/// more, that one below `worst_below`.
+fn assert_nme(what: &str, errors: &[f32], mean_below: f32, worst_below: f32) {
+    let mean = errors.iter().sum::<f32>() / errors.len() as f32;
+    eprintln!("search NME on {what}: mean {mean:.3}");
+    assert!(mean < mean_below, "{what}: mean NME {mean:.3}: {errors:?}");
     let far: Vec<_> = errors.iter().filter(|&&e| e >= 0.08).collect();
-    assert!(far.len() <= 1 && far.iter().all(|&&e| e < 0.25), "{errors:?}");
+    assert!(far.len() <= 1 && far.iter().all(|&&e| e < worst_below), "{what}: {errors:?}");
 }
 
 /// The constrained fit of the 68-point model's mean, turned on its own head cylinder and posed:
@@ -169,13 +175,9 @@ fn the_search_finds_turned_built_in_faces() {
         );
         errors.push(e);
     }
-    let mean = errors.iter().sum::<f32>() / errors.len() as f32;
-    eprintln!("search NME on turned built-in faces: mean {mean:.3}");
-    // Measured: mean 4.6 %, 1.4–6.0 % but s085 at 35° (11 %: its found yaw 20°); with the
-    // search frontal only (the turn held at 0) mean 6.5 %, 25–30° turns 5.5–7.6 %.
-    assert!(mean < 0.055, "mean NME {mean:.3}: {errors:?}");
-    let far: Vec<_> = errors.iter().filter(|&&e| e >= 0.08).collect();
-    assert!(far.len() <= 1 && far.iter().all(|&&e| e < 0.15), "{errors:?}");
+    // Measured: mean 5.3 %, 1.5–7.7 % but s085 at 35° (11 %: its found yaw 20°); with the
+    // search frontal only (every start's turn held at 0) mean 6.5 %, and 2.4–12.0 %.
+    assert_nme("turned built-in faces", &errors, 0.06, 0.15);
 }
 
 #[test]

@@ -150,10 +150,6 @@ pub fn fit_turned(
         (Turn::Held(y), Some(_)) => (y.clamp(-MAX_YAW, MAX_YAW), false),
         (Turn::Free(y), Some(_)) => (y.clamp(-MAX_YAW, MAX_YAW), true),
     };
-    let turned = |v: &DVector<f64>, yaw: f32| match &cylinder {
-        Some(c) if yaw != 0.0 => map_points(v, |p| c.turn(p, yaw)),
-        _ => v.clone(),
-    };
     let degenerate = || {
         ShapeError::Invalid(crate::shape::ShapeProblem::Degenerate(
             crate::shape::Degeneracy::Coincident,
@@ -171,22 +167,16 @@ pub fn fit_turned(
         let model = pdm.reconstruct(&params)?;
         let mut settled_yaw = true;
         if turning {
-            let residual = |yaw: f32| -> Result<(f64, Similarity), ShapeError> {
-                let m = turned(&model, yaw);
-                let pose = pose_of(&m)?;
-                let r = pose.apply_vector(&m) - &target;
-                let e = r
-                    .as_slice()
-                    .chunks_exact(2)
-                    .zip(&free)
-                    .map(|(d, w)| w * (d[0] * d[0] + d[1] * d[1]));
-                Ok((e.sum(), pose))
+            let residual = |yaw: f32| -> Result<f64, ShapeError> {
+                let m = on_cylinder(cylinder, &model, yaw, false);
+                let r = pose_of(&m)?.apply_vector(&m) - &target;
+                let e = r.as_slice().chunks_exact(2).zip(&free);
+                Ok(e.map(|(d, w)| w * (d[0] * d[0] + d[1] * d[1])).sum())
             };
-            let here = residual(yaw)?;
-            let mut best = (here.0, yaw);
+            let mut best = (residual(yaw)?, yaw);
             for candidate in [yaw - step, yaw + step] {
                 if candidate.abs() <= MAX_YAW {
-                    let (e, _) = residual(candidate)?;
+                    let e = residual(candidate)?;
                     if e < best.0 {
                         best = (e, candidate);
                     }
@@ -198,13 +188,8 @@ pub fn fit_turned(
             settled_yaw = step < YAW_SETTLED;
             yaw = best.1;
         }
-        let shown = turned(&model, yaw);
-        pose = pose_of(&shown)?;
-        let seen = pose.inverse().apply_vector(&target);
-        let in_model = match &cylinder {
-            Some(c) if yaw != 0.0 => map_points(&seen, |p| c.unturn(p, yaw)),
-            _ => seen,
-        };
+        pose = pose_of(&on_cylinder(cylinder, &model, yaw, false))?;
+        let in_model = on_cylinder(cylinder, &pose.inverse().apply_vector(&target), yaw, true);
         let rhs = weighted_modes.tr_mul(&(in_model - pdm.mean()));
         let solved = solver.solve(&rhs);
         let next: Vec<f64> =
@@ -232,11 +217,7 @@ pub fn shape_of(
     pose: &Similarity,
     yaw: f32,
 ) -> Result<Shape, ShapeError> {
-    let model = pdm.reconstruct(params)?;
-    let model = match mean_cylinder(pdm) {
-        Some(c) if yaw != 0.0 => map_points(&model, |p| c.turn(p, yaw)),
-        _ => model,
-    };
+    let model = on_cylinder(mean_cylinder(pdm), &pdm.reconstruct(params)?, yaw, false);
     Ok(vector_to_shape(&pose.apply_vector(&model)))
 }
 
@@ -248,12 +229,15 @@ fn mean_cylinder(pdm: &PointDistributionModel) -> Option<Cylinder> {
     Cylinder::of_frontal(&vector_to_shape(pdm.mean())).ok().flatten()
 }
 
-/// `f` applied to each point of an interleaved shape vector.
-fn map_points(v: &DVector<f64>, f: impl Fn(Vec2) -> Vec2) -> DVector<f64> {
+/// The interleaved shape vector `v` turned by `yaw` on `cylinder` (`back`: turned back), or `v`
+/// itself without a cylinder or a turn.
+fn on_cylinder(cylinder: Option<Cylinder>, v: &DVector<f64>, yaw: f32, back: bool) -> DVector<f64> {
+    let Some(c) = cylinder.filter(|_| yaw != 0.0) else { return v.clone() };
     DVector::from_iterator(
         v.len(),
         v.as_slice().chunks_exact(2).flat_map(|p| {
-            let q = f(Vec2::new(p[0] as f32, p[1] as f32));
+            let p = Vec2::new(p[0] as f32, p[1] as f32);
+            let q = if back { c.unturn(p, yaw) } else { c.turn(p, yaw) };
             [f64::from(q.x), f64::from(q.y)]
         }),
     )

@@ -121,21 +121,25 @@ impl Learner {
 
 impl SearchModel {
     /// Searches `photo` for the face whose points are roughly `start` (the placement of a
-    /// detector's box, or points a user gave), turned by about `yaw` radians, coarse to fine;
-    /// the turn is fitted with the shape at every step ([`fit::Turn::Free`]).
+    /// detector's box, or points a user gave), coarse to fine, with the head's turn held or
+    /// fitted at every step as `turn` says ([`fit::Turn`]).
     pub fn search(
         &self,
         pdm: &PointDistributionModel,
         photo: &RgbaImage,
         start: &Shape,
-        yaw: f32,
+        turn: fit::Turn,
     ) -> Result<Found, ShapeError> {
         let levels = self.levels.len().min(LEVELS);
         let frame = Frame::around(photo, start, MARGIN, levels);
         let ones = vec![1.0; pdm.num_points()];
         // Level 0's pixels throughout; a level's steps are in its own.
         let start = frame.shape_to_level(start, 0);
-        let mut fitted = fit::fit_turned(pdm, &start, &ones, fit::Turn::Free(yaw))?;
+        let mut fitted = fit::fit_turned(pdm, &start, &ones, turn)?;
+        let turn_from = |yaw| match turn {
+            fit::Turn::Held(_) => turn,
+            fit::Turn::Free(_) => fit::Turn::Free(yaw),
+        };
         let mut current = fitted.shape.clone();
         let mut steps = 0;
         for level in (0..levels).rev() {
@@ -153,8 +157,7 @@ impl SearchModel {
                         (*p + *n * offset as f32) / to_level
                     })
                     .collect();
-                fitted =
-                    fit::fit_turned(pdm, &Shape::new(moved), &ones, fit::Turn::Free(fitted.yaw))?;
+                fitted = fit::fit_turned(pdm, &Shape::new(moved), &ones, turn_from(fitted.yaw))?;
                 let next = fitted.shape.clone();
                 steps += 1;
                 let still = next
