@@ -160,9 +160,9 @@ fn starts(placed: &Shape, box_width: f32) -> Vec<(Shape, Turn)> {
         moved(1.0, 0.15, 0.0),
         moved(1.0, -0.15, 0.0),
     ];
-    let turning = [frontal[0].clone(), frontal[1].clone(), frontal[2].clone()];
-    let held = frontal.into_iter().map(|s| (s, Turn::Held(0.0)));
-    held.chain(turning.into_iter().map(|s| (s, Turn::Free(0.0)))).collect()
+    let turning = frontal[..3].iter().map(|s| (s.clone(), Turn::Free(0.0)));
+    let held = frontal.iter().map(|s| (s.clone(), Turn::Held(0.0)));
+    held.chain(turning).collect()
 }
 
 /// `found`, inside the photo and with a face mesh: the box |b_k| ≤ 3√λ_k admits combinations

@@ -177,9 +177,11 @@ const MAX_LIP_BRIGHTENING: f32 = 1.15;
 fn lip_brightening(plan: &SynthesisPlan, frame: &RgbaImage, warped: &RgbaImage) -> f32 {
     let lips = &plan.pos1[48..60];
     let (lo, hi) = lips.iter().fold((lips[0], lips[0]), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+    // Linear luminance, a thousandth above 0 so that a black pixel divides.
     let y = |p: &image::Rgba<u8>| {
+        let [r, g, b] = facefuse::plan::mouth::LUMINANCE;
         let l = |c: u8| facefuse::texture::color::decode(c);
-        0.2126 * l(p[0]) + 0.7152 * l(p[1]) + 0.0722 * l(p[2]) + 1e-3
+        r * l(p[0]) + g * l(p[1]) + b * l(p[2]) + 1e-3
     };
     let mut worst = 0.0f32;
     for j in lo.y.ceil() as u32..=hi.y.floor() as u32 {

@@ -207,13 +207,10 @@ pub fn is_open(landmarks: &[Vec2]) -> bool {
     polygon_area(lips) >= OPEN_MOUTH_AREA * iod * iod
 }
 
-/// The mask weight of the inner-lip vertices of a target whose mouth is already open: the ratio
-/// fades to nothing over the inner part of the lips (the face mask m is 0 below weight
-/// 1 − feather, so over about two thirds of the way from the inner to the outer lip contour).
-pub const OPEN_LIPS_WEIGHT: f32 = 0.0;
-
 /// Fades the ratio out towards the inner lips when the target's mouth is already open
-/// ([`is_open`]): its mask weight at the inner-lip vertices becomes [`OPEN_LIPS_WEIGHT`]. A
+/// ([`is_open`]): its mask weight at the inner-lip vertices becomes 0, so the face mask m is 0
+/// over about two thirds of the way from the inner to the outer lip contour (m is 0 below weight
+/// 1 − feather) and rises to the outer one. A
 /// closed sample neutral shows the dark line where its lips meet, its expression a lit lip edge
 /// beside teeth, so the sample's ratio along its inner lips brightens by half again; that is
 /// right on a closed target (its own lip line opens into lit lip) and wrong on an open one, whose
@@ -223,8 +220,8 @@ pub fn fade_open_lips(mesh: &mut FaceMesh, target_landmarks: &[Vec2]) -> bool {
     if !is_open(target_landmarks) {
         return false;
     }
-    for w in mesh.mask.get_mut(ibug68::INNER_LIPS).into_iter().flatten() {
-        *w = w.min(OPEN_LIPS_WEIGHT);
+    if let Some(inner) = mesh.mask.get_mut(ibug68::INNER_LIPS) {
+        inner.fill(0.0);
     }
     true
 }

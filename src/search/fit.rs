@@ -165,30 +165,33 @@ pub fn fit_turned(
     let mut step = YAW_STEP;
     for _ in 0..if turning { TURNED_ROUNDS } else { ROUNDS } {
         let model = pdm.reconstruct(&params)?;
+        // The pose of the model's shape turned by `yaw`, and its weighted residual.
+        let posed = |yaw: f32| -> Result<(Similarity, f64), ShapeError> {
+            let m = on_cylinder(cylinder, &model, yaw, false);
+            let pose = pose_of(&m)?;
+            let r = pose.apply_vector(&m) - &target;
+            let e = r.as_slice().chunks_exact(2).zip(&free);
+            Ok((pose, e.map(|(d, w)| w * (d[0] * d[0] + d[1] * d[1])).sum()))
+        };
         let mut settled_yaw = true;
         if turning {
-            let residual = |yaw: f32| -> Result<f64, ShapeError> {
-                let m = on_cylinder(cylinder, &model, yaw, false);
-                let r = pose_of(&m)?.apply_vector(&m) - &target;
-                let e = r.as_slice().chunks_exact(2).zip(&free);
-                Ok(e.map(|(d, w)| w * (d[0] * d[0] + d[1] * d[1])).sum())
-            };
-            let mut best = (residual(yaw)?, yaw);
+            let (mut best, mut best_yaw) = (posed(yaw)?, yaw);
             for candidate in [yaw - step, yaw + step] {
                 if candidate.abs() <= MAX_YAW {
-                    let e = residual(candidate)?;
-                    if e < best.0 {
-                        best = (e, candidate);
+                    let fitted = posed(candidate)?;
+                    if fitted.1 < best.1 {
+                        (best, best_yaw) = (fitted, candidate);
                     }
                 }
             }
-            if best.1 == yaw {
+            if best_yaw == yaw {
                 step *= 0.5;
             }
             settled_yaw = step < YAW_SETTLED;
-            yaw = best.1;
+            (pose, yaw) = (best.0, best_yaw);
+        } else {
+            pose = pose_of(&on_cylinder(cylinder, &model, yaw, false))?;
         }
-        pose = pose_of(&on_cylinder(cylinder, &model, yaw, false))?;
         let in_model = on_cylinder(cylinder, &pose.inverse().apply_vector(&target), yaw, true);
         let rhs = weighted_modes.tr_mul(&(in_model - pdm.mean()));
         let solved = solver.solve(&rhs);

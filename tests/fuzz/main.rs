@@ -314,24 +314,30 @@ fn regression_listing_intensity_zero_in_f32() {
     assert!(!targets::listing_json(&scratch, json));
 }
 
-/// Found by `image` (a random run in CI's suite, 2026-12): a corrupt baseline JPEG (16×12, its
+/// Found by `image` (a random run of the suite, 2026-12): a corrupt baseline JPEG (16×12, its
 /// scan cut short) panicked inside zune-jpeg 0.5.15's AVX2 inverse DCT (`Option::unwrap` on a
-/// slice past its output). `io::read_image` now refuses it as damaged, naming the file. Only on
-/// CPUs with AVX2 did it reach that code; elsewhere the scalar IDCT decodes it or fails cleanly.
+/// slice past its output). `io::read_image` now refuses it as damaged, naming the file. Only a
+/// CPU with AVX2 runs that code; on another the decoder's scalar IDCT runs instead, and the file
+/// may decode.
 #[test]
 fn regression_image_jpeg_decoder_panic() {
     let scratch = Scratch::new();
     let bytes = std::fs::read(work_dir("image").join("crashes/jpeg-idct-avx2-panic")).unwrap();
     let path = scratch.write("face.jpg", &bytes);
-    match facefuse::io::read_image(&path) {
-        Ok(image) => assert_eq!(image.dimensions(), (16, 12)),
+    let refused = match facefuse::io::read_image(&path) {
+        Ok(image) => {
+            assert_eq!(image.dimensions(), (16, 12));
+            false
+        }
         Err(e) => {
             let e = e.to_string();
             assert!(e.starts_with(&format!("image {}: cannot decode", path.display())), "{e}");
+            true
         }
-    }
+    };
     targets::image(&scratch, &bytes);
-    // The command line says so in the user's terms, with no panic message.
+    // The command line fails in the user's terms (a damaged file, or no face in 16×12 pixels),
+    // with no panic message.
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_facefuse"))
         .arg("landmarks")
         .arg(&path)
@@ -340,7 +346,8 @@ fn regression_image_jpeg_decoder_panic() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(stderr.contains(&format!("{}: cannot decode", path.display())), "{stderr}");
+    let said = if refused { "cannot decode" } else { "no face found" };
+    assert!(stderr.contains(&format!("{}: {said}", path.display())), "{stderr}");
 }
 
 /// Inputs run and accepted, told on the terminal past libtest's capture (CI's log shows them).
