@@ -338,13 +338,13 @@ fn a_killed_slice_resumes_and_a_failed_target_does_not_stop_it() {
         })
     };
     let started = std::time::Instant::now();
-    while records() == 0 && started.elapsed().as_secs() < 120 {
+    while records() == 0 && started.elapsed().as_secs() < 300 {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     child.kill().unwrap();
     child.wait().unwrap();
     let complete = records();
-    assert!(complete >= 1, "no target completed in two minutes");
+    assert!(complete >= 1, "no target completed in five minutes");
 
     let o = facefuse(&args);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));

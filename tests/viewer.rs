@@ -93,6 +93,17 @@ fn settle(h: &mut Harness<'_, Viewer>) {
     h.run();
 }
 
+/// Steps until the export in progress has finished (on its worker thread), however long that
+/// takes a loaded machine: the state is waited for, with a limit only against a hang.
+fn finish_export(h: &mut Harness<'_, Viewer>) {
+    let start = std::time::Instant::now();
+    while h.state().export_job().is_some() {
+        h.step();
+        assert!(start.elapsed().as_secs() < 300, "the export still runs after 5 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
 fn frame(h: &mut Harness<'_, Viewer>) -> RgbaImage {
     settle(h);
     h.render().expect("render")
@@ -367,13 +378,7 @@ fn exporting_writes_the_sequence_in_the_background() {
     let ctx = h.ctx.clone();
     h.state_mut().export_to(&ctx, out.clone(), 4, false);
     assert!(h.state().export_job().is_some());
-    for _ in 0..600 {
-        h.step();
-        if h.state().export_job().is_none() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    finish_export(&mut h);
     let message = h.state().message().cloned().expect("an outcome");
     assert!(!message.error, "{}", message.text);
     let names: Vec<String> = std::fs::read_dir(&out)
@@ -405,13 +410,7 @@ fn keyframes_export_from_the_mix_mode() {
     let ctx = h.ctx.clone();
     h.state_mut().export_keyframes(&ctx, out.clone(), false);
     assert!(h.state().export_job().is_some());
-    for _ in 0..1500 {
-        h.step();
-        if h.state().export_job().is_none() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    finish_export(&mut h);
     let message = h.state().message().cloned().expect("an outcome");
     assert!(!message.error, "{}", message.text);
     let mut names: Vec<String> = std::fs::read_dir(&out)
@@ -740,10 +739,12 @@ fn snapshot_of_the_default_view() {
     h.snapshot_options("viewer_default", &options);
 }
 
-/// A display for the end-to-end test: `Xvfb :N` started here, stopped on drop.
+/// A display for the end-to-end tests: an Xvfb server of their own, stopped on drop.
 struct Xvfb {
     child: std::process::Child,
     display: String,
+    /// The read end of the server's standard output, held open for the server's life.
+    _stdout: std::io::BufReader<std::process::ChildStdout>,
 }
 
 impl Drop for Xvfb {
@@ -753,7 +754,15 @@ impl Drop for Xvfb {
     }
 }
 
+/// Starts an Xvfb server on a display nobody else holds, once it accepts connections.
+///
+/// The server picks the display itself (`-displayfd 1`: the first free number, claimed by its
+/// lock file, so tests running in parallel threads or processes never share one) and writes the
+/// number to its standard output only when it is ready: reading that line waits for the
+/// server's state, not for a time. `None` (said loudly) without Xvfb; a failure where the GPU
+/// is required, or where the server starts and dies.
 fn start_xvfb() -> Option<Xvfb> {
+    use std::io::BufRead as _;
     let found = Command::new("sh")
         .args(["-c", "command -v Xvfb"])
         .output()
@@ -764,23 +773,28 @@ fn start_xvfb() -> Option<Xvfb> {
         eprintln!("\n*** SKIPPING END-TO-END VIEWER TEST: {why}.\n");
         return None;
     }
-    // A display number of our own, so parallel runs do not collide.
-    let n = 100 + std::process::id() % 800;
-    let display = format!(":{n}");
-    let child = Command::new("Xvfb")
-        .args([display.as_str(), "-screen", "0", "1400x900x24", "-nolisten", "tcp"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
+    // Its messages go to a file (a pipe nobody reads could fill and stop the server).
+    let mut log = tempfile::tempfile().unwrap();
+    let mut child = Command::new("Xvfb")
+        .args(["-displayfd", "1", "-screen", "0", "1400x900x24", "-nolisten", "tcp"])
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(log.try_clone().unwrap())
         .spawn()
-        .ok()?;
-    let socket = PathBuf::from(format!("/tmp/.X11-unix/X{n}"));
-    for _ in 0..100 {
-        if socket.exists() {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    Some(Xvfb { child, display })
+        .expect("Xvfb is installed but does not start");
+    let mut stdout = std::io::BufReader::new(child.stdout.take().expect("Xvfb's standard output"));
+    let mut line = String::new();
+    let _ = stdout.read_line(&mut line);
+    let Ok(n) = line.trim().parse::<u32>() else {
+        // The server exited before it was ready: say why.
+        use std::io::{Read as _, Seek as _};
+        let _ = child.kill();
+        let status = child.wait();
+        let mut said = String::new();
+        let _ = log.rewind().and_then(|()| log.read_to_string(&mut said));
+        panic!("Xvfb did not start ({status:?}):\n{said}");
+    };
+    Some(Xvfb { child, display: format!(":{n}"), _stdout: stdout })
 }
 
 /// Whether a pixel looks like the synthetic faces' skin: warm (r > g > b), neither dark nor
