@@ -168,33 +168,57 @@ fn photo(
     Ok(row)
 }
 
-/// Finding landmarks in the photo-like case, with the built-in profiles: the face detector
-/// alone, and detection and search together (what `facefuse landmarks` spends), with the NME of
-/// the points found against the face's own.
+/// Finding landmarks in the photo-like case with each finder: its detector alone, and the
+/// whole of `facefuse landmarks` (detection, the mesh or the search, the shape model's fit),
+/// with the NME of the points found against the face's own; for the mesh also its networks'
+/// first load and one mesh alone.
 fn landmarks(args: &BenchArgs) -> Result<serde_json::Value> {
+    use facefuse::facemesh::{self, crop::Pyramid, net::Networks};
+    use facefuse::locate::{self, Finder};
     let n = args.repeats.max(1);
     let (width, height) = args.photo;
     let photo = photo_target(width, height);
-    let finder = facefuse::locate::builtin()?;
-    let detect_ms = median_ms(n, || {
-        std::hint::black_box(facefuse::detect::detect(&photo.image));
-        Ok(())
-    })?;
+    let t = std::time::Instant::now();
+    let nets = Networks::get()?;
+    let load_ms = t.elapsed().as_secs_f64() * 1e3;
+    let model = locate::builtin()?;
     let path = std::path::Path::new("the benchmark's photo");
-    let found = facefuse::locate::locate(&photo.image, path, &finder, None)?.found;
-    let located_ms = median_ms(n, || {
-        std::hint::black_box(facefuse::locate::locate(&photo.image, path, &finder, None)?);
-        Ok(())
-    })?;
-    let nme = facefuse::landmarks::ibug68::nme(&found.shape, &photo.landmarks)?;
-    Ok(json!({
-        "width": width,
-        "height": height,
-        "detect_ms": detect_ms,
-        "detect_and_fit_ms": located_ms,
-        "steps": found.steps,
-        "nme": nme,
-    }))
+    let mut rows = serde_json::Map::new();
+    for finder in Finder::ALL {
+        let detect_ms = median_ms(n, || {
+            match finder {
+                Finder::Mesh => {
+                    let pyramid = Pyramid::new(&photo.image);
+                    std::hint::black_box(facemesh::blazeface::find(nets, &pyramid)?);
+                }
+                Finder::Asm => {
+                    std::hint::black_box(facefuse::detect::detect(&photo.image));
+                }
+            }
+            Ok(())
+        })?;
+        let located = locate::locate(&photo.image, path, &model, None, finder)?;
+        let located_ms = median_ms(n, || {
+            std::hint::black_box(locate::locate(&photo.image, path, &model, None, finder)?);
+            Ok(())
+        })?;
+        let nme = facefuse::landmarks::ibug68::nme(&located.found.shape, &photo.landmarks)?;
+        let mut row =
+            json!({ "detect_ms": detect_ms, "detect_and_fit_ms": located_ms, "nme": nme });
+        if let Some(seen) = located.mesh {
+            let pyramid = Pyramid::new(&photo.image);
+            let region = seen.region;
+            row["mesh_ms"] = json!(median_ms(n, || {
+                std::hint::black_box(facemesh::mesh_in(nets, &pyramid, region)?);
+                Ok(())
+            })?);
+            row["first_load_ms"] = json!(load_ms);
+        } else {
+            row["steps"] = json!(located.found.steps);
+        }
+        rows.insert(finder.name().into(), row);
+    }
+    Ok(json!({ "width": width, "height": height, "finders": rows }))
 }
 
 /// The square-size figures: CPU and GPU frames, the export's throughput, a mix of three.
@@ -343,17 +367,23 @@ pub fn run(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// The landmark figures of [`landmarks`] as a line of the table.
+/// The landmark figures of [`landmarks`] as a line per finder.
 fn print_landmarks(l: &serde_json::Value) {
-    let f = |k: &str| l[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
-    println!(
-        "landmarks in the photo {}×{}: detection {} ms, detection and search {} ms ({} \
-         steps), NME {:.1} %",
-        l["width"],
-        l["height"],
-        f("detect_ms"),
-        f("detect_and_fit_ms"),
-        l["steps"],
-        100.0 * l["nme"].as_f64().unwrap_or(f64::NAN)
-    );
+    let Some(finders) = l["finders"].as_object() else { return };
+    for (name, r) in finders {
+        let f = |k: &str| r[k].as_f64().map_or("-".to_string(), |v| format!("{v:.1}"));
+        let detail = match r["steps"].as_u64() {
+            Some(steps) => format!("{steps} search steps"),
+            None => format!("one mesh {} ms, first load {} ms", f("mesh_ms"), f("first_load_ms")),
+        };
+        println!(
+            "landmarks ({name}) in the photo {}×{}: detection {} ms, all {} ms ({detail}), NME \
+             {:.1} %",
+            l["width"],
+            l["height"],
+            f("detect_ms"),
+            f("detect_and_fit_ms"),
+            100.0 * r["nme"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
 }

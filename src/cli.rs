@@ -6,6 +6,7 @@ use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use facefuse::expression::Expression;
 use facefuse::landmarks::pts::Origin;
+use facefuse::locate::Finder;
 use facefuse::plan::Method;
 use facefuse::plan::mouth::MouthChoice;
 use facefuse::render::Backend;
@@ -34,8 +35,9 @@ pub enum Command {
     Train(TrainArgs),
     /// Summarize a landmark file (.pts, .json), a dataset folder, or a model file.
     Inspect(InspectArgs),
-    /// Find a photo's 68 landmarks: detect the face, place the mean shape in its box, and
-    /// search the image with the shape model's profiles (no other tool, nothing downloaded).
+    /// Find a photo's 68 landmarks: detect the faces and fit a face mesh learnt on real photos,
+    /// then the shape model to it (or, with --finder asm, the shape model's own search); no
+    /// other tool, nothing downloaded.
     Landmarks(LandmarksArgs),
     /// Synthesize expression sequences and write frames, contact sheets and GIFs.
     ///
@@ -75,8 +77,8 @@ pub struct LandmarksArgs {
     /// with .pts, beside it.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// Print a JSON report on stdout (every face found, the one fitted, its landmarks, the steps
-    /// and the fit score) instead of the summary lines.
+    /// Print a JSON report on stdout (every face found, the one fitted, its landmarks, the
+    /// head's pose; the search's steps and fit score with asm) instead of the summary lines.
     #[arg(long)]
     pub json: bool,
     /// A model file from `facefuse train` to search with (default: the built-in faces' model).
@@ -85,6 +87,11 @@ pub struct LandmarksArgs {
     /// Which face to fit, from 1, largest first (default: the largest).
     #[arg(long, value_name = "K", value_parser = clap::value_parser!(u32).range(1..))]
     pub face: Option<u32>,
+    /// How landmarks are found: mesh, the face mesh learnt on real photos, fitted by the
+    /// shape model; or asm, the shape model's own search on the profiles it learnt (the paper's
+    /// method).
+    #[arg(long, default_value = "mesh", value_parser = one_of(&Finder::ALL, Finder::name))]
+    pub finder: Finder,
     /// Replace an existing landmark file.
     #[arg(long)]
     pub force: bool,
@@ -106,6 +113,11 @@ pub struct ViewArgs {
     /// The target's 68 landmarks (.pts, 1-based, or .json).
     #[arg(long, value_name = "PTS", requires = "target")]
     pub target_landmarks: Option<PathBuf>,
+    /// How landmarks are found: mesh, the face mesh learnt on real photos, fitted by the
+    /// shape model; or asm, the shape model's own search on the profiles it learnt (the paper's
+    /// method).
+    #[arg(long, default_value = "mesh", value_parser = one_of(&Finder::ALL, Finder::name))]
+    pub finder: Finder,
     /// Side in pixels of the built-in new face (s080), the default target.
     #[arg(long, value_name = "PX", default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(*viewer::FACE_SIZES.start() as i64..=*viewer::FACE_SIZES.end() as i64))]
     pub face_size: u32,
@@ -307,6 +319,11 @@ pub struct ExportArgs {
     /// The target's 68 landmarks (.pts or .json).
     #[arg(long, value_name = "PTS", requires = "target")]
     pub target_landmarks: Option<PathBuf>,
+    /// How landmarks are found: mesh, the face mesh learnt on real photos, fitted by the
+    /// shape model; or asm, the shape model's own search on the profiles it learnt (the paper's
+    /// method).
+    #[arg(long, default_value = "mesh", value_parser = one_of(&Finder::ALL, Finder::name))]
+    pub finder: Finder,
     /// Targets in batch: a folder of neutral face images, each beside a landmark file of the same
     /// name (face.png + face.pts or face.json), or a text file listing "IMAGE [LANDMARKS]" per
     /// line (paths relative to the list's folder; # starts a comment). An image without a

@@ -6,23 +6,25 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
 use facefuse::landmarks::{self, Shape, pts::Origin};
-use facefuse::locate::{self, Located};
+use facefuse::locate::{self, Finder, Located};
 use facefuse::model::Model;
 
 use crate::cli::LandmarksArgs;
 
-/// The model whose profiles find landmarks: the model file's, or the built-in faces'.
-pub(crate) fn landmark_model(path: Option<&Path>) -> Result<Model> {
+/// The model that finds landmarks with `finder` (its shape model fits the mesh's points; its
+/// profiles search): the model file's, or the built-in faces'.
+pub(crate) fn landmark_model(path: Option<&Path>, finder: Finder) -> Result<Model> {
     let Some(path) = path else {
         return Ok(locate::builtin()?);
     };
     let model = Model::load(path)?;
-    check_profiles(path, &model)?;
+    check_finder(path, &model, finder)?;
     Ok(model)
 }
 
-/// Refuses the model file `path` (read as `model`) for finding landmarks where it cannot.
-pub(crate) fn check_profiles(path: &Path, model: &Model) -> Result<()> {
+/// Refuses the model file `path` (read as `model`) for finding landmarks with `finder` where it
+/// cannot: other than 68 points, or, for the search, without profiles.
+pub(crate) fn check_finder(path: &Path, model: &Model, finder: Finder) -> Result<()> {
     let points = model.shape_model().num_points();
     if points != landmarks::ibug68::NUM_POINTS {
         bail!(
@@ -30,10 +32,10 @@ pub(crate) fn check_profiles(path: &Path, model: &Model) -> Result<()> {
             path.display()
         );
     }
-    if model.search_model().is_none() {
+    if finder == Finder::Asm && model.search_model().is_none() {
         bail!(
-            "model file {0} has no profiles for finding landmarks; retrain it with `facefuse \
-             train --out {0}` (add the --dataset it was trained on)",
+            "model file {0} has no profiles for the landmark search (--finder asm); retrain it \
+             with `facefuse train --out {0}` (add the --dataset it was trained on)",
             path.display()
         );
     }
@@ -53,10 +55,26 @@ fn turn_words(degrees: f32) -> String {
 /// One line on how the fit went, for stderr where a command fits a target on the way.
 pub(crate) fn summary(path: &Path, located: &Located) -> String {
     let b = &located.faces[located.chosen];
+    let how = match &located.mesh {
+        Some(seen) => format!(
+            "{}, pitch {:.0}°, roll {:.0}°; face mesh sure {:.0} %, the shape model moved its \
+             points {:.1} % of the face's width",
+            turn_words(seen.pose.yaw.to_degrees()),
+            seen.pose.pitch.to_degrees(),
+            seen.pose.roll.to_degrees(),
+            seen.presence * 100.0,
+            seen.fit_moved * 100.0
+        ),
+        None => format!(
+            "{}; {} search steps, fit score {:.1} (lower: the photo looks more like the \
+             training faces there)",
+            turn_words(located.found.yaw.to_degrees()),
+            located.found.steps,
+            located.found.score
+        ),
+    };
     format!(
-        "found {}'s landmarks: face {} of {} at ({:.0}, {:.0}), {:.0}×{:.0} pixels, {}; \
-         {} search steps, fit score {:.1} (lower: the photo looks more like the training faces \
-         there)",
+        "found {}'s landmarks: face {} of {} at ({:.0}, {:.0}), {:.0}×{:.0} pixels, {how}",
         path.display(),
         located.chosen + 1,
         located.faces.len(),
@@ -64,9 +82,6 @@ pub(crate) fn summary(path: &Path, located: &Located) -> String {
         b.y,
         b.width,
         b.height,
-        turn_words(located.found.yaw.to_degrees()),
-        located.found.steps,
-        located.found.score
     )
 }
 
@@ -84,8 +99,8 @@ pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::V
         return Ok(args);
     };
     let photo = facefuse::io::read_image(image)?;
-    let model = landmark_model(args.model.as_deref())?;
-    let located = locate::locate(&photo, image, &model, None)?;
+    let model = landmark_model(args.model.as_deref(), args.finder)?;
+    let located = locate::locate(&photo, image, &model, None, args.finder)?;
     eprintln!("{}", summary(image, &located));
     let path = facefuse::io::first_free(&image.with_extension("pts"));
     landmarks::write(&path, &located.found.shape, Origin::OneBased)?;
@@ -95,6 +110,44 @@ pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::V
     );
     args.target_landmarks = Some(path);
     Ok(args)
+}
+
+/// `facefuse landmarks --json`'s report.
+fn report(
+    args: &LandmarksArgs,
+    photo: &image::RgbaImage,
+    located: &Located,
+    out: &Path,
+    milliseconds: f64,
+) -> serde_json::Value {
+    let mut report = serde_json::json!({
+        "image": args.image.display().to_string(),
+        "width": photo.width(),
+        "height": photo.height(),
+        "finder": args.finder.name(),
+        "faces": located.faces,
+        "face": located.chosen + 1,
+        "landmarks": located.found.shape.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+        "yaw_degrees": located.found.yaw.to_degrees(),
+        "milliseconds": milliseconds,
+        "out": out.display().to_string(),
+    });
+    let extra = match &located.mesh {
+        Some(seen) => serde_json::json!({
+            "presence": seen.presence,
+            "pose_degrees": {
+                "yaw": seen.pose.yaw.to_degrees(),
+                "pitch": seen.pose.pitch.to_degrees(),
+                "roll": seen.pose.roll.to_degrees(),
+            },
+            "fit_moved": seen.fit_moved,
+        }),
+        None => serde_json::json!({ "steps": located.found.steps, "score": located.found.score }),
+    };
+    if let (Some(r), serde_json::Value::Object(e)) = (report.as_object_mut(), extra) {
+        r.extend(e);
+    }
+    report
 }
 
 /// `facefuse landmarks`.
@@ -108,28 +161,18 @@ pub(crate) fn run(args: &LandmarksArgs) -> Result<()> {
         bail!("landmark file {} exists (pass --force to replace it)", out.display());
     }
     let photo = facefuse::io::read_image(&args.image)?;
-    let model = landmark_model(args.model.as_deref())?;
+    let model = landmark_model(args.model.as_deref(), args.finder)?;
     let started = std::time::Instant::now();
     let face = args.face.map(|k| k as usize - 1);
-    let located = locate::locate(&photo, &args.image, &model, face)?;
+    let located = locate::locate(&photo, &args.image, &model, face, args.finder)?;
     let elapsed = started.elapsed().as_secs_f64() * 1e3;
     landmarks::write(&out, &located.found.shape, Origin::OneBased)
         .with_context(|| format!("writing the landmarks of {}", args.image.display()))?;
     if args.json {
-        let report = serde_json::json!({
-            "image": args.image.display().to_string(),
-            "width": photo.width(),
-            "height": photo.height(),
-            "faces": located.faces,
-            "face": located.chosen + 1,
-            "landmarks": located.found.shape.points.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
-            "steps": located.found.steps,
-            "score": located.found.score,
-            "yaw_degrees": located.found.yaw.to_degrees(),
-            "milliseconds": elapsed,
-            "out": out.display().to_string(),
-        });
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report(args, &photo, &located, &out, elapsed))?
+        );
     } else {
         println!("{} in {elapsed:.0} ms", summary(&args.image, &located));
         println!("wrote {}", out.display());

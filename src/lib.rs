@@ -15,6 +15,7 @@ pub mod eval;
 pub mod export;
 pub mod expression;
 pub mod face;
+pub mod facemesh;
 pub mod io;
 pub mod landmarks;
 pub mod locate;

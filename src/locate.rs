@@ -1,6 +1,11 @@
-//! A photo's 68 landmarks without another tool: the face detector's box ([`detect`]), the mean
-//! shape placed in it ([`detect::place`]), then the ASM search ([`search`]); and the training of
-//! the placement and the profile models from a dataset's faces, stored with the shape model.
+//! A photo's 68 landmarks without another tool, by one of two finders ([`Finder`]):
+//!
+//! - the face mesh (the default): MediaPipe's detector and face mesh, learnt on real photos
+//!   ([`facemesh`]), their 68 points then fitted by the shape model (|b_k| ≤ 3√λ_k, the turn
+//!   the mesh shows), so that every found face is one the model can express;
+//! - the ASM search, the paper's method: the frontal detector's box ([`detect`]), the mean shape
+//!   placed in it ([`detect::place`]), then the search ([`search`]) on profiles learnt from a
+//!   dataset's faces, stored with the shape model (and trained here).
 
 use std::path::{Path, PathBuf};
 
@@ -10,6 +15,7 @@ use rayon::prelude::*;
 
 use crate::dataset::Dataset;
 use crate::detect::{self, FaceBox, place::Placement};
+use crate::facemesh::{self, Faces, Mesh, NetError, pose::HeadPose};
 use crate::landmarks::turn::HeadTurn;
 use crate::landmarks::{Shape, ibug68};
 use crate::mesh::FaceMesh;
@@ -23,9 +29,35 @@ use crate::shape::ShapeError;
 /// 31–35 pixels at most 6.9 %; the detector finds nothing much smaller.
 pub const MIN_FACE_WIDTH: f32 = 32.0;
 
+/// How a photo's landmarks are found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Finder {
+    /// The learned face mesh ([`facemesh`]), fitted by the shape model.
+    #[default]
+    Mesh,
+    /// The ASM search on the model's profiles (the paper's method).
+    Asm,
+}
+
+impl Finder {
+    /// Every finder, the default first.
+    pub const ALL: [Finder; 2] = [Finder::Mesh, Finder::Asm];
+
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Finder::Mesh => "mesh",
+            Finder::Asm => "asm",
+        }
+    }
+}
+
 /// Why landmarks could not be found.
 #[derive(Debug, thiserror::Error)]
 pub enum LocateError {
+    /// The face mesh's networks failed (a damaged build).
+    #[error(transparent)]
+    Net(#[from] NetError),
     /// The model was trained without images, or read from a version 1 file.
     #[error("the model has no profiles for finding landmarks")]
     NoProfiles,
@@ -76,8 +108,26 @@ pub struct Located {
     pub faces: Vec<FaceBox>,
     /// The one fitted (index into `faces`).
     pub chosen: usize,
-    /// The search's result.
+    /// The points, fitted by the shape model (for the mesh: `steps` 0, `score` NaN).
     pub found: Found,
+    /// The finder that found them.
+    pub finder: Finder,
+    /// The face mesh's view of the face (the mesh finder only).
+    pub mesh: Option<MeshSeen>,
+}
+
+/// What the face mesh saw of a face besides its points.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeshSeen {
+    /// How sure the mesh is of a face in its crop, 0–1.
+    pub presence: f32,
+    /// The head's pose from the mesh's 3-D points.
+    pub pose: HeadPose,
+    /// The mean distance of the mesh's 68 points from the shape model's fit of them, in face
+    /// widths (the jaw's ends apart): how far the model bent them.
+    pub fit_moved: f32,
+    /// The crop the mesh was found in.
+    pub region: facemesh::crop::Region,
 }
 
 /// The model's mean shape as points (the placement's reference).
@@ -95,19 +145,26 @@ fn check(model: &Model) -> Result<&search::SearchModel, LocateError> {
 }
 
 /// Finds the landmarks of face `face` (from 0, largest first; `None`: the largest) of `photo`,
-/// whose file `path` the messages name.
+/// whose file `path` the messages name, by `finder`. The mesh needs only the model's shape
+/// model (68 points); the search also its profiles.
 pub fn locate(
     photo: &RgbaImage,
     path: &Path,
     model: &Model,
     face: Option<usize>,
+    finder: Finder,
 ) -> Result<Located, LocateError> {
-    let search = check(model)?;
-    let faces = detect::detect(photo);
+    match finder {
+        Finder::Mesh => by_mesh(photo, path, model, face),
+        Finder::Asm => by_search(photo, path, model, face),
+    }
+}
+
+/// Face `chosen` of `faces`, or why not.
+fn chosen_face(faces: &[FaceBox], chosen: usize, path: &Path) -> Result<FaceBox, LocateError> {
     if faces.is_empty() {
         return Err(LocateError::NoFace { image: path.to_path_buf() });
     }
-    let chosen = face.unwrap_or(0);
     let Some(b) = faces.get(chosen) else {
         return Err(LocateError::NoSuchFace {
             image: path.to_path_buf(),
@@ -118,7 +175,101 @@ pub fn locate(
     if b.width < MIN_FACE_WIDTH {
         return Err(LocateError::TooSmall { image: path.to_path_buf(), width: b.width });
     }
-    let placed = search.placement.place(&mean_shape(model), b);
+    Ok(*b)
+}
+
+/// The mesh finder: the faces BlazeFace sees, or where it sees none the frontal detector's
+/// (which finds some small faces it misses); the chosen one meshed; the shape model fitted to
+/// the mesh's 68 points with the turn the mesh shows.
+fn by_mesh(
+    photo: &RgbaImage,
+    path: &Path,
+    model: &Model,
+    face: Option<usize>,
+) -> Result<Located, LocateError> {
+    let points = model.shape_model().num_points();
+    if points != ibug68::NUM_POINTS {
+        return Err(LocateError::NotIbug68(points));
+    }
+    let found = Faces::find(photo)?;
+    let chosen = face.unwrap_or(0);
+    let (faces, mesh) = if found.detections.is_empty() {
+        let boxes = detect::detect(photo);
+        let b = chosen_face(&boxes, chosen, path)?;
+        let region = facemesh::crop::Region {
+            centre: Vec2::from(b.centre()),
+            side: 1.5 * b.width.max(b.height),
+            angle: 0.0,
+        };
+        (boxes, found.mesh_from(region)?)
+    } else {
+        let boxes: Vec<FaceBox> = found.detections.iter().map(face_box).collect();
+        chosen_face(&boxes, chosen, path)?;
+        let mesh = found.mesh(chosen)?.ok_or_else(|| LocateError::NoSuchFace {
+            image: path.to_path_buf(),
+            found: boxes.len(),
+            chosen: chosen + 1,
+        })?;
+        (boxes, mesh)
+    };
+    let (found, fit_moved) = fitted(model, &mesh, path)?;
+    let seen =
+        MeshSeen { presence: mesh.presence, pose: mesh.pose(), fit_moved, region: mesh.region };
+    Ok(Located {
+        faces,
+        chosen,
+        found: usable(model, found, photo),
+        finder: Finder::Mesh,
+        mesh: Some(seen),
+    })
+}
+
+/// A BlazeFace detection as a face box (the box around its roll).
+fn face_box(d: &facemesh::blazeface::Detection) -> FaceBox {
+    let [x, y, width, height] = d.bounds();
+    FaceBox { x, y, width, height, score: f64::from(d.score) }
+}
+
+/// The shape model fitted to a mesh's 68 points, the turn free from the mesh's yaw; with the
+/// mean distance the fit moved them, in face widths.
+fn fitted(model: &Model, mesh: &Mesh, path: &Path) -> Result<(Found, f32), LocateError> {
+    let points = mesh.ibug68();
+    let weights = vec![1.0; points.num_points()];
+    let fit = search::fit::fit_turned(
+        model.shape_model(),
+        &points,
+        &weights,
+        Turn::Free(mesh.pose().yaw),
+    )
+    .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
+    let width = (points.points[16] - points.points[0]).length().max(1.0);
+    let moved =
+        points.points.iter().zip(&fit.shape.points).map(|(a, b)| a.distance(*b)).sum::<f32>()
+            / points.num_points() as f32
+            / width;
+    let found = Found {
+        shape: fit.shape,
+        params: fit.params,
+        pose: fit.pose,
+        yaw: fit.yaw,
+        steps: 0,
+        score: f32::NAN,
+    };
+    Ok((found, moved))
+}
+
+/// The ASM search from the frontal detector's box.
+fn by_search(
+    photo: &RgbaImage,
+    path: &Path,
+    model: &Model,
+    face: Option<usize>,
+) -> Result<Located, LocateError> {
+    let search = check(model)?;
+    let faces = detect::detect(photo);
+    let chosen = face.unwrap_or(0);
+    let b = chosen_face(&faces, chosen, path)?;
+    let placed = search.placement.place(&mean_shape(model), &b);
     let found = starts(&placed, b.width)
         .par_iter()
         .map(|(start, turn)| search.search(model.shape_model(), photo, start, *turn))
@@ -126,7 +277,13 @@ pub fn locate(
         // `starts` is never empty; were it, the placed mean alone.
         .unwrap_or_else(|| search.search(model.shape_model(), photo, &placed, Turn::Held(0.0)))
         .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
-    Ok(Located { faces, chosen, found: usable(model, found, photo) })
+    Ok(Located {
+        faces,
+        chosen,
+        found: usable(model, found, photo),
+        finder: Finder::Asm,
+        mesh: None,
+    })
 }
 
 /// Where the search starts from a detector's box: the placed mean shape, and the same a tenth

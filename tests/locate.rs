@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 
 use facefuse::landmarks::ibug68::nme;
 use facefuse::landmarks::{Shape, pts::Origin};
-use facefuse::locate::{self, LocateError};
+use facefuse::locate::{self, Finder, LocateError};
 use facefuse::model::Model;
 use image::RgbaImage;
 
@@ -78,7 +78,8 @@ fn the_search_finds_held_out_built_in_faces() {
             ..Default::default()
         };
         let (image, truth) = person.render_posed(None, &pose);
-        let found = locate::locate(&image, Path::new("held-out.png"), model, None).unwrap();
+        let found =
+            locate::locate(&image, Path::new("held-out.png"), model, None, Finder::Asm).unwrap();
         let e = nme(&found.found.shape, &truth).unwrap();
         let m = model.shape_model().mean_points();
         let mean =
@@ -165,7 +166,8 @@ fn the_search_finds_turned_built_in_faces() {
             yaw: degrees.to_radians(),
         };
         let (image, truth) = person.render_posed(None, &pose);
-        let found = locate::locate(&image, Path::new("turned.png"), model, None).unwrap();
+        let found =
+            locate::locate(&image, Path::new("turned.png"), model, None, Finder::Asm).unwrap();
         let e = nme(&found.found.shape, &truth).unwrap();
         eprintln!(
             "turned s{:03} {degrees}°: NME {e:.3}, yaw found {:.0}°, score {:.2}",
@@ -183,7 +185,8 @@ fn the_search_finds_turned_built_in_faces() {
 #[test]
 fn the_search_finds_the_fixture_photo() {
     let (photo, truth) = fixture();
-    let found = locate::locate(&photo, Path::new("astronaut.png"), model(), None).unwrap();
+    let found =
+        locate::locate(&photo, Path::new("astronaut.png"), model(), None, Finder::Asm).unwrap();
     let e = nme(&found.found.shape, &truth).unwrap();
     // Where the error is, per feature (mean point error over the eye-corner distance, and the
     // mean vertical offset: positive is too low).
@@ -209,7 +212,7 @@ fn the_search_finds_the_fixture_photo() {
 #[test]
 fn a_photo_without_a_face_is_refused() {
     let blank = RgbaImage::from_pixel(300, 200, image::Rgba([120, 130, 140, 255]));
-    let e = locate::locate(&blank, Path::new("wall.png"), model(), None).unwrap_err();
+    let e = locate::locate(&blank, Path::new("wall.png"), model(), None, Finder::Asm).unwrap_err();
     assert!(matches!(e, LocateError::NoFace { .. }));
     assert_eq!(e.to_string(), "no face found in wall.png");
 }
@@ -228,13 +231,13 @@ fn a_face_too_small_to_fit_is_refused_with_its_size() {
         (small, truth.map(|p| (p + 0.5) * f - 0.5))
     };
     let (small, truth) = shrink(96);
-    let found = locate::locate(&small, Path::new("small.png"), model(), None).unwrap();
+    let found = locate::locate(&small, Path::new("small.png"), model(), None, Finder::Asm).unwrap();
     let e = nme(&found.found.shape, &truth).unwrap();
     eprintln!("96 px photo: box {:.0} px, NME {e:.3}", found.faces[0].width);
     assert!(e < 0.08, "NME {e:.3}");
 
     let (tiny, _) = shrink(84);
-    let e = locate::locate(&tiny, Path::new("tiny.png"), model(), None).unwrap_err();
+    let e = locate::locate(&tiny, Path::new("tiny.png"), model(), None, Finder::Asm).unwrap_err();
     assert_eq!(
         e.to_string(),
         "the face in tiny.png is 30 pixels wide; landmarks need a face at least 32 pixels wide \
@@ -259,7 +262,11 @@ fn the_command_writes_the_landmarks_beside_the_photo_and_reports_them() {
     let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(report["faces"].as_array().unwrap().len(), 1, "{report}");
     assert_eq!(report["face"], 1);
-    assert!(report["steps"].as_u64().unwrap() > 0, "{report}");
+    // The default finder: the face mesh, sure of the face, looking nearly straight on.
+    assert_eq!(report["finder"], "mesh", "{report}");
+    assert!(report["presence"].as_f64().unwrap() > 0.9, "{report}");
+    assert!(report["pose_degrees"]["yaw"].as_f64().unwrap().abs() < 15.0, "{report}");
+    assert!(report.get("steps").is_none(), "{report}");
     let written = dir.path().join("astronaut.pts");
     let shape = facefuse::landmarks::read(&written, Origin::OneBased).unwrap();
     let reported = report["landmarks"].as_array().unwrap();

@@ -139,20 +139,20 @@ impl<'a> Finder<'a> {
 
     fn model(&self) -> Result<&Model> {
         if let Some(path) = &self.args.model {
-            crate::landmarks_cmd::check_profiles(path, self.model)?;
+            crate::landmarks_cmd::check_finder(path, self.model, self.args.finder)?;
             return Ok(self.model);
         }
         if let Some(m) = self.built_in.get() {
             return Ok(m);
         }
-        let m = crate::landmarks_cmd::landmark_model(None)?;
+        let m = crate::landmarks_cmd::landmark_model(None, self.args.finder)?;
         Ok(self.built_in.get_or_init(|| m))
     }
 
     /// The photo `img` and the landmarks found in it, reported on stderr.
     fn locate(&self, img: &Path) -> Result<(RgbaImage, Shape)> {
         let image = io::read_image(img)?;
-        let located = facefuse::locate::locate(&image, img, self.model()?, None)?;
+        let located = facefuse::locate::locate(&image, img, self.model()?, None, self.args.finder)?;
         eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
         Ok((image, located.found.shape))
     }

@@ -57,13 +57,22 @@ fn landmarks() -> Vec<Row> {
         ),
         row(
             &["LocateError::TooSmall"],
-            &["landmarks", "tiny.png", "--model", "model.json"],
+            &["landmarks", "tiny.png", "--model", "model.json", "--finder", "asm"],
             "the face in tiny.png is 30 pixels wide; landmarks need a face at least 32 pixels wide (a larger or closer photo)",
         ),
         row(
             &["bail: model file"],
-            &["landmarks", "face.png", "--out", "f.pts", "--model", "model-v1.json"],
-            "model file model-v1.json has no profiles for finding landmarks; retrain it with `facefuse train --out model-v1.json` (add the --dataset it was trained on)",
+            &[
+                "landmarks",
+                "face.png",
+                "--out",
+                "f.pts",
+                "--model",
+                "model-v1.json",
+                "--finder",
+                "asm",
+            ],
+            "model file model-v1.json has no profiles for the landmark search (--finder asm); retrain it with `facefuse train --out model-v1.json` (add the --dataset it was trained on)",
         ),
         row(
             &["LocateError::NoFace"],
