@@ -187,6 +187,14 @@ const UNREACHABLE: &[(&str, &str)] = &[
         "as LocateError::NoProfiles: the binary checks the model's point count first, naming the file",
     ),
     (
+        "LocateError::Net",
+        "wraps NetError, below: the face mesh's networks are compiled in and tests/facemesh.rs runs them",
+    ),
+    (
+        "NetError",
+        "the networks are embedded ONNX files that tests/facemesh.rs loads and runs against LiteRT's outputs; only a damaged build fails them",
+    ),
+    (
         "LocateError::Fit",
         "the search starts from the mean shape placed in a detector box at least 32 pixels wide, which has extent, and every step's shape is the model's",
     ),
