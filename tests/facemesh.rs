@@ -148,7 +148,8 @@ fn rolled(photo: &RgbaImage, truth: &Shape, angle: f32, side: u32) -> (RgbaImage
 }
 
 /// Grey and rolled by up to 45°: found, the points as near as upright (measured 4.8–4.9 %
-/// at every roll; the roll read within 1°).
+/// at every roll). The roll the mesh reads must be within 8° of the turn (not printed; the
+/// bar is a guess at the eye line's own tilt on the fixture, 3° upright, plus margin).
 #[test]
 fn a_grey_rolled_face_is_found() {
     let (grey, truth) = fixture("astronaut_grey.png");
