@@ -185,6 +185,7 @@ impl From<ViewArgs> for ViewOptions {
             phi: a.phi,
             overlays: a.overlays,
             edit_landmarks: a.edit_landmarks,
+            finder: a.finder,
             exit_after_frames: a.exit_after_frames,
             window_size: a.window_size,
             screenshot: a.screenshot,

@@ -348,18 +348,35 @@ fn usable(model: &Model, found: Found, photo: &RgbaImage) -> Found {
     Found { shape: inside(found.shape.clone()), ..found }
 }
 
-/// Searches again from points a user gave (the landmark editor's "fit again"), from the turn
-/// they show.
+/// Finds the landmarks again from points a user gave (the landmark editor's "fit again"), by
+/// `finder`: the face mesh in the crop those points set, or the search from them and the turn
+/// they show. The model needs the search's profiles for the search only.
 pub fn refit(
     photo: &RgbaImage,
     path: &Path,
     model: &Model,
     from: &Shape,
+    finder: Finder,
 ) -> Result<Found, LocateError> {
-    let yaw = HeadTurn::of(from).map_or(0.0, |t| t.yaw);
-    let found = check(model)?
-        .search(model.shape_model(), photo, from, Turn::Free(yaw))
-        .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?;
+    let found = match finder {
+        Finder::Mesh => {
+            // The model's points and the user's are the same scheme (the editor's are the
+            // model's); either short of 68 has no eye corners to crop by.
+            for points in [model.shape_model().num_points(), from.num_points()] {
+                if points != ibug68::NUM_POINTS {
+                    return Err(LocateError::NotIbug68(points));
+                }
+            }
+            let mesh = Faces::unsought(photo)?.mesh_from(facemesh::region_of_ibug68(from))?;
+            fitted(model, &mesh, path)?.0
+        }
+        Finder::Asm => {
+            let yaw = HeadTurn::of(from).map_or(0.0, |t| t.yaw);
+            check(model)?
+                .search(model.shape_model(), photo, from, Turn::Free(yaw))
+                .map_err(|source| LocateError::Fit { image: path.to_path_buf(), source })?
+        }
+    };
     Ok(usable(model, found, photo))
 }
 

@@ -8,13 +8,16 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
 
+#[path = "support/faces.rs"]
+mod faces;
+
 use std::path::Path;
 use std::sync::OnceLock;
 
 use facefuse::facemesh::crop::{Pyramid, Region};
 use facefuse::facemesh::net::Networks;
+use facefuse::landmarks::Shape;
 use facefuse::landmarks::ibug68::nme;
-use facefuse::landmarks::{Shape, pts::Origin};
 use facefuse::locate::{self, Finder, LocateError, Located};
 use facefuse::model::Model;
 use glam::Vec2;
@@ -27,12 +30,6 @@ fn model() -> &'static Model {
 
 fn fixtures() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures")
-}
-
-fn fixture(file: &str) -> (RgbaImage, Shape) {
-    let dir = fixtures().join("astronaut");
-    let image = image::open(dir.join(file)).unwrap().into_rgba8();
-    (image, facefuse::landmarks::read(&dir.join("astronaut.pts"), Origin::OneBased).unwrap())
 }
 
 fn floats(v: &serde_json::Value) -> Vec<f32> {
@@ -78,28 +75,13 @@ fn the_networks_give_what_litert_gives() {
     }
 }
 
-/// Mean point error over the eye-corner distance, per feature.
-fn per_feature(found: &Shape, truth: &Shape) -> Vec<(&'static str, f32)> {
-    let iod = truth.points[36].distance(truth.points[45]);
-    let features =
-        [("jaw", 0..17), ("brows", 17..27), ("nose", 27..36), ("eyes", 36..48), ("mouth", 48..68)];
-    features
-        .into_iter()
-        .map(|(name, r)| {
-            let n = r.len() as f32;
-            let e: f32 = r.map(|i| found.points[i].distance(truth.points[i])).sum();
-            (name, e / n / iod)
-        })
-        .collect()
-}
-
 fn find(image: &RgbaImage, finder: Finder) -> Located {
     locate::locate(image, Path::new("photo.png"), model(), None, finder).unwrap()
 }
 
 fn report(what: &str, located: &Located, truth: &Shape) -> (f32, Vec<(&'static str, f32)>) {
     let e = nme(&located.found.shape, truth).unwrap();
-    let features = per_feature(&located.found.shape, truth);
+    let features = faces::per_feature(&located.found.shape, truth);
     let words: Vec<String> =
         features.iter().map(|(n, v)| format!("{n} {:.1}", v * 100.0)).collect();
     eprintln!("{what} ({}): NME {:.1} % ({})", located.finder.name(), e * 100.0, words.join(", "));
@@ -112,7 +94,7 @@ fn report(what: &str, located: &Located, truth: &Shape) -> (f32, Vec<(&'static s
 #[test]
 fn the_mesh_finds_the_fixture_photo_feature_by_feature() {
     for file in ["astronaut.png", "astronaut_grey.png"] {
-        let (photo, truth) = fixture(file);
+        let (photo, truth) = faces::fixture(file);
         let asm = find(&photo, Finder::Asm);
         report(file, &asm, &truth);
         let mesh = find(&photo, Finder::Mesh);
@@ -152,7 +134,7 @@ fn rolled(photo: &RgbaImage, truth: &Shape, angle: f32, side: u32) -> (RgbaImage
 /// bar is a guess at the eye line's own tilt on the fixture, 3° upright, plus margin).
 #[test]
 fn a_grey_rolled_face_is_found() {
-    let (grey, truth) = fixture("astronaut_grey.png");
+    let (grey, truth) = faces::fixture("astronaut_grey.png");
     for degrees in [-45.0f32, -20.0, 10.0, 30.0, 45.0] {
         let (photo, truth) = rolled(&grey, &truth, degrees.to_radians(), 420);
         let mesh = find(&photo, Finder::Mesh);
@@ -186,7 +168,7 @@ fn canvas() -> RgbaImage {
 /// the tiles (measured: NME 4.9 %, its eye-corner face width 51 pixels).
 #[test]
 fn a_small_face_in_a_large_photo_is_found() {
-    let (photo, truth) = fixture("astronaut.png");
+    let (photo, truth) = faces::fixture("astronaut.png");
     let mut big = canvas();
     let truth = placed(&mut big, &photo, &truth, 160, (1400, 700));
     let mesh = find(&big, Finder::Mesh);
@@ -200,7 +182,7 @@ fn a_small_face_in_a_large_photo_is_found() {
 /// closer).
 #[test]
 fn every_face_of_a_photo_is_listed_and_each_can_be_chosen() {
-    let (photo, truth) = fixture("astronaut.png");
+    let (photo, truth) = faces::fixture("astronaut.png");
     let mut two = canvas();
     let big = placed(&mut two, &photo, &truth, 560, (100, 300));
     let small = placed(&mut two, &photo, &truth, 400, (1300, 200));
@@ -232,15 +214,7 @@ fn held_out_built_in_faces_by_both_finders() {
     let turns = [0.0f32, 0.0, -45.0, -30.0, -15.0, 15.0, 30.0, 45.0];
     let mut errors = [Vec::new(), Vec::new()];
     for (k, degrees) in turns.into_iter().enumerate() {
-        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 80 + k);
-        let pose = facefuse::synth::Pose {
-            scale: [1.0, 1.6, 2.3][k % 3],
-            rotation: [0.0, 0.12, -0.2][k % 3],
-            offset: glam::Vec2::new([0.0, -90.0, 120.0, 40.0][k % 4], [0.0, 60.0, -40.0][k % 3]),
-            canvas: (800, 600),
-            yaw: degrees.to_radians(),
-        };
-        let (image, truth) = person.render_posed(None, &pose);
+        let (image, truth) = faces::held_out(k, degrees);
         for (i, finder) in Finder::ALL.into_iter().enumerate() {
             let found = find(&image, finder);
             let (e, _) = report(&format!("s{:03} turned {degrees}°", 80 + k), &found, &truth);
@@ -292,9 +266,37 @@ fn polygon_iou(a: &[Vec2], b: &[Vec2]) -> f32 {
 /// the manual one (measured: IoU 0.84).
 #[test]
 fn the_found_inner_lips_overlap_the_manual_ones() {
-    let (photo, truth) = fixture("astronaut.png");
+    let (photo, truth) = faces::fixture("astronaut.png");
     let found = find(&photo, Finder::Mesh).found.shape;
     let iou = polygon_iou(&found.points[60..68], &truth.points[60..68]);
     eprintln!("inner lips: IoU {iou:.3}");
     assert!(iou >= 0.7, "IoU {iou:.3}");
+}
+
+/// The landmark editor's "fit again" with the mesh: from rough points (the fixture's own made a
+/// tenth larger, moved by a twentieth of the face and rolled by 0.1 rad, as a hasty drag leaves
+/// them) the mesh in the crop they set finds what it finds from the detector's box.
+#[test]
+fn fit_again_with_the_mesh_starts_from_rough_points() {
+    let (photo, truth) = faces::fixture("astronaut.png");
+    let centre = truth.centroid();
+    let width = (truth.points[16] - truth.points[0]).length();
+    let turn = Vec2::from_angle(0.1);
+    let rough = truth.map(|p| centre + turn.rotate(p - centre) * 1.1 + Vec2::splat(0.05 * width));
+    let path = Path::new("photo.png");
+    let again = locate::refit(&photo, path, model(), &rough, Finder::Mesh).unwrap();
+    let found = find(&photo, Finder::Mesh);
+    let e = nme(&again.shape, &truth).unwrap();
+    let apart = nme(&again.shape, &found.found.shape).unwrap();
+    eprintln!(
+        "fit again from rough points: NME {:.1} %, {:.2} % from the found",
+        e * 100.0,
+        apart * 100.0
+    );
+    assert!(e < 0.055, "NME {e:.3}");
+    assert!(apart < 0.01, "{apart:.3} from the points found from the detector's box");
+    // The search still takes the model's profiles; the mesh needs 68 points.
+    let five = Shape::new(rough.points[..5].to_vec());
+    let refused = locate::refit(&photo, path, model(), &five, Finder::Mesh).unwrap_err();
+    assert!(matches!(refused, LocateError::NotIbug68(5)), "{refused}");
 }

@@ -4,6 +4,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
 
+#[path = "support/faces.rs"]
+mod faces;
+
 use std::path::Path;
 use std::sync::OnceLock;
 
@@ -57,9 +60,7 @@ fn the_embedded_profiles_are_the_built_in_faces_own() {
 }
 
 fn fixture() -> (RgbaImage, Shape) {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
-    let image = image::open(dir.join("astronaut.png")).unwrap().into_rgba8();
-    (image, facefuse::landmarks::read(&dir.join("astronaut.pts"), Origin::OneBased).unwrap())
+    faces::fixture("astronaut.png")
 }
 
 /// Held-out built-in faces (subjects 80 on, never trained on) at three scales, four places and
@@ -69,15 +70,7 @@ fn the_search_finds_held_out_built_in_faces() {
     let model = model();
     let mut errors = Vec::new();
     for k in 0..12 {
-        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 80 + k);
-        let pose = facefuse::synth::Pose {
-            scale: [1.0, 1.6, 2.3][k % 3],
-            rotation: [0.0, 0.12, -0.2][k % 3],
-            offset: glam::Vec2::new([0.0, -90.0, 120.0, 40.0][k % 4], [0.0, 60.0, -40.0][k % 3]),
-            canvas: (800, 600),
-            ..Default::default()
-        };
-        let (image, truth) = person.render_posed(None, &pose);
+        let (image, truth) = faces::held_out(k, 0.0);
         let found =
             locate::locate(&image, Path::new("held-out.png"), model, None, Finder::Asm).unwrap();
         let e = nme(&found.found.shape, &truth).unwrap();
@@ -86,11 +79,9 @@ fn the_search_finds_held_out_built_in_faces() {
             Shape::new(m.iter().map(|p| glam::Vec2::new(p[0] as f32, p[1] as f32)).collect());
         let placed = model.search_model().unwrap().placement.place(&mean, &found.faces[0]);
         eprintln!(
-            "held-out s{:03} (placed {:.3}, scale {}, roll {}): NME {e:.3} after {} steps, score {:.2}, yaw {:.0}°",
+            "held-out s{:03} (placed {:.3}): NME {e:.3} after {} steps, score {:.2}, yaw {:.0}°",
             80 + k,
             nme(&placed, &truth).unwrap(),
-            pose.scale,
-            pose.rotation,
             found.found.steps,
             found.found.score,
             found.found.yaw.to_degrees()

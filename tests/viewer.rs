@@ -716,12 +716,13 @@ fn the_landmark_editor_drags_pins_undoes_and_saves() {
     assert!(message.error && message.text.contains("exists; Replace overwrites it"), "{message:?}");
     assert_eq!(std::fs::read(&path).unwrap(), written);
 
-    // Fit again: the search from these points (the built-in profiles), the chin kept where it
-    // was put, and the preview on the result.
+    // Fit again: the face mesh in the crop these points set (the session's finder), the chin
+    // kept where it was put, and the preview on the result.
     h.state_mut().fit_landmarks_again();
     settle(&mut h);
     let message = h.state().message().cloned().unwrap();
-    assert!(!message.error && message.text.starts_with("fitted again: "), "{message:?}");
+    assert!(!message.error, "{message:?}");
+    assert_eq!(message.text, "fitted again: the face mesh about these points");
     let refitted = h.state().landmark_editor().unwrap().points().clone();
     assert!((refitted.points[8] - after.points[8]).length() < 1e-3);
     let (_, info) = h.state().main_plan().unwrap();

@@ -34,6 +34,12 @@ const MAX_PASSES: usize = 5;
 /// The mesh's vertices whose line sets a crop's roll: the outer eye corners.
 const EYE_CORNERS: [usize; 2] = [33, 263];
 
+/// The outer eye corners of the 68 iBUG points.
+const IBUG_EYE_CORNERS: [usize; 2] = [36, 45];
+/// The forehead above the brows, in heights of the 68 iBUG points' extent (brows to chin); the
+/// mesh's own extent reaches up to the hairline.
+const FOREHEAD: f32 = 0.2;
+
 /// A face's mesh in a photo.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Mesh {
@@ -80,6 +86,24 @@ pub fn region_of_mesh(points: &[Vec3]) -> Region {
     Region { centre, side: CROP_SCALE * (hi - lo).max_element(), angle }
 }
 
+/// The crop for a face known by its 68 iBUG points (a user's, in the landmark editor): rolled
+/// as its outer eye corners, about their extent in that roll raised by a fifth of its height
+/// for the forehead the 68 points leave out, 1.5 times the longer side of that.
+pub fn region_of_ibug68(shape: &Shape) -> Region {
+    let [a, b] = IBUG_EYE_CORNERS.map(|i| shape.points[i]);
+    let angle = (b - a).y.atan2((b - a).x);
+    let back = Vec2::from_angle(-angle);
+    let (mut lo, mut hi) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
+    for p in &shape.points {
+        let q = back.rotate(*p);
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    lo.y -= FOREHEAD * (hi.y - lo.y);
+    let centre = Vec2::from_angle(angle).rotate((lo + hi) / 2.0);
+    Region { centre, side: CROP_SCALE * (hi - lo).max_element(), angle }
+}
+
 /// The mesh the network places in `region` of the photo.
 pub fn mesh_in(nets: &Networks, photo: &Pyramid, region: Region) -> Result<Mesh, NetError> {
     let rgb = photo.sample(&region, MESH_SIDE, None);
@@ -105,10 +129,15 @@ pub struct Faces {
 impl Faces {
     /// Finds the faces of `photo` (none: an empty list).
     pub fn find(photo: &RgbaImage) -> Result<Faces, NetError> {
-        let nets = Networks::get()?;
-        let pyramid = Pyramid::new(photo);
-        let detections = blazeface::find(nets, &pyramid)?;
-        Ok(Faces { detections, pyramid, nets })
+        let mut faces = Faces::unsought(photo)?;
+        faces.detections = blazeface::find(faces.nets, &faces.pyramid)?;
+        Ok(faces)
+    }
+
+    /// `photo` ready to mesh about regions known otherwise ([`Faces::mesh_from`]), its faces
+    /// not sought.
+    pub fn unsought(photo: &RgbaImage) -> Result<Faces, NetError> {
+        Ok(Faces { detections: Vec::new(), pyramid: Pyramid::new(photo), nets: Networks::get()? })
     }
 
     /// The mesh of face `i` (of [`Faces::detections`]): from the detector's crop, then again

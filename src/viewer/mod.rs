@@ -43,6 +43,7 @@ pub use state::{Message, ViewState};
 
 use crate::dataset::{Dataset, DatasetError};
 use crate::expression::Expression;
+use crate::locate::Finder;
 use crate::model::{Model, ModelError, ModelFileError, TrainOptions};
 use crate::plan::Method;
 use crate::planner::{PlanCaches, Planner};
@@ -74,6 +75,8 @@ pub struct ViewOptions {
     pub overlays: bool,
     /// Open in the landmark editor, once the face is there.
     pub edit_landmarks: bool,
+    /// How the editor's "fit again" finds the landmarks.
+    pub finder: Finder,
     /// Close the window this many frames after its plans are built (tests, measurements).
     pub exit_after_frames: Option<u64>,
     /// The window's size in points.
@@ -100,6 +103,7 @@ impl Default for ViewOptions {
             phi: 1.0,
             overlays: false,
             edit_landmarks: false,
+            finder: Finder::default(),
             exit_after_frames: None,
             window_size: DEFAULT_WINDOW,
             screenshot: None,
@@ -124,6 +128,8 @@ pub struct Session {
     pub model: Model,
     /// Side of the built-in new face, pixels.
     pub new_face_size: u32,
+    /// How the landmark editor's "fit again" finds the landmarks.
+    pub finder: Finder,
     /// What the plans of this session share (appearance models).
     caches: PlanCaches,
 }
@@ -131,7 +137,8 @@ pub struct Session {
 impl Session {
     /// A session on `dataset` and the `model` trained on it.
     pub fn new(dataset: Dataset, model: Model, new_face_size: u32) -> Session {
-        Session { dataset, model, new_face_size, caches: PlanCaches::default() }
+        let finder = Finder::default();
+        Session { dataset, model, new_face_size, finder, caches: PlanCaches::default() }
     }
 
     /// The planner of this session's plans.
@@ -156,7 +163,7 @@ impl Session {
             Some(path) => Model::load(path)?,
             None => Model::train(&dataset.training_subjects(), &TrainOptions::default())?,
         };
-        Ok(Session::new(dataset, model, args.face_size))
+        Ok(Session { finder: args.finder, ..Session::new(dataset, model, args.face_size) })
     }
 }
 

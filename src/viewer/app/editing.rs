@@ -14,6 +14,7 @@ use egui::{Color32, Pos2, Rect, RichText, Sense, Stroke, Vec2};
 
 use super::{Cell, Viewer, grid, size_of, texture};
 use crate::landmarks::ibug68;
+use crate::locate::Finder;
 use crate::model::Model;
 use crate::viewer::editor::{Editor, PICK_RADIUS};
 use crate::viewer::gpu::{self, Slot};
@@ -132,24 +133,33 @@ impl Viewer {
         }
     }
 
-    /// Searches the photo again from the editor's points ("fit again"), keeping the points
-    /// placed by hand.
+    /// Finds the landmarks again from the editor's points ("fit again") by the session's finder
+    /// (the face mesh in the crop they set, or the search from them), keeping the points placed
+    /// by hand.
     pub fn fit_landmarks_again(&mut self) {
-        let finder = match self.landmark_finder() {
-            Ok(m) => m,
-            Err(e) => return self.error(format!("cannot fit again: {e}")),
+        let finder = self.session.finder;
+        let searcher = match finder {
+            Finder::Mesh => None,
+            Finder::Asm => match self.landmark_finder() {
+                Ok(m) => Some(m),
+                Err(e) => return self.error(format!("cannot fit again: {e}")),
+            },
         };
-        let pdm = self.session.model.shape_model();
+        let session = self.session.clone();
+        let model = searcher.as_deref().unwrap_or(&session.model);
         let Some(panel) = &mut self.landmarks else { return };
         let name = PathBuf::from(&panel.editor.name);
         let from = panel.editor.points().clone();
-        match crate::locate::refit(panel.editor.photo(), &name, &finder, &from) {
+        match crate::locate::refit(panel.editor.photo(), &name, model, &from, finder) {
             Ok(found) => {
-                let changed = panel.editor.refitted(pdm, &found.shape);
-                let text = format!(
-                    "fitted again: {} search steps, fit score {:.1}",
-                    found.steps, found.score
-                );
+                let changed = panel.editor.refitted(session.model.shape_model(), &found.shape);
+                let text = match finder {
+                    Finder::Mesh => "fitted again: the face mesh about these points".to_string(),
+                    Finder::Asm => format!(
+                        "fitted again: {} search steps, fit score {:.1}",
+                        found.steps, found.score
+                    ),
+                };
                 self.notice(text);
                 if changed {
                     self.landmarks_changed();
