@@ -88,8 +88,8 @@ fn report(what: &str, located: &Located, truth: &Shape) -> (f32, Vec<(&'static s
     (e, features)
 }
 
-/// The fixture photo, colour and grey, by the mesh and by the search. Measured: the mesh 4.9 %
-/// colour and 4.8 % grey (mouth 3.1 and 3.0 %, jaw 7.0 and 6.8 %), the search 6.5 % and 6.1 %
+/// The fixture photo, colour and grey, by the mesh and by the search. Measured: the mesh 4.8 %
+/// colour and 4.9 % grey (mouth 3.1 and 3.1 %, jaw 6.8 and 7.0 %), the search 6.5 % and 6.1 %
 /// (mouth 5.2 and 5.1 %); the bars are the for frontal photos (5.5 %, mouth 3.5 %).
 #[test]
 fn the_mesh_finds_the_fixture_photo_feature_by_feature() {
@@ -129,7 +129,7 @@ fn rolled(photo: &RgbaImage, truth: &Shape, angle: f32, side: u32) -> (RgbaImage
     (out, truth.map(|p| mid + turn.rotate(p - centre)))
 }
 
-/// Grey and rolled by up to 45°: found, the points as near as upright (measured 4.8–4.9 %
+/// Grey and rolled by up to 45°: found, the points as near as upright (measured 4.8–5.0 %
 /// at every roll). The roll the mesh reads must be within 8° of the turn (not printed; the
 /// bar is a guess at the eye line's own tilt on the fixture, 3° upright, plus margin).
 #[test]
@@ -177,7 +177,7 @@ fn a_small_face_in_a_large_photo_is_found() {
     assert!(e < 0.08, "NME {e:.3}");
 }
 
-/// Two faces in one photo: both listed, largest first, and each can be chosen (measured 4.8 %
+/// Two faces in one photo: both listed, largest first, and each can be chosen (measured 4.9 %
 /// each; seen whole, BlazeFace boxed them at 540 and 480 pixels, and they are looked at again
 /// closer).
 #[test]
@@ -223,7 +223,7 @@ fn held_out_built_in_faces_by_both_finders() {
     }
     let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
     eprintln!("held-out: mesh mean {:.3}, asm mean {:.3}", mean(&errors[0]), mean(&errors[1]));
-    // Measured: the mesh 6.5 % (4.9–6.0 % to 30°, 9.2 and 10.9 % at 45°, the jaw's far side
+    // Measured: the mesh 6.4 % (4.9–5.9 % to 30°, 8.7 and 10.9 % at 45°, the jaw's far side
     // 18–20 %); the search 10.8 % (1.5–4.9 % to 30° on the drawn faces it learnt its profiles
     // on, 33–34 % at 45°). Every face by the mesh within 12 %.
     assert!(mean(&errors[0]) < 0.075, "{:?}", errors[0]);
@@ -275,7 +275,8 @@ fn the_found_inner_lips_overlap_the_manual_ones() {
 
 /// The landmark editor's "fit again" with the mesh: from rough points (the fixture's own made a
 /// tenth larger, moved by a twentieth of the face and rolled by 0.1 rad, as a hasty drag leaves
-/// them) the mesh in the crop they set finds what it finds from the detector's box.
+/// them) the mesh in the crop they set finds what it finds from the detector's box (measured:
+/// 5.0 %, 0.6 % from the points found from the box).
 #[test]
 fn fit_again_with_the_mesh_starts_from_rough_points() {
     let (photo, truth) = faces::fixture("astronaut.png");

@@ -149,15 +149,16 @@ const ROLLS: [f32; 2] = [std::f32::consts::FRAC_PI_4, -std::f32::consts::FRAC_PI
 const TILE: f32 = 0.4;
 const TILE_STEP: f32 = 0.5;
 
-/// A face whose box is narrower than this many pixels of the detector's 128 is looked at
-/// again in the tiles: seen that small, BlazeFace's box is loose (measured: a 200-pixel face
-/// in a 1920-pixel photo boxed at 540 pixels).
+/// A face whose box is narrower than this many pixels of the detector's 128 is not trusted
+/// alone: seen that small, BlazeFace's box is loose (measured: a 200-pixel face in a 1920-pixel
+/// photo boxed at 540 pixels), so unless the closer look finds it again the tiles are searched.
 const SMALL_IN_WHOLE: f32 = 24.0;
 
 /// The faces in the photo, largest first: BlazeFace on the whole photo; where that finds none,
-/// on the photo turned by ±45°; where that finds none either, or only faces seen small, on
-/// tiles of 40 % of its shorter side overlapping by half (about 25 of them for a 16:9 photo).
-/// A face the tiles find replaces the whole photo's boxes around its centre.
+/// on the photo turned by ±45°; each face seen small there looked at again closer. Where no
+/// face is found, or only faces seen small that the closer look does not confirm, the photo is
+/// searched in tiles of 40 % of its shorter side overlapping by half (about 30 of them for a
+/// 16:9 photo); a face the tiles find replaces the boxes around its centre.
 pub fn find(nets: &Networks, photo: &Pyramid) -> Result<Vec<Detection>, NetError> {
     let (w, h) = photo.size();
     let whole = Region {
@@ -165,23 +166,29 @@ pub fn find(nets: &Networks, photo: &Pyramid) -> Result<Vec<Detection>, NetError
         side: w.max(h) as f32,
         angle: 0.0,
     };
-    let mut found = in_region(nets, photo, &whole)?;
+    let mut found = suppress(in_region(nets, photo, &whole)?);
     for angle in ROLLS {
         if !found.is_empty() {
             break;
         }
         // The square turned: its side reaches the corners of the photo.
         let side = (w as f32).hypot(h as f32);
-        found = in_region(nets, photo, &Region { side, angle, ..whole })?;
+        found = suppress(in_region(nets, photo, &Region { side, angle, ..whole })?);
     }
-    let small = SMALL_IN_WHOLE * whole.scale(DETECT_SIDE);
-    let all_small = found.iter().all(|d| d.size.max_element() < small);
+    let [small, loose] = [SMALL_IN_WHOLE, LOOSE_IN_WHOLE].map(|px| px * whole.scale(DETECT_SIDE));
+    // Whether some face is sure: seen large enough whole, or found again closer.
+    let mut sure = false;
     for d in &mut found {
-        if d.size.max_element() < LOOSE_IN_WHOLE * whole.scale(DETECT_SIDE) {
-            *d = closer(nets, photo, d)?;
+        let size = d.size.max_element();
+        sure |= size >= small;
+        if size < loose
+            && let Some(again) = closer(nets, photo, d)?
+        {
+            *d = again;
+            sure = true;
         }
     }
-    if all_small {
+    if !sure {
         let tiled = suppress(in_tiles(nets, photo)?);
         found.retain(|d| !tiled.iter().any(|t| d.contains(t.centre)));
         found.extend(tiled);
@@ -196,11 +203,11 @@ pub fn find(nets: &Networks, photo: &Pyramid) -> Result<Vec<Detection>, NetError
 const LOOSE_IN_WHOLE: f32 = 48.0;
 
 /// `d` seen again in a square of 1.5 times its box: the best face found there whose centre is
-/// in `d`'s box, or `d` itself where none is.
-fn closer(nets: &Networks, photo: &Pyramid, d: &Detection) -> Result<Detection, NetError> {
+/// in `d`'s box, if any.
+fn closer(nets: &Networks, photo: &Pyramid, d: &Detection) -> Result<Option<Detection>, NetError> {
     let region = Region { centre: d.centre, side: 1.5 * d.size.max_element(), angle: 0.0 };
     let again = suppress(in_region(nets, photo, &region)?);
-    Ok(again.into_iter().find(|a| d.contains(a.centre)).unwrap_or(*d))
+    Ok(again.into_iter().find(|a| d.contains(a.centre)))
 }
 
 /// BlazeFace on tiles of 40 % of the photo's shorter side, overlapping by half.

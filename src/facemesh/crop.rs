@@ -10,6 +10,7 @@
 
 use glam::Vec2;
 use image::RgbaImage;
+use rayon::prelude::*;
 
 /// A square region of a photo.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -36,50 +37,79 @@ impl Region {
 }
 
 /// A photo's RGB halvings: level 0 is the photo, each next one half its width and height
-/// (2×2 averages).
+/// (2×2 averages). The photo itself is kept as its bytes; only the halvings are floats.
 pub struct Pyramid {
-    levels: Vec<Level>,
+    photo: RgbaImage,
+    halvings: Vec<Level>,
 }
 
+/// What a level's pixels are read through: RGB in [0, 1], the edge repeated outside.
+trait Texels: Sync {
+    fn size(&self) -> (usize, usize);
+    fn texel(&self, x: isize, y: isize) -> [f32; 3];
+}
+
+/// A halving's pixels.
 struct Level {
     width: usize,
     height: usize,
     rgb: Vec<[f32; 3]>,
 }
 
-impl Level {
+impl Texels for Level {
+    fn size(&self) -> (usize, usize) {
+        (self.width, self.height)
+    }
+
     fn texel(&self, x: isize, y: isize) -> [f32; 3] {
         let x = x.clamp(0, self.width as isize - 1) as usize;
         let y = y.clamp(0, self.height as isize - 1) as usize;
         self.rgb[y * self.width + x]
     }
+}
 
-    /// Bilinear at `p` (this level's pixel-centre coordinates), the edge repeated outside.
-    fn bilinear(&self, p: Vec2) -> [f32; 3] {
-        let (x0, y0) = (p.x.floor(), p.y.floor());
-        let (fx, fy) = (p.x - x0, p.y - y0);
-        let (x0, y0) = (x0 as isize, y0 as isize);
-        let (a, b) = (self.texel(x0, y0), self.texel(x0 + 1, y0));
-        let (c, d) = (self.texel(x0, y0 + 1), self.texel(x0 + 1, y0 + 1));
-        std::array::from_fn(|k| {
-            let top = a[k] + (b[k] - a[k]) * fx;
-            let bottom = c[k] + (d[k] - c[k]) * fx;
-            top + (bottom - top) * fy
-        })
+impl Texels for RgbaImage {
+    fn size(&self) -> (usize, usize) {
+        (self.width() as usize, self.height() as usize)
     }
 
-    fn halved(&self) -> Level {
-        let (width, height) = ((self.width / 2).max(1), (self.height / 2).max(1));
-        let rgb = (0..width * height)
-            .map(|i| {
-                let (x, y) = ((i % width * 2) as isize, (i / width * 2) as isize);
-                let q = [self.texel(x, y), self.texel(x + 1, y), self.texel(x, y + 1)];
-                let r = self.texel(x + 1, y + 1);
-                std::array::from_fn(|k| (q[0][k] + q[1][k] + q[2][k] + r[k]) * 0.25)
-            })
-            .collect();
-        Level { width, height, rgb }
+    fn texel(&self, x: isize, y: isize) -> [f32; 3] {
+        let x = x.clamp(0, self.width() as isize - 1) as u32;
+        let y = y.clamp(0, self.height() as isize - 1) as u32;
+        let p = self.get_pixel(x, y);
+        [0, 1, 2].map(|k| f32::from(p[k]) / 255.0)
     }
+}
+
+/// Bilinear at `p` (the level's pixel-centre coordinates), the edge repeated outside.
+fn bilinear(level: &dyn Texels, p: Vec2) -> [f32; 3] {
+    let (x0, y0) = (p.x.floor(), p.y.floor());
+    let (fx, fy) = (p.x - x0, p.y - y0);
+    let (x0, y0) = (x0 as isize, y0 as isize);
+    let (a, b) = (level.texel(x0, y0), level.texel(x0 + 1, y0));
+    let (c, d) = (level.texel(x0, y0 + 1), level.texel(x0 + 1, y0 + 1));
+    std::array::from_fn(|k| {
+        let top = a[k] + (b[k] - a[k]) * fx;
+        let bottom = c[k] + (d[k] - c[k]) * fx;
+        top + (bottom - top) * fy
+    })
+}
+
+/// `level` halved: each pixel the mean of a 2×2 block, rows in parallel.
+fn halved(level: &impl Texels) -> Level {
+    let (w, h) = level.size();
+    let (width, height) = ((w / 2).max(1), (h / 2).max(1));
+    let mut rgb = vec![[0.0; 3]; width * height];
+    rgb.par_chunks_mut(width).enumerate().for_each(|(row, out)| {
+        let y = (row * 2) as isize;
+        for (col, px) in out.iter_mut().enumerate() {
+            let x = (col * 2) as isize;
+            let q = [level.texel(x, y), level.texel(x + 1, y), level.texel(x, y + 1)];
+            let r = level.texel(x + 1, y + 1);
+            *px = std::array::from_fn(|k| (q[0][k] + q[1][k] + q[2][k] + r[k]) * 0.25);
+        }
+    });
+    Level { width, height, rgb }
 }
 
 /// Levels no smaller than this side are built.
@@ -88,19 +118,30 @@ const SMALLEST: usize = 16;
 impl Pyramid {
     /// The pyramid of `photo` (its alpha ignored), values in [0, 1].
     pub fn new(photo: &RgbaImage) -> Pyramid {
-        let (width, height) = (photo.width() as usize, photo.height() as usize);
-        let rgb = photo.pixels().map(|p| [0, 1, 2].map(|k| f32::from(p[k]) / 255.0)).collect();
-        let mut levels = vec![Level { width: width.max(1), height: height.max(1), rgb }];
-        while let Some(last) = levels.last().filter(|l| l.width.min(l.height) >= 2 * SMALLEST) {
-            let next = last.halved();
-            levels.push(next);
+        let photo = photo.clone();
+        let big = |l: &dyn Texels| l.size().0.min(l.size().1) >= 2 * SMALLEST;
+        let mut halvings: Vec<Level> = Vec::new();
+        if big(&photo) {
+            halvings.push(halved(&photo));
         }
-        Pyramid { levels }
+        while let Some(last) = halvings.last().filter(|l| big(*l)) {
+            let next = halved(last);
+            halvings.push(next);
+        }
+        Pyramid { photo, halvings }
     }
 
     /// The photo's width and height.
     pub fn size(&self) -> (usize, usize) {
-        (self.levels[0].width, self.levels[0].height)
+        Texels::size(&self.photo)
+    }
+
+    /// Level `k`: the photo, then its halvings.
+    fn level(&self, k: usize) -> &dyn Texels {
+        match k.checked_sub(1) {
+            Some(i) => &self.halvings[i],
+            None => &self.photo,
+        }
     }
 
     /// `region` resampled to `n`×`n` pixels, row by row, RGB interleaved in [0, 1]; where it
@@ -108,8 +149,8 @@ impl Pyramid {
     pub fn sample(&self, region: &Region, n: usize, outside: Option<[f32; 3]>) -> Vec<f32> {
         // The level whose pixel is at most the output's and more than half of it.
         let scale = region.scale(n).max(1e-6);
-        let level = (scale.log2().floor().max(0.0) as usize).min(self.levels.len() - 1);
-        let l = &self.levels[level];
+        let level = (scale.log2().floor().max(0.0) as usize).min(self.halvings.len());
+        let l = self.level(level);
         let shrink = (1usize << level) as f32;
         let (w, h) = self.size();
         let mut out = Vec::with_capacity(n * n * 3);
@@ -119,7 +160,7 @@ impl Pyramid {
                 let past = p.x < -0.5 || p.y < -0.5 || p.x > w as f32 - 0.5 || p.y > h as f32 - 0.5;
                 let rgb = match outside {
                     Some(fill) if past => fill,
-                    _ => l.bilinear((p + Vec2::splat(0.5)) / shrink - Vec2::splat(0.5)),
+                    _ => bilinear(l, (p + Vec2::splat(0.5)) / shrink - Vec2::splat(0.5)),
                 };
                 out.extend_from_slice(&rgb);
             }

@@ -148,17 +148,19 @@ impl Faces {
     }
 
     /// The mesh of the face about `region` (another detector's box, or points a user gave):
-    /// meshed there, then again from the crop each mesh sets until the crop holds (moves and
-    /// grows by less than [`SETTLED`] of its side; twice for a detector's box on the face,
-    /// more where the box was loose), [`MAX_PASSES`] at most.
+    /// meshed there, then again from the crop each mesh sets, until a mesh's own crop is the
+    /// one it was found in (moved and grown by less than [`SETTLED`] of its side: twice for a
+    /// detector's box on the face, more where the box was loose), [`MAX_PASSES`] at most. The
+    /// mesh returned was always found in a crop a mesh set, as MediaPipe tracks a face.
     pub fn mesh_from(&self, region: Region) -> Result<Mesh, NetError> {
         let mut mesh = mesh_in(self.nets, &self.pyramid, region)?;
+        let mut next = region_of_mesh(&mesh.points);
         for _ in 1..MAX_PASSES {
-            let next = region_of_mesh(&mesh.points);
-            let (was, side) = (mesh.region, next.side.max(1.0));
             mesh = mesh_in(self.nets, &self.pyramid, next)?;
+            let was = next;
+            next = region_of_mesh(&mesh.points);
             let moved = was.centre.distance(next.centre).max((was.side - next.side).abs());
-            if moved < SETTLED * side {
+            if moved < SETTLED * next.side.max(1.0) {
                 break;
             }
         }
