@@ -92,6 +92,15 @@ pub(crate) fn write_beside(dir: &Path, file: &str, shape: &Shape) -> Result<Path
     Ok(path)
 }
 
+/// Refuses, before anything is synthesized or written, a face `located` in the photo `path`
+/// that the face mesh sees turned further than synthesis goes. The planner reads the turn from
+/// the landmarks on a head cylinder; the mesh's 3-D pose is the better reading of a photo.
+pub(crate) fn refuse_turned(path: &Path, located: &Located) -> Result<()> {
+    let Some(seen) = &located.mesh else { return Ok(()) };
+    facefuse::planner::refuse_turn(seen.pose.yaw.to_degrees(), "the face mesh's pose")
+        .with_context(|| format!("cannot synthesize the face found in {}", path.display()))
+}
+
 /// `view --target IMG` (and the demo's) without `--target-landmarks`: the landmarks found in
 /// the photo, written beside it under a name no file has yet, then opened as its landmarks.
 pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::ViewArgs> {
@@ -102,6 +111,7 @@ pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::V
     let model = landmark_model(args.model.as_deref(), args.finder)?;
     let located = locate::locate(&photo, image, &model, None, args.finder)?;
     eprintln!("{}", summary(image, &located));
+    refuse_turned(image, &located)?;
     let path = facefuse::io::first_free(&image.with_extension("pts"));
     landmarks::write(&path, &located.found.shape, Origin::OneBased)?;
     eprintln!(

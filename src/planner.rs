@@ -367,13 +367,18 @@ pub const TURN_LIMIT: f32 = 50.0;
 /// Refuses a face turned further than [`TURN_LIMIT`], from its landmarks alone.
 fn refuse_turned(target: &Target) -> Result<(), PlanError> {
     match turn::yaw_degrees(&target.landmarks) {
-        Ok(yaw) if yaw.abs() > TURN_LIMIT => Err(PlanError::TurnedTooFar {
-            degrees: yaw.abs(),
-            side: turn_side(yaw),
-            limit: TURN_LIMIT,
-        }),
-        _ => Ok(()),
+        Ok(yaw) => refuse_turn(yaw, "its landmarks"),
+        Err(_) => Ok(()),
     }
+}
+
+/// Refuses a face turned `yaw` degrees ([`turn::HeadTurn`]'s sign) further than [`TURN_LIMIT`];
+/// `by` names what the turn was read from ("its landmarks", "the face mesh's pose").
+pub fn refuse_turn(yaw: f32, by: &'static str) -> Result<(), PlanError> {
+    if yaw.abs() <= TURN_LIMIT {
+        return Ok(());
+    }
+    Err(PlanError::TurnedTooFar { degrees: yaw.abs(), side: turn_side(yaw), limit: TURN_LIMIT, by })
 }
 
 /// The side of the image a face turned by `yaw` degrees faces.

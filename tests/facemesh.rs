@@ -301,3 +301,17 @@ fn fit_again_with_the_mesh_starts_from_rough_points() {
     let refused = locate::refit(&photo, path, model(), &five, Finder::Mesh).unwrap_err();
     assert!(matches!(refused, LocateError::NotIbug68(5)), "{refused}");
 }
+
+/// A face the mesh sees turned past the synthesis's limit is refused by its pose, in words
+/// (`export` and `view` of a photo without landmarks; the drawn faces read too little turn to
+/// reach it, so the message is checked here).
+#[test]
+fn a_turn_past_the_limit_is_refused_by_the_mesh_pose() {
+    let refused = facefuse::planner::refuse_turn(-62.4, "the face mesh's pose").unwrap_err();
+    assert_eq!(
+        refused.to_string(),
+        "the face is turned about 62° to the image's left (estimated from the face mesh's pose): \
+         facefuse synthesizes faces turned up to about 50°; a more frontal photo of the face will work"
+    );
+    assert!(facefuse::planner::refuse_turn(49.0, "the face mesh's pose").is_ok());
+}

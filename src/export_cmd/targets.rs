@@ -154,6 +154,7 @@ impl<'a> Finder<'a> {
         let image = io::read_image(img)?;
         let located = facefuse::locate::locate(&image, img, self.model()?, None, self.args.finder)?;
         eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
+        crate::landmarks_cmd::refuse_turned(img, &located)?;
         Ok((image, located.found.shape))
     }
 }

@@ -164,9 +164,9 @@ pub enum PlanError {
         /// The problem.
         source: MeshError,
     },
-    /// A face turned further than facefuse goes, refused from its landmarks before any plan work.
+    /// A face turned further than facefuse goes, refused before any plan work.
     #[error(
-        "the face is turned about {degrees:.0}° to the {side} (estimated from its landmarks): \
+        "the face is turned about {degrees:.0}° to the {side} (estimated from {by}): \
          facefuse synthesizes faces turned up to about {limit:.0}°; a more frontal photo of the \
          face will work"
     )]
@@ -177,6 +177,8 @@ pub enum PlanError {
         side: &'static str,
         /// The turn facefuse goes to, degrees.
         limit: f32,
+        /// What the turn was read from: "its landmarks" or "the face mesh's pose".
+        by: &'static str,
     },
     /// A turned face whose mesh still folds (against a frontal sample, or its own landmarks
     /// crossing): said in degrees, not by triangle.

@@ -216,6 +216,10 @@ const UNREACHABLE: &[(&str, &str)] = &[
 /// The binary's own messages (their text up to the first placeholder) that no input reaches.
 const UNREACHED_MESSAGES: &[(&str, &str)] = &[
     (
+        "cannot synthesize the face found in {}",
+        "needs a photo the face mesh sees turned past 50°; the generator draws no face past 45° (tests/facemesh.rs a_turn_past_the_limit_is_refused_by_the_mesh_pose checks the message it wraps)",
+    ),
+    (
         "model file {} has {points}-point faces; landmarks are found with 68-point models only",
         "needs a model trained on a dataset of another landmark scheme; every dataset facefuse writes or imports has 68 points",
     ),
