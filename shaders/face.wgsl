@@ -40,9 +40,16 @@ struct FaceUniforms {
     // Below this `mouth_phi` `fs_mouth` shows b: the lips have not parted yet
     // (plan::mouth::opens_at).
     mouth_opens_at: f32,
-    pad0: f32,
+    // 1 where the inner lips' outline below is set (a 68-point face with a mouth interior), else 0.
+    lips_set: f32,
     pad1: f32,
     pad2: f32,
+    // The inner lips' outline at this frame's intensities (iBUG points 60–67 = the mesh's
+    // vertices 60–67), output pixels, two points to a row.
+    lips: array<vec4<f32>, 4>,
+    // Each outline point's texture coordinates in B (xy) and in the baked ratio (zw), as the
+    // vertex shader gives them: the lips' colour beside the interior is read on the outline.
+    lips_uv: array<vec4<f32>, 8>,
 }
 
 @group(0) @binding(0) var<uniform> u: FaceUniforms;
@@ -80,6 +87,8 @@ struct VertexOutput {
     @location(0) @interpolate(linear) uv_b: vec2<f32>,
     @location(1) @interpolate(linear) uv_r: vec2<f32>,
     @location(2) @interpolate(linear) uv_a2: vec2<f32>,
+    // The output position, pixels (pixel (i, j)'s centre at (i, j)): the mouth's coverage.
+    @location(3) @interpolate(linear) pos: vec2<f32>,
 }
 
 // Texture coordinate of a pixel position in a texture of the given size. Affine, so converting
@@ -113,6 +122,7 @@ fn vs_main(in: VertexInput) -> VertexOutput {
     out.uv_b = uv_from_pixel(in.pos_b, vec2<f32>(textureDimensions(t_target)));
     out.uv_r = uv_from_pixel(in.pos_b - u.ratio_origin, u.ratio_size);
     out.uv_a2 = uv_from_pixel(in.pos_a2, vec2<f32>(textureDimensions(t_mouth)));
+    out.pos = p;
     return out;
 }
 
@@ -164,14 +174,79 @@ fn fs_main(in: VertexOutput) -> @location(0) vec4<f32> {
 
 // 1 + φ_e·(R′_e − 1), R′_e decoded from its baked code (render::ratio::RatioCode::decode).
 fn part_factor(in: VertexOutput, e: u32) -> vec3<f32> {
-    let code = textureSampleLevel(t_ratio, s_linear, in.uv_r, e, 0.0).rgb * 255.0;
+    return part_factor_at(in.uv_r, e);
+}
+
+fn part_factor_at(uv_r: vec2<f32>, e: u32) -> vec3<f32> {
+    let code = textureSampleLevel(t_ratio, s_linear, uv_r, e, 0.0).rgb * 255.0;
     let r = exp2((code - vec3<f32>(128.0)) * u.ratio_log2_step);
     return (r - vec3<f32>(1.0)) * weight(e) + vec3<f32>(1.0);
 }
 
+// Outline point k of the inner lips.
+fn lip_point(k: u32) -> vec2<f32> {
+    let row = u.lips[k / 2u];
+    return select(row.xy, row.zw, k % 2u == 1u);
+}
+
+// The point of the inner lips' outline nearest a pixel: its distance, its edge (k, k + 1) and
+// where along it (t), as `cpu::Outline::nearest`.
+struct OnOutline {
+    d: f32,
+    k: u32,
+    t: f32,
+}
+
+fn nearest_on_outline(p: vec2<f32>) -> OnOutline {
+    var best = OnOutline(3.0e38, 0u, 0.0);
+    for (var k = 0u; k < 8u; k = k + 1u) {
+        let a = lip_point(k);
+        let ab = lip_point((k + 1u) % 8u) - a;
+        let t = clamp(dot(p - a, ab) / max(dot(ab, ab), 1e-12), 0.0, 1.0);
+        let v = p - (a + ab * t);
+        let d2 = dot(v, v);
+        if d2 < best.d {
+            best = OnOutline(d2, k, t);
+        }
+    }
+    best.d = sqrt(best.d);
+    return best;
+}
+
+// The lips beside the interior at the outline's nearest point: B there and every part's factor
+// (the mix's factor: `fs_main` at that point), and the interior's coverage of the pixel,
+// min(1, ½ + d) for a pixel centre d pixels inside the outline (docs/design.md "The mouth's
+// edge"). Where no outline is set, or the pixel is wholly inside, the coverage is 1 and nothing
+// of the lips is read.
+struct LipsBeside {
+    b: vec3<f32>,
+    factor: vec3<f32>,
+    coverage: f32,
+}
+
+fn lips_beside(in: VertexOutput) -> LipsBeside {
+    if u.lips_set == 0.0 {
+        return LipsBeside(vec3<f32>(0.0), vec3<f32>(1.0), 1.0);
+    }
+    let q = nearest_on_outline(in.pos);
+    let coverage = min(0.5 + q.d, 1.0);
+    if coverage >= 1.0 {
+        return LipsBeside(vec3<f32>(0.0), vec3<f32>(1.0), 1.0);
+    }
+    let k1 = (q.k + 1u) % 8u;
+    let uv = mix(u.lips_uv[q.k], u.lips_uv[k1], q.t);
+    let b = textureSampleLevel(t_target, s_linear, uv.xy, 0.0).rgb;
+    var f = vec3<f32>(1.0);
+    for (var e = 0u; e < 7u; e = e + 1u) {
+        f = f * part_factor_at(uv.zw, e);
+    }
+    return LipsBeside(b, f, coverage);
+}
+
 // Inside the inner lips of a target whose mouth is closed (docs/design.md "Mouth interior"): the
-// sample's own mouth, A′ unfiltered at Σλ·p_A′, times the skin gain g: out = g ⊙ a″, alpha of B.
-// The renderer draws with it only the plan's interior triangles (src/plan/mouth.rs).
+// sample's own mouth, A′ unfiltered at Σλ·p_A′, times the skin gain g: out = g ⊙ a″, alpha of B,
+// blended over the pixel its edge crosses with the lips beside it (`lips_beside`). The renderer
+// draws with it only the plan's interior triangles (src/plan/mouth.rs).
 @fragment
 fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
@@ -179,15 +254,17 @@ fn fs_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
         return target_colour(b4.rgb, b4.a);
     }
     let a2 = textureSampleLevel(t_mouth, s_linear, in.uv_a2, 0.0).rgb;
-    return target_colour(u.mouth_gain * a2, b4.a);
+    let lips = lips_beside(in);
+    return target_colour(mix(lips.b * lips.factor, u.mouth_gain * a2, lips.coverage), b4.a);
 }
 
 // Inside the inner lips of a target whose mouth is already open (or `warp`): its own mouth,
 // out = b·((R − 1)·φ + 1) with R the uniform factor (1, or less where its teeth are brighter than
-// its skin), so that φ = 0 is the photo.
+// its skin), so that φ = 0 is the photo; at its edge the factor blends with the lips' beside it.
 @fragment
 fn fs_own_mouth(in: VertexOutput) -> @location(0) vec4<f32> {
     let b4 = sample_b(in);
-    let rgb = b4.rgb * ((u.mouth_gain - vec3<f32>(1.0)) * u.mouth_phi + vec3<f32>(1.0));
-    return target_colour(rgb, b4.a);
+    let own = (u.mouth_gain - vec3<f32>(1.0)) * u.mouth_phi + vec3<f32>(1.0);
+    let lips = lips_beside(in);
+    return target_colour(b4.rgb * mix(lips.factor, own, lips.coverage), b4.a);
 }

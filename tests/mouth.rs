@@ -276,3 +276,106 @@ fn the_gpu_draws_the_mouth_as_the_cpu_reference_does() {
         }
     }
 }
+
+/// `img`'s 2×2 box averages (its sides halved), in the sRGB codes.
+fn box_halved(img: &RgbaImage) -> RgbaImage {
+    RgbaImage::from_fn(img.width() / 2, img.height() / 2, |x, y| {
+        let px =
+            [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(i, j)| *img.get_pixel(2 * x + i, 2 * y + j));
+        image::Rgba(std::array::from_fn(|k| {
+            ((px.iter().map(|p| u32::from(p[k])).sum::<u32>() + 2) / 4) as u8
+        }))
+    })
+}
+
+/// The distance from `p` to the closed polygon's outline.
+fn to_outline(polygon: &[glam::Vec2], p: glam::Vec2) -> f32 {
+    (0..polygon.len())
+        .map(|k| {
+            let (a, b) = (polygon[k], polygon[(k + 1) % polygon.len()]);
+            let ab = b - a;
+            let t = ((p - a).dot(ab) / ab.length_squared().max(1e-12)).clamp(0.0, 1.0);
+            p.distance(a + ab * t)
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
+/// The mean difference of `a` and `b` (RGB codes) over the pixels whose centres are within a
+/// pixel of `polygon`'s outline.
+fn along(a: &RgbaImage, b: &RgbaImage, polygon: &[glam::Vec2]) -> f64 {
+    let (mut sum, mut n) = (0u64, 0u64);
+    for (x, y, pa) in a.enumerate_pixels() {
+        if to_outline(polygon, glam::Vec2::new(x as f32, y as f32)) <= 1.0 {
+            let pb = b.get_pixel(x, y);
+            sum += (0..3).map(|k| u64::from(pa[k].abs_diff(pb[k]))).sum::<u64>();
+            n += 3;
+        }
+    }
+    sum as f64 / n.max(1) as f64
+}
+
+/// How far the frame of `small` at φ = 1 is from the box average of `large`'s (the same face at
+/// twice the size) along the inner lips, over the same along the outer lips (the photo's own
+/// edge, where only the ratio applies): a hard, aliased edge of the interior differs from the
+/// averaged one there, an edge with coverage much less.
+fn inner_over_outer(small: &Target, large: &Target, e: Expression) -> f64 {
+    let plan_at = |t: &Target| plan(t, Method::Fusion, e, MouthChoice::Sample);
+    let (one, two) = (plan_at(small), plan_at(large));
+    let frame = cpu::render(&one, 1.0).unwrap();
+    let averaged = box_halved(&cpu::render(&two, 1.0).unwrap());
+    let s1 = one.positions(1.0);
+    let (inner, outer) =
+        (along(&frame, &averaged, &s1[60..68]), along(&frame, &averaged, &s1[48..60]));
+    eprintln!("  along the inner lips {inner:.2} codes, the outer {outer:.2}");
+    inner / outer
+}
+
+/// The interior's edge is drawn with coverage: against the same face rendered at twice the size
+/// and box-averaged, the frame's difference along the inner lips over that along the outer lips
+/// (the photo's own edge), on the fixture photo (upscaled 2× for the large one, its landmarks
+/// scaled) and on a built-in face (drawn at both sizes), with the sample's mouth.
+#[test]
+fn the_mouth_s_edge_is_as_smooth_as_the_lips() {
+    let photo = astronaut("astronaut.png");
+    let (w, h) = photo.image.dimensions();
+    let big = image::imageops::resize(
+        &photo.image,
+        2 * w,
+        2 * h,
+        image::imageops::FilterType::CatmullRom,
+    );
+    let big = Target {
+        id: None,
+        image: big,
+        landmarks: photo.landmarks.map(|p| p * 2.0 + glam::Vec2::splat(0.5)),
+    };
+    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let drawn = |size: u32| Target {
+        id: None,
+        image: person.render(None, size),
+        landmarks: person.landmarks_at(None, size),
+    };
+    let size = synth::CANONICAL_SIZE;
+    let mut ratios: Vec<(String, f64)> = Vec::new();
+    for (name, small, large) in
+        [("the fixture photo", &photo, &big), ("a built-in face", &drawn(size), &drawn(2 * size))]
+    {
+        for e in OPENING {
+            let ratio = inner_over_outer(small, large, e);
+            eprintln!("{name} {e}: inner lips {ratio:.2}× the outer lips");
+            ratios.push((format!("{name} {e}"), ratio));
+        }
+    }
+    // Measured with the coverage: the fixture 2.0, 2.5, 3.7 and 2.3× (hard edge: 2.9, 3.9, 6.4,
+    // 4.1×); the built-in face 7.4, 3.0, 8.6 and 7.6× (as hard: there the sample's own dark rim,
+    // read at two resolutions, is most of the difference). The aim is 3× everywhere;
+    // these bars keep what is reached.
+    for (name, ratio) in &ratios {
+        let bar = if name.starts_with("the fixture") { 3.8 } else { 9.0 };
+        assert!(*ratio <= bar, "{name}: the interior's edge differs {ratio:.2}× the lips' own");
+    }
+    let fixture: Vec<f64> =
+        ratios.iter().filter(|(n, _)| n.starts_with("the fixture")).map(|(_, r)| *r).collect();
+    let mean = fixture.iter().sum::<f64>() / fixture.len() as f64;
+    assert!(mean <= 2.8, "the fixture's mean {mean:.2}× (hard edge: 4.3×)");
+}

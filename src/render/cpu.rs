@@ -24,6 +24,7 @@ use rayon::prelude::*;
 
 use super::ratio::{RatioCode, RatioFrame, bake, ratio, sample_ratio};
 use super::{RenderError, check};
+use crate::landmarks::ibug68;
 use crate::mesh::raster::RasterTriangle;
 use crate::plan::mouth::{MouthFill, MouthInterior};
 use crate::plan::{Mix, SynthesisPlan};
@@ -106,7 +107,7 @@ fn scan(
     tris: &[Tri],
     cols: std::ops::Range<u32>,
     rows: std::ops::Range<u32>,
-    shade: impl Fn(&Tri, [f32; 3], Vec3) -> Vec3 + Sync,
+    shade: impl Fn(&Tri, [f32; 3], Vec3, Vec2) -> Vec3 + Sync,
 ) -> RgbaImage {
     let (w, _) = target.dimensions();
     let (col0, col1) = (cols.start as usize, (cols.end.min(w) as usize));
@@ -134,7 +135,7 @@ fn scan(
                     continue; // `out` already holds B's pixel.
                 }
                 let (b, alpha) = sample(&codec, target, interpolate(&tri.target, l), true);
-                let rgb = shade(tri, l, b);
+                let rgb = shade(tri, l, b, p);
                 px[0] = codec.encode(rgb.x);
                 px[1] = codec.encode(rgb.y);
                 px[2] = codec.encode(rgb.z);
@@ -145,8 +146,64 @@ fn scan(
     out
 }
 
-/// The mouth interior's rule at the pixel with barycentrics `l` of a mouth triangle, for the
-/// interior `mouth` at intensity `phi`: `fs_mouth` or `fs_own_mouth` in face.wgsl.
+/// The inner lips' outline at a frame's positions (iBUG points 60–67, the edge of the mouth
+/// interior's triangles), which the interior's coverage of a pixel is measured from.
+struct Outline([Vec2; 8]);
+
+impl Outline {
+    /// The outline of the frame's positions `pos` (68 points or more).
+    fn of(pos: &[Vec2]) -> Option<Outline> {
+        pos.get(ibug68::INNER_LIPS)?.try_into().ok().map(Outline)
+    }
+
+    /// The outline's point nearest `p`: its distance, its edge (k, k + 1) and where along it,
+    /// as `nearest_on_outline` in face.wgsl (the first edge wins a tie).
+    fn nearest(&self, p: Vec2) -> (f32, usize, f32) {
+        let mut best = (3.0e38, 0, 0.0);
+        for k in 0..self.0.len() {
+            let a = self.0[k];
+            let ab = self.0[(k + 1) % self.0.len()] - a;
+            let t = ((p - a).dot(ab) / ab.dot(ab).max(1e-12)).clamp(0.0, 1.0);
+            let v = p - (a + ab * t);
+            let d2 = v.dot(v);
+            if d2 < best.0 {
+                best = (d2, k, t);
+            }
+        }
+        (best.0.sqrt(), best.1, best.2)
+    }
+}
+
+/// `v` of the outline's edge `k` at `t` (the mesh's vertices 60 + k and the next), as the
+/// shader's `mix`.
+fn on_edge<T>(v: &[T], k: usize, t: f32) -> T
+where
+    T: Copy + std::ops::Mul<f32, Output = T> + std::ops::Add<Output = T>,
+{
+    let lips = ibug68::INNER_LIPS;
+    let (i, j) = (lips.start + k, lips.start + (k + 1) % lips.len());
+    v[i] * (1.0 - t) + v[j] * t
+}
+
+/// The interior's share of a pixel whose centre is `d` pixels inside the outline: the pixel
+/// the edge crosses is half lips, half mouth at the edge (`lips_beside` in face.wgsl).
+fn coverage(d: f32) -> f32 {
+    (0.5 + d).min(1.0)
+}
+
+/// The lips beside a mouth pixel: B and the lips' factor at the outline's nearest point.
+type LipsAt<'f> = &'f dyn Fn(usize, f32) -> (Vec3, Vec3);
+
+/// `a·(1 − c) + b·c` per channel, as the shader's `mix`.
+fn mix3(a: Vec3, b: Vec3, c: f32) -> Vec3 {
+    a * (1.0 - c) + b * c
+}
+
+/// The mouth interior's rule at the pixel `p` (barycentrics `l`) of a mouth triangle, for the
+/// interior `mouth` at intensity `phi`: `fs_mouth` or `fs_own_mouth` in face.wgsl. Over the
+/// pixel its edge crosses it blends with the lips beside it (`lips(k, t)`, B and the factor on
+/// the outline's nearest point).
+#[allow(clippy::too_many_arguments)]
 fn mouth_pixel(
     codec: &Codec,
     mouth: &MouthInterior,
@@ -154,16 +211,29 @@ fn mouth_pixel(
     l: [f32; 3],
     b: Vec3,
     phi: f32,
+    edge: Option<(f32, usize, f32)>,
+    lips: LipsAt<'_>,
 ) -> Vec3 {
+    // Pixels wholly inside (coverage 1) read nothing of the lips, as in the shader.
+    let (lips_b, lips_factor, c) = match edge {
+        Some((d, k, t)) if coverage(d) < 1.0 => {
+            let (b, factor) = lips(k, t);
+            (b, factor, coverage(d))
+        }
+        _ => (Vec3::ZERO, Vec3::ONE, 1.0),
+    };
     match &mouth.fill {
-        // out = g ⊙ a″, A′ unfiltered (`fs_mouth`).
+        // out = b: the lips have not parted yet.
         MouthFill::Sample { .. } if phi < mouth.opens_at => b,
+        // out = g ⊙ a″, A′ unfiltered (`fs_mouth`).
         MouthFill::Sample { image, gain } => {
             let a2 = sample(codec, image, interpolate(&tri.expression, l), false);
-            Vec3::from_array(*gain) * a2.0
+            mix3(lips_b * lips_factor, Vec3::from_array(*gain) * a2.0, c)
         }
         // out = b·((R − 1)·φ + 1) (`fs_own_mouth`).
-        MouthFill::Own { ratio } => b * ((Vec3::splat(*ratio) - 1.0) * phi + 1.0),
+        MouthFill::Own { ratio } => {
+            b * mix3(lips_factor, (Vec3::splat(*ratio) - 1.0) * phi + 1.0, c)
+        }
     }
 }
 
@@ -224,20 +294,30 @@ impl<'a> CpuFace<'a> {
         let tris = triangles(first, &pos, &self.mask, dominant_plan);
         let codec = Codec::get();
         let feather = first.texture.feather;
-        scan(&first.target, &tris, cols, rows, |tri, l, b| {
-            if let (true, Some(mouth)) = (tri.mouth, &dominant_plan.mouth) {
-                return mouth_pixel(&codec, mouth, tri, l, b, mouth_phi);
-            }
-            if mask_weight(interpolate(&tri.mask, l), feather) <= 0.0 {
-                return b;
-            }
-            let p = self.frame.local(interpolate(&tri.target, l));
+        // fs_main's factor at B's point `at`.
+        let factor = |at: Vec2| {
+            let p = self.frame.local(at);
             let mut f = Vec3::ONE;
             for (codes, &w) in self.ratios.iter().zip(weights) {
                 let r = sample_ratio(codes, &self.code, p);
                 f *= (r - Vec3::ONE) * w + Vec3::ONE;
             }
-            b * f
+            f
+        };
+        let outline = first.mouth.as_ref().and(Outline::of(&pos));
+        let lips = |k: usize, t: f32| {
+            let at = on_edge(&first.target_pos, k, t);
+            (sample(&codec, &first.target, at, true).0, factor(at))
+        };
+        scan(&first.target, &tris, cols, rows, |tri, l, b, p| {
+            if let (true, Some(mouth)) = (tri.mouth, &dominant_plan.mouth) {
+                let edge = outline.as_ref().map(|o| o.nearest(p));
+                return mouth_pixel(&codec, mouth, tri, l, b, mouth_phi, edge, &lips);
+            }
+            if mask_weight(interpolate(&tri.mask, l), feather) <= 0.0 {
+                return b;
+            }
+            b * factor(interpolate(&tri.target, l))
         })
     }
 }
@@ -282,18 +362,30 @@ pub fn render_direct_within(
     let codec = Codec::get();
     let t = &plan.texture;
     let gated = t.skin_luminance > 0.0;
-    Ok(scan(&plan.target, &tris, cols, rows, |tri, l, b| {
-        if let (true, Some(mouth)) = (tri.mouth, &plan.mouth) {
-            return mouth_pixel(&codec, mouth, tri, l, b, phi);
-        }
-        let m = mask_weight(interpolate(&tri.mask, l), t.feather);
+    // The paper's factor (R − 1)·φ + 1 with A and A′ at `neutral` and `expression`, mask weight w.
+    let factor = |neutral: Vec2, expression: Vec2, w: f32| {
+        let m = mask_weight(w, t.feather);
         if m <= 0.0 {
-            return b;
+            return None;
         }
-        let a = sample(&codec, &plan.sample_neutral, interpolate(&tri.neutral, l), gated);
-        let e = sample(&codec, &plan.sample_expression, interpolate(&tri.expression, l), gated);
-        let r = ratio(a, e, m, t);
-        b * ((r - Vec3::ONE) * phi + Vec3::ONE)
+        let a = sample(&codec, &plan.sample_neutral, neutral, gated);
+        let e = sample(&codec, &plan.sample_expression, expression, gated);
+        Some((ratio(a, e, m, t) - Vec3::ONE) * phi + Vec3::ONE)
+    };
+    let outline = plan.mouth.as_ref().and(Outline::of(&pos));
+    let lips = |k: usize, t: f32| {
+        let (neutral, expression) =
+            (on_edge(&plan.sample_neutral_pos, k, t), on_edge(&plan.sample_expression_pos, k, t));
+        let f = factor(neutral, expression, on_edge(&plan.mesh.mask, k, t)).unwrap_or(Vec3::ONE);
+        (sample(&codec, &plan.target, on_edge(&plan.target_pos, k, t), true).0, f)
+    };
+    Ok(scan(&plan.target, &tris, cols, rows, |tri, l, b, p| {
+        if let (true, Some(mouth)) = (tri.mouth, &plan.mouth) {
+            let edge = outline.as_ref().map(|o| o.nearest(p));
+            return mouth_pixel(&codec, mouth, tri, l, b, phi, edge, &lips);
+        }
+        let (neutral, expression) = (interpolate(&tri.neutral, l), interpolate(&tri.expression, l));
+        factor(neutral, expression, interpolate(&tri.mask, l)).map_or(b, |f| b * f)
     }))
 }
 

@@ -9,7 +9,8 @@ use wgpu::util::DeviceExt as _;
 use super::check;
 use super::pipeline::{BakeUniforms, BakeVertex, RATIO_FORMAT};
 use super::ratio::{RatioCode, RatioFrame, masked_triangles};
-use super::{FaceGeometry, FacePipeline, FaceUniforms, RenderError};
+use super::{FaceGeometry, FacePipeline, FaceUniforms, FaceVertex, RenderError};
+use crate::landmarks::ibug68;
 use crate::plan::mix::dominant_part;
 use crate::plan::mouth::MouthFill;
 use crate::plan::{Mix, SynthesisPlan};
@@ -53,6 +54,9 @@ pub struct FaceDrawData {
     dominant: usize,
     /// [`FaceGeometry::changing_bounds`].
     changing_bounds: Option<(Vec2, Vec2)>,
+    /// The inner lips' vertices, whose positions each frame sets as the outline the mouth's
+    /// coverage is measured from; `None` without a mouth interior.
+    outline: Option<[FaceVertex; OUTLINE]>,
     uniforms: FaceUniforms,
     /// B, also what a [`super::FaceTarget`] starts from (`COPY_SRC`).
     target_texture: wgpu::Texture,
@@ -125,10 +129,16 @@ impl FaceDrawData {
             mouth_gain: [1.0; 3],
             mouth_phi: 0.0,
             mouth_opens_at: 0.0,
-            pad: [0.0; 3],
+            lips_set: 0.0,
+            pad: [0.0; 2],
+            lips: [[0.0; 4]; 4],
+            lips_uv: [[0.0; 4]; 8],
         };
+        let outline = inner_lips(mix, &geometry);
+        set_outline_uv(&mut uniforms, outline.as_ref(), &first.target);
         let part_mouths: Vec<PartMouth> = fills.iter().map(|(_, m)| *m).collect();
         set_mouth(&mut uniforms, part_mouths[0], 0.0);
+        set_outline(&mut uniforms, outline.as_ref(), &[]);
         let uniform_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("face uniforms"),
             contents: bytemuck::bytes_of(&uniforms),
@@ -174,6 +184,7 @@ impl FaceDrawData {
             mouths: part_mouths,
             dominant: 0,
             changing_bounds: geometry.changing_bounds,
+            outline,
             uniforms,
             target_texture,
         })
@@ -192,6 +203,7 @@ impl FaceDrawData {
         self.dominant = dominant_part(weights);
         let phi = weights.get(self.dominant).copied().unwrap_or(0.0);
         set_mouth(&mut self.uniforms, self.mouths[self.dominant], phi);
+        set_outline(&mut self.uniforms, self.outline.as_ref(), weights);
         queue.write_buffer(&self.uniform_buffer, 0, bytemuck::bytes_of(&self.uniforms));
     }
 
@@ -244,6 +256,53 @@ impl FaceDrawData {
 
     pub(super) fn index_buffer(&self) -> &wgpu::Buffer {
         &self.index_buffer
+    }
+}
+
+/// Points of the inner lips' outline (iBUG 60–67).
+const OUTLINE: usize = 8;
+
+/// The inner lips' vertices of `mix`'s geometry (the mesh's vertices 60–67, its landmarks
+/// first) where the first part has a mouth interior.
+fn inner_lips(mix: &Mix<'_>, geometry: &FaceGeometry) -> Option<[FaceVertex; OUTLINE]> {
+    mix.first().mouth.as_ref()?;
+    let lips = geometry.vertices.get(ibug68::INNER_LIPS)?;
+    lips.try_into().ok()
+}
+
+/// The outline's texture coordinates in B (`target`) and in the baked ratio, as the vertex
+/// shader's `uv_from_pixel` gives them, and `lips_set`; nothing without an outline.
+fn set_outline_uv(
+    uniforms: &mut FaceUniforms,
+    outline: Option<&[FaceVertex; OUTLINE]>,
+    target: &image::RgbaImage,
+) {
+    let Some(lips) = outline else { return };
+    let size = Vec2::new(target.width() as f32, target.height() as f32);
+    let (origin, ratio_size) = (Vec2::from(uniforms.ratio_origin), Vec2::from(uniforms.ratio_size));
+    for (uv, v) in uniforms.lips_uv.iter_mut().zip(lips) {
+        let b = Vec2::from(v.pos_b);
+        let (in_b, in_ratio) = ((b + 0.5) / size, (b - origin + 0.5) / ratio_size);
+        *uv = [in_b.x, in_b.y, in_ratio.x, in_ratio.y];
+    }
+    uniforms.lips_set = 1.0;
+}
+
+/// The outline's positions at `weights`: S(0) + Σ_e φ_e·(S_e(1) − S(0)) in part order, as the
+/// vertex shader and [`Mix::positions`] sum them.
+fn set_outline(
+    uniforms: &mut FaceUniforms,
+    outline: Option<&[FaceVertex; OUTLINE]>,
+    weights: &[f32],
+) {
+    let Some(lips) = outline else { return };
+    for (k, v) in lips.iter().enumerate() {
+        let p = v
+            .moves
+            .iter()
+            .zip(weights)
+            .fold(Vec2::from(v.pos0), |p, (m, &w)| p + Vec2::from(*m) * w);
+        uniforms.lips[k / 2][2 * (k % 2)..2 * (k % 2) + 2].copy_from_slice(&[p.x, p.y]);
     }
 }
 

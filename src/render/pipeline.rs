@@ -11,9 +11,10 @@ use crate::plan::MAX_PARTS;
 
 /// Per-frame and per-plan constants of face.wgsl.
 ///
-/// Mirrors `FaceUniforms` in face.wgsl, 96 bytes: the weights fill two 16-byte rows, the three
+/// Mirrors `FaceUniforms` in face.wgsl, 288 bytes: the weights fill two 16-byte rows, the three
 /// vec2s and two scalars the next two, `mouth_gain` (a vec3, 16-byte aligned) and `mouth_phi`
-/// the fifth, `mouth_opens_at` and padding the sixth, so no implicit padding exists on either
+/// the fifth, `mouth_opens_at`, `lips_set` and padding the sixth, then the inner lips' outline
+/// (four rows) and its texture coordinates (eight), so no implicit padding exists on either
 /// side; a unit test checks the offsets against naga's layout of the shader. (Whether the shader
 /// encodes sRGB, and how many parts `fs_main` multiplies, are the pipeline constants
 /// `ENCODE_SRGB` and `PARTS`, not uniforms: see face.wgsl.)
@@ -39,8 +40,15 @@ pub struct FaceUniforms {
     pub mouth_phi: f32,
     /// Below this `mouth_phi` the sample's mouth interior shows b (`MouthInterior::opens_at`).
     pub mouth_opens_at: f32,
+    /// 1 where `lips` and `lips_uv` are set (a face with a mouth interior), else 0.
+    pub lips_set: f32,
     /// Padding to the 16-byte row.
-    pub pad: [f32; 3],
+    pub pad: [f32; 2],
+    /// The inner lips' outline (the mesh's vertices 60–67) at this frame's intensities, output
+    /// pixels, two points to a row.
+    pub lips: [[f32; 4]; 4],
+    /// Each outline point's texture coordinates in B and in the baked ratio.
+    pub lips_uv: [[f32; 4]; 8],
 }
 
 impl FaceUniforms {
@@ -545,7 +553,7 @@ mod tests {
 
     #[test]
     fn uniforms_are_padded_to_16_bytes() {
-        assert_eq!(size_of::<FaceUniforms>(), 96);
+        assert_eq!(size_of::<FaceUniforms>(), 288);
         assert_eq!(size_of::<BakeUniforms>(), 32);
         assert_eq!(std::mem::offset_of!(FaceUniforms, weights), 0);
     }
@@ -586,9 +594,11 @@ mod tests {
             ("mouth_gain", offset_of!(FaceUniforms, mouth_gain)),
             ("mouth_phi", offset_of!(FaceUniforms, mouth_phi)),
             ("mouth_opens_at", offset_of!(FaceUniforms, mouth_opens_at)),
-            ("pad0", offset_of!(FaceUniforms, pad)),
-            ("pad1", offset_of!(FaceUniforms, pad) + 4),
-            ("pad2", offset_of!(FaceUniforms, pad) + 8),
+            ("lips_set", offset_of!(FaceUniforms, lips_set)),
+            ("pad1", offset_of!(FaceUniforms, pad)),
+            ("pad2", offset_of!(FaceUniforms, pad) + 4),
+            ("lips", offset_of!(FaceUniforms, lips)),
+            ("lips_uv", offset_of!(FaceUniforms, lips_uv)),
         ]);
         assert_eq!(offsets, expected);
 
