@@ -317,7 +317,15 @@ impl<'a> CpuFace<'a> {
             if mask_weight(interpolate(&tri.mask, l), feather) <= 0.0 {
                 return b;
             }
-            b * factor(interpolate(&tri.target, l))
+            // `factor` written out: through the closure the frame took 7 % longer (measured,
+            // `facefuse bench --backend cpu`), the hot loop no longer inlined.
+            let p = self.frame.local(interpolate(&tri.target, l));
+            let mut f = Vec3::ONE;
+            for (codes, &w) in self.ratios.iter().zip(weights) {
+                let r = sample_ratio(codes, &self.code, p);
+                f *= (r - Vec3::ONE) * w + Vec3::ONE;
+            }
+            b * f
         })
     }
 }
