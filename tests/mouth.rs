@@ -366,16 +366,45 @@ fn the_mouth_s_edge_is_as_smooth_as_the_lips() {
             ratios.push((format!("{name} {e}"), ratio));
         }
     }
-    // Measured with the coverage: the fixture 2.0, 2.5, 3.7 and 2.3× (hard edge: 2.9, 3.9, 6.4,
-    // 4.1×); the built-in face 7.4, 3.0, 8.6 and 7.6× (as hard: there the sample's own dark rim,
+    // Measured with the coverage and the white balance: the fixture 2.1, 2.6, 3.8 and 2.4× (hard
+    // edge: 2.9, 3.9, 6.4, 4.1×); the built-in face 7.4, 3.0, 8.6 and 7.6× (as hard: there the sample's own dark rim,
     // read at two resolutions, is most of the difference). The aim is 3× everywhere;
     // these bars keep what is reached.
     for (name, ratio) in &ratios {
-        let bar = if name.starts_with("the fixture") { 3.8 } else { 9.0 };
+        let bar = if name.starts_with("the fixture") { 3.9 } else { 9.0 };
         assert!(*ratio <= bar, "{name}: the interior's edge differs {ratio:.2}× the lips' own");
     }
     let fixture: Vec<f64> =
         ratios.iter().filter(|(n, _)| n.starts_with("the fixture")).map(|(_, r)| *r).collect();
     let mean = fixture.iter().sum::<f64>() / fixture.len() as f64;
-    assert!(mean <= 2.8, "the fixture's mean {mean:.2}× (hard edge: 4.3×)");
+    assert!(mean <= 2.85, "the fixture's mean {mean:.2}× (hard edge: 4.3×)");
+}
+
+/// The sample's mouth takes the photo's white balance from the whites of its eyes, not only its
+/// exposure: the fixture photo tinted cool (red ×0.9, blue ×1.1 in linear light) gives the
+/// interior gains whose red over blue falls by the tint's 0.82 (within 5 %), while the green,
+/// which carries most of the luminance, keeps its gain within 5 %. (The photo's whites are warm,
+/// red 1.22 and blue 0.79 of their luminance, the drawn samples' 1.04 and 0.94: a warmer tint
+/// would pass the balance's limit of 1.25 a channel.)
+#[test]
+fn the_sample_s_mouth_takes_the_photo_s_white_balance() {
+    use facefuse::texture::color::{decode, encode};
+    let photo = astronaut("astronaut.png");
+    let mut warm = photo.image.clone();
+    for p in warm.pixels_mut() {
+        for (k, f) in [(0, 0.9), (2, 1.1)] {
+            p[k] = encode(decode(p[k]) * f);
+        }
+    }
+    let warm = Target { image: warm, ..photo.clone() };
+    let gains = |t: &Target| {
+        let plan = plan(t, Method::Fusion, Expression::Happy, MouthChoice::Sample);
+        let MouthFill::Sample { gain, .. } = plan.mouth.unwrap().fill else { panic!("not sample") };
+        gain
+    };
+    let (before, after) = (gains(&photo), gains(&warm));
+    let red_over_blue = (after[0] / after[2]) / (before[0] / before[2]);
+    eprintln!("gains {before:?} -> {after:?}: red over blue ×{red_over_blue:.3}");
+    assert!((red_over_blue / (0.9 / 1.1) - 1.0).abs() < 0.05, "×{red_over_blue:.3}");
+    assert!((after[1] / before[1] - 1.0).abs() < 0.05, "green {before:?} -> {after:?}");
 }

@@ -352,7 +352,9 @@ fn mouth_interior(
             gain,
             ceiling,
         );
-        MouthFill::Sample { image: expression, gain: [gain * scale; 3] }
+        let balance =
+            mouth::white_balance(&target.image, &mesh.vertices, &neutral, &textures.neutral_pos);
+        MouthFill::Sample { image: expression, gain: balance.map(|b| gain * scale * b) }
     };
     Some(MouthInterior { triangles, fill, opens_at: mouth::opens_at(pos0, pos1) })
 }

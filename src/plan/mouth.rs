@@ -245,6 +245,69 @@ pub fn skin_gain(
     }
 }
 
+/// The whites of the eyes that set the white balance: the brightest this share of the pixels
+/// inside the two eye contours (the iris, the pupil and the lashes are darker).
+const SCLERA_SHARE: f32 = 0.3;
+/// Fewer sclera pixels than this (a small or closed eye) set no white balance.
+const MIN_SCLERA: usize = 6;
+/// Each channel's white balance is kept within [1/1.25, 1.25]: beyond, the "white" is not
+/// (a reddened eye, a reflection of a coloured light).
+const BALANCE_LIMIT: f32 = 1.25;
+
+/// A face's white in `image` at its 68 `positions`: the median colour of the brightest
+/// [`SCLERA_SHARE`] of the pixels inside its eye contours, linear RGB over its luminance (its
+/// colour cast: 1, 1, 1 for a neutral white). `None` where too few pixels are seen.
+pub fn sclera_cast(image: &RgbaImage, positions: &[Vec2]) -> Option<Vec3> {
+    if positions.len() < ibug68::NUM_POINTS {
+        return None;
+    }
+    let fan = |eye: std::ops::Range<usize>| {
+        let first = eye.start as u32;
+        (eye.start as u32 + 1..eye.end as u32 - 1).map(move |i| [first, i, i + 1])
+    };
+    let tris: Vec<[u32; 3]> = fan(ibug68::LEFT_EYE).chain(fan(ibug68::RIGHT_EYE)).collect();
+    let (w, h) = image.dimensions();
+    let raw = image.as_raw();
+    let codec = crate::texture::color::Codec::get();
+    let mut pixels = Vec::new();
+    crate::mesh::raster::rasterize(&tris, positions, w, h, |i, _, _| {
+        pixels.push(Vec3::from_array([0, 1, 2].map(|k| codec.decode(raw[4 * i + k]))));
+    });
+    let luminance = Vec3::from_array(LUMINANCE);
+    pixels.sort_by(|a, b| b.dot(luminance).total_cmp(&a.dot(luminance)));
+    let bright = &pixels[..(pixels.len() as f32 * SCLERA_SHARE) as usize];
+    if bright.len() < MIN_SCLERA {
+        return None;
+    }
+    let median = |k: usize| {
+        let mut v: Vec<f32> = bright.iter().map(|p| p[k]).collect();
+        v.sort_by(f32::total_cmp);
+        v[v.len() / 2]
+    };
+    let white = Vec3::new(median(0), median(1), median(2));
+    let y = white.dot(luminance);
+    (y > 1e-4).then(|| white / y)
+}
+
+/// The sample's mouth brought to the target's white balance: per channel, the target's white
+/// cast over the sample's ([`sclera_cast`]), scaled to keep the luminance (the exposure is
+/// [`skin_gain`]'s), each within [1/1.25, 1.25]. 1, 1, 1 where either face's whites are not
+/// seen, and for a grey target (a grey sample then has no cast either).
+pub fn white_balance(
+    target: &RgbaImage,
+    target_pos: &[Vec2],
+    sample: &RgbaImage,
+    sample_pos: &[Vec2],
+) -> [f32; 3] {
+    let (Some(t), Some(s)) = (sclera_cast(target, target_pos), sclera_cast(sample, sample_pos))
+    else {
+        return [1.0; 3];
+    };
+    let ratio = (t / s.max(Vec3::splat(1e-4)))
+        .clamp(Vec3::splat(1.0 / BALANCE_LIMIT), Vec3::splat(BALANCE_LIMIT));
+    (ratio / ratio.dot(Vec3::from_array(LUMINANCE))).to_array()
+}
+
 /// A face's skin in `image` at the mesh's `positions`, linear luminance: the `q` quantile over
 /// the cheeks, chin and nose (the triangles of the jaw and nose landmarks, read at each one's
 /// centroid and halfway from it to each vertex); 0.5 for a robust mean. `None` where the mesh has
