@@ -308,8 +308,9 @@ pub struct ExportArgs {
     /// A trained model file (default: train on the dataset at start, which takes milliseconds).
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
-    /// Target: a subject of the dataset. Default: with the built-in dataset, s080, a built-in
-    /// face outside the training set; with --dataset, its first subject (never its own sample).
+    /// Target: a subject of the dataset, or s080, the default, by its id. Default: with the
+    /// built-in dataset, s080, a built-in face outside the training set; with --dataset, its
+    /// first subject (never its own sample).
     #[arg(long, value_name = "ID", conflicts_with = "target")]
     pub subject: Option<String>,
     /// Target: any neutral face image (PNG or JPEG). Without --target-landmarks its landmarks

@@ -141,6 +141,23 @@ fn the_default_export_is_figure_5() {
     assert!(worst <= 1, "φ = 0 differs from the input by {worst}");
 }
 
+/// The default target can be named: `--subject s080` (the id its files carry) is the default
+/// export, byte for byte.
+#[test]
+fn the_default_target_is_named_by_its_id() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["export", "--expression", "happy", "--phi", "1", "--backend", "cpu"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        let o = facefuse(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out.join("s080_happy_fusion_phi1.000.png")).unwrap()
+    };
+    assert!(run("default", &[]) == run("named", &["--subject", "s080"]));
+}
+
 #[test]
 fn export_errors_are_clear_and_leave_nothing() {
     let dir = tempfile::tempdir().unwrap();
@@ -181,7 +198,7 @@ fn export_errors_are_clear_and_leave_nothing() {
     assert_eq!(o.status.code(), Some(1));
     assert!(
         stderr(&o).contains(&format!(
-            "landmarks {}: line 0: n_points is 68 but the file has 1 points",
+            "landmarks {}: n_points is 68 but the file has 1 points",
             pts.display()
         )),
         "{}",

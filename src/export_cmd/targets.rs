@@ -205,7 +205,15 @@ pub(super) fn targets(
 /// The target when none is named: the subject `--subject`, the built-in new face, or the
 /// dataset's first subject.
 fn default_target(args: &ExportArgs, dataset: &Dataset) -> Result<NamedTarget> {
-    if let Some(id) = &args.subject {
+    // A face the model never saw, as the paper's figure 5 ("we input a new target face"); it is
+    // also what `--subject` names by its id.
+    let new_face = args
+        .data
+        .dataset
+        .is_none()
+        .then(|| synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS));
+    let named = |id: &String| new_face.as_ref().is_some_and(|p| p.id() == id.as_str());
+    if let Some(id) = args.subject.as_ref().filter(|id| !named(id)) {
         let s = dataset.subject(id).with_context(|| {
             let ids: Vec<_> = dataset.subjects.iter().take(5).map(|s| s.id.as_str()).collect();
             format!(
@@ -220,9 +228,7 @@ fn default_target(args: &ExportArgs, dataset: &Dataset) -> Result<NamedTarget> {
             target: Target { id: Some(id.clone()), image, landmarks: s.neutral.landmarks.clone() },
         });
     }
-    if args.data.dataset.is_none() {
-        // A face the model never saw, as the paper's figure 5 ("we input a new target face").
-        let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    if let Some(person) = new_face {
         let image = person.render(None, synth::CANONICAL_SIZE);
         let landmarks = person.landmarks_at(None, synth::CANONICAL_SIZE);
         return Ok(NamedTarget {

@@ -31,7 +31,7 @@ use crate::expression::Expression;
 
 /// What is wrong with a CK+ text file, and on which line (1-based; 0 for the file as a whole).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("line {line}: {problem}")]
+#[error("{}{problem}", super::at_line(*line))]
 pub struct CkSyntaxError {
     /// 1-based line number; 0 when the problem is the file as a whole.
     pub line: usize,

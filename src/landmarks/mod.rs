@@ -123,6 +123,12 @@ pub enum LandmarkError {
 /// Largest landmark file read (1 MiB holds 10 000 points several times over).
 pub const MAX_FILE_BYTES: u64 = 1 << 20;
 
+/// The prefix a syntax error names its line with, "line N: " (lines count from 1); none for a
+/// problem of the file as a whole (line 0), which no line would locate.
+pub(crate) fn at_line(line: usize) -> String {
+    if line == 0 { String::new() } else { format!("line {line}: ") }
+}
+
 /// Reads a landmark file by extension: `.pts` (with `origin`) or `.json` (always 0-based).
 pub fn read(path: &std::path::Path, origin: pts::Origin) -> Result<Shape, LandmarkError> {
     use std::io::Read as _;
@@ -201,10 +207,7 @@ mod tests {
         std::fs::write(&bad, "version: 1\nn_points: 68\n{\n1 2\n}\n").unwrap();
         assert_eq!(
             read(&bad, pts::Origin::OneBased).unwrap_err().to_string(),
-            format!(
-                "landmarks {}: line 0: n_points is 68 but the file has 1 points",
-                bad.display()
-            )
+            format!("landmarks {}: n_points is 68 but the file has 1 points", bad.display())
         );
 
         let txt = dir.path().join("face.txt");

@@ -60,7 +60,7 @@ impl Origin {
 
 /// What is wrong with a `.pts` text, and on which line (1-based; 0 for the whole file).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("line {line}: {problem}")]
+#[error("{}{problem}", super::at_line(*line))]
 pub struct PtsSyntaxError {
     /// 1-based line number; 0 when the problem is the file as a whole.
     pub line: usize,

@@ -309,7 +309,7 @@ fn target_files() -> Vec<Row> {
         export(
             &["FaceFileError::Landmarks", "LandmarkError::Pts", "PtsSyntaxError"],
             &face("face.png", "empty.pts", &[]),
-            "landmarks empty.pts: line 0: the file is empty",
+            "landmarks empty.pts: the file is empty",
         ),
         export(
             &["FaceFileError::Landmarks", "LandmarkError::TooLarge"],

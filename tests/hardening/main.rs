@@ -161,3 +161,17 @@ fn every_other_command_refuses_bad_input_naming_the_file_and_the_problem() {
     f.build();
     check(&f, &commands::rows());
 }
+
+/// Lines and columns in messages count from 1: no row's message (each checked against the real
+/// stderr above) names a line or column 0; a problem of a whole file names no line.
+#[test]
+fn no_message_counts_lines_from_zero() {
+    let rows: Vec<Row> = export::rows().into_iter().chain(commands::rows()).collect();
+    let lined = rows.iter().filter(|r| r.message.contains("line ")).count();
+    assert!(lined >= 3, "only {lined} rows name a line");
+    for r in &rows {
+        for zero in ["line 0:", "line 0 ", "column 0"] {
+            assert!(!r.message.contains(zero), "{:?}: {}", r.args, r.message);
+        }
+    }
+}
