@@ -107,7 +107,8 @@ pub struct ViewArgs {
     #[arg(long, value_name = "FILE")]
     pub model: Option<PathBuf>,
     /// Open this face image (PNG or JPEG) as the target. Without --target-landmarks its
-    /// landmarks are found in it (see `facefuse landmarks`) and written beside it.
+    /// landmarks are found in it (see `facefuse landmarks`) and kept in memory (the landmark
+    /// editor's Save writes them).
     #[arg(long, value_name = "IMG")]
     pub target: Option<PathBuf>,
     /// The target's 68 landmarks (.pts, 1-based, or .json).
@@ -173,7 +174,10 @@ fn parse_seconds(s: &str) -> Result<f32, String> {
 impl From<ViewArgs> for ViewOptions {
     fn from(a: ViewArgs) -> ViewOptions {
         ViewOptions {
-            target: a.target.zip(a.target_landmarks),
+            target: a
+                .target
+                .zip(a.target_landmarks)
+                .map(|(image, landmarks)| viewer::FaceSource::Files(image, landmarks)),
             dataset: a.dataset,
             model: a.model,
             face_size: a.face_size,

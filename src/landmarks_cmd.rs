@@ -101,25 +101,27 @@ pub(crate) fn refuse_turned(path: &Path, located: &Located) -> Result<()> {
         .with_context(|| format!("cannot synthesize the face found in {}", path.display()))
 }
 
-/// `view --target IMG` (and the demo's) without `--target-landmarks`: the landmarks found in
-/// the photo, written beside it under a name no file has yet, then opened as its landmarks.
-pub(crate) fn for_viewer(mut args: crate::cli::ViewArgs) -> Result<crate::cli::ViewArgs> {
-    let (Some(image), None) = (&args.target, &args.target_landmarks) else {
-        return Ok(args);
+/// The viewer's options from `view` (and the demo's) arguments. With `--target IMG` and no
+/// `--target-landmarks`, the landmarks are found in the photo and kept in memory: nothing is
+/// written beside the photo (its folder may be read-only, a shared drive, a camera card) until
+/// the landmark editor saves them.
+pub(crate) fn for_viewer(args: crate::cli::ViewArgs) -> Result<facefuse::viewer::ViewOptions> {
+    let (Some(image), None) = (args.target.clone(), &args.target_landmarks) else {
+        return Ok(args.into());
     };
-    let photo = facefuse::io::read_image(image)?;
+    let photo = facefuse::io::read_image(&image)?;
     let model = landmark_model(args.model.as_deref(), args.finder)?;
-    let located = locate::locate(&photo, image, &model, None, args.finder)?;
-    eprintln!("{}", summary(image, &located));
-    refuse_turned(image, &located)?;
-    let path = facefuse::io::first_free(&image.with_extension("pts"));
-    landmarks::write(&path, &located.found.shape, Origin::OneBased)?;
+    let located = locate::locate(&photo, &image, &model, None, args.finder)?;
+    eprintln!("{}", summary(&image, &located));
+    refuse_turned(&image, &located)?;
     eprintln!(
-        "wrote them to {0}; correct them there if need be, and give --target-landmarks {0} next time",
-        path.display()
+        "kept them in memory; to correct and keep them, open the landmark editor and Save \
+         (or run facefuse landmarks {})",
+        image.display()
     );
-    args.target_landmarks = Some(path);
-    Ok(args)
+    let mut options: facefuse::viewer::ViewOptions = args.into();
+    options.target = Some(facefuse::viewer::FaceSource::Found(image, located.found.shape));
+    Ok(options)
 }
 
 /// `facefuse landmarks --json`'s report.

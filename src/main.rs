@@ -34,10 +34,11 @@ fn main() -> ExitCode {
         Some(cli::Command::Bench(args)) => bench_cmd::run(args),
         Some(cli::Command::Eval(args)) => eval(&args),
         Some(cli::Command::View(args)) => {
-            landmarks_cmd::for_viewer(*args).and_then(|args| view(&args.into(), viewer::Mode::View))
+            landmarks_cmd::for_viewer(*args).and_then(|o| view(&o, viewer::Mode::View))
         }
-        Some(cli::Command::Demo(args)) => landmarks_cmd::for_viewer(args.view)
-            .and_then(|args| view(&args.into(), viewer::Mode::Demo)),
+        Some(cli::Command::Demo(args)) => {
+            landmarks_cmd::for_viewer(args.view).and_then(|o| view(&o, viewer::Mode::Demo))
+        }
         // `facefuse` alone: the viewer with its defaults.
         None if viewer::has_display() => view(&viewer::ViewOptions::default(), viewer::Mode::View),
         None => {

@@ -895,6 +895,46 @@ fn the_binary_opens_the_landmark_editor_on_a_photo() {
     assert!(varied.count() > 10, "the preview is flat: no face drawn");
 }
 
+/// `view --edit-landmarks` on a photo given without landmarks: they are found and shown in the
+/// editor, and nothing is written into the photo's folder (its listing is unchanged).
+#[test]
+fn the_viewer_finds_a_photo_s_landmarks_without_writing_beside_it() {
+    if context_for_tests().is_none() {
+        return;
+    }
+    let folder = tempfile::tempdir().unwrap();
+    let photo = folder.path().join("photo.png");
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
+    std::fs::copy(fixture.join("astronaut.png"), &photo).unwrap();
+    let listing = || {
+        let mut names: Vec<_> = std::fs::read_dir(folder.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        names
+    };
+    let before = listing();
+    let args: [&std::ffi::OsStr; 5] = [
+        "--edit-landmarks".as_ref(),
+        "--exit-after-frames".as_ref(),
+        "20".as_ref(),
+        "--target".as_ref(),
+        photo.as_os_str(),
+    ];
+    let Some(img) = screenshot_of_view(&args) else { return };
+    assert_eq!(listing(), before, "the viewer wrote into the photo's folder");
+    let split = 290 + (img.width() - 290) * 62 / 100;
+    let point = |p: &image::Rgba<u8>| {
+        p[0].abs_diff(90) <= 8 && p[1].abs_diff(230) <= 8 && p[2].abs_diff(120) <= 8
+    };
+    let dots = (0..img.height())
+        .flat_map(|y| (290..split).map(move |x| (x, y)))
+        .filter(|&(x, y)| point(img.get_pixel(x, y)))
+        .count();
+    assert!(dots > 68 * 8, "{dots} point-coloured pixels: the found landmarks are not shown");
+}
+
 #[test]
 fn without_a_display_the_bare_command_says_how_to_export() {
     let out = Command::new(env!("CARGO_BIN_EXE_facefuse"))

@@ -55,8 +55,8 @@ pub struct ViewOptions {
     pub dataset: Option<PathBuf>,
     /// A trained model file; `None`: train on the dataset at start.
     pub model: Option<PathBuf>,
-    /// A face to open as the target: its image and 68-landmark file.
-    pub target: Option<(PathBuf, PathBuf)>,
+    /// A face to open as the target.
+    pub target: Option<FaceSource>,
     /// Side in pixels of the built-in new face, the default target.
     pub face_size: u32,
     /// The expression shown first.
@@ -85,6 +85,17 @@ pub struct ViewOptions {
     pub screenshot: Option<PathBuf>,
     /// Switch to the next expression (and method) every this many seconds (soak runs).
     pub cycle_plans: Option<f32>,
+}
+
+/// Where the viewer's first face comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FaceSource {
+    /// An image and its 68-landmark file.
+    Files(PathBuf, PathBuf),
+    /// An image and the landmarks found in it, kept in memory: nothing is written beside the
+    /// photo unless the landmark editor saves (its default name is beside the photo,
+    /// `STEM-edited.pts`).
+    Found(PathBuf, crate::landmarks::Shape),
 }
 
 impl Default for ViewOptions {
@@ -258,12 +269,20 @@ pub fn run(args: &ViewOptions, mode: Mode) -> Result<RunReport, ViewerError> {
         return Err(ViewerError::NoDisplay);
     }
     let session = Session::from_options(args)?;
+    let stem =
+        |i: &PathBuf| i.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
     let target = match &args.target {
-        Some((i, l)) => {
-            let name = i.file_stem().map_or("face".into(), |s| s.to_string_lossy().into_owned());
-            Some((name, targets::read_face(i, l).map_err(ViewerError::Target)?, l.clone()))
+        Some(FaceSource::Files(i, l)) => {
+            Some((stem(i), targets::read_face(i, l).map_err(ViewerError::Target)?, l.clone()))
         }
-        _ => None,
+        Some(FaceSource::Found(i, shape)) => {
+            let image = crate::io::read_image(i).map_err(|e| ViewerError::Target(e.to_string()))?;
+            let target = crate::plan::Target { id: None, image, landmarks: shape.clone() };
+            // The file the editor's Save names by default: beside the photo, never written
+            // unasked.
+            Some((stem(i), target, i.with_extension("pts")))
+        }
+        None => None,
     };
     let state = ViewState {
         expression: args.expression,
