@@ -180,6 +180,90 @@ pub fn encode_png(image: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
 pub struct StagedDir {
     tmp: tempfile::TempDir,
     target: PathBuf,
+    /// Its entry in [`LIVE`], removed when it is committed or dropped.
+    _live: Live,
+}
+
+/// The staging folders this process is writing, with their targets: what an interrupted run
+/// removes ([`abandon_staging`]) before it exits, since a signal ends the process without the
+/// drops that would.
+static LIVE: std::sync::Mutex<Vec<(PathBuf, PathBuf)>> = std::sync::Mutex::new(Vec::new());
+
+/// A staging folder's entry in [`LIVE`], for as long as it lives.
+#[derive(Debug)]
+struct Live(PathBuf);
+
+impl Drop for Live {
+    fn drop(&mut self) {
+        let mut live = LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        live.retain(|(staging, _)| *staging != self.0);
+    }
+}
+
+/// Removes every staging folder this process is writing (for a signal handler, whose process
+/// then exits) and returns their targets, none of which is written. A folder that another
+/// thread is still writing into is tried again for a while.
+pub fn abandon_staging() -> Vec<PathBuf> {
+    let live = LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
+    for (staging, _) in &live {
+        for _ in 0..100 {
+            match std::fs::remove_dir_all(staging) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
+                _ => break,
+            }
+        }
+    }
+    live.into_iter().map(|(_, target)| target).collect()
+}
+
+/// The prefix of every staging folder's name.
+const STAGING: &str = ".facefuse-staging-";
+
+/// This process's mark in its staging folders' names, `PID-START` (START: its start time in
+/// clock ticks after boot, so that a later process given the same pid is told apart).
+fn owner_mark() -> String {
+    let pid = std::process::id();
+    format!("{pid}-{}", start_time(pid).unwrap_or(0))
+}
+
+/// When process `pid` started, clock ticks after boot (Linux: field 22 of /proc/PID/stat);
+/// `None` where that cannot be read (no such process, or another system).
+fn start_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name (field 2) is in parentheses and may hold spaces: count after its end.
+    let after = &stat[stat.rfind(')')? + 1..];
+    after.split_whitespace().nth(19)?.parse().ok()
+}
+
+/// Removes the staging folders in `parent` whose owner is no longer running (a run killed by
+/// SIGKILL or a power cut, which no handler sees), each said in a warning. A folder whose owner
+/// runs, or whose owner cannot be told (an older name, another system), is left alone.
+fn remove_dead_staging(parent: &Path) {
+    let Ok(entries) = std::fs::read_dir(parent) else { return };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(mark) = name.strip_prefix(STAGING) else { continue };
+        let mut parts = mark.splitn(3, '-');
+        let (Some(pid), Some(start), Some(_)) = (parts.next(), parts.next(), parts.next()) else {
+            continue;
+        };
+        let (Ok(pid), Ok(start)) = (pid.parse::<u32>(), start.parse::<u64>()) else { continue };
+        if start == 0 || !Path::new("/proc/self/stat").exists() {
+            continue; // its owner cannot be told
+        }
+        if start_time(pid) == Some(start) {
+            continue; // its owner is running
+        }
+        let path = entry.path();
+        if std::fs::remove_dir_all(&path).is_ok() {
+            log::warn!(
+                "removed {}, left by a facefuse run (pid {pid}) that was stopped before it finished",
+                path.display()
+            );
+        }
+    }
 }
 
 /// An output folder that cannot be used.
@@ -225,11 +309,16 @@ impl StagedDir {
             return Err(io(std::io::Error::new(std::io::ErrorKind::NotADirectory, problem)));
         }
         std::fs::create_dir_all(&parent).map_err(io)?;
+        remove_dead_staging(&parent);
         let tmp = tempfile::Builder::new()
-            .prefix(".facefuse-staging-")
+            .prefix(&format!("{STAGING}{}-", owner_mark()))
             .tempdir_in(&parent)
             .map_err(|e| io(without_temp_path(e)))?;
-        Ok(StagedDir { tmp, target: target.to_path_buf() })
+        let live = Live(tmp.path().to_path_buf());
+        LIVE.lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .push((live.0.clone(), target.to_path_buf()));
+        Ok(StagedDir { tmp, target: target.to_path_buf(), _live: live })
     }
 
     /// The folder to write into.

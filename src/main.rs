@@ -23,6 +23,7 @@ fn main() -> ExitCode {
     quiet_mesa_runtime_dir();
     io::quiet_decoder_panics();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    on_interrupt();
     let cli = cli::Cli::parse();
     let result = match cli.command {
         Some(cli::Command::Synth(args)) => synth(args),
@@ -96,6 +97,37 @@ fn eval(args: &cli::EvalArgs) -> Result<()> {
     let out = staged.commit()?;
     println!("{summary}\nwrote {} in {seconds:.1} s", out.display());
     Ok(())
+}
+
+/// On SIGINT or SIGTERM (Ctrl-C; a scheduler's or a container's stop), the staging folders
+/// this run is writing are removed, "interrupted: nothing written to DIR" is said for each, and
+/// the process exits 130 or 143 (128 + the signal, as a shell reports it); a second signal
+/// exits at once. A run stopped by SIGKILL leaves its staging folder, which the next run into
+/// the same folder removes (`io::StagedDir::new`).
+fn on_interrupt() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return; // the default handling stays
+    };
+    std::thread::spawn(move || {
+        let mut stopping = false;
+        for signal in signals.forever() {
+            if stopping {
+                std::process::exit(128 + signal);
+            }
+            stopping = true;
+            std::thread::spawn(move || {
+                let targets = io::abandon_staging();
+                for target in &targets {
+                    eprintln!("interrupted: nothing written to {}", target.display());
+                }
+                if targets.is_empty() {
+                    eprintln!("interrupted");
+                }
+                std::process::exit(128 + signal);
+            });
+        }
+    });
 }
 
 fn view(args: &viewer::ViewOptions, mode: viewer::Mode) -> Result<()> {

@@ -1,0 +1,94 @@
+//! A stopped run leaves nothing: SIGTERM (a scheduler's or a container's stop) and SIGINT
+//! (Ctrl-C) during an export remove its staging folder and say so, with 128 + the signal as the
+//! exit code; a run killed outright (SIGKILL), which no handler sees, has its staging folder
+//! removed by the next run into the same folder. Real processes, real signals.
+
+#![cfg(unix)]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// The entries of `dir`, sorted.
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+/// The staging folder in `dir`, once it holds a written frame (the export is under way).
+fn staging_with_frames(dir: &Path, child: &mut Child) -> PathBuf {
+    let start = Instant::now();
+    loop {
+        assert!(child.try_wait().unwrap().is_none(), "the export ended before it was stopped");
+        let staging = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .find(|p| p.file_name().unwrap().to_string_lossy().starts_with(".facefuse-staging-"));
+        if let Some(s) = staging.filter(|s| std::fs::read_dir(s).map_or(0, Iterator::count) > 0) {
+            return s;
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "no frames written in 5 minutes");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A long export (600 frames with GIF and video) into `dir/out`.
+fn long_export(dir: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["export", "--expression", "happy", "--frames", "600", "--video", "--backend", "cpu"])
+        .arg("--out")
+        .arg(dir.join("out"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn kill(child: &Child, signal: libc::c_int) {
+    // SAFETY: kill(2) on our own child's pid, which has not been waited for (still ours).
+    let sent = unsafe { libc::kill(child.id() as libc::pid_t, signal) };
+    assert_eq!(sent, 0, "kill({}, {signal})", child.id());
+}
+
+#[test]
+fn a_stopped_export_removes_its_staging_and_says_so() {
+    for (signal, code) in [(libc::SIGTERM, 143), (libc::SIGINT, 130)] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = long_export(dir.path());
+        staging_with_frames(dir.path(), &mut child);
+        kill(&child, signal);
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{signal}: {stderr}");
+        let said = format!("interrupted: nothing written to {}", dir.path().join("out").display());
+        assert!(stderr.contains(&said), "{signal}: {stderr}");
+        assert!(entries(dir.path()).is_empty(), "{signal} left {:?}", entries(dir.path()));
+    }
+}
+
+#[test]
+fn a_killed_run_s_staging_is_removed_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = long_export(dir.path());
+    let staging = staging_with_frames(dir.path(), &mut child);
+    kill(&child, libc::SIGKILL);
+    child.wait().unwrap();
+    assert!(staging.exists(), "SIGKILL runs no handler: the staging folder stays");
+    let next = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["export", "--expression", "happy", "--phi", "1", "--backend", "cpu", "--out"])
+        .arg(dir.path().join("next"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&next.stderr);
+    assert!(next.status.success(), "{stderr}");
+    assert!(!staging.exists(), "the killed run's staging is still there");
+    let said =
+        format!("removed {}, left by a facefuse run (pid {})", staging.display(), child.id());
+    assert!(stderr.contains(&said), "{stderr}");
+    assert_eq!(entries(dir.path()), ["next"]);
+}
