@@ -180,23 +180,35 @@ pub fn encode_png(image: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
 pub struct StagedDir {
     tmp: tempfile::TempDir,
     target: PathBuf,
-    /// Its entry in [`LIVE`], removed when it is committed or dropped.
+    /// Its entry in [`LIVE`] (and its claim on the target, without `force`), removed when it
+    /// is committed or dropped.
     _live: Live,
 }
 
 /// The staging folders this process is writing, with their targets: what an interrupted run
 /// removes ([`abandon_staging`]) before it exits, since a signal ends the process without the
 /// drops that would.
-static LIVE: std::sync::Mutex<Vec<(PathBuf, PathBuf)>> = std::sync::Mutex::new(Vec::new());
+static LIVE: std::sync::Mutex<Vec<LiveEntry>> = std::sync::Mutex::new(Vec::new());
 
-/// A staging folder's entry in [`LIVE`], for as long as it lives.
+/// A staging folder being written: the folder, its target, and the target's claim file.
+#[derive(Clone, Debug)]
+struct LiveEntry {
+    staging: PathBuf,
+    target: PathBuf,
+    claim: Option<PathBuf>,
+}
+
+/// A staging folder's entry in [`LIVE`], for as long as it lives; its claim file goes with it.
 #[derive(Debug)]
-struct Live(PathBuf);
+struct Live(LiveEntry);
 
 impl Drop for Live {
     fn drop(&mut self) {
         let mut live = LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        live.retain(|(staging, _)| *staging != self.0);
+        live.retain(|e| e.staging != self.0.staging);
+        if let Some(claim) = &self.0.claim {
+            let _ = std::fs::remove_file(claim);
+        }
     }
 }
 
@@ -205,21 +217,26 @@ impl Drop for Live {
 /// thread is still writing into is tried again for a while.
 pub fn abandon_staging() -> Vec<PathBuf> {
     let live = LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
-    for (staging, _) in &live {
+    for entry in &live {
         for _ in 0..100 {
-            match std::fs::remove_dir_all(staging) {
+            match std::fs::remove_dir_all(&entry.staging) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                     std::thread::sleep(std::time::Duration::from_millis(10));
                 }
                 _ => break,
             }
         }
+        if let Some(claim) = &entry.claim {
+            let _ = std::fs::remove_file(claim);
+        }
     }
-    live.into_iter().map(|(_, target)| target).collect()
+    live.into_iter().map(|e| e.target).collect()
 }
 
 /// The prefix of every staging folder's name.
 const STAGING: &str = ".facefuse-staging-";
+/// The suffix of a target's claim file, `.NAME.facefuse-claim` beside it.
+const CLAIM: &str = ".facefuse-claim";
 
 /// This process's mark in its staging folders' names, `PID-START` (START: its start time in
 /// clock ticks after boot, so that a later process given the same pid is told apart).
@@ -237,26 +254,62 @@ fn start_time(pid: u32) -> Option<u64> {
     after.split_whitespace().nth(19)?.parse().ok()
 }
 
+/// Claims `target` (in `parent`) for this process: creates `.NAME.facefuse-claim` beside it,
+/// exclusively, holding this process's mark. A claim whose owner is gone is taken over; one
+/// whose owner runs refuses ([`OutputError::Busy`]).
+fn claim(target: &Path, parent: &Path) -> Result<PathBuf, OutputError> {
+    let name = target.file_name().map_or("output".into(), |n| n.to_string_lossy().into_owned());
+    let path = parent.join(format!(".{name}{CLAIM}"));
+    let io = |source| OutputError::Io { path: target.to_path_buf(), source };
+    for _ in 0..2 {
+        match std::fs::OpenOptions::new().write(true).create_new(true).open(&path) {
+            Ok(mut file) => {
+                file.write_all(owner_mark().as_bytes()).map_err(io)?;
+                return Ok(path);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                let mark = std::fs::read_to_string(&path).unwrap_or_default();
+                if gone_owner(&mark).is_none() {
+                    let pid = mark.split('-').next().and_then(|p| p.parse().ok()).unwrap_or(0);
+                    return Err(OutputError::Busy { path: target.to_path_buf(), pid });
+                }
+                let _ = std::fs::remove_file(&path); // its owner is gone
+            }
+            Err(e) => return Err(io(e)),
+        }
+    }
+    Err(io(std::io::Error::other("the output folder's claim could not be taken")))
+}
+
+/// The pid in an owner's mark `PID-START` ([`owner_mark`]) when that owner is no longer
+/// running; `None` while it runs, or where that cannot be told (a start of 0: another system).
+fn gone_owner(mark: &str) -> Option<u32> {
+    let mut parts = mark.splitn(3, '-');
+    let pid: u32 = parts.next()?.parse().ok()?;
+    let start: u64 = parts.next()?.parse().ok()?;
+    if start == 0 || !Path::new("/proc/self/stat").exists() || start_time(pid) == Some(start) {
+        return None;
+    }
+    Some(pid)
+}
+
 /// Removes the staging folders in `parent` whose owner is no longer running (a run killed by
-/// SIGKILL or a power cut, which no handler sees), each said in a warning. A folder whose owner
-/// runs, or whose owner cannot be told (an older name, another system), is left alone.
+/// SIGKILL or a power cut, which no handler sees), each said in a warning, and such owners'
+/// claims on their targets. A folder whose owner runs, or whose owner cannot be told (an older
+/// name, another system), is left alone.
 fn remove_dead_staging(parent: &Path) {
     let Ok(entries) = std::fs::read_dir(parent) else { return };
     for entry in entries.flatten() {
         let name = entry.file_name().to_string_lossy().into_owned();
-        let Some(mark) = name.strip_prefix(STAGING) else { continue };
-        let mut parts = mark.splitn(3, '-');
-        let (Some(pid), Some(start), Some(_)) = (parts.next(), parts.next(), parts.next()) else {
-            continue;
-        };
-        let (Ok(pid), Ok(start)) = (pid.parse::<u32>(), start.parse::<u64>()) else { continue };
-        if start == 0 || !Path::new("/proc/self/stat").exists() {
-            continue; // its owner cannot be told
-        }
-        if start_time(pid) == Some(start) {
-            continue; // its owner is running
-        }
         let path = entry.path();
+        if name.ends_with(CLAIM) {
+            let mark = std::fs::read_to_string(&path).unwrap_or_default();
+            if gone_owner(&mark).is_some() {
+                let _ = std::fs::remove_file(&path);
+            }
+            continue;
+        }
+        let Some(pid) = name.strip_prefix(STAGING).and_then(gone_owner) else { continue };
         if std::fs::remove_dir_all(&path).is_ok() {
             log::warn!(
                 "removed {}, left by a facefuse run (pid {pid}) that was stopped before it finished",
@@ -275,6 +328,16 @@ pub enum OutputError {
     /// The target exists and is not a folder.
     #[error("output {0} exists and is not a folder")]
     NotAFolder(PathBuf),
+    /// Another facefuse process is writing the target.
+    #[error(
+        "output folder {path} is being written by another facefuse (pid {pid}); wait for it, or give another --out"
+    )]
+    Busy {
+        /// The target.
+        path: PathBuf,
+        /// The other process.
+        pid: u32,
+    },
     /// A file system operation failed.
     #[error("cannot write output {path}: {source}")]
     Io {
@@ -310,15 +373,25 @@ impl StagedDir {
         }
         std::fs::create_dir_all(&parent).map_err(io)?;
         remove_dead_staging(&parent);
+        // Without `force` the target is claimed, so that of two runs checking it at once only
+        // one writes it; with `force` each replaces it whole, the last one winning.
+        let claim = if force { None } else { Some(claim(target, &parent)?) };
+        // Another run may have finished the target between the check above and the claim.
+        if let Some(path) = &claim
+            && target.is_dir()
+            && std::fs::read_dir(target).map_err(io)?.next().is_some()
+        {
+            let _ = std::fs::remove_file(path);
+            return Err(OutputError::NotEmpty(target.to_path_buf()));
+        }
         let tmp = tempfile::Builder::new()
             .prefix(&format!("{STAGING}{}-", owner_mark()))
             .tempdir_in(&parent)
             .map_err(|e| io(without_temp_path(e)))?;
-        let live = Live(tmp.path().to_path_buf());
-        LIVE.lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
-            .push((live.0.clone(), target.to_path_buf()));
-        Ok(StagedDir { tmp, target: target.to_path_buf(), _live: live })
+        let entry =
+            LiveEntry { staging: tmp.path().to_path_buf(), target: target.to_path_buf(), claim };
+        LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(entry.clone());
+        Ok(StagedDir { tmp, target: target.to_path_buf(), _live: Live(entry) })
     }
 
     /// The folder to write into.

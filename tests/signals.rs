@@ -92,3 +92,28 @@ fn a_killed_run_s_staging_is_removed_by_the_next_run() {
     assert!(stderr.contains(&said), "{stderr}");
     assert_eq!(entries(dir.path()), ["next"]);
 }
+
+/// Of two exports into one folder at once without `--force`, one writes and the other refuses,
+/// naming the first's pid; stopped, the first leaves nothing, its claim included.
+#[test]
+fn two_exports_into_one_folder_do_not_both_write_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = long_export(dir.path());
+    staging_with_frames(dir.path(), &mut first);
+    let second = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["export", "--expression", "happy", "--phi", "1", "--backend", "cpu", "--out"])
+        .arg(dir.path().join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert_eq!(second.status.code(), Some(1), "{stderr}");
+    let said = format!(
+        "output folder {} is being written by another facefuse (pid {})",
+        dir.path().join("out").display(),
+        first.id()
+    );
+    assert!(stderr.contains(&said), "{stderr}");
+    kill(&first, libc::SIGTERM);
+    assert_eq!(first.wait().unwrap().code(), Some(143));
+    assert!(entries(dir.path()).is_empty(), "left {:?}", entries(dir.path()));
+}

@@ -14,6 +14,10 @@ use crate::source::{before_tests, binary_files, code_only, rust_files, src};
 /// internal invariant, a failure of the machine (disk, GPU), or a check that an earlier one
 /// always makes first.
 const UNREACHABLE: &[(&str, &str)] = &[
+    (
+        "OutputError::Busy",
+        "needs a second facefuse writing the same folder at that moment: tests/signals.rs two_exports_into_one_folder_do_not_both_write_it checks it with two real processes",
+    ),
     // The machine: a disk that fills or fails while a command writes into the staging folder it
     // has just made, a GPU that is lost or refuses.
     (
