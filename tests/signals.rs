@@ -1,7 +1,8 @@
 //! A stopped run leaves nothing: SIGTERM (a scheduler's or a container's stop) and SIGINT
 //! (Ctrl-C) during an export remove its staging folder and say so, with 128 + the signal as the
 //! exit code; a run killed outright (SIGKILL), which no handler sees, has its staging folder
-//! removed by the next run into the same folder. Real processes, real signals.
+//! removed by the next run into the same folder; two runs into one folder; the same bytes from
+//! any number of threads. Real processes, real signals.
 
 #![cfg(unix)]
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
@@ -116,4 +117,31 @@ fn two_exports_into_one_folder_do_not_both_write_it() {
     kill(&first, libc::SIGTERM);
     assert_eq!(first.wait().unwrap().code(), Some(143));
     assert!(entries(dir.path()).is_empty(), "left {:?}", entries(dir.path()));
+}
+
+/// The same inputs give the same bytes: an export on the CPU reference with one worker thread
+/// and with four, and twice with four, writes identical files (frames, sheet, GIF).
+#[test]
+fn exports_are_byte_identical_on_any_number_of_threads() {
+    let dir = tempfile::tempdir().unwrap();
+    let export = |name: &str, threads: &str| {
+        let out = dir.path().join(name);
+        let o = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+            .args(["export", "--expression", "surprise", "--frames", "3", "--backend", "cpu"])
+            .arg("--out")
+            .arg(&out)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        entries(&out)
+            .into_iter()
+            .map(|f| (std::fs::read(out.join(&f)).unwrap(), f))
+            .collect::<Vec<_>>()
+    };
+    let one = export("one", "1");
+    let four = export("four", "4");
+    assert!(one.len() >= 5, "{} files", one.len());
+    assert!(one == four, "one thread and four differ");
+    assert!(four == export("again", "4"), "two runs differ");
 }
