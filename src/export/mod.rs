@@ -1,4 +1,4 @@
-//! Sequences on disk (docs/design.md "Sequences and export"): frames as PNG named by φ, a contact
+//! Sequences on disk (docs/design.md "Sequences"): frames as PNG named by φ, a contact
 //! sheet (one row of frames, as the paper's figure 5), an animated GIF and an MP4 video, every
 //! output fed frame by frame as the frames render.
 

@@ -1,4 +1,4 @@
-//! Paper eqs. (2)–(3): the two-step expression shape model, docs/design.md "Expression shape model".
+//! Paper eqs. (2)–(3): the two-step expression shape model, docs/design.md "Expression shape".
 //!
 //! Step 1 (eq. 3), learnt per expression e and per ASM parameter component k independently:
 //! c_ie\[k\] = β2\[k\]·c_in\[k\]² + β1\[k\]·c_in\[k\] + β0\[k\]. Step 2 (eq. 2), per

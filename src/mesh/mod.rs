@@ -1,4 +1,4 @@
-//! The face mesh (docs/design.md "Mesh"): a constrained Delaunay triangulation (spade) of the target's
+//! The face mesh (docs/design.md "Texture"): a constrained Delaunay triangulation (spade) of the target's
 //! landmarks, forehead anchors, a ring of fixed anchors around the face, and 8 border anchors (the
 //! image corners and edge midpoints), with the feature contours (jaw, brows, eyes, lips) and the
 //! ring as constraint edges, so that no triangle crosses a lip and no triangle reaches from the

@@ -4,7 +4,7 @@
 //! JSON ([`Model::save`], [`Model::load`]).
 //!
 //! It also maps a parameter line to landmarks in the target's image ([`shape_pair`]), with the
-//! residual rule of docs/design.md "Expression shape model".
+//! residual rule of docs/design.md "Expression shape".
 
 use std::collections::BTreeMap;
 use std::fmt;
@@ -115,7 +115,7 @@ pub enum ExpressionMethod {
     GlobalLinear,
 }
 
-/// How the target's own shape detail is treated (docs/design.md "Expression shape model").
+/// How the target's own shape detail is treated (docs/design.md "Expression shape").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ResidualRule {

@@ -433,7 +433,7 @@ fn upload_texture(
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            // sRGB: the sampler decodes to linear light before filtering (docs/design.md "Colour"),
+            // sRGB: the sampler decodes to linear light before filtering (docs/design.md "Conventions"),
             // as `texture::sample::sample_linear` does.
             format: wgpu::TextureFormat::Rgba8UnormSrgb,
             usage: wgpu::TextureUsages::TEXTURE_BINDING | extra,

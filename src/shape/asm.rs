@@ -1,4 +1,4 @@
-//! The ASM point distribution model (Cootes & Taylor 1995; docs/design.md "Shape"): a mean shape x̄
+//! The ASM point distribution model (Cootes & Taylor 1995; docs/design.md "Shape model"): a mean shape x̄
 //! and modes P such that a shape is x = x̄ + P·b, b = Pᵀ(x − x̄). The paper's ASM parameters c are
 //! b. Shapes are interleaved f64 vectors (see [`crate::shape`]).
 //!

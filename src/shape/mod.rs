@@ -1,5 +1,5 @@
 //! Statistical shape: generalized Procrustes analysis ([`procrustes`]) and the ASM point
-//! distribution model ([`asm`]), after Cootes & Taylor (1995) and docs/design.md "Shape".
+//! distribution model ([`asm`]), after Cootes & Taylor (1995) and docs/design.md "Shape model".
 //!
 //! **Model-space convention.** Inside this module a shape of N points is a 2N vector of f64,
 //! interleaved `[x0, y0, x1, y1, …]` ([`shape_to_vector`], [`vector_to_shape`]). [`Shape`] (f32

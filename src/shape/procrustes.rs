@@ -1,5 +1,5 @@
 //! Generalized Procrustes analysis (GPA) and similarity alignment, with the conventions of
-//! docs/design.md "Shape" (those of menpo and asmlib-opencv): every aligned shape is centred and has
+//! docs/design.md "Shape model" (those of menpo and asmlib-opencv): every aligned shape is centred and has
 //! unit Frobenius norm; rotations come from the orthogonal Procrustes problem solved by SVD, with
 //! reflections refused. Shapes are interleaved f64 vectors (see [`crate::shape`]).
 
@@ -222,7 +222,7 @@ pub struct Gpa {
     pub converged: bool,
 }
 
-/// Generalized Procrustes analysis (Cootes & Taylor 1995; docs/design.md "Shape"). The first estimate
+/// Generalized Procrustes analysis (Cootes & Taylor 1995; docs/design.md "Shape model"). The first estimate
 /// of the mean is the first shape, centred and at unit norm; each round rotates every centred,
 /// unit-norm shape onto the current mean, averages, re-centres, rescales to unit norm and rotates
 /// the new mean onto the first estimate (which fixes the frame); it stops when the mean moves less

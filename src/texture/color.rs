@@ -1,6 +1,6 @@
 //! sRGB ↔ linear light with the exact transfer functions (IEC 61966-2-1), as a GPU applies them
 //! to `Rgba8UnormSrgb` textures and targets. All ratio arithmetic happens in linear light
-//! (docs/design.md "Colour").
+//! (docs/design.md "Conventions").
 
 use std::sync::LazyLock;
 
