@@ -79,13 +79,6 @@ impl PlanCaches {
         }
     }
 
-    /// Forgets the prefiltered images (between evaluation folds, whose samples differ).
-    pub fn clear_blurred(&self) {
-        if let Ok(mut blurred) = self.blurred.lock() {
-            blurred.clear();
-        }
-    }
-
     /// The number of appearance models trained or being trained.
     pub fn num_appearance_models(&self) -> usize {
         self.aams.lock().map_or(0, |m| m.len())

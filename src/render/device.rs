@@ -155,7 +155,7 @@ impl GpuContext {
 
     /// The face pipeline of this device for colour targets of `format`, built on first use and
     /// shared from then on by every face drawn here in that format: compiling face.wgsl and its
-    /// two pipelines once, not once per plan.
+    /// pipelines once, not once per plan.
     pub fn face_pipeline(&self, format: wgpu::TextureFormat) -> Result<FacePipeline, RenderError> {
         // A panic elsewhere while the list was held leaves it whole (an entry is pushed only
         // once it is built), so a poisoned lock is used as it is.

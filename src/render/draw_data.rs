@@ -190,11 +190,6 @@ impl FaceDrawData {
         })
     }
 
-    /// Sets φ of a plan (the first part): [`FaceDrawData::set_weights`] of it alone.
-    pub fn set_phi(&mut self, queue: &wgpu::Queue, phi: f32) {
-        self.set_weights(queue, &[phi]);
-    }
-
     /// Sets the intensity of each part (missing ones 0): one write of the uniform buffer,
     /// nothing else is uploaded. The part with the largest fills the mouth interior.
     pub fn set_weights(&mut self, queue: &wgpu::Queue, weights: &[f32]) {

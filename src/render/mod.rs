@@ -12,7 +12,8 @@
 //!
 //! - [`GpuContext`]: adapter and device, chosen by [`Backend`]; it keeps the device's face
 //!   pipelines.
-//! - [`FacePipeline`]: face.wgsl's two pipelines, bind group layout and sampler for one colour
+//! - [`FacePipeline`]: face.wgsl's pipelines (`fs_main` per part count, `fs_background`,
+//!   `fs_mouth`, `fs_own_mouth`), bind group layout and sampler for one colour
 //!   format, built once per device and format and shared by every face.
 //! - [`FaceGeometry`]: what is drawn of a plan (checked vertices, the changing triangles cut
 //!   along the mask's edge, their bounds), pure CPU.

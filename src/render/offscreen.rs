@@ -211,11 +211,6 @@ impl OffscreenRenderer {
         self.dirty
     }
 
-    /// The adapter this renderer runs on.
-    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
-        &self.ctx.info
-    }
-
     /// The uploaded plan (for its φ).
     pub fn face(&self) -> &FaceDrawData {
         &self.face

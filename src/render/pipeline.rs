@@ -182,7 +182,7 @@ pub fn shader_encodes_srgb(format: wgpu::TextureFormat) -> bool {
 ///
 /// Built once per device and format ([`super::GpuContext::face_pipeline`] keeps them) and
 /// shared by every face drawn there, as re_renderer's renderers are shared by their draw data:
-/// compiling WGSL and two pipelines is most of what showing a new plan cost on a software
+/// compiling WGSL and its pipelines is most of what showing a new plan cost on a software
 /// rasterizer, and the demo's six faces paid it six times. The wgpu handles are
 /// reference-counted, so a clone is cheap and draws with the same pipelines (and shares the
 /// mixes' `fs_main`s built later). The shader module and the pipeline layout are kept for those.
