@@ -49,7 +49,7 @@ impl DiversityFrame {
         let t = self.frame.warp_from(image, landmarks).ok()?;
         Some(
             t.chunks_exact(3)
-                .map(|c| (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2] + LOG_OFFSET).ln())
+                .map(|c| (crate::texture::color::luminance([c[0], c[1], c[2]]) + LOG_OFFSET).ln())
                 .collect(),
         )
     }

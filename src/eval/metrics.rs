@@ -307,7 +307,7 @@ impl SsimReference {
 /// Linear-light luminance (Rec. 709 weights) of a pixel.
 fn luminance(image: &RgbaImage, x: u32, y: u32) -> f32 {
     let p = image.get_pixel(x, y);
-    0.2126 * decode(p[0]) + 0.7152 * decode(p[1]) + 0.0722 * decode(p[2])
+    crate::texture::color::luminance([0, 1, 2].map(|k| decode(p[k])))
 }
 
 /// Contrast of a skin mark in an image: 1 − L_disk / L_ring, L the mean linear luminance of the

@@ -109,8 +109,7 @@ pub fn opens_at(pos0: &[Vec2], pos1: &[Vec2]) -> f32 {
     if g1 - g0 <= 0.0 { f32::INFINITY } else { (MOUTH_OPENS / (g1 - g0)).max(1e-6) }
 }
 
-/// The luminance weights of linear Rec. 709 / sRGB primaries.
-pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+pub use crate::texture::color::LUMINANCE;
 
 /// The quantile of the skin's luminance that is its brightest: the 99.5th percentile keeps a
 /// few specular pixels of the nose or a stray hair from setting it.

@@ -143,18 +143,30 @@ pub fn is_grayscale(image: &image::RgbaImage) -> bool {
 pub fn to_grayscale(image: &image::RgbaImage) -> image::RgbaImage {
     let mut out = image.clone();
     for p in out.pixels_mut() {
-        let y = 0.2126 * decode(p[0]) + 0.7152 * decode(p[1]) + 0.0722 * decode(p[2]);
+        let y = luminance([0, 1, 2].map(|k| decode(p[k])));
         let code = encode(y);
         p.0 = [code, code, code, p[3]];
     }
     out
 }
 
+/// The luminance weights of linear Rec. 709 / sRGB primaries (the Y row of the XYZ matrix
+/// below). Every luminance in facefuse is this one ([`luminance`]), but the f64 CIELab of the
+/// evaluation's ΔE.
+pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+
+/// Y of linear RGB: 0.2126 r + 0.7152 g + 0.0722 b, summed in that order (as `Vec3::dot` with
+/// [`LUMINANCE`] sums it, bit for bit).
+#[inline]
+pub fn luminance(rgb: [f32; 3]) -> f32 {
+    LUMINANCE[0] * rgb[0] + LUMINANCE[1] * rgb[1] + LUMINANCE[2] * rgb[2]
+}
+
 /// CIELab (D65 white) of an sRGB byte triple.
 pub fn lab(p: [u8; 3]) -> [f32; 3] {
     let [r, g, b] = p.map(decode);
     let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
-    let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
+    let y = luminance([r, g, b]);
     let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
     let f = |t: f32| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
     let (fx, fy, fz) = (f(x), f(y), f(z));

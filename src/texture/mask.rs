@@ -46,7 +46,7 @@ pub fn bake_skin_gate(image: &mut image::RgbaImage, skin: f32, weight: f32, radi
         .pixels()
         .map(|p| {
             let c = [0, 1, 2].map(|k| codec.decode(p[k]));
-            weight * (0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2])
+            weight * super::color::luminance(c)
         })
         .collect();
     let r = radius as usize;
