@@ -215,7 +215,7 @@ fn changing_the_expression_changes_the_sample_images() {
         .map(|(_, i)| i.sample.clone().unwrap())
         .map(|id| if id == "s000" { "s001" } else { "s000" })
         .unwrap();
-    h.state_mut().state.sample = facefuse::viewer::SampleChoice::Subject(other.to_string());
+    h.state_mut().state.sample = facefuse::viewer::SampleKey::Subject(other.to_string());
     let _ = frame(&mut h);
     let (_, picked) = h.state().main_plan().unwrap();
     assert_eq!(picked.sample.as_deref(), Some(other));

@@ -135,7 +135,7 @@ mod tests {
     use super::*;
     use crate::expression::Expression;
     use crate::plan::Method;
-    use crate::viewer::keys::{SampleChoice, TargetKey};
+    use crate::viewer::keys::{SampleKey, TargetKey};
 
     #[test]
     fn an_image_and_its_landmarks_dropped_together_open() {
@@ -178,7 +178,7 @@ mod tests {
             target: TargetKey::NewFace,
             expression: Expression::Happy,
             method: Method::Fusion,
-            sample: SampleChoice::Auto,
+            sample: SampleKey::Auto,
         };
         assert_eq!(export_stem("s080 (new face)", &key), "s080_happy_fusion");
         assert_eq!(export_stem("my face.v2", &key), "my_happy_fusion");

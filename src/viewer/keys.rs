@@ -1,4 +1,4 @@
-//! What a plan is built from: [`PlanKey`], and the [`TargetKey`] and [`SampleChoice`] it is made
+//! What a plan is built from: [`PlanKey`], and the [`TargetKey`] and [`SampleKey`] it is made
 //! of.
 //!
 //! A leaf module: the window's state ([`super::state`]), its plan slots ([`super::slots`]) and
@@ -21,9 +21,10 @@ pub enum TargetKey {
     Edited(u64),
 }
 
-/// Where the ratio image comes from.
+/// Where the ratio image comes from, as a plan's key holds it (hashable: a subject by id); the
+/// planner's [`crate::planner::SampleChoice`] is what it becomes.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
-pub enum SampleChoice {
+pub enum SampleKey {
     /// The method's own choice: the shape-nearest subject (paper eq. 5), or eri's fixed one.
     #[default]
     Auto,
@@ -43,5 +44,5 @@ pub struct PlanKey {
     /// The method.
     pub method: Method,
     /// The sample.
-    pub sample: SampleChoice,
+    pub sample: SampleKey,
 }

@@ -37,7 +37,7 @@ use std::path::PathBuf;
 
 pub use app::Viewer;
 pub use frames::{AutoExit, FrameStats, Outcome};
-pub use keys::{PlanKey, SampleChoice, TargetKey};
+pub use keys::{PlanKey, SampleKey, TargetKey};
 pub use overlay::Overlays;
 pub use state::{Message, ViewState};
 

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use super::Session;
 use super::gpu::Slot;
-use super::keys::{PlanKey, SampleChoice};
+use super::keys::{PlanKey, SampleKey};
 use super::targets::{make_target, read_face};
 use crate::plan::{PlanInfo, PlanOptions, SynthesisPlan, Target};
 use crate::planner;
@@ -203,8 +203,8 @@ fn build(
     key: &PlanKey,
 ) -> Result<(SynthesisPlan, PlanInfo), String> {
     let sample = match &key.sample {
-        SampleChoice::Subject(id) => planner::SampleChoice::Subject(id.clone()),
-        SampleChoice::Auto => planner::SampleChoice::Auto,
+        SampleKey::Subject(id) => planner::SampleChoice::Subject(id.clone()),
+        SampleKey::Auto => planner::SampleChoice::Auto,
     };
     let options = PlanOptions::new(key.method, key.expression);
     session.planner().plan(target, &options, &sample).map_err(|e| e.to_string())
@@ -218,7 +218,7 @@ mod tests {
     use crate::viewer::keys::TargetKey;
 
     fn key(expression: Expression, method: Method) -> PlanKey {
-        PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleChoice::Auto }
+        PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleKey::Auto }
     }
 
     /// Waits for `n` plans, with a generous limit (debug builds on two cores).

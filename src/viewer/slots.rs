@@ -12,7 +12,7 @@ use std::collections::HashMap;
 use std::sync::Arc;
 
 use super::gpu::Slot;
-use super::keys::{PlanKey, SampleChoice};
+use super::keys::{PlanKey, SampleKey};
 use super::state::ViewState;
 use crate::expression::Expression;
 use crate::plan::{PlanInfo, SynthesisPlan};
@@ -180,7 +180,7 @@ impl PlanSlots {
         let cells_wanted = state.demo || state.mix.is_some();
         let compare = match (main, state.compare, cells_wanted) {
             (Some(key), Some(method), false) => {
-                Some(PlanKey { method, sample: SampleChoice::Auto, ..key.clone() })
+                Some(PlanKey { method, sample: SampleKey::Auto, ..key.clone() })
             }
             _ => None,
         };
@@ -190,7 +190,7 @@ impl PlanSlots {
             let key = main.filter(|_| wanted);
             (
                 Slot::Demo(i),
-                key.map(|k| PlanKey { expression, sample: SampleChoice::Auto, ..k.clone() }),
+                key.map(|k| PlanKey { expression, sample: SampleKey::Auto, ..k.clone() }),
             )
         });
         std::iter::once((Slot::Compare, compare)).chain(cells).collect()
@@ -305,7 +305,7 @@ mod tests {
     }
 
     fn key(expression: Expression, method: Method) -> PlanKey {
-        PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleChoice::Auto }
+        PlanKey { target: TargetKey::NewFace, expression, method, sample: SampleKey::Auto }
     }
 
     /// A plan for `key` (a plan of its own, so that which one a slot holds can be told apart).
@@ -492,13 +492,13 @@ mod tests {
         // Nothing on screen yet: nothing follows.
         assert!(slots.followers(&state, &Expression::ALL).iter().all(|(_, key)| key.is_none()));
         let mut shown = state.plan_key();
-        shown.sample = SampleChoice::Subject("s002".into());
+        shown.sample = SampleKey::Subject("s002".into());
         slots.show(Slot::Main, built(&shown));
         // The state has moved on to another expression; the comparison stays with the face shown,
         // with eri's own sample.
         state.expression = Expression::Disgust;
         let followers = slots.followers(&state, &Expression::ALL);
-        let expected = PlanKey { method: Method::Eri, sample: SampleChoice::Auto, ..shown };
+        let expected = PlanKey { method: Method::Eri, sample: SampleKey::Auto, ..shown };
         assert_eq!(followers[0], (Slot::Compare, Some(expected)));
         assert_eq!(followers.len(), 1 + NUM_CELLS);
         assert!(followers[1..].iter().all(|(_, key)| key.is_none()));

@@ -1,7 +1,7 @@
 //! What the user can change ([`ViewState`]), the message line ([`Message`]) and φ's playback
 //! ([`Playback`]): plain data, no egui.
 
-use super::keys::{PlanKey, SampleChoice, TargetKey};
+use super::keys::{PlanKey, SampleKey, TargetKey};
 use super::overlay::Overlays;
 use crate::expression::Expression;
 use crate::plan::Method;
@@ -16,7 +16,7 @@ pub struct ViewState {
     /// The synthesis method.
     pub method: Method,
     /// The sample.
-    pub sample: SampleChoice,
+    pub sample: SampleKey,
     /// Expression intensity φ in [0, 1].
     pub phi: f32,
     /// Whether φ plays (ping-pong).
@@ -39,7 +39,7 @@ impl Default for ViewState {
             target: TargetKey::NewFace,
             expression: Expression::Happy,
             method: Method::Fusion,
-            sample: SampleChoice::Auto,
+            sample: SampleKey::Auto,
             phi: 1.0,
             playing: false,
             overlays: Overlays::default(),
@@ -72,20 +72,20 @@ impl ViewState {
     }
 
     /// Picks an expression. A picked sample may lack the new one, the nearest never does: the
-    /// sample goes back to [`SampleChoice::Auto`] when the expression changes.
+    /// sample goes back to [`SampleKey::Auto`] when the expression changes.
     pub fn set_expression(&mut self, expression: Expression) {
         if self.expression != expression {
             self.expression = expression;
-            self.sample = SampleChoice::Auto;
+            self.sample = SampleKey::Auto;
         }
     }
 
     /// Picks a face. A dataset target is never its own sample, and a picked sample was picked
-    /// for another face: the sample goes back to [`SampleChoice::Auto`] when the face changes.
+    /// for another face: the sample goes back to [`SampleKey::Auto`] when the face changes.
     pub fn set_target(&mut self, target: TargetKey) {
         if self.target != target {
             self.target = target;
-            self.sample = SampleChoice::Auto;
+            self.sample = SampleKey::Auto;
         }
     }
 }
@@ -161,20 +161,20 @@ mod tests {
 
     #[test]
     fn a_picked_sample_is_dropped_when_the_expression_or_face_changes() {
-        let picked = SampleChoice::Subject("s003".into());
+        let picked = SampleKey::Subject("s003".into());
         let mut state = ViewState { sample: picked.clone(), ..ViewState::default() };
         // The same expression again keeps the pick.
         state.set_expression(Expression::Happy);
         assert_eq!(state.sample, picked);
         state.set_expression(Expression::Fear);
-        assert_eq!((state.expression, &state.sample), (Expression::Fear, &SampleChoice::Auto));
+        assert_eq!((state.expression, &state.sample), (Expression::Fear, &SampleKey::Auto));
 
         state.sample = picked.clone();
         state.set_target(TargetKey::NewFace);
         assert_eq!(state.sample, picked);
         state.set_target(TargetKey::Subject("s001".into()));
         assert_eq!(state.target, TargetKey::Subject("s001".into()));
-        assert_eq!(state.sample, SampleChoice::Auto);
+        assert_eq!(state.sample, SampleKey::Auto);
     }
 
     #[test]

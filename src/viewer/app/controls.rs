@@ -9,7 +9,7 @@ use egui::{RichText, Vec2};
 use super::{PANEL_WIDTH, THUMBNAIL, Viewer};
 use crate::expression::Expression;
 use crate::plan::Method;
-use crate::viewer::keys::{SampleChoice, TargetKey};
+use crate::viewer::keys::{SampleKey, TargetKey};
 use crate::viewer::mix::NUM_SLIDERS;
 
 impl Viewer {
@@ -194,8 +194,8 @@ impl Viewer {
         }
         let e = self.state.expression;
         let label = match &self.state.sample {
-            SampleChoice::Auto => "auto (nearest)".to_string(),
-            SampleChoice::Subject(id) => id.clone(),
+            SampleKey::Auto => "auto (nearest)".to_string(),
+            SampleKey::Subject(id) => id.clone(),
         };
         let mut choice = self.state.sample.clone();
         let target_id = match &self.state.target {
@@ -207,12 +207,12 @@ impl Viewer {
             .width(PANEL_WIDTH - 40.0)
             .height(320.0)
             .show_ui(ui, |ui| {
-                ui.selectable_value(&mut choice, SampleChoice::Auto, "auto (nearest)");
+                ui.selectable_value(&mut choice, SampleKey::Auto, "auto (nearest)");
                 for s in &self.session.dataset.subjects {
                     if s.expressions.contains_key(&e) && Some(&s.id) != target_id.as_ref() {
                         ui.selectable_value(
                             &mut choice,
-                            SampleChoice::Subject(s.id.clone()),
+                            SampleKey::Subject(s.id.clone()),
                             s.id.as_str(),
                         );
                     }
