@@ -269,7 +269,7 @@ fn every_method_matches_the_cpu_on_real_faces() {
     let (image, landmarks) = person.render_posed(None, &pose);
     let odd = Target { id: None, image, landmarks };
     for target in [&square, &odd] {
-        for method in Method::ALL {
+        for method in Method::PHOTO_AT_ZERO {
             let (plan, _) = planner::build(
                 &model,
                 &dataset,

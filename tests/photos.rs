@@ -475,7 +475,7 @@ fn a_face_turned_too_far_is_refused_by_its_turn() {
         let caches = planner::PlanCaches::default();
         let planner = planner::Planner::new(&MODEL, &DATASET, &caches);
         let nobody = planner::SampleChoice::Subject("nobody".into());
-        for method in Method::ALL {
+        for method in Method::PHOTO_AT_ZERO {
             let options = PlanOptions::new(method, Expression::Happy);
             let err = planner.plan(&target, &options, &nobody).unwrap_err().to_string();
             let side = if yaw > 0.0 { "right" } else { "left" };

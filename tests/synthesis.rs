@@ -73,7 +73,7 @@ fn ring(plan: &SynthesisPlan) -> Vec<Vec2> {
 #[test]
 fn phi_zero_is_the_input_for_every_method() {
     let (_, target) = new_face(0);
-    for method in Method::ALL {
+    for method in Method::PHOTO_AT_ZERO {
         for e in [Expression::Happy, Expression::Surprise, Expression::Anger] {
             let out = cpu::render(&plan_for(&target, method, e), 0.0).unwrap();
             assert!(

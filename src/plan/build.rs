@@ -41,7 +41,8 @@ pub enum Method {
 impl Method {
     /// The methods whose φ = 0 frame is the input photo, in the order of the docs. [`Method::Aam`]
     /// is left out: its every frame is the appearance model's reconstruction (see [`crate::aam`]).
-    pub const ALL: [Method; 4] = [Method::Fusion, Method::Eri, Method::Linear, Method::Warp];
+    pub const PHOTO_AT_ZERO: [Method; 4] =
+        [Method::Fusion, Method::Eri, Method::Linear, Method::Warp];
     /// Every method, the AAM baseline included (what the viewer offers).
     pub const EVERY: [Method; 5] =
         [Method::Fusion, Method::Eri, Method::Linear, Method::Warp, Method::Aam];
