@@ -21,7 +21,7 @@ override PARTS: u32 = 1u;
 
 // Mirrors `FaceUniforms` in src/render/pipeline.rs (96 bytes, no implicit padding).
 struct FaceUniforms {
-    // φ_e of each part of the mix, four to a row; parts past `parts` are 0.
+    // φ_e of each part of the mix, four to a row; 0 past the mix's parts (the pipeline constant `PARTS`).
     weights: array<vec4<f32>, 2>,
     // Output size in pixels (the viewport the pass draws into maps onto it).
     output_size: vec2<f32>,
