@@ -271,3 +271,38 @@ fn references_to_the_design_document_name_its_headings() {
         "references to headings docs/design.md does not have: {missing:#?}"
     );
 }
+
+/// The library's layers, lowest first (docs/design.md "Data flow and module map"): a module uses
+/// only modules of the layers below its own.
+const LAYERS: &[&[&str]] = &[
+    &["io", "expression", "texture", "sheet"],
+    &["landmarks"],
+    &["shape", "synth", "detect", "facemesh", "timeline"],
+    &["mesh", "face", "search"],
+    &["model"],
+    &["dataset"],
+    &["aam", "locate"],
+    &["plan"],
+    &["planner", "render"],
+    &["export"],
+    &["eval", "viewer"],
+];
+
+#[test]
+fn every_module_uses_only_the_layers_below_it() {
+    let layer_of = |m: &str| LAYERS.iter().position(|layer| layer.contains(&m));
+    let mut wrong = Vec::new();
+    for (module, uses) in module_graph() {
+        let Some(own) = layer_of(&module) else {
+            wrong.push(format!("{module} is in no layer of LAYERS (place it)"));
+            continue;
+        };
+        for used in uses {
+            match layer_of(&used) {
+                Some(l) if l < own => {}
+                _ => wrong.push(format!("{module} (layer {own}) uses {used}")),
+            }
+        }
+    }
+    assert!(wrong.is_empty(), "{wrong:#?}");
+}
