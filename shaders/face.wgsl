@@ -19,7 +19,7 @@ override ENCODE_SRGB: bool = false;
 // cost llvmpipe a quarter of a one-part frame (measured; README "The GPU frame on lavapipe").
 override PARTS: u32 = 1u;
 
-// Mirrors `FaceUniforms` in src/render/pipeline.rs (96 bytes, no implicit padding).
+// Mirrors `FaceUniforms` in src/render/pipeline.rs (288 bytes, no implicit padding).
 struct FaceUniforms {
     // φ_e of each part of the mix, four to a row; 0 past the mix's parts (the pipeline constant `PARTS`).
     weights: array<vec4<f32>, 2>,

@@ -50,6 +50,15 @@ fn long_export(dir: &Path) -> Child {
         .unwrap()
 }
 
+/// A one-frame export into `out`, run to its end.
+fn short_export(out: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_facefuse"))
+        .args(["export", "--expression", "happy", "--phi", "1", "--backend", "cpu", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn kill(child: &Child, signal: libc::c_int) {
     // SAFETY: kill(2) on our own child's pid, which has not been waited for (still ours).
     let sent = unsafe { libc::kill(child.id() as libc::pid_t, signal) };
@@ -80,11 +89,7 @@ fn a_killed_run_s_staging_is_removed_by_the_next_run() {
     kill(&child, libc::SIGKILL);
     child.wait().unwrap();
     assert!(staging.exists(), "SIGKILL runs no handler: the staging folder stays");
-    let next = Command::new(env!("CARGO_BIN_EXE_facefuse"))
-        .args(["export", "--expression", "happy", "--phi", "1", "--backend", "cpu", "--out"])
-        .arg(dir.path().join("next"))
-        .output()
-        .unwrap();
+    let next = short_export(&dir.path().join("next"));
     let stderr = String::from_utf8_lossy(&next.stderr);
     assert!(next.status.success(), "{stderr}");
     assert!(!staging.exists(), "the killed run's staging is still there");
@@ -101,11 +106,7 @@ fn two_exports_into_one_folder_do_not_both_write_it() {
     let dir = tempfile::tempdir().unwrap();
     let mut first = long_export(dir.path());
     staging_with_frames(dir.path(), &mut first);
-    let second = Command::new(env!("CARGO_BIN_EXE_facefuse"))
-        .args(["export", "--expression", "happy", "--phi", "1", "--backend", "cpu", "--out"])
-        .arg(dir.path().join("out"))
-        .output()
-        .unwrap();
+    let second = short_export(&dir.path().join("out"));
     let stderr = String::from_utf8_lossy(&second.stderr);
     assert_eq!(second.status.code(), Some(1), "{stderr}");
     let said = format!(

@@ -149,19 +149,20 @@ pub fn interior_scale(
 
 /// Linear luminances of `image`'s pixels covered by `triangles` at `positions`.
 fn luminances(triangles: &[[u32; 3]], image: &RgbaImage, positions: &[Vec2]) -> Vec<f32> {
+    let luminance = Vec3::from_array(LUMINANCE);
+    linear_pixels(triangles, image, positions).into_iter().map(|c| c.dot(luminance)).collect()
+}
+
+/// Linear RGB of `image`'s pixels covered by `triangles` at `positions`.
+fn linear_pixels(triangles: &[[u32; 3]], image: &RgbaImage, positions: &[Vec2]) -> Vec<Vec3> {
     let (w, h) = image.dimensions();
     let raw = image.as_raw();
     let codec = crate::texture::color::Codec::get();
-    let mut y = Vec::new();
+    let mut pixels = Vec::new();
     crate::mesh::raster::rasterize(triangles, positions, w, h, |i, _, _| {
-        let c = Vec3::new(
-            codec.decode(raw[4 * i]),
-            codec.decode(raw[4 * i + 1]),
-            codec.decode(raw[4 * i + 2]),
-        );
-        y.push(c.dot(Vec3::from_array(LUMINANCE)));
+        pixels.push(Vec3::from_array([0, 1, 2].map(|k| codec.decode(raw[4 * i + k]))));
     });
-    y
+    pixels
 }
 
 /// The `q` quantile of some values (`None` for none).
@@ -265,13 +266,7 @@ pub fn sclera_cast(image: &RgbaImage, positions: &[Vec2]) -> Option<Vec3> {
         (eye.start as u32 + 1..eye.end as u32 - 1).map(move |i| [first, i, i + 1])
     };
     let tris: Vec<[u32; 3]> = fan(ibug68::LEFT_EYE).chain(fan(ibug68::RIGHT_EYE)).collect();
-    let (w, h) = image.dimensions();
-    let raw = image.as_raw();
-    let codec = crate::texture::color::Codec::get();
-    let mut pixels = Vec::new();
-    crate::mesh::raster::rasterize(&tris, positions, w, h, |i, _, _| {
-        pixels.push(Vec3::from_array([0, 1, 2].map(|k| codec.decode(raw[4 * i + k]))));
-    });
+    let mut pixels = linear_pixels(&tris, image, positions);
     let luminance = Vec3::from_array(LUMINANCE);
     pixels.sort_by(|a, b| b.dot(luminance).total_cmp(&a.dot(luminance)));
     let bright = &pixels[..(pixels.len() as f32 * SCLERA_SHARE) as usize];
@@ -289,8 +284,8 @@ pub fn sclera_cast(image: &RgbaImage, positions: &[Vec2]) -> Option<Vec3> {
 }
 
 /// The sample's mouth brought to the target's white balance: per channel, the target's white
-/// cast over the sample's ([`sclera_cast`]), scaled to keep the luminance (the exposure is
-/// [`skin_gain`]'s), each within [1/1.25, 1.25]. 1, 1, 1 where either face's whites are not
+/// cast over the sample's ([`sclera_cast`]), clamped to [1/1.25, 1.25], then scaled to keep the
+/// luminance (the exposure is [`skin_gain`]'s). 1, 1, 1 where either face's whites are not
 /// seen, and for a grey target (a grey sample then has no cast either).
 pub fn white_balance(
     target: &RgbaImage,

@@ -215,12 +215,10 @@ fn mouth_pixel(
     lips: LipsAt<'_>,
 ) -> Vec3 {
     // Pixels wholly inside (coverage 1) read nothing of the lips, as in the shader.
-    let (lips_b, lips_factor, c) = match edge {
-        Some((d, k, t)) if coverage(d) < 1.0 => {
-            let (b, factor) = lips(k, t);
-            (b, factor, coverage(d))
-        }
-        _ => (Vec3::ZERO, Vec3::ONE, 1.0),
+    let c = edge.map_or(1.0, |(d, _, _)| coverage(d));
+    let (lips_b, lips_factor) = match edge {
+        Some((_, k, t)) if c < 1.0 => lips(k, t),
+        _ => (Vec3::ZERO, Vec3::ONE),
     };
     match &mouth.fill {
         // out = b: the lips have not parted yet.
@@ -294,20 +292,10 @@ impl<'a> CpuFace<'a> {
         let tris = triangles(first, &pos, &self.mask, dominant_plan);
         let codec = Codec::get();
         let feather = first.texture.feather;
-        // fs_main's factor at B's point `at`.
-        let factor = |at: Vec2| {
-            let p = self.frame.local(at);
-            let mut f = Vec3::ONE;
-            for (codes, &w) in self.ratios.iter().zip(weights) {
-                let r = sample_ratio(codes, &self.code, p);
-                f *= (r - Vec3::ONE) * w + Vec3::ONE;
-            }
-            f
-        };
         let outline = first.mouth.as_ref().and(Outline::of(&pos));
         let lips = |k: usize, t: f32| {
             let at = on_edge(&first.target_pos, k, t);
-            (sample(&codec, &first.target, at, true).0, factor(at))
+            (sample(&codec, &first.target, at, true).0, self.factor(weights, at))
         };
         scan(&first.target, &tris, cols, rows, |tri, l, b, p| {
             if let (true, Some(mouth)) = (tri.mouth, &dominant_plan.mouth) {
@@ -317,16 +305,24 @@ impl<'a> CpuFace<'a> {
             if mask_weight(interpolate(&tri.mask, l), feather) <= 0.0 {
                 return b;
             }
-            // `factor` written out: through the closure the frame took 7 % longer (measured,
-            // `facefuse bench --backend cpu`), the hot loop no longer inlined.
-            let p = self.frame.local(interpolate(&tri.target, l));
-            let mut f = Vec3::ONE;
-            for (codes, &w) in self.ratios.iter().zip(weights) {
-                let r = sample_ratio(codes, &self.code, p);
-                f *= (r - Vec3::ONE) * w + Vec3::ONE;
-            }
-            b * f
+            b * self.factor(weights, interpolate(&tri.target, l))
         })
+    }
+}
+
+impl CpuFace<'_> {
+    /// fs_main's factor Π_e [1 + φ_e·(R′_e − 1)] at B's point `at`. Inlined by force: through a
+    /// closure the frame's loop stopped inlining it and took 7 % longer (`facefuse bench
+    /// --backend cpu`).
+    #[inline(always)]
+    fn factor(&self, weights: &[f32], at: Vec2) -> Vec3 {
+        let p = self.frame.local(at);
+        let mut f = Vec3::ONE;
+        for (codes, &w) in self.ratios.iter().zip(weights) {
+            let r = sample_ratio(codes, &self.code, p);
+            f *= (r - Vec3::ONE) * w + Vec3::ONE;
+        }
+        f
     }
 }
 
