@@ -15,7 +15,7 @@
 //!   the two are the same model, and this one reuses the ASM the other methods use.
 //! - **Reconstructions** ([`reconstructions`]). t(0) and t(1), warped into the target's neutral
 //!   geometry, replace the face region of the photo (feathered by the frame's face mask). The
-//!   planner draws the method's plan between them (`crate::planner`): B is the photo with t(0)
+//!   planner draws the method's plan between them (`crate::plan::planner`): B is the photo with t(0)
 //!   in place, A = B, and A' the photo with t(1) in place; with a tiny ε and a wide clamp the
 //!   ratio step of the renderers gives B·(1 + φ(A'/A − 1)) = t(0) + φ·(t(1) − t(0)): the texture
 //!   interpolates linearly in φ, exactly as the parameters do, from one plan. Geometry S(φ) is
@@ -137,10 +137,10 @@ impl ShapeFreeFrame {
             return Err(AamError::Options { what: format!("frame size {size} is below 16") });
         }
         let (l, r) = ibug68::eye_centres(mean)?;
-        let k = size as f32 / crate::synth::CANONICAL_SIZE as f32;
+        let k = size as f32 / crate::canonical::CANONICAL_SIZE as f32;
         let to = |p: Vec2| (p + 0.5) * k - 0.5;
         let (tl, tr) =
-            (to(crate::synth::CANONICAL_LEFT_EYE), to(crate::synth::CANONICAL_RIGHT_EYE));
+            (to(crate::canonical::CANONICAL_LEFT_EYE), to(crate::canonical::CANONICAL_RIGHT_EYE));
         // Two-point similarity as complex numbers: q = s·(p − l) + tl, s = (tr − tl) / (r − l).
         let (d, e) = (r - l, tr - tl);
         let den = d.length_squared().max(1e-12);

@@ -8,7 +8,7 @@ use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::plan::{Method, Mix, PlanOptions, SynthesisPlan, Target};
 use facefuse::render::{GpuContext, OffscreenRenderer};
-use facefuse::{export, io, planner, render, synth};
+use facefuse::{canonical, export, generator, io, plan::planner, render};
 use serde_json::json;
 
 use crate::cli::BenchArgs;
@@ -28,7 +28,7 @@ fn median_ms(n: usize, mut f: impl FnMut() -> Result<()>) -> Result<f64> {
 
 /// The default face (s080) at `size`² pixels.
 fn target(size: u32, index: usize) -> Target {
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + index);
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + index);
     Target {
         id: None,
         image: person.render(None, size),
@@ -40,10 +40,10 @@ fn target(size: u32, index: usize) -> Target {
 /// canonical frame scaled to 0.6 of the height (the head about a third of it), off-centre
 /// and turned a little.
 fn photo_target(width: u32, height: u32) -> Target {
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-    let pose = synth::Pose {
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS);
+    let pose = generator::Pose {
         rotation: 0.05,
-        scale: 0.6 * height as f32 / synth::CANONICAL_SIZE as f32,
+        scale: 0.6 * height as f32 / canonical::CANONICAL_SIZE as f32,
         offset: glam::Vec2::new(0.12 * width as f32, -0.05 * height as f32),
         canvas: (width, height),
         yaw: 0.0,

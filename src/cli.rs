@@ -10,8 +10,8 @@ use facefuse::locate::Finder;
 use facefuse::plan::Method;
 use facefuse::plan::mouth::MouthChoice;
 use facefuse::render::Backend;
-use facefuse::synth;
 use facefuse::viewer::{self, ViewOptions};
+use facefuse::{canonical, generator};
 
 /// Synthesize facial expression sequences from one neutral face: Active Shape Model shape,
 /// Expression Ratio Image texture, and a shape-nearest training sample that ties them together.
@@ -120,7 +120,7 @@ pub struct ViewArgs {
     #[arg(long, default_value = "mesh", value_parser = one_of(&Finder::ALL, Finder::name))]
     pub finder: Finder,
     /// Side in pixels of the built-in new face (s080), the default target.
-    #[arg(long, value_name = "PX", default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(*viewer::FACE_SIZES.start() as i64..=*viewer::FACE_SIZES.end() as i64))]
+    #[arg(long, value_name = "PX", default_value_t = canonical::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(*viewer::FACE_SIZES.start() as i64..=*viewer::FACE_SIZES.end() as i64))]
     pub face_size: u32,
     /// The expression shown first.
     #[arg(long, default_value = "happy")]
@@ -232,7 +232,7 @@ pub struct EvalArgs {
     #[arg(long, value_name = "N")]
     pub subjects: Option<usize>,
     /// Image side of the built-in dataset, pixels (ignored with --dataset).
-    #[arg(long, value_name = "PX", default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=1024))]
+    #[arg(long, value_name = "PX", default_value_t = canonical::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=1024))]
     pub size: u32,
     /// Report folder (must be absent or empty unless --force).
     #[arg(long, value_name = "REPORT_DIR")]
@@ -475,10 +475,10 @@ pub struct SynthArgs {
     #[arg(long)]
     pub subjects: Option<usize>,
     /// Generator seed; the same seed writes the same bytes. The default is the built-in dataset's.
-    #[arg(long, default_value_t = synth::BUILTIN_SEED)]
+    #[arg(long, default_value_t = generator::BUILTIN_SEED)]
     pub seed: u64,
     /// Image side in pixels (the canonical 256 frame, scaled). Not with --layout ckplus.
-    #[arg(long, default_value_t = synth::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=4096))]
+    #[arg(long, default_value_t = canonical::CANONICAL_SIZE, value_parser = clap::value_parser!(u32).range(64..=4096))]
     pub size: u32,
     /// Intermediate intensities to write as ground truth, comma-separated, each in (0, 1),
     /// e.g. 0.25,0.5,0.75.

@@ -97,7 +97,7 @@ pub(crate) fn write_beside(dir: &Path, file: &str, shape: &Shape) -> Result<Path
 /// the landmarks on a head cylinder; the mesh's 3-D pose is the better reading of a photo.
 pub(crate) fn refuse_turned(path: &Path, located: &Located) -> Result<()> {
     let Some(seen) = &located.mesh else { return Ok(()) };
-    facefuse::planner::refuse_turn(seen.pose.yaw.to_degrees(), "the face mesh's pose")
+    facefuse::plan::planner::refuse_turn(seen.pose.yaw.to_degrees(), "the face mesh's pose")
         .with_context(|| format!("cannot synthesize the face found in {}", path.display()))
 }
 

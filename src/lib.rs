@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod aam;
+pub mod canonical;
 pub mod dataset;
 pub mod detect;
 pub mod eval;
@@ -16,18 +17,17 @@ pub mod export;
 pub mod expression;
 pub mod face;
 pub mod facemesh;
+pub mod generator;
 pub mod io;
 pub mod landmarks;
 pub mod locate;
 pub mod mesh;
 pub mod model;
 pub mod plan;
-pub mod planner;
 pub mod render;
 pub mod search;
 pub mod shape;
 pub mod sheet;
-pub mod synth;
 pub mod texture;
 pub mod timeline;
 pub mod viewer;

@@ -16,7 +16,7 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::shape::asm::ModeChoice;
-use facefuse::{io, landmarks, sheet, synth, viewer};
+use facefuse::{canonical, generator, io, landmarks, sheet, viewer};
 use indicatif::{ProgressBar, ProgressStyle};
 
 fn main() -> ExitCode {
@@ -81,7 +81,9 @@ fn eval(args: &cli::EvalArgs) -> Result<()> {
     let staged = io::StagedDir::new(&args.out, args.force)?;
     let mut dataset = match &args.dataset {
         Some(dir) => Dataset::open(dir)?,
-        None => Dataset::synthetic(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS, args.size, &[]),
+        None => {
+            Dataset::synthetic(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS, args.size, &[])
+        }
     };
     if let Some(n) = args.subjects {
         dataset.subjects.truncate(n);
@@ -170,7 +172,7 @@ fn synth(args: cli::SynthArgs) -> Result<()> {
     if args.layout == cli::Layout::Ckplus {
         return synth_ckplus(&args);
     }
-    let num_subjects = args.subjects.unwrap_or(synth::BUILTIN_SUBJECTS);
+    let num_subjects = args.subjects.unwrap_or(generator::BUILTIN_SUBJECTS);
     if num_subjects == 0 {
         bail!("--subjects must be at least 1");
     }
@@ -223,7 +225,7 @@ fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
         || args.sheet.is_some()
         || !args.intensities.is_empty()
         || args.intensity_subjects.is_some()
-        || args.size != synth::CANONICAL_SIZE
+        || args.size != canonical::CANONICAL_SIZE
     {
         bail!(
             "--layout ckplus writes whole sequences of 640×490 posed frames: --raw, --yaw, \
@@ -231,8 +233,9 @@ fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
         );
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
-    let bar = progress_bar(synth::ckplus::num_frames(args.seed, num_subjects) as u64, "rendering");
-    let summary = synth::ckplus::write(staged.path(), args.seed, num_subjects, &|| bar.inc(1))
+    let bar =
+        progress_bar(generator::ckplus::num_frames(args.seed, num_subjects) as u64, "rendering");
+    let summary = generator::ckplus::write(staged.path(), args.seed, num_subjects, &|| bar.inc(1))
         .context("writing the CK+ tree")?;
     bar.finish_and_clear();
     let out = staged.commit()?;
@@ -244,7 +247,7 @@ fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
         out.display()
     );
     let awkward: Vec<&str> =
-        synth::ckplus::AWKWARD.iter().take(num_subjects.min(5)).copied().collect();
+        generator::ckplus::AWKWARD.iter().take(num_subjects.min(5)).copied().collect();
     println!("with {} awkward cases for the importer to leave out:", awkward.len());
     for line in awkward {
         println!("  {line}");

@@ -10,10 +10,10 @@ use anyhow::Result;
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::planner::{PlanCaches, Planner, SampleChoice};
 use facefuse::plan::{Method, PlanOptions, Target};
-use facefuse::planner::{PlanCaches, Planner, SampleChoice};
 use facefuse::render::{FrameRenderer, GpuContext};
-use facefuse::synth;
+use facefuse::{canonical, generator};
 use serde_json::json;
 
 use crate::cli::BenchArgs;
@@ -45,12 +45,12 @@ fn choice(k: usize) -> (Method, Expression) {
 
 /// Runs the soak and prints its figures (a line each, or JSON).
 pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
-    let size = args.sizes.first().copied().unwrap_or(synth::CANONICAL_SIZE);
+    let size = args.sizes.first().copied().unwrap_or(canonical::CANONICAL_SIZE);
     let switch = args.soak_switch.max(1);
     let dataset = Dataset::builtin();
     let model = Model::train(&dataset.training_subjects(), &TrainOptions::default())?;
     let gpu = GpuContext::for_backend(args.backend)?;
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS);
     let target = Target {
         id: None,
         image: person.render(None, size),

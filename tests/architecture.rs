@@ -275,15 +275,15 @@ fn references_to_the_design_document_name_its_headings() {
 /// The library's layers, lowest first (docs/design.md "Data flow and module map"): a module uses
 /// only modules of the layers below its own.
 const LAYERS: &[&[&str]] = &[
-    &["io", "expression", "texture", "sheet"],
+    &["io", "canonical", "expression", "texture", "sheet"],
     &["landmarks"],
-    &["shape", "synth", "detect", "facemesh", "timeline"],
+    &["shape", "generator", "detect", "facemesh", "timeline"],
     &["mesh", "face", "search"],
     &["model"],
     &["dataset"],
     &["aam", "locate"],
     &["plan"],
-    &["planner", "render"],
+    &["render"],
     &["export"],
     &["eval", "viewer"],
 ];

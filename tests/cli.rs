@@ -132,8 +132,10 @@ fn the_default_export_is_figure_5() {
     assert_eq!(frames.len(), 10); // 6 forward, 4 back
     assert_eq!(frames[0].buffer().dimensions(), (256, 256));
     // φ = 0 is the input face (the built-in s080, outside the training set), within one code.
-    let person =
-        facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, facefuse::synth::BUILTIN_SUBJECTS);
+    let person = facefuse::generator::subject(
+        facefuse::generator::BUILTIN_SEED,
+        facefuse::generator::BUILTIN_SUBJECTS,
+    );
     let input = person.render(None, 256);
     let first = image::open(out.join("s080_happy_fusion_phi0.000.png")).unwrap().into_rgba8();
     let worst =
@@ -183,7 +185,7 @@ fn export_errors_are_clear_and_leave_nothing() {
     // A target whose landmark file is malformed: the message names the file and line.
     let img = dir.path().join("face.png");
     let pts = dir.path().join("face.pts");
-    let person = facefuse::synth::subject(1, 0);
+    let person = facefuse::generator::subject(1, 0);
     person.render(None, 256).save(&img).unwrap();
     std::fs::write(&pts, "version: 1\nn_points: 68\n{\n1 2\n}\n").unwrap();
     let o = facefuse(&[
@@ -235,7 +237,7 @@ fn a_batch_gives_the_frames_of_single_runs() {
     let faces = dir.path().join("faces");
     std::fs::create_dir(&faces).unwrap();
     for (i, name) in ["anna", "ben"].iter().enumerate() {
-        let person = facefuse::synth::subject(42, i);
+        let person = facefuse::generator::subject(42, i);
         person.render(None, 256).save(faces.join(format!("{name}.png"))).unwrap();
         let pts = facefuse::landmarks::pts::format(
             &person.landmarks_at(None, 256),
@@ -384,7 +386,7 @@ fn raw_synthetic_faces_are_normalized_on_load() {
         serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["frame"], "raw");
     let dataset = facefuse::dataset::Dataset::load(&out).unwrap();
-    use facefuse::dataset::normalize::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
+    use facefuse::canonical::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
     for s in &dataset.subjects {
         let (l, r) = facefuse::landmarks::ibug68::eye_centres(&s.neutral.landmarks).unwrap();
         assert!(
@@ -396,7 +398,7 @@ fn raw_synthetic_faces_are_normalized_on_load() {
     }
     // The normalized faces are the canonical faces again: the neutral landmarks agree with the
     // generator's to well under a pixel (f32 round trips through the pose and the .pts file).
-    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 2);
+    let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 2);
     let rmse = dataset.subjects[2].neutral.landmarks.rmse(&person.landmarks(None)).unwrap();
     assert!(rmse < 0.01, "{rmse}");
 }
@@ -526,7 +528,7 @@ fn an_explicit_sample_pair_is_one_expression() {
     use facefuse::landmarks::pts::{Origin, format};
     let dir = tempfile::tempdir().unwrap();
     let at = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
-    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 3);
+    let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 3);
     for (name, e) in [("calm", None), ("smile", Some((Expression::Happy, 1.0)))] {
         person.render(e, 256).save(at(&format!("{name}.png"))).unwrap();
         std::fs::write(at(&format!("{name}.pts")), format(&person.landmarks(e), Origin::OneBased))

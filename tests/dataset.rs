@@ -194,7 +194,7 @@ fn raw_datasets_are_normalized_by_the_eyes() {
     let loaded = Dataset::load(d.path()).unwrap();
     let neutral = &loaded.subjects[0].neutral;
     let (l, r) = facefuse::landmarks::ibug68::eye_centres(&neutral.landmarks).unwrap();
-    use facefuse::dataset::normalize::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
+    use facefuse::canonical::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
     assert!(l.distance(CANONICAL_LEFT_EYE) < 1e-3 && r.distance(CANONICAL_RIGHT_EYE) < 1e-3);
     let img = neutral.load_image().unwrap();
     assert_eq!(img.dimensions(), (CANONICAL_SIZE, CANONICAL_SIZE));

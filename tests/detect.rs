@@ -77,7 +77,7 @@ fn the_fixture_photo_has_one_face_where_its_landmarks_are() {
 #[test]
 fn the_built_in_faces_are_found_as_photos_are() {
     for k in 0..10 {
-        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, k);
+        let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, k);
         let image = person.render(None, 256);
         let points: Vec<[f32; 2]> =
             person.landmarks_at(None, 256).points.iter().map(|p| [p.x, p.y]).collect();
@@ -125,8 +125,8 @@ fn the_box_places_the_mean_shape_near_the_landmarks() {
 
     let mut errors = Vec::new();
     for k in 0..12 {
-        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 80 + k);
-        let pose = facefuse::synth::Pose {
+        let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 80 + k);
+        let pose = facefuse::generator::Pose {
             scale: [1.0, 1.6, 2.3][k % 3],
             offset: glam::Vec2::new([0.0, -90.0, 120.0, 40.0][k % 4], [0.0, 60.0, -40.0][k % 3]),
             canvas: (800, 600),

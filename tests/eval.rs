@@ -10,8 +10,8 @@ use facefuse::eval::{self, EvalOptions, METHODS, PHIS, Report, metrics};
 use facefuse::expression::Expression;
 use facefuse::landmarks::Shape;
 use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::planner;
 use facefuse::plan::{self, Method, PlanOptions, Target};
-use facefuse::planner;
 use glam::Vec2;
 
 /// Fixed seed of the small datasets (not the built-in one, so that these tests see other faces).

@@ -111,7 +111,7 @@ fn the_video_is_close_to_its_frames() {
 
 /// A face `side` pixels square with its landmarks, as files in `dir`.
 fn face(dir: &Path, name: &str, subject: usize, side: u32) -> (PathBuf, PathBuf) {
-    let person = facefuse::synth::subject(42, subject);
+    let person = facefuse::generator::subject(42, subject);
     let (img, pts) = (dir.join(format!("{name}.png")), dir.join(format!("{name}.pts")));
     person.render(None, side).save(&img).unwrap();
     let landmarks = person.landmarks_at(None, side);

@@ -307,11 +307,11 @@ fn fit_again_with_the_mesh_starts_from_rough_points() {
 /// reach it, so the message is checked here).
 #[test]
 fn a_turn_past_the_limit_is_refused_by_the_mesh_pose() {
-    let refused = facefuse::planner::refuse_turn(-62.4, "the face mesh's pose").unwrap_err();
+    let refused = facefuse::plan::planner::refuse_turn(-62.4, "the face mesh's pose").unwrap_err();
     assert_eq!(
         refused.to_string(),
         "the face is turned about 62° to the image's left (estimated from the face mesh's pose): \
          facefuse synthesizes faces turned up to about 50°; a more frontal photo of the face will work"
     );
-    assert!(facefuse::planner::refuse_turn(49.0, "the face mesh's pose").is_ok());
+    assert!(facefuse::plan::planner::refuse_turn(49.0, "the face mesh's pose").is_ok());
 }

@@ -2,7 +2,7 @@
 //! exists (lavapipe here and in CI). Without an adapter these tests skip loudly, unless
 //! `FACEFUSE_REQUIRE_GPU=1` (CI), where they fail.
 
-use facefuse::planner;
+use facefuse::plan::planner;
 use facefuse::render::cpu;
 use facefuse::render::{
     Backend, FrameRenderer, GpuContext, OffscreenRenderer, context_for_tests, render_frames,
@@ -247,19 +247,19 @@ fn bad_plans_are_errors_not_panics() {
 #[allow(clippy::expect_used, clippy::unwrap_used, reason = "test")]
 fn every_method_matches_the_cpu_on_real_faces() {
     use facefuse::expression::Expression;
+    use facefuse::generator;
     use facefuse::plan::{Method, PlanOptions, Target};
-    use facefuse::synth;
     let Some(ctx) = context_for_tests() else { return };
     let dataset = facefuse::dataset::Dataset::builtin();
     let model =
         facefuse::model::Model::train(&dataset.training_subjects(), &Default::default()).unwrap();
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 2);
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + 2);
     let square = Target {
         id: None,
         image: person.render(None, 256),
         landmarks: person.landmarks_at(None, 256),
     };
-    let pose = synth::Pose {
+    let pose = generator::Pose {
         rotation: 0.1,
         scale: 0.8,
         offset: glam::Vec2::new(6.0, -4.0),
@@ -303,15 +303,15 @@ fn every_method_matches_the_cpu_on_real_faces() {
 #[allow(clippy::expect_used, clippy::unwrap_used, reason = "test")]
 fn frames_from_the_dirty_rect_equal_the_whole_target() {
     use facefuse::expression::Expression;
+    use facefuse::generator;
     use facefuse::plan::{Method, PlanOptions, Target};
-    use facefuse::synth;
     let Some(ctx) = context_for_tests() else { return };
     let dataset = facefuse::dataset::Dataset::builtin();
     let model =
         facefuse::model::Model::train(&dataset.training_subjects(), &Default::default()).unwrap();
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 1);
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + 1);
     let posed = |scale: f32, offset: (f32, f32), canvas: (u32, u32)| {
-        let pose = synth::Pose {
+        let pose = generator::Pose {
             rotation: -0.08,
             scale,
             offset: glam::Vec2::new(offset.0, offset.1),

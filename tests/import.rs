@@ -9,13 +9,14 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
+use facefuse::canonical::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
 use facefuse::dataset::Dataset;
 use facefuse::dataset::import::{self, ckplus, list};
 use facefuse::expression::Expression;
+use facefuse::generator;
 use facefuse::io::StagedDir;
 use facefuse::landmarks::{ckplus as ckfiles, ibug68, pts};
 use facefuse::model::{ExpressionMethod, Model, ResidualRule, TrainOptions};
-use facefuse::synth::{self, CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
 
 /// Seed of the generated CK+ tree.
 const SEED: u64 = 0xC0FFEE;
@@ -44,10 +45,10 @@ fn tree() -> &'static Path {
         let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("ckplus-{SEED:x}"));
         let _ = std::fs::remove_dir_all(&root);
         std::fs::create_dir_all(&root).unwrap();
-        let summary = synth::ckplus::write(&root, SEED, SUBJECTS, &|| {}).unwrap();
+        let summary = generator::ckplus::write(&root, SEED, SUBJECTS, &|| {}).unwrap();
         assert_eq!(
             summary,
-            synth::ckplus::TreeSummary { num_subjects: 7, num_sequences: 22, num_frames: 109 }
+            generator::ckplus::TreeSummary { num_subjects: 7, num_sequences: 22, num_frames: 109 }
         );
         root
     })
@@ -148,7 +149,7 @@ fn imported_faces_are_in_the_canonical_frame_and_match_the_generator() {
     }
     assert_eq!(faces, 87);
     // S003 is the generator's subject 2: its imported neutral face is the canonical face.
-    let person = synth::subject(SEED, 2);
+    let person = generator::subject(SEED, 2);
     let s003 = dataset.subject("S003").unwrap();
     let truth = person.landmarks(None);
     for (a, b) in s003.neutral.landmarks.points.iter().zip(&truth.points) {
@@ -213,7 +214,7 @@ fn the_imported_dataset_trains_a_contempt_model() {
         )
         .unwrap();
     let lift = |i: usize| pair.s0.points[i].y - pair.s1.points[i].y;
-    let person = synth::subject(SEED, 0);
+    let person = generator::subject(SEED, 0);
     let truth = |i: usize| {
         person.landmarks(None).points[i].y
             - person.landmarks(Some((Expression::Contempt, 1.0))).points[i].y
@@ -336,7 +337,7 @@ fn synth_writes_the_ckplus_layout() {
     let first = out.join("cohn-kanade-images/S001/002/S001_002_00000001.png");
     let img = image::open(&first).unwrap();
     assert_eq!(img.color(), image::ColorType::L8);
-    assert_eq!((img.width(), img.height()), synth::ckplus::CANVAS);
+    assert_eq!((img.width(), img.height()), generator::ckplus::CANVAS);
     // S001's sequences 002–004 are EVERY[0..3]: anger (1), disgust (3), fear (4).
     let label = std::fs::read_to_string(out.join("Emotion/S001/003/S001_003_00000005_emotion.txt"));
     assert_eq!(label.unwrap(), "   3.0000000e+00\n");
@@ -422,7 +423,7 @@ fn check_listing_import(listing: &Path) {
     assert_eq!(ids, ["a", "b", "c"]);
     // Normalized by the eye centres, the posed faces are the generator's canonical faces again.
     for (i, s) in dataset.subjects.iter().enumerate() {
-        let person = synth::subject(SEED, i);
+        let person = generator::subject(SEED, i);
         let truth = person.landmarks(None);
         for (a, b) in s.neutral.landmarks.points.iter().zip(&truth.points) {
             assert!(a.distance(*b) < LANDMARK_TOLERANCE, "{} {a} {b}", s.id);

@@ -148,8 +148,8 @@ fn the_search_finds_turned_built_in_faces() {
     let mut errors = Vec::new();
     let turns = [-35.0f32, -25.0, -15.0, 15.0, 25.0, 35.0, 30.0, -30.0];
     for (k, degrees) in turns.into_iter().enumerate() {
-        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 80 + k);
-        let pose = facefuse::synth::Pose {
+        let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 80 + k);
+        let pose = facefuse::generator::Pose {
             scale: [1.6, 2.0][k % 2],
             rotation: [0.0, 0.1, -0.1][k % 3],
             offset: glam::Vec2::new([0.0, -60.0, 80.0][k % 3], [0.0, 40.0][k % 2]),
@@ -331,7 +331,7 @@ fn a_batch_finds_the_landmarks_of_photos_without_them() {
     std::fs::create_dir(&batch).unwrap();
     let fixture_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/astronaut");
     std::fs::copy(fixture_dir.join("astronaut.png"), batch.join("astronaut.png")).unwrap();
-    let person = facefuse::synth::subject(7, 3);
+    let person = facefuse::generator::subject(7, 3);
     person.render(None, 200).save(batch.join("visitor.png")).unwrap();
     let pts = batch.join("visitor.pts");
     facefuse::landmarks::write(&pts, &person.landmarks_at(None, 200), Origin::OneBased).unwrap();

@@ -12,11 +12,11 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::landmarks::pts::Origin;
 use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::planner;
 use facefuse::plan::{Method, Mix, PlanOptions, SynthesisPlan, Target};
-use facefuse::planner;
 use facefuse::render::cpu::{self, CpuFace};
 use facefuse::render::{OffscreenRenderer, context_for_tests, testing::test_plan};
-use facefuse::synth;
+use facefuse::{canonical, generator};
 use glam::Vec2;
 use image::RgbaImage;
 
@@ -52,8 +52,8 @@ fn within_tolerance(what: &str, got: &RgbaImage, want: &RgbaImage) {
 }
 
 fn builtin_face() -> Target {
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 1);
-    let size = synth::CANONICAL_SIZE;
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + 1);
+    let size = canonical::CANONICAL_SIZE;
     Target {
         id: None,
         image: person.render(None, size),

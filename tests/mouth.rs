@@ -17,11 +17,11 @@ use facefuse::landmarks::pts::Origin;
 use facefuse::mesh::raster::rasterize;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::plan::mouth::{MouthChoice, MouthFill};
+use facefuse::plan::planner;
 use facefuse::plan::{Method, PlanOptions, SynthesisPlan, Target};
-use facefuse::planner;
 use facefuse::render::cpu;
-use facefuse::synth;
 use facefuse::texture::color::lab;
+use facefuse::{canonical, generator};
 use image::RgbaImage;
 
 static DATASET: LazyLock<Dataset> = LazyLock::new(Dataset::builtin);
@@ -112,8 +112,8 @@ fn plan(target: &Target, method: Method, e: Expression, mouth: MouthChoice) -> S
 
 #[test]
 fn a_closed_mouth_opens_onto_the_sample_s_mouth_not_a_tinted_ratio() {
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-    let size = synth::CANONICAL_SIZE;
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS);
+    let size = canonical::CANONICAL_SIZE;
     let target = Target {
         id: None,
         image: person.render(None, size),
@@ -227,8 +227,8 @@ const GPU_CODES: u8 = 2;
 #[test]
 fn the_gpu_draws_the_mouth_as_the_cpu_reference_does() {
     let Some(ctx) = facefuse::render::context_for_tests() else { return };
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
-    let size = synth::CANONICAL_SIZE;
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS);
+    let size = canonical::CANONICAL_SIZE;
     let built_in = Target {
         id: None,
         image: person.render(None, size),
@@ -349,13 +349,13 @@ fn the_mouth_s_edge_is_as_smooth_as_the_lips() {
         image: big,
         landmarks: photo.landmarks.map(|p| p * 2.0 + glam::Vec2::splat(0.5)),
     };
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS);
     let drawn = |size: u32| Target {
         id: None,
         image: person.render(None, size),
         landmarks: person.landmarks_at(None, size),
     };
-    let size = synth::CANONICAL_SIZE;
+    let size = canonical::CANONICAL_SIZE;
     let mut ratios: Vec<(String, f64)> = Vec::new();
     for (name, small, large) in
         [("the fixture photo", &photo, &big), ("a built-in face", &drawn(size), &drawn(2 * size))]

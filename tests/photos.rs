@@ -8,14 +8,15 @@ use std::path::Path;
 use std::process::{Command, Output};
 use std::sync::LazyLock;
 
+use facefuse::canonical;
 use facefuse::dataset::{Dataset, normalize};
 use facefuse::expression::Expression;
+use facefuse::generator::{self, Pose};
 use facefuse::landmarks::{self, Shape, ibug68, pts::Origin, turn};
 use facefuse::model::{Model, TrainOptions};
+use facefuse::plan::planner;
 use facefuse::plan::{Method, PlanInfo, PlanOptions, SynthesisPlan, Target};
-use facefuse::planner;
 use facefuse::render::cpu;
-use facefuse::synth::{self, Pose};
 use glam::Vec2;
 use image::RgbaImage;
 
@@ -24,8 +25,8 @@ static MODEL: LazyLock<Model> =
     LazyLock::new(|| Model::train(&DATASET.training_subjects(), &TrainOptions::default()).unwrap());
 
 /// A person the model never saw.
-fn person() -> synth::Subject {
-    synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 3)
+fn person() -> generator::Subject {
+    generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + 3)
 }
 
 /// Where the second face of the photo sits: its top-left corner and side.
@@ -43,7 +44,7 @@ fn photo() -> (RgbaImage, Shape) {
     };
     let (mut img, shape) = person().render_posed(None, &pose);
     let (x0, y0, side) = BYSTANDER;
-    let other = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 4);
+    let other = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + 4);
     let (face, _) = other.render_posed(
         None,
         &Pose { rotation: -0.1, scale: 1.5, offset: Vec2::ZERO, canvas: (side, side), yaw: 0.0 },
@@ -128,7 +129,7 @@ fn a_face_in_a_large_rotated_photo_changes_only_the_face() {
     let p = person();
     let upright = Target {
         id: None,
-        image: p.render(None, synth::CANONICAL_SIZE),
+        image: p.render(None, canonical::CANONICAL_SIZE),
         landmarks: p.landmarks(None),
     };
     let (upright_plan, upright_info) = build(&upright, Method::Fusion, Expression::Surprise);
@@ -446,7 +447,7 @@ fn a_face_turned_up_to_45_degrees_synthesizes() {
 fn a_turned_face_takes_a_users_sample_pair() {
     let (photo, shape) = turned(45.0, None);
     let target = Target { id: None, image: photo, landmarks: shape };
-    let other = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + 7);
+    let other = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + 7);
     let e = Expression::Happy;
     let sample = facefuse::plan::Sample {
         id: "mine".into(),

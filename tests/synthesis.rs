@@ -8,11 +8,11 @@ use facefuse::landmarks::ibug68;
 use facefuse::mesh::FaceMesh;
 use facefuse::model::{Model, TrainOptions};
 use facefuse::plan::mouth::MouthChoice;
+use facefuse::plan::planner;
 use facefuse::plan::{self, Method, PlanOptions, Sample, SynthesisPlan, Target};
-use facefuse::planner;
 use facefuse::render::cpu;
-use facefuse::synth;
 use facefuse::texture::color::decode;
+use facefuse::{canonical, generator};
 use glam::Vec2;
 use image::RgbaImage;
 use std::sync::LazyLock;
@@ -34,12 +34,12 @@ static MODEL: LazyLock<Model> =
     LazyLock::new(|| Model::train(&DATASET.training_subjects(), &TrainOptions::default()).unwrap());
 
 /// A face outside the training set.
-fn new_face(index: usize) -> (synth::Subject, Target) {
-    let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS + index);
+fn new_face(index: usize) -> (generator::Subject, Target) {
+    let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS + index);
     let target = Target {
         id: None,
-        image: person.render(None, synth::CANONICAL_SIZE),
-        landmarks: person.landmarks_at(None, synth::CANONICAL_SIZE),
+        image: person.render(None, canonical::CANONICAL_SIZE),
+        landmarks: person.landmarks_at(None, canonical::CANONICAL_SIZE),
     };
     (person, target)
 }
@@ -228,9 +228,10 @@ fn the_targets_moles_survive_fusion_and_eri() {
     // Look for a new face that has a mole on the skin.
     let (person, target) = (0..10)
         .map(new_face)
-        .find(|(p, _)| p.marks(None).iter().any(|m| m.kind == synth::MarkKind::Mole))
+        .find(|(p, _)| p.marks(None).iter().any(|m| m.kind == generator::MarkKind::Mole))
         .expect("a face with a mole");
-    let mole = person.marks(None).into_iter().find(|m| m.kind == synth::MarkKind::Mole).unwrap();
+    let mole =
+        person.marks(None).into_iter().find(|m| m.kind == generator::MarkKind::Mole).unwrap();
     let before = ring_mean(&target.image, mole.centre, 0.0, mole.radius * 0.5)
         / ring_mean(&target.image, mole.centre, mole.radius * 2.0, mole.radius * 3.0);
     assert!(before < MOLE_VISIBLE, "the mole is visible in the input: contrast {before}");

@@ -349,7 +349,7 @@ fn an_opened_face_becomes_the_target() {
     let Some(mut h) = harness() else { return };
     let before = frame(&mut h);
     let dir = tempfile::tempdir().unwrap();
-    let person = facefuse::synth::subject(7, 3);
+    let person = facefuse::generator::subject(7, 3);
     let image = dir.path().join("visitor.png");
     person.render(None, 200).save(&image).unwrap();
     let pts = dir.path().join("visitor.pts");
@@ -562,8 +562,8 @@ fn the_cached_side_panel_looks_as_drawn_and_follows_changes() {
 #[test]
 fn the_main_face_zooms_onto_its_landmarks() {
     let Some(mut h) = harness() else { return };
-    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 81);
-    let pose = facefuse::synth::Pose {
+    let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 81);
+    let pose = facefuse::generator::Pose {
         scale: 0.8,
         offset: glam::Vec2::new(200.0, 60.0),
         canvas: (1280, 720),
@@ -1071,9 +1071,9 @@ fn measure_demo_uploads() {
     let session = Session::builtin().unwrap();
     let gpu = WindowGpu::new(rs.clone());
     for size in [256, 512] {
-        let person = facefuse::synth::subject(
-            facefuse::synth::BUILTIN_SEED,
-            facefuse::synth::BUILTIN_SUBJECTS,
+        let person = facefuse::generator::subject(
+            facefuse::generator::BUILTIN_SEED,
+            facefuse::generator::BUILTIN_SUBJECTS,
         );
         let target = Target {
             id: None,
@@ -1084,7 +1084,7 @@ fn measure_demo_uploads() {
             .iter()
             .map(|&e| {
                 let options = PlanOptions::new(Method::Fusion, e);
-                facefuse::planner::build(&session.model, &session.dataset, &target, &options)
+                facefuse::plan::planner::build(&session.model, &session.dataset, &target, &options)
                     .unwrap()
                     .0
             })
@@ -1155,14 +1155,16 @@ fn aam_plans_match_the_export() {
     assert_eq!((info.method, info.expression), (Method::Aam, Expression::Surprise));
     let session = Session::builtin().unwrap();
     // The default target: the built-in new face at 256².
-    let person =
-        facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, facefuse::synth::BUILTIN_SUBJECTS);
+    let person = facefuse::generator::subject(
+        facefuse::generator::BUILTIN_SEED,
+        facefuse::generator::BUILTIN_SUBJECTS,
+    );
     let target = facefuse::plan::Target {
         id: None,
         image: person.render(None, 256),
         landmarks: person.landmarks_at(None, 256),
     };
-    let (fresh, _) = facefuse::planner::build(
+    let (fresh, _) = facefuse::plan::planner::build(
         &session.model,
         &session.dataset,
         &target,

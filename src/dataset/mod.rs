@@ -19,7 +19,7 @@ use image::RgbaImage;
 
 use crate::expression::Expression;
 use crate::landmarks::{self, Shape, ibug68};
-use crate::synth;
+use crate::{canonical, generator};
 use manifest::{FaceEntry, Frame, Manifest, Scheme};
 
 /// Where a face's pixels come from.
@@ -35,13 +35,13 @@ pub enum ImageSource {
     /// A face of the synthetic generator, rendered when asked for.
     Synthetic {
         /// The person.
-        subject: Arc<synth::Subject>,
+        subject: Arc<generator::Subject>,
         /// `None` for neutral, or an expression and its intensity.
         expression: Option<(Expression, f32)>,
         /// Image side in pixels (of the canonical frame, before any pose).
         size: u32,
         /// A raw variant's in-plane pose and canvas (`None`: the canonical frame).
-        pose: Option<synth::Pose>,
+        pose: Option<generator::Pose>,
     },
 }
 
@@ -87,7 +87,7 @@ pub struct Subject {
     /// Intermediate intensities, ascending in φ (ground truth for evaluation).
     pub intensities: BTreeMap<Expression, Vec<(f32, Face)>>,
     /// The generator's person, for synthetic subjects (ground-truth marks and any intensity).
-    pub synthetic: Option<Arc<synth::Subject>>,
+    pub synthetic: Option<Arc<generator::Subject>>,
 }
 
 /// A set of subjects with a consistent landmark count.
@@ -154,10 +154,15 @@ pub enum DatasetError {
 }
 
 impl Dataset {
-    /// The built-in dataset: [`synth::BUILTIN_SUBJECTS`] subjects from [`synth::BUILTIN_SEED`] in
+    /// The built-in dataset: [`generator::BUILTIN_SUBJECTS`] subjects from [`generator::BUILTIN_SEED`] in
     /// the 256×256 canonical frame, no files needed.
     pub fn builtin() -> Dataset {
-        Dataset::synthetic(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS, synth::CANONICAL_SIZE, &[])
+        Dataset::synthetic(
+            generator::BUILTIN_SEED,
+            generator::BUILTIN_SUBJECTS,
+            canonical::CANONICAL_SIZE,
+            &[],
+        )
     }
 
     /// A synthetic dataset of `num_subjects` subjects from `seed`, images `size`² pixels, with the
@@ -166,7 +171,7 @@ impl Dataset {
     pub fn synthetic(seed: u64, num_subjects: usize, size: u32, intensities: &[f32]) -> Dataset {
         let subjects = (0..num_subjects)
             .map(|i| {
-                let person = Arc::new(synth::subject(seed, i));
+                let person = Arc::new(generator::subject(seed, i));
                 let face = |expression: Option<(Expression, f32)>| Face {
                     landmarks: person.landmarks_at(expression, size),
                     image: ImageSource::Synthetic {
@@ -214,7 +219,7 @@ impl Dataset {
     /// The raw variant of [`Dataset::synthetic`]: every subject photographed in its own
     /// in-plane pose (rotation up to ±0.2 rad, scale 1.1–1.5, offset up to 20 px) on a 480×440
     /// canvas, as a camera would, to exercise canonical-frame normalization; turned in yaw by up to
-    /// ±`max_yaw_degrees` ([`synth::raw_pose_turned`]; 0 for frontal faces). The pose is a pure
+    /// ±`max_yaw_degrees` ([`generator::raw_pose_turned`]; 0 for frontal faces). The pose is a pure
     /// function of the seed and the subject's index; all images of a subject share it.
     pub fn synthetic_posed(
         seed: u64,
@@ -223,9 +228,9 @@ impl Dataset {
         max_yaw_degrees: f32,
     ) -> Dataset {
         let mut dataset =
-            Dataset::synthetic(seed, num_subjects, synth::CANONICAL_SIZE, intensities);
+            Dataset::synthetic(seed, num_subjects, canonical::CANONICAL_SIZE, intensities);
         for (i, s) in dataset.subjects.iter_mut().enumerate() {
-            let pose = synth::raw_pose_turned(seed, i, max_yaw_degrees.to_radians());
+            let pose = generator::raw_pose_turned(seed, i, max_yaw_degrees.to_radians());
             let faces = std::iter::once(&mut s.neutral)
                 .chain(s.expressions.values_mut())
                 .chain(s.intensities.values_mut().flat_map(|l| l.iter_mut().map(|(_, f)| f)));

@@ -5,8 +5,8 @@
 use glam::{Affine2, Mat2, Vec2};
 use image::RgbaImage;
 
+use crate::canonical::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
 use crate::landmarks::{Shape, ibug68};
-pub use crate::synth::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE, CANONICAL_SIZE};
 
 /// The similarity `canonical_from_image` that maps the eye centres of `shape` onto
 /// [`CANONICAL_LEFT_EYE`] and [`CANONICAL_RIGHT_EYE`].

@@ -12,8 +12,8 @@ use crate::aam::{AppearanceModel, TrainingFace, TrainingSubject};
 use crate::dataset::Dataset;
 use crate::expression::Expression;
 use crate::model::{Model, TrainOptions};
+use crate::plan::planner::{PlanCaches, Planner, SampleChoice};
 use crate::plan::{Method, PlanError, PlanInfo, PlanOptions, SynthesisPlan, Target};
-use crate::planner::{PlanCaches, Planner, SampleChoice};
 
 /// One fold: who is held out and who trains.
 #[derive(Clone, Debug, PartialEq, Serialize)]

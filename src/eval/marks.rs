@@ -7,8 +7,8 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use super::{MIN_MARK_CONTRAST, metrics};
+use crate::generator::Mark;
 use crate::plan::SynthesisPlan;
-use crate::synth::Mark;
 
 /// How far around a mark [`metrics::mark_contrast`] reads, pixels (its ring's outer radius
 /// r + 4, one more for the rounding of the centre, and a pixel of margin).

@@ -3,8 +3,8 @@
 use glam::Vec2;
 use image::RgbaImage;
 
+use crate::generator::Mark;
 use crate::landmarks::Shape;
-use crate::synth::Mark;
 use crate::texture::color::decode;
 
 /// Landmark RMSE in pixels: √(mean over points of the squared distance); `None` when the point
@@ -350,7 +350,7 @@ pub fn mark_contrast(image: &RgbaImage, centre: Vec2, radius: f32) -> Option<f64
 
 /// A mark of the generator (canonical 256-frame pixels) in a `size`² image.
 pub fn mark_in_image(mark: &Mark, size: u32) -> (Vec2, f32) {
-    let k = size as f32 / crate::synth::CANONICAL_SIZE as f32;
+    let k = size as f32 / crate::canonical::CANONICAL_SIZE as f32;
     ((mark.centre + 0.5) * k - 0.5, mark.radius * k)
 }
 

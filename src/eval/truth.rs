@@ -13,10 +13,10 @@ use image::RgbaImage;
 use super::{EvalError, FULL_WEIGHT, Faces, PHIS, marks, metrics};
 use crate::dataset::{Face, ImageSource, Subject};
 use crate::expression::Expression;
+use crate::generator::Mark;
 use crate::landmarks::Shape;
 use crate::mesh::FaceMesh;
 use crate::plan::{self, SynthesisPlan};
-use crate::synth::Mark;
 
 /// Ground truth at one φ.
 pub(super) struct Truth {
@@ -133,7 +133,7 @@ enum TruthImage<'a> {
     /// A file of the dataset (an intermediate intensity).
     File(&'a Face),
     /// The generator, at (e, φ), `size` pixels.
-    Generator { person: &'a crate::synth::Subject, at: (Expression, f32), size: u32 },
+    Generator { person: &'a crate::generator::Subject, at: (Expression, f32), size: u32 },
 }
 
 impl TruthImage<'_> {

@@ -8,7 +8,7 @@ use facefuse::dataset::Dataset;
 use facefuse::landmarks::Shape;
 use facefuse::model::Model;
 use facefuse::plan::Target;
-use facefuse::{io, synth};
+use facefuse::{canonical, generator, io};
 use image::RgbaImage;
 
 use crate::cli::ExportArgs;
@@ -211,7 +211,7 @@ fn default_target(args: &ExportArgs, dataset: &Dataset) -> Result<NamedTarget> {
         .data
         .dataset
         .is_none()
-        .then(|| synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS));
+        .then(|| generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS));
     let named = |id: &String| new_face.as_ref().is_some_and(|p| p.id() == id.as_str());
     if let Some(id) = args.subject.as_ref().filter(|id| !named(id)) {
         let s = dataset.subject(id).with_context(|| {
@@ -229,8 +229,8 @@ fn default_target(args: &ExportArgs, dataset: &Dataset) -> Result<NamedTarget> {
         });
     }
     if let Some(person) = new_face {
-        let image = person.render(None, synth::CANONICAL_SIZE);
-        let landmarks = person.landmarks_at(None, synth::CANONICAL_SIZE);
+        let image = person.render(None, canonical::CANONICAL_SIZE);
+        let landmarks = person.landmarks_at(None, canonical::CANONICAL_SIZE);
         return Ok(NamedTarget {
             name: person.id().to_string(),
             target: Target { id: None, image, landmarks },

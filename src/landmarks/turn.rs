@@ -13,7 +13,7 @@ use super::ibug68::{self, NotIbug68};
 /// The head cylinder's radius in half face widths (between the contour's top points, 0 and 16):
 /// those lie at azimuth ±asin(1/1.25) ≈ ±53°, at the cheeks in front of the ears, where the jaw
 /// line is drawn. The synthetic generator turns its faces on the same cylinder
-/// (`synth::Pose::yaw`).
+/// (`generator::Pose::yaw`).
 pub const HEAD_RADIUS: f32 = 1.25;
 
 /// A face's turn on the head cylinder: a point at azimuth β (0 at the nose bridge) is seen at

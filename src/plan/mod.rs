@@ -95,6 +95,7 @@ impl SynthesisPlan {
 mod build;
 pub mod mix;
 pub mod mouth;
+pub mod planner;
 
 pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build_with_sample};
 pub use mix::{MAX_PARTS, Mix, MixError};

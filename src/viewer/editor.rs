@@ -304,7 +304,7 @@ mod tests {
     }
 
     fn editor() -> Editor {
-        let person = crate::synth::subject(crate::synth::BUILTIN_SEED, 80);
+        let person = crate::generator::subject(crate::generator::BUILTIN_SEED, 80);
         let face = Target {
             id: None,
             image: person.render(None, 256),

@@ -22,7 +22,7 @@ pub enum TargetKey {
 }
 
 /// Where the ratio image comes from, as a plan's key holds it (hashable: a subject by id); the
-/// planner's [`crate::planner::SampleChoice`] is what it becomes.
+/// planner's [`crate::plan::planner::SampleChoice`] is what it becomes.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Hash)]
 pub enum SampleKey {
     /// The method's own choice: the shape-nearest subject (paper eq. 5), or eri's fixed one.

@@ -46,7 +46,7 @@ use crate::expression::Expression;
 use crate::locate::Finder;
 use crate::model::{Model, ModelError, ModelFileError, TrainOptions};
 use crate::plan::Method;
-use crate::planner::{PlanCaches, Planner};
+use crate::plan::planner::{PlanCaches, Planner};
 
 /// What the viewer opens with (`facefuse view`'s options, with their defaults).
 #[derive(Clone, Debug, PartialEq)]
@@ -105,7 +105,7 @@ impl Default for ViewOptions {
             dataset: None,
             model: None,
             target: None,
-            face_size: crate::synth::CANONICAL_SIZE,
+            face_size: crate::canonical::CANONICAL_SIZE,
             expression: Expression::Happy,
             method: Method::Fusion,
             compare: None,
@@ -161,7 +161,7 @@ impl Session {
     pub fn builtin() -> Result<Session, ViewerError> {
         let dataset = Dataset::builtin();
         let model = Model::train(&dataset.training_subjects(), &TrainOptions::default())?;
-        Ok(Session::new(dataset, model, crate::synth::CANONICAL_SIZE))
+        Ok(Session::new(dataset, model, crate::canonical::CANONICAL_SIZE))
     }
 
     /// The data `args` name.

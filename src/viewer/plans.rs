@@ -18,8 +18,8 @@ use super::Session;
 use super::gpu::Slot;
 use super::keys::{PlanKey, SampleKey};
 use super::targets::{make_target, read_face};
+use crate::plan::planner;
 use crate::plan::{PlanInfo, PlanOptions, SynthesisPlan, Target};
-use crate::planner;
 
 /// A plan done, for the slot that asked.
 pub struct Finished {

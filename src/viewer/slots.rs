@@ -290,8 +290,10 @@ mod tests {
         static PLAN: OnceLock<(Arc<SynthesisPlan>, PlanInfo)> = OnceLock::new();
         PLAN.get_or_init(|| {
             let session = Session::builtin().unwrap();
-            let person =
-                crate::synth::subject(crate::synth::BUILTIN_SEED, crate::synth::BUILTIN_SUBJECTS);
+            let person = crate::generator::subject(
+                crate::generator::BUILTIN_SEED,
+                crate::generator::BUILTIN_SUBJECTS,
+            );
             let target = Target {
                 id: None,
                 image: person.render(None, 128),
@@ -299,7 +301,8 @@ mod tests {
             };
             let options = PlanOptions::new(Method::Fusion, Expression::Happy);
             let (plan, info) =
-                crate::planner::build(&session.model, &session.dataset, &target, &options).unwrap();
+                crate::plan::planner::build(&session.model, &session.dataset, &target, &options)
+                    .unwrap();
             (Arc::new(plan), info)
         })
     }

@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 
 use super::Session;
 use super::keys::TargetKey;
+use crate::generator;
 use crate::landmarks::pts::Origin;
 use crate::plan::Target;
-use crate::synth;
 
 /// The faces made or opened so far, with their display names.
 ///
@@ -93,7 +93,7 @@ impl Targets {
 pub fn make_target(session: &Session, key: &TargetKey) -> Result<(String, Target), String> {
     match key {
         TargetKey::NewFace => {
-            let person = synth::subject(synth::BUILTIN_SEED, synth::BUILTIN_SUBJECTS);
+            let person = generator::subject(generator::BUILTIN_SEED, generator::BUILTIN_SUBJECTS);
             let size = session.new_face_size;
             let target = Target {
                 id: None,
@@ -134,7 +134,7 @@ mod tests {
     use super::*;
 
     fn face(size: u32) -> Target {
-        let person = synth::subject(7, 3);
+        let person = generator::subject(7, 3);
         Target {
             id: None,
             image: person.render(None, size),
@@ -186,7 +186,7 @@ mod tests {
     #[test]
     fn a_face_is_read_from_its_image_and_landmarks() {
         let dir = tempfile::tempdir().unwrap();
-        let person = synth::subject(7, 3);
+        let person = generator::subject(7, 3);
         let (image, pts) = (dir.path().join("visitor.png"), dir.path().join("visitor.pts"));
         person.render(None, 120).save(&image).unwrap();
         crate::landmarks::write(&pts, &person.landmarks_at(None, 120), Origin::OneBased).unwrap();

@@ -108,7 +108,7 @@ impl Fixture {
 
     /// The good face (a built-in subject at 256²) and its bad variants.
     fn faces(&self) {
-        let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 0);
+        let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 0);
         person.render(None, 256).save(self.at("face.png")).unwrap();
         let good = person.landmarks(None).points;
         self.write("face.pts", pts(&good));
@@ -162,7 +162,8 @@ impl Fixture {
 
         // Turned faces: 60° (past the limit) and 30° with its own lips crossed.
         for (name, degrees) in [("turned60", 60.0f32), ("turned30", 30.0)] {
-            let pose = facefuse::synth::Pose { yaw: degrees.to_radians(), ..Default::default() };
+            let pose =
+                facefuse::generator::Pose { yaw: degrees.to_radians(), ..Default::default() };
             let (img, shape) = person.render_posed(None, &pose);
             img.save(self.at(&format!("{name}.png"))).unwrap();
             let points = if degrees < 45.0 { crossed_lips(&shape.points) } else { shape.points };

@@ -20,8 +20,8 @@ pub fn fixture(file: &str) -> (RgbaImage, Shape) {
 /// at the k-th of three scales, four places and three rolls, turned `yaw_degrees`; with its
 /// true points.
 pub fn held_out(k: usize, yaw_degrees: f32) -> (RgbaImage, Shape) {
-    let person = facefuse::synth::subject(facefuse::synth::BUILTIN_SEED, 80 + k);
-    let pose = facefuse::synth::Pose {
+    let person = facefuse::generator::subject(facefuse::generator::BUILTIN_SEED, 80 + k);
+    let pose = facefuse::generator::Pose {
         scale: [1.0, 1.6, 2.3][k % 3],
         rotation: [0.0, 0.12, -0.2][k % 3],
         offset: glam::Vec2::new([0.0, -90.0, 120.0, 40.0][k % 4], [0.0, 60.0, -40.0][k % 3]),

@@ -25,8 +25,9 @@ use std::path::{Path, PathBuf};
 use glam::Affine2;
 use serde::Serialize;
 
-use super::normalize::{self, CANONICAL_SIZE};
+use super::normalize;
 use super::{Dataset, DatasetError, Face, ImageSource};
+use crate::canonical::CANONICAL_SIZE;
 use crate::expression::Expression;
 use crate::io::StagedDir;
 use crate::landmarks::{Shape, ibug68};

@@ -6,12 +6,8 @@
 //! its own. A [`Subject`] is drawn from `(seed, index)` and renders itself; the built-in dataset is
 //! [`builtin_subjects`] ([`BUILTIN_SUBJECTS`] subjects of [`BUILTIN_SEED`], 7 images each).
 //!
-//! # Canonical frame
-//!
-//! Landmarks live in a 256 × 256 frame ([`CANONICAL_SIZE`], the paper's §3 normalization) with the
-//! neutral eye centres (means of points 36–41 and 42–47) exactly on [`CANONICAL_LEFT_EYE`] and
-//! [`CANONICAL_RIGHT_EYE`]; pixel centres follow docs/design.md (pixel `(i, j)` has centre `(i, j)`).
-//! Faces are 130–160 px wide with the chin at `y ≈ 205–220`. The jaw, brows and a forehead of 0.6
+//! Subjects are drawn in the canonical frame ([`crate::canonical`]). Faces are 130–160 px wide
+//! with the chin at `y ≈ 205–220`. The jaw, brows and a forehead of 0.6
 //! face heights (brows to chin) above the brows fit in the frame for every subject (tested); a
 //! fifth-of-a-face margin fits at the sides and below, but not above that forehead line, where
 //! the frame ends about 3–15 px higher.
@@ -72,15 +68,10 @@ use glam::Vec2;
 use image::RgbaImage;
 use rayon::prelude::*;
 
+use crate::canonical::CANONICAL_SIZE;
 use crate::expression::Expression;
 use crate::landmarks::Shape;
 
-/// Side of the canonical frame in pixels.
-pub const CANONICAL_SIZE: u32 = 256;
-/// Image-left eye centre (mean of points 36–41) of every neutral face, canonical pixels.
-pub const CANONICAL_LEFT_EYE: Vec2 = Vec2::new(96.0, 112.0);
-/// Image-right eye centre (mean of points 42–47) of every neutral face, canonical pixels.
-pub const CANONICAL_RIGHT_EYE: Vec2 = Vec2::new(160.0, 112.0);
 /// Seed of the built-in dataset.
 pub const BUILTIN_SEED: u64 = 0x000F_ACEF_0517;
 /// Subjects in the built-in dataset: 80 × 7 images = 560, about the paper's 517.
@@ -303,6 +294,7 @@ fn rasterize(
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use crate::canonical::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE};
     use crate::landmarks::ibug68;
 
     const SEED: u64 = 42;
@@ -633,7 +625,7 @@ mod tests {
     }
 
     /// Times the built-in dataset: 80 subjects × 7 images at 256². Run in release:
-    /// `cargo test --release --lib synth::tests::time_builtin -- --ignored --nocapture`.
+    /// `cargo test --release --lib generator::tests::time_builtin -- --ignored --nocapture`.
     #[test]
     #[ignore]
     fn time_builtin_render() {

@@ -233,8 +233,8 @@ impl<'a> Scene<'a> {
             }
         };
         let eyes = [
-            eye([36, 37, 38, 39, 40, 41], true, super::CANONICAL_LEFT_EYE),
-            eye([42, 43, 44, 45, 46, 47], false, super::CANONICAL_RIGHT_EYE),
+            eye([36, 37, 38, 39, 40, 41], true, crate::canonical::CANONICAL_LEFT_EYE),
+            eye([42, 43, 44, 45, 46, 47], false, crate::canonical::CANONICAL_RIGHT_EYE),
         ];
         let brow = |r: std::ops::Range<usize>, tail_first: bool| Brow {
             line: Line::new(spline(&p[r], 3)),

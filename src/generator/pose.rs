@@ -6,7 +6,8 @@ use std::f32::consts::FRAC_PI_2;
 
 use glam::Vec2;
 
-use super::{CANONICAL_SIZE, FRAME_CENTRE};
+use super::FRAME_CENTRE;
+use crate::canonical::CANONICAL_SIZE;
 use crate::landmarks::turn;
 
 /// A camera pose for "raw" images: a turn of the head about the vertical (yaw, a 2-D

@@ -10,7 +10,7 @@ use glam::{Vec2, Vec3};
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE};
+use crate::canonical::{CANONICAL_LEFT_EYE, CANONICAL_RIGHT_EYE};
 
 /// Number of shape deviates per subject.
 pub(crate) const NUM_Z: usize = 17;
@@ -437,8 +437,8 @@ pub(crate) fn draw_marks(rng: &mut ChaCha8Rng, p: &[Vec2; 68], look: &Appearance
             let t = uniform(rng);
             let centre = a.lerp(b, t) + Vec2::new(normal(rng) * 3.0, normal(rng) * 5.0 + 2.0);
             // Keep them off the nose's lower half and the eyes.
-            let near_eye = (centre - super::CANONICAL_LEFT_EYE).length() < 0.6 * 27.0
-                || (centre - super::CANONICAL_RIGHT_EYE).length() < 0.6 * 27.0;
+            let near_eye = (centre - crate::canonical::CANONICAL_LEFT_EYE).length() < 0.6 * 27.0
+                || (centre - crate::canonical::CANONICAL_RIGHT_EYE).length() < 0.6 * 27.0;
             if near_eye || centre.y > p[30].y - 6.0 {
                 continue;
             }
