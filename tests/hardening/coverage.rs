@@ -1,6 +1,6 @@
 //! Keeps the tables complete. It reads the sources: every variant of every error type (each
 //! `#[derive(thiserror::Error)]` enum, and each such struct as one), and every message the binary
-//! makes itself (`bail!`, `.context`, `.with_context` in `main.rs` and the modules it declares).
+//! makes itself (`bail!`, `.context`, `.with_context` in `main.rs` and the modules it declares, `commands/` among them).
 //! Each variant must be named by a row's `covers` or listed in [`UNREACHABLE`] with the reason;
 //! each of the binary's messages must be matched by a row's message or listed in
 //! [`UNREACHED_MESSAGES`]. A new variant or message fails this test until it gets a row or a
@@ -176,11 +176,11 @@ const UNREACHABLE: &[(&str, &str)] = &[
     ),
     (
         "EvalError::Dataset",
-        "a conversion for library callers: facefuse eval opens the dataset itself (main.rs), so its errors reach the user as DatasetError, which has rows",
+        "a conversion for library callers: facefuse eval opens the dataset itself (commands/eval.rs), so its errors reach the user as DatasetError, which has rows",
     ),
     (
         "EvalError::Output",
-        "as EvalError::Dataset: the report folder is staged by main.rs (OutputError rows)",
+        "as EvalError::Dataset: the report folder is staged by commands/eval.rs (OutputError rows)",
     ),
     (
         "LocateError::NoProfiles",
@@ -204,7 +204,7 @@ const UNREACHABLE: &[(&str, &str)] = &[
     ),
     (
         "LearnError::NotIbug68",
-        "facefuse train learns profiles only for 68-point datasets and says so (main.rs); the built-in faces have 68",
+        "facefuse train learns profiles only for 68-point datasets and says so (commands/train.rs); the built-in faces have 68",
     ),
     ("LearnError::Train", "training on the built-in faces, which always trains"),
     (

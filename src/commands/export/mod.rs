@@ -1,5 +1,6 @@
 //! `facefuse export`: targets × expressions → sequences on disk.
 
+mod shard;
 mod targets;
 
 use std::path::{Path, PathBuf};
@@ -211,15 +212,13 @@ pub fn run(args: ExportArgs) -> Result<()> {
         check_pair(&args)?;
     }
     let shard = match &args.targets {
-        Some(_) => {
-            crate::shard::Shard::choose(args.shard, args.shards, &|v| std::env::var(v).ok())?
-        }
+        Some(_) => shard::Shard::choose(args.shard, args.shards, &|v| std::env::var(v).ok())?,
         None => None,
     };
-    let dataset = crate::load_dataset(&args.data)?;
+    let dataset = crate::commands::load_dataset(&args.data)?;
     let model = match &args.model {
         Some(path) => Model::load(path)?,
-        None => crate::train_model(&dataset, ModeChoice::default())?,
+        None => crate::commands::train_model(&dataset, ModeChoice::default())?,
     };
     let trained = model.expressions();
     let job = Job::of(&args, &model)?;
@@ -258,11 +257,11 @@ pub fn run(args: ExportArgs) -> Result<()> {
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
     for f in &found {
-        crate::landmarks_cmd::write_beside(staged.path(), &f.file, &f.shape)?;
+        crate::commands::landmarks::write_beside(staged.path(), &f.file, &f.shape)?;
     }
     let gpu = open_gpu(&args)?;
     let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
-    let bar = crate::progress_bar(total, "rendering");
+    let bar = crate::commands::progress_bar(total, "rendering");
     let mut export = Export::new(&args, &planner, gpu.as_ref(), staged.path());
     export.bar = bar;
     let mut written = Vec::new();
@@ -354,7 +353,7 @@ fn run_shard(
     export: &Export<'_>,
     job: &Job,
     phis: &[f32],
-    shard: &crate::shard::Shard,
+    shard: &shard::Shard,
     batch: &[BatchTarget],
     finder: &Finder<'_>,
 ) -> Result<()> {
@@ -363,7 +362,7 @@ fn run_shard(
         batch.iter().enumerate().filter(|(i, _)| shard.takes(*i)).map(|(_, t)| t).collect();
     let settings =
         format!("{:?}", ExportArgs { shard: None, shards: None, force: false, ..args.clone() });
-    let mut dir = crate::shard::BatchDir::open(&args.out, shard, &settings)?;
+    let mut dir = shard::BatchDir::open(&args.out, shard, &settings)?;
     let todo: Vec<&BatchTarget> = mine.iter().copied().filter(|t| !dir.is_done(&t.name)).collect();
     let skipped = mine.len() - todo.len();
     eprintln!(
@@ -373,8 +372,10 @@ fn run_shard(
         mine.len(),
         batch.len()
     );
-    let bar =
-        crate::progress_bar((todo.len() * job.frames_per_target(phis.len())) as u64, "rendering");
+    let bar = crate::commands::progress_bar(
+        (todo.len() * job.frames_per_target(phis.len())) as u64,
+        "rendering",
+    );
     let mut failed = 0;
     for t in &todo {
         let started = std::time::Instant::now();
@@ -383,7 +384,7 @@ fn run_shard(
         let outcome = t.read(finder).and_then(|(named, found)| {
             let mut files = Vec::new();
             if let Some(f) = found {
-                files.push(crate::landmarks_cmd::write_beside(&staged, &f.file, &f.shape)?);
+                files.push(crate::commands::landmarks::write_beside(&staged, &f.file, &f.shape)?);
             }
             files.extend(target.target(&named, job, phis)?);
             Ok(files)
@@ -411,7 +412,7 @@ fn run_shard(
             Err(e) => {
                 dir.discard(&staged);
                 failed += 1;
-                let message = crate::message(&e);
+                let message = crate::commands::message(&e);
                 bar.suspend(|| eprintln!("error: target {}: {message}", t.name));
                 line["status"] = "failed".into();
                 line["error"] = message.into();

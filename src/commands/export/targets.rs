@@ -139,13 +139,13 @@ impl<'a> Finder<'a> {
 
     fn model(&self) -> Result<&Model> {
         if let Some(path) = &self.args.model {
-            crate::landmarks_cmd::check_finder(path, self.model, self.args.finder)?;
+            crate::commands::landmarks::check_finder(path, self.model, self.args.finder)?;
             return Ok(self.model);
         }
         if let Some(m) = self.built_in.get() {
             return Ok(m);
         }
-        let m = crate::landmarks_cmd::landmark_model(None, self.args.finder)?;
+        let m = crate::commands::landmarks::landmark_model(None, self.args.finder)?;
         Ok(self.built_in.get_or_init(|| m))
     }
 
@@ -153,8 +153,8 @@ impl<'a> Finder<'a> {
     fn locate(&self, img: &Path) -> Result<(RgbaImage, Shape)> {
         let image = io::read_image(img)?;
         let located = facefuse::locate::locate(&image, img, self.model()?, None, self.args.finder)?;
-        eprintln!("{}", crate::landmarks_cmd::summary(img, &located));
-        crate::landmarks_cmd::refuse_turned(img, &located)?;
+        eprintln!("{}", crate::commands::landmarks::summary(img, &located));
+        crate::commands::landmarks::refuse_turned(img, &located)?;
         Ok((image, located.found.shape))
     }
 }

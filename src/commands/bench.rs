@@ -251,7 +251,7 @@ fn size_row(
 /// Runs the benchmarks and prints a table (or JSON).
 pub fn run(args: BenchArgs) -> Result<()> {
     if let Some(frames) = args.soak {
-        return crate::soak_cmd::run(&args, frames as usize);
+        return super::soak::run(&args, frames as usize);
     }
     let n = args.repeats.max(1);
     let dataset = Dataset::builtin();
