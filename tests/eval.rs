@@ -410,7 +410,7 @@ fn gpu_frames_give_the_measures_of_the_cpu_reference() {
             );
             let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
             for phi in [0.4, 1.0] {
-                let g = gpu.render_to_image(phi).unwrap();
+                let g = gpu.render(phi).unwrap();
                 let c = facefuse::render::cpu::render(&plan, phi).unwrap();
                 let dp = (metrics::psnr(&g, &truth, Some(&region))
                     - metrics::psnr(&c, &truth, Some(&region)))

@@ -61,7 +61,7 @@ fn assert_matches_cpu(ctx: &GpuContext, width: u32, height: u32) {
     let mut gpu = OffscreenRenderer::new(ctx, &plan).expect("renderer");
     assert_eq!(gpu.size(), (width, height));
     for phi in PHIS {
-        let got = gpu.render_to_image(phi).expect("frame");
+        let got = gpu.render(phi).expect("frame");
         let want = cpu::render(&plan, phi).expect("CPU frame");
         let d = diff(&got, &want);
         eprintln!(
@@ -108,10 +108,8 @@ fn phi_zero_with_identity_geometry_returns_b_without_skew() {
     let Some(ctx) = context_for_tests() else { return };
     for (width, height) in [(256, 256), (301, 219), (67, 5)] {
         let plan = test_plan(width, height);
-        let got = OffscreenRenderer::new(&ctx, &plan)
-            .expect("renderer")
-            .render_to_image(0.0)
-            .expect("frame");
+        let got =
+            OffscreenRenderer::new(&ctx, &plan).expect("renderer").render(0.0).expect("frame");
         let d = diff(&got, &plan.target);
         assert!(d.max <= IDENTITY_CODES, "{width}×{height}: max {} codes at {:?}", d.max, d.worst);
         // Row padding: 301 × 4 = 1204 bytes per row, padded to 1280 for the copy. A skew would
@@ -134,12 +132,10 @@ fn moving_phi_on_one_renderer_equals_fresh_renderers() {
     let plan = test_plan(160, 120);
     let mut one = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
     for phi in [1.0, 0.3, 0.7, 0.0, 0.7] {
-        let moved = one.render_to_image(phi).expect("frame");
+        let moved = one.render(phi).expect("frame");
         assert_eq!(one.face().phi(), phi);
-        let fresh = OffscreenRenderer::new(&ctx, &plan)
-            .expect("renderer")
-            .render_to_image(phi)
-            .expect("frame");
+        let fresh =
+            OffscreenRenderer::new(&ctx, &plan).expect("renderer").render(phi).expect("frame");
         assert!(moved == fresh, "φ = {phi}: {} codes off", diff(&moved, &fresh).max);
     }
 }
@@ -151,15 +147,18 @@ fn sequences_arrive_in_order_and_equal_single_frames() {
     let mut r = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
     // More frames than readback buffers, so the ring wraps several times.
     let phis: Vec<f32> = (0..11).map(|i| i as f32 / 10.0).collect();
-    let singles: Vec<RgbaImage> =
-        phis.iter().map(|&p| r.render_to_image(p).expect("frame")).collect();
+    let singles: Vec<RgbaImage> = phis.iter().map(|&p| r.render(p).expect("frame")).collect();
 
     let mut order = Vec::new();
-    r.render_png_sequence(&phis, |i, png| {
-        let decoded = image::load_from_memory(&png).expect("valid PNG").to_rgba8();
-        assert!(decoded == singles[i], "frame {i} differs from its single render");
-        order.push(i);
-    })
+    r.render_sequence(
+        &phis,
+        |_, image| facefuse::io::encode_png(&image).expect("PNG"),
+        |i, png| {
+            let decoded = image::load_from_memory(&png).expect("valid PNG").to_rgba8();
+            assert!(decoded == singles[i], "frame {i} differs from its single render");
+            order.push(i);
+        },
+    )
     .expect("sequence");
     assert_eq!(order, (0..phis.len()).collect::<Vec<_>>());
 
@@ -192,8 +191,7 @@ fn window_format_with_shader_encoding_matches_the_srgb_target() {
     assert!(unorm.pipeline().encodes_srgb());
     assert!(!srgb.pipeline().encodes_srgb());
     for phi in [0.0, 0.6] {
-        let (a, b) =
-            (srgb.render_to_image(phi).expect("frame"), unorm.render_to_image(phi).expect("frame"));
+        let (a, b) = (srgb.render(phi).expect("frame"), unorm.render(phi).expect("frame"));
         let d = diff(&a, &b);
         // The shader's pow-based encoding against the hardware's: one code at rounding boundaries.
         assert!(d.max <= 1, "φ = {phi}: max {} codes at {:?}", d.max, d.worst);
@@ -208,13 +206,17 @@ fn backend_choice_renders_with_the_gpu_or_the_reference() {
     for (frame, &phi) in cpu_frames.iter().zip(&phis) {
         assert!(*frame == cpu::render(&plan, phi).expect("CPU frame"));
     }
-    assert!(!FrameRenderer::new(Backend::Cpu, &plan).expect("cpu").is_gpu());
+    let renderer = |backend| {
+        let context = GpuContext::for_backend(backend).expect("device");
+        FrameRenderer::new(context.as_ref(), &plan).expect("renderer").is_gpu()
+    };
+    assert!(!renderer(Backend::Cpu));
 
-    let Some(_ctx) = context_for_tests() else { return };
-    let mut gpu = FrameRenderer::new(Backend::Gpu, &plan).expect("GPU renderer");
+    let Some(ctx) = context_for_tests() else { return };
+    let mut gpu = FrameRenderer::new(Some(&ctx), &plan).expect("GPU renderer");
     assert!(gpu.is_gpu());
-    let auto = FrameRenderer::new(Backend::Auto, &plan).expect("auto renderer");
-    assert!(auto.is_gpu(), "Auto must take the adapter that exists");
+    assert!(renderer(Backend::Gpu));
+    assert!(renderer(Backend::Auto), "Auto must take the adapter that exists");
     let gpu_frames = render_frames(Backend::Gpu, &plan, &phis).expect("GPU frames");
     for ((g, c), &phi) in gpu_frames.iter().zip(&cpu_frames).zip(&phis) {
         assert!(diff(g, c).mean <= MAX_MEAN_DIFF, "φ = {phi}");
@@ -279,7 +281,7 @@ fn every_method_matches_the_cpu_on_real_faces() {
             .unwrap();
             let mut gpu = OffscreenRenderer::new(&ctx, &plan).expect("renderer");
             for phi in [0.0, 0.6, 1.0] {
-                let g = gpu.render_to_image(phi).expect("gpu frame");
+                let g = gpu.render(phi).expect("gpu frame");
                 let c = cpu::render(&plan, phi).expect("CPU frame");
                 let d = diff(&g, &c);
                 let size = target.image.dimensions();
@@ -350,7 +352,7 @@ fn frames_from_the_dirty_rect_equal_the_whole_target() {
             assert_eq!(touches, at_border, "{name}: {rect:?} in {width}×{height}");
         }
         for phi in [1.0, 0.35, 0.0, 0.8] {
-            let frame = gpu.render_to_image(phi).expect("frame");
+            let frame = gpu.render(phi).expect("frame");
             let whole = gpu.read_target().expect("target");
             assert!(frame == whole, "{name} φ = {phi}: {} codes off", diff(&frame, &whole).max);
             for (x, y, p) in frame.enumerate_pixels() {

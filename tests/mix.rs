@@ -119,12 +119,12 @@ fn a_mix_is_the_photo_at_zero_and_each_part_alone() {
     ];
     let mix = Mix::new(&parts).unwrap();
     let face = CpuFace::new(mix).unwrap();
-    assert_eq!(face.render(&[0.0, 0.0]), target.image);
+    assert_eq!(face.render([0.0, 0.0]), target.image);
     let happy = cpu::render(&parts[0], 0.8).unwrap();
     let surprise = cpu::render(&parts[1], 0.6).unwrap();
-    assert_eq!(face.render(&[0.8, 0.0]), happy);
-    assert_eq!(face.render(&[0.0, 0.6]), surprise);
-    let both = face.render(&[0.8, 0.6]);
+    assert_eq!(face.render([0.8, 0.0]), happy);
+    assert_eq!(face.render([0.0, 0.6]), surprise);
+    let both = face.render([0.8, 0.6]);
     for (what, part) in [("happy", &happy), ("surprise", &surprise)] {
         let (mean, _, _) = diff(&both, part);
         eprintln!("mix against {what} alone: mean {mean:.3} codes");
@@ -146,21 +146,18 @@ fn the_gpu_draws_mixes_as_the_cpu_does() {
             plan(&target, Method::Eri, Expression::Sadness),
         ];
         let mix = Mix::new(&parts).unwrap();
-        let mut gpu = OffscreenRenderer::of_mix(&ctx, &mix).unwrap();
+        let mut gpu = OffscreenRenderer::new(&ctx, &mix).unwrap();
         let face = CpuFace::new(mix).unwrap();
         for weights in [[0.0, 0.0, 0.0], [0.5, 0.4, 0.0], [0.0, 0.3, 0.9], [1.0, 1.0, 0.2]] {
-            let got = gpu.render_weights(&weights).unwrap();
-            let want = face.render(&weights);
+            let got = gpu.render(weights).unwrap();
+            let want = face.render(weights);
             within_tolerance(&format!("mix {weights:?}"), &got, &want);
             if weights == [0.0; 3] {
                 assert_eq!(got, target.image);
             }
         }
         let mut single = OffscreenRenderer::new(&ctx, &parts[1]).unwrap();
-        assert_eq!(
-            gpu.render_weights(&[0.0, 0.7, 0.0]).unwrap(),
-            single.render_to_image(0.7).unwrap()
-        );
+        assert_eq!(gpu.render([0.0, 0.7, 0.0]).unwrap(), single.render(0.7).unwrap());
     }
 }
 

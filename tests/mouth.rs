@@ -261,7 +261,7 @@ fn the_gpu_draws_the_mouth_as_the_cpu_reference_does() {
     for (name, plan) in &cases {
         let mut gpu = facefuse::render::OffscreenRenderer::new(&ctx, plan).unwrap();
         for phi in [0.0, 0.5, 1.0] {
-            let (got, want) = (gpu.render_to_image(phi).unwrap(), cpu::render(plan, phi).unwrap());
+            let (got, want) = (gpu.render(phi).unwrap(), cpu::render(plan, phi).unwrap());
             // Inside the interior of S(1) (which holds that of S(φ)); tests/gpu.rs compares
             // whole frames.
             let mouth = interior(plan);

@@ -8,7 +8,7 @@
 
 use facefuse::mesh::FaceMesh;
 use facefuse::plan::mouth::{MouthFill, MouthInterior};
-use facefuse::plan::{Mix, SynthesisPlan, TextureOptions};
+use facefuse::plan::{SynthesisPlan, TextureOptions};
 use facefuse::render::cpu::{self, CpuFace};
 use facefuse::render::{GpuContext, OffscreenRenderer, context_for_tests};
 use glam::Vec2;
@@ -116,7 +116,7 @@ fn plan() -> impl Strategy<Value = SynthesisPlan> {
 /// The GPU's answer for `plan`: `Ok` with the frame, or the refusal's message.
 fn gpu_frame(ctx: &GpuContext, plan: &SynthesisPlan, phi: f32) -> Result<RgbaImage, String> {
     let mut r = OffscreenRenderer::new(ctx, plan).map_err(|e| e.to_string())?;
-    r.render_to_image(phi).map_err(|e| e.to_string())
+    r.render(phi).map_err(|e| e.to_string())
 }
 
 proptest! {
@@ -125,9 +125,9 @@ proptest! {
     #[test]
     fn any_plan_renders_or_is_refused(plan in plan(), phi in number(0.0, 1.0)) {
         let (w, h) = plan.size();
-        match CpuFace::new(Mix::one(&plan)) {
+        match CpuFace::new(&plan) {
             Ok(face) => {
-                let out = face.render(&[phi]);
+                let out = face.render(phi);
                 prop_assert_eq!(out.dimensions(), (w, h));
                 let direct = cpu::render_direct(&plan, phi).unwrap();
                 prop_assert_eq!(direct.dimensions(), (w, h));
@@ -150,7 +150,7 @@ fn the_gpu_refuses_what_the_cpu_refuses() {
     let (refused, drawn) = (std::cell::Cell::new(0), std::cell::Cell::new(0));
     runner
         .run(&(plan(), 0.0f32..1.0), |(plan, phi)| {
-            let cpu = CpuFace::new(Mix::one(&plan)).map(|f| f.render(&[phi]));
+            let cpu = CpuFace::new(&plan).map(|f| f.render(phi));
             let gpu = gpu_frame(&ctx, &plan, phi);
             match (&cpu, &gpu) {
                 (Err(c), Err(g)) => {
@@ -202,6 +202,6 @@ fn refusals_name_the_problem() {
         fill: MouthFill::Sample { image: RgbaImage::new(3, 0), gain: [1.0; 3] },
         opens_at: 0.5,
     });
-    let e = CpuFace::new(Mix::one(&no_mouth)).unwrap_err().to_string();
+    let e = CpuFace::new(&no_mouth).unwrap_err().to_string();
     assert_eq!(e, "the sample mouth image is 3×0: it has no pixels");
 }

@@ -1015,7 +1015,7 @@ fn measure_frame_times() {
             let mut off = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
             let t0 = std::time::Instant::now();
             for i in 0..20 {
-                let _ = off.render_to_image(i as f32 / 19.0).unwrap();
+                let _ = off.render(i as f32 / 19.0).unwrap();
             }
             let ms = t0.elapsed().as_secs_f64() * 1e3 / 20.0;
             eprintln!("offscreen {size}² face alone, render+readback: {ms:.2} ms");

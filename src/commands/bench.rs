@@ -55,11 +55,11 @@ fn photo_target(width: u32, height: u32) -> Target {
 /// Median milliseconds of the CPU reference renderer over `n` frames at varying φ (the ratio
 /// baked once, as for a sequence).
 fn cpu_frame_ms(plan: &SynthesisPlan, n: usize) -> Result<f64> {
-    let face = render::cpu::CpuFace::new(Mix::one(plan))?;
+    let face = render::cpu::CpuFace::new(plan)?;
     let mut phi = 0.0f32;
     median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(face.render(&[phi]));
+        std::hint::black_box(face.render(phi));
         Ok(())
     })
 }
@@ -84,11 +84,11 @@ fn gpu_mix_ms(
             Ok(planner::build(model, dataset, &t, &options)?.0)
         })
         .collect::<Result<Vec<_>>>()?;
-    let mut r = OffscreenRenderer::of_mix(ctx, &Mix::new(&parts)?)?;
+    let mut r = OffscreenRenderer::new(ctx, &Mix::new(&parts)?)?;
     let mut phi = 0.0f32;
     median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(r.render_weights(&[phi, 0.5 * phi, 1.0 - phi])?);
+        std::hint::black_box(r.render([phi, 0.5 * phi, 1.0 - phi])?);
         Ok(())
     })
 }
@@ -98,7 +98,7 @@ fn gpu_frame_ms(r: &mut OffscreenRenderer, n: usize) -> Result<f64> {
     let mut phi = 0.0f32;
     median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
-        std::hint::black_box(r.render_to_image(phi)?);
+        std::hint::black_box(r.render(phi)?);
         Ok(())
     })
 }
@@ -119,11 +119,17 @@ fn export_fps(r: &mut OffscreenRenderer, frames: usize) -> Result<f64> {
     let phis = export::phis(frames);
     let t = Instant::now();
     let mut failure = None;
-    r.render_png_sequence(&phis, |i, bytes| {
-        if let Err(e) = io::write_atomic(&dir.path().join(format!("{i}.png")), &bytes) {
-            failure = Some(e);
-        }
-    })?;
+    r.render_sequence(
+        &phis,
+        |_, image| io::encode_png(&image),
+        |i, png| {
+            let written = png
+                .and_then(|bytes| io::write_atomic(&dir.path().join(format!("{i}.png")), &bytes));
+            if let Err(e) = written {
+                failure.get_or_insert(e);
+            }
+        },
+    )?;
     if let Some(e) = failure {
         return Err(e).context("writing benchmark frames");
     }
@@ -146,7 +152,7 @@ fn photo(
     let Some(ctx) = gpu else { return Ok(row) };
     let mut r = OffscreenRenderer::new(ctx, &plan)?;
     let gpu_ms = gpu_frame_ms(&mut r, n)?;
-    let frame = r.render_to_image(0.6)?;
+    let frame = r.render(0.6)?;
     let png_ms = median_ms(n, || {
         std::hint::black_box(io::encode_png(&frame)?);
         Ok(())
@@ -155,7 +161,7 @@ fn photo(
     let mut phi = 0.0f32;
     let export_ms = median_ms(n, || {
         phi = (phi + 0.37) % 1.0;
-        let png = io::encode_png(&r.render_to_image(phi)?)?;
+        let png = io::encode_png(&r.render(phi)?)?;
         io::write_atomic(&dir.path().join("frame.png"), &png).context("writing a benchmark frame")
     })?;
     let rect = r.dirty_rect();
@@ -279,7 +285,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         let t = Instant::now();
         for i in 0..count {
             let plan = plan_at(&model, &dataset, 256, i)?;
-            let mut r = facefuse::render::FrameRenderer::with_context(gpu.as_ref(), &plan)?;
+            let mut r = facefuse::render::FrameRenderer::new(gpu.as_ref(), &plan)?;
             for phi in export::phis(6) {
                 std::hint::black_box(r.render(phi)?);
             }

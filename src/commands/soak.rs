@@ -72,7 +72,7 @@ pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
         progress.set_message(format!("warm-up: {} {}", method.name(), expression.name()));
         let options = PlanOptions::new(method, expression);
         let (plan, _) = planner.plan(&target, &options, &SampleChoice::Auto)?;
-        let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend, "s080")?;
+        let mut renderer = FrameRenderer::with_fallback(gpu.as_ref(), &plan, args.backend, "s080")?;
         std::hint::black_box(renderer.render(0.5)?);
     }
     let rss_start = rss_bytes();
@@ -88,7 +88,7 @@ pub fn run(args: &BenchArgs, frames: usize) -> Result<()> {
         let t = Instant::now();
         let options = PlanOptions::new(method, expression);
         let (plan, _) = planner.plan(&target, &options, &SampleChoice::Auto)?;
-        let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), &plan, args.backend, "s080")?;
+        let mut renderer = FrameRenderer::with_fallback(gpu.as_ref(), &plan, args.backend, "s080")?;
         switch_ms.push(t.elapsed().as_secs_f64() * 1e3);
         for i in 0..switch.min(frames - done) {
             // φ plays back and forth, as the viewer's --play does.

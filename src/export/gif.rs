@@ -21,6 +21,8 @@ use std::sync::atomic::{AtomicU16, Ordering};
 
 use image::RgbaImage;
 
+use crate::plan::Weights;
+
 /// The longest side of a GIF by default, pixels (`export --gif-size`).
 pub const DEFAULT_GIF_SIDE: u32 = 512;
 /// NeuQuant's sampling factor at most: 1 learns from every pixel of the key frames, 30 (its
@@ -47,10 +49,10 @@ pub struct GifOptions {
 
 /// The frames whose colours the palette is trained on: the first, the one with the largest
 /// summed intensity, and the last (each once).
-pub fn palette_frames<F: AsRef<[f32]>>(frames: &[F]) -> Vec<usize> {
+pub fn palette_frames<F: Weights>(frames: &[F]) -> Vec<usize> {
     let strongest = frames
         .iter()
-        .map(|w| w.as_ref().iter().sum::<f32>())
+        .map(|w| w.weights().iter().sum::<f32>())
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(&b.1))
         .map_or(0, |(i, _)| i);

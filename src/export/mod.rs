@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 use image::RgbaImage;
 
+use crate::plan::Weights;
 use crate::render::{FrameRenderer, RenderError};
 
 /// φ_i = i / (n − 1), i = 0 … n − 1 (the paper's figure 5: n = 6). One frame is φ = 1.
@@ -225,9 +226,8 @@ pub fn write_sequence(
     outputs: SequenceOutputs,
     tick: &mut dyn FnMut(),
 ) -> Result<Vec<PathBuf>, ExportError> {
-    let weights: Vec<[f32; 1]> = phis.iter().map(|&phi| [phi]).collect();
     let name = |i: usize| frame_name(stem, phis[i]);
-    let frames = Frames { weights: &weights, name: &name, pace: Pace::PHI };
+    let frames = Frames { weights: phis, name: &name, pace: Pace::PHI };
     write_frames(renderer, dir, stem, &frames, outputs, tick)
 }
 
@@ -247,7 +247,7 @@ pub struct Frames<'a, F> {
 /// ready; the sheet keeps only its cells, the GIF only a file of its way back and the video
 /// only its encoder's reference frames, so memory does not grow with the number of frames.
 /// `tick` is called once per frame written. Returns the files written, frames first.
-pub fn write_frames<F: AsRef<[f32]> + Sync>(
+pub fn write_frames<F: Weights + Sync>(
     renderer: &mut FrameRenderer<'_>,
     dir: &Path,
     stem: &str,
@@ -266,7 +266,7 @@ pub fn write_frames<F: AsRef<[f32]> + Sync>(
         Some(max_side) if n > 1 => {
             let keys = gif::palette_frames(frames.weights)
                 .into_iter()
-                .map(|k| renderer.render_weights(frames.weights[k].as_ref()))
+                .map(|k| renderer.render(&frames.weights[k]))
                 .collect::<Result<Vec<_>, _>>()?;
             let options = gif::GifOptions { max_side, delay_cs: frames.pace.delay_cs };
             let spec = gif::GifFrames::new(&keys, &options);
@@ -284,7 +284,7 @@ pub fn write_frames<F: AsRef<[f32]> + Sync>(
     let mut cells = Vec::with_capacity(shown.len());
     let mut written = Vec::with_capacity(n + 3);
     let mut failure = None;
-    renderer.render_mix_sequence(
+    renderer.render_sequence(
         frames.weights,
         |i, frame| {
             let cell = shown.binary_search(&i).is_ok().then(|| sheet_cell(&frame));
@@ -406,7 +406,7 @@ mod tests {
     fn sequences_stream_frames_sheet_and_gif() {
         use image::AnimationDecoder as _;
         let plan = crate::render::testing::test_plan(40, 30);
-        let mut renderer = FrameRenderer::with_context(None, &plan).unwrap();
+        let mut renderer = FrameRenderer::new(None, &plan).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let phis = phis(4);
         let files =

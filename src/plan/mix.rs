@@ -121,6 +121,56 @@ impl<'a> Mix<'a> {
     }
 }
 
+impl<'a> From<&'a SynthesisPlan> for Mix<'a> {
+    /// One plan as a mix of one part ([`Mix::one`]): every renderer takes either.
+    fn from(plan: &'a SynthesisPlan) -> Mix<'a> {
+        Mix::one(plan)
+    }
+}
+
+impl<'a> From<&Mix<'a>> for Mix<'a> {
+    fn from(mix: &Mix<'a>) -> Mix<'a> {
+        mix.clone()
+    }
+}
+
+/// The intensities of one frame, one per part of a mix: a single φ (`0.5`) for a plan, or a
+/// slice, array or vector of them (`[0.6, 0.3]`). Every renderer's frame takes either.
+pub trait Weights {
+    /// The intensities, the first part's first.
+    fn weights(&self) -> &[f32];
+}
+
+impl Weights for f32 {
+    fn weights(&self) -> &[f32] {
+        std::slice::from_ref(self)
+    }
+}
+
+impl Weights for [f32] {
+    fn weights(&self) -> &[f32] {
+        self
+    }
+}
+
+impl<const N: usize> Weights for [f32; N] {
+    fn weights(&self) -> &[f32] {
+        self
+    }
+}
+
+impl Weights for Vec<f32> {
+    fn weights(&self) -> &[f32] {
+        self
+    }
+}
+
+impl<T: Weights + ?Sized> Weights for &T {
+    fn weights(&self) -> &[f32] {
+        (**self).weights()
+    }
+}
+
 /// [`Mix::positions`] of `parts`, plans already checked to be one mix ([`Mix::new`]): for a
 /// caller that keeps the plans of a mix and must not compare their images again every frame.
 pub fn mixed_positions(parts: &[&SynthesisPlan], weights: &[f32]) -> Vec<Vec2> {

@@ -98,7 +98,7 @@ pub mod mouth;
 pub mod planner;
 
 pub use build::{Method, PlanError, PlanInfo, PlanOptions, Sample, Target, build_with_sample};
-pub use mix::{MAX_PARTS, Mix, MixError};
+pub use mix::{MAX_PARTS, Mix, MixError, Weights};
 
 impl SynthesisPlan {
     /// The mesh as JSON, so that any other tool can reproduce the warp: the triangles as index

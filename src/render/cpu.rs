@@ -27,7 +27,7 @@ use super::{RenderError, check};
 use crate::landmarks::ibug68;
 use crate::mesh::raster::RasterTriangle;
 use crate::plan::mouth::{MouthFill, MouthInterior};
-use crate::plan::{Mix, SynthesisPlan};
+use crate::plan::{Mix, SynthesisPlan, Weights};
 use crate::texture::color::Codec;
 use crate::texture::mask::mask_weight;
 use crate::texture::sample::sample;
@@ -250,7 +250,8 @@ pub struct CpuFace<'a> {
 impl<'a> CpuFace<'a> {
     /// Checks the mix as the GPU path does (the same [`RenderError`]s, but no texture size
     /// limit) and bakes every part's ratio.
-    pub fn new(mix: Mix<'a>) -> Result<CpuFace<'a>, RenderError> {
+    pub fn new(face: impl Into<Mix<'a>>) -> Result<CpuFace<'a>, RenderError> {
+        let mix = face.into();
         check::mix(&mix, u32::MAX)?;
         let parts = mix.parts();
         let frame = RatioFrame::of(parts);
@@ -268,8 +269,8 @@ impl<'a> CpuFace<'a> {
         Ok(CpuFace { mix, frame, code, ratios, mask })
     }
 
-    /// The frame at intensities `weights` (one per part, in [0, 1]).
-    pub fn render(&self, weights: &[f32]) -> RgbaImage {
+    /// The frame at `weights` (a φ for a plan, one intensity per part for a mix, in [0, 1]).
+    pub fn render(&self, weights: impl Weights) -> RgbaImage {
         let (w, h) = self.mix.first().size();
         self.render_within(weights, 0..w, 0..h)
     }
@@ -279,11 +280,12 @@ impl<'a> CpuFace<'a> {
     /// depends on the triangles over it alone. For a measure that reads part of the frame.
     pub fn render_within(
         &self,
-        weights: &[f32],
+        weights: impl Weights,
         cols: std::ops::Range<u32>,
         rows: std::ops::Range<u32>,
     ) -> RgbaImage {
         let first = self.mix.first();
+        let weights = weights.weights();
         let weights = &weights[..weights.len().min(self.ratios.len())];
         let dominant = self.mix.dominant(weights);
         let dominant_plan = &self.mix.parts()[dominant];
@@ -326,20 +328,13 @@ impl CpuFace<'_> {
     }
 }
 
-/// Renders `plan` at intensity `phi` in [0, 1]: a [`CpuFace`] of it alone, baked for this frame.
-/// A sequence bakes once with [`CpuFace`].
-pub fn render(plan: &SynthesisPlan, phi: f32) -> Result<RgbaImage, RenderError> {
-    Ok(CpuFace::new(Mix::one(plan))?.render(&[phi]))
-}
-
-/// [`CpuFace::render_within`] of one plan at `phi`.
-pub fn render_within(
-    plan: &SynthesisPlan,
-    phi: f32,
-    cols: std::ops::Range<u32>,
-    rows: std::ops::Range<u32>,
+/// Renders a plan or a mix (`face`) at `weights` (a φ, or one intensity per part): a
+/// [`CpuFace`] baked for this frame alone. A sequence bakes once with [`CpuFace`].
+pub fn render<'a>(
+    face: impl Into<Mix<'a>>,
+    weights: impl Weights,
 ) -> Result<RgbaImage, RenderError> {
-    Ok(CpuFace::new(Mix::one(plan))?.render_within(&[phi], cols, rows))
+    Ok(CpuFace::new(face)?.render(weights))
 }
 
 /// The synthesis without the bake (see the module docs): per pixel, b, a and a′ at their own
@@ -402,7 +397,7 @@ mod tests {
     fn a_part_of_the_frame_has_the_bytes_of_the_whole_and_b_elsewhere() {
         let plan = test_plan(64, 48);
         let full = render(&plan, 0.7).unwrap();
-        let part = render_within(&plan, 0.7, 10..40, 5..30).unwrap();
+        let part = CpuFace::new(&plan).unwrap().render_within(0.7, 10..40, 5..30);
         for (x, y, p) in part.enumerate_pixels() {
             let want = if (10..40).contains(&x) && (5..30).contains(&y) {
                 full.get_pixel(x, y)

@@ -11,9 +11,9 @@ use super::pipeline::{BakeUniforms, BakeVertex, RATIO_FORMAT};
 use super::ratio::{RatioCode, RatioFrame, masked_triangles};
 use super::{FaceGeometry, FacePipeline, FaceUniforms, FaceVertex, RenderError};
 use crate::landmarks::ibug68;
+use crate::plan::Mix;
 use crate::plan::mix::dominant_part;
 use crate::plan::mouth::MouthFill;
-use crate::plan::{Mix, SynthesisPlan};
 
 /// The mouth interior's rule of one part, for the frames where that part dominates.
 #[derive(Clone, Copy, Debug)]
@@ -63,26 +63,17 @@ pub struct FaceDrawData {
 }
 
 impl FaceDrawData {
-    /// [`FaceDrawData::of_mix`] of one plan. φ starts at 0.
-    pub fn new(
+    /// Checks a plan or a mix (`face`: [`FaceGeometry::new`], and its images against the
+    /// device's texture limit), bakes each part's ratio and uploads it for drawing with
+    /// `pipeline`. Every intensity starts at 0.
+    pub fn new<'a>(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         pipeline: &FacePipeline,
-        plan: &SynthesisPlan,
+        face: impl Into<Mix<'a>>,
     ) -> Result<FaceDrawData, RenderError> {
-        FaceDrawData::of_mix(device, queue, pipeline, &Mix::one(plan))
-    }
-
-    /// Checks the mix ([`FaceGeometry::of_mix`], and its images against the device's texture
-    /// limit), bakes each part's ratio and uploads it for drawing with `pipeline`. Every
-    /// intensity starts at 0.
-    pub fn of_mix(
-        device: &wgpu::Device,
-        queue: &wgpu::Queue,
-        pipeline: &FacePipeline,
-        mix: &Mix<'_>,
-    ) -> Result<FaceDrawData, RenderError> {
-        let geometry = FaceGeometry::of_mix(mix)?;
+        let mix = &face.into();
+        let geometry = FaceGeometry::new(mix)?;
         let first = mix.first();
         let white = image::RgbaImage::from_pixel(1, 1, image::Rgba([255; 4]));
         let fills: Vec<(&image::RgbaImage, PartMouth)> = mix

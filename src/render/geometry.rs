@@ -12,7 +12,7 @@ use glam::Vec2;
 use super::check;
 use super::split::{MaskCut, cut_along_mask_edge};
 use super::{FaceVertex, RenderError};
-use crate::plan::{MAX_PARTS, Mix, SynthesisPlan};
+use crate::plan::{MAX_PARTS, Mix};
 
 /// The vertices and index ranges of a mix (one plan, or several of one target) as the face
 /// pipeline draws them.
@@ -43,16 +43,12 @@ pub struct FaceGeometry {
 }
 
 impl FaceGeometry {
-    /// The geometry of one plan: [`FaceGeometry::of_mix`] of it alone.
-    pub fn new(plan: &SynthesisPlan) -> Result<FaceGeometry, RenderError> {
-        FaceGeometry::of_mix(&Mix::one(plan))
-    }
-
-    /// The geometry of `mix`: every part's per-vertex arrays checked against its mesh, the first
+    /// The geometry of a plan or a mix (`face`): every part's per-vertex arrays checked against its mesh, the first
     /// part's triangles split into those that change the picture and those that do not, the
     /// changing ones cut where the mask m = clamp(1 − (1 − w)/feather, 0, 1) becomes 0
     /// (w = 1 − feather, w the largest of the parts' weights at the vertex).
-    pub fn of_mix(mix: &Mix<'_>) -> Result<FaceGeometry, RenderError> {
+    pub fn new<'a>(face: impl Into<Mix<'a>>) -> Result<FaceGeometry, RenderError> {
+        let mix = &face.into();
         let first = mix.first();
         let parts = mix.parts();
         for plan in parts {

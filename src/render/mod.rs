@@ -50,18 +50,15 @@ pub use blit::{BLIT_WGSL, Blitter};
 pub use device::{Backend, GpuContext, MAX_TEXTURE_ENV, REQUIRE_GPU_ENV, context_for_tests};
 pub use draw_data::FaceDrawData;
 pub use geometry::FaceGeometry;
-pub use offscreen::{
-    OFFSCREEN_FORMAT, OffscreenRenderer, PixelRect, READBACK_RING, RowLayout, encode_png,
-};
+pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, PixelRect, READBACK_RING, RowLayout};
 pub use panel::PanelTexture;
 pub use pipeline::{FACE_WGSL, FacePipeline, FaceUniforms, FaceVertex, shader_encodes_srgb};
 pub use target::{FaceTarget, TargetUse};
 pub use window::{
-    FaceId, MAX_ZOOMED_SIDE, WindowGpu, paint_face, paint_face_zoomed, paint_mix,
-    present_without_vsync,
+    FaceId, MAX_ZOOMED_SIDE, WindowGpu, paint_face, paint_face_zoomed, present_without_vsync,
 };
 
-use crate::plan::{Mix, SynthesisPlan};
+use crate::plan::{Mix, SynthesisPlan, Weights};
 
 /// A rendering problem.
 #[derive(Debug, thiserror::Error)]
@@ -162,58 +159,32 @@ pub enum FrameRenderer<'a> {
 }
 
 impl<'a> FrameRenderer<'a> {
-    /// The renderer `backend` asks for: [`Backend::Auto`] falls back to the CPU with a warning
-    /// when no adapter exists, [`Backend::Gpu`] fails then (see [`GpuContext::for_backend`]).
+    /// The renderer for a plan or a mix (`face`) on `context`, or the CPU reference where
+    /// `context` is `None`; many faces of one run share one device
+    /// ([`GpuContext::for_backend`] makes it).
     pub fn new(
-        backend: Backend,
-        plan: &'a SynthesisPlan,
-    ) -> Result<FrameRenderer<'a>, RenderError> {
-        FrameRenderer::with_context(GpuContext::for_backend(backend)?.as_ref(), plan)
-    }
-
-    /// The renderer for `plan` on an existing device (`None`: the CPU reference), so that many
-    /// plans of one run share one device.
-    pub fn with_context(
         context: Option<&GpuContext>,
-        plan: &'a SynthesisPlan,
+        face: impl Into<Mix<'a>>,
     ) -> Result<FrameRenderer<'a>, RenderError> {
-        FrameRenderer::of_mix(context, Mix::one(plan))
-    }
-
-    /// [`FrameRenderer::with_context`] for a mix.
-    pub fn of_mix(
-        context: Option<&GpuContext>,
-        mix: Mix<'a>,
-    ) -> Result<FrameRenderer<'a>, RenderError> {
+        let mix = face.into();
         Ok(match context {
-            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::of_mix(ctx, &mix)?)),
+            Some(ctx) => FrameRenderer::Gpu(Box::new(OffscreenRenderer::new(ctx, &mix)?)),
             None => FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix)?)),
         })
     }
 
-    /// The renderer for `plan` on `context` (`None`: the CPU reference): [`FrameRenderer::for_mix`]
-    /// of it alone.
-    pub fn for_plan(
+    /// [`FrameRenderer::new`], falling back to the CPU reference, with a warning, for a face
+    /// whose images are larger than the GPU's textures when `backend` is [`Backend::Auto`]
+    /// ([`Backend::Gpu`] fails then); the warning names the target `name`. Every sequence
+    /// written (`facefuse export`, the viewer's export) gets its renderer here, by the same rule.
+    pub fn with_fallback(
         context: Option<&GpuContext>,
-        plan: &'a SynthesisPlan,
+        face: impl Into<Mix<'a>>,
         backend: Backend,
         name: &str,
     ) -> Result<FrameRenderer<'a>, RenderError> {
-        FrameRenderer::for_mix(context, Mix::one(plan), backend, name)
-    }
-
-    /// The renderer for `mix` on `context` (`None`: the CPU reference), falling back to the CPU
-    /// reference, with a warning, for a plan whose images are larger than the GPU's textures when
-    /// `backend` is [`Backend::Auto`] ([`Backend::Gpu`] fails then); the warning names the
-    /// target `name`. Every sequence written (`facefuse export`, the viewer's export) gets its
-    /// renderer here, by the same rule.
-    pub fn for_mix(
-        context: Option<&GpuContext>,
-        mix: Mix<'a>,
-        backend: Backend,
-        name: &str,
-    ) -> Result<FrameRenderer<'a>, RenderError> {
-        match FrameRenderer::of_mix(context, mix.clone()) {
+        let mix = face.into();
+        match FrameRenderer::new(context, &mix) {
             Err(e @ RenderError::TextureSize { .. }) if backend == Backend::Auto => {
                 log::warn!("{e}: {name} renders on the CPU");
                 Ok(FrameRenderer::Cpu(Box::new(cpu::CpuFace::new(mix)?)))
@@ -227,59 +198,39 @@ impl<'a> FrameRenderer<'a> {
         matches!(self, FrameRenderer::Gpu(_))
     }
 
-    /// One frame at intensity `phi` (of the first part).
-    pub fn render(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
-        self.render_weights(&[phi])
-    }
-
-    /// One frame at intensities `weights`, one per part.
-    pub fn render_weights(&mut self, weights: &[f32]) -> Result<RgbaImage, RenderError> {
+    /// One frame at `weights`: a φ for a plan, one intensity per part for a mix.
+    pub fn render(&mut self, weights: impl Weights) -> Result<RgbaImage, RenderError> {
         match self {
-            FrameRenderer::Gpu(r) => r.render_weights(weights),
+            FrameRenderer::Gpu(r) => r.render(weights),
             FrameRenderer::Cpu(face) => Ok(face.render(weights)),
         }
     }
 
-    /// Frames for every φ, each turned into a `T` by `work` on the rayon pool and handed to
-    /// `deliver` in order (see [`OffscreenRenderer::render_sequence`]).
-    pub fn render_sequence<T, W, D>(
-        &mut self,
-        phis: &[f32],
-        work: W,
-        deliver: D,
-    ) -> Result<(), RenderError>
-    where
-        T: Send,
-        W: Fn(usize, RgbaImage) -> T + Sync,
-        D: FnMut(usize, T),
-    {
-        let frames: Vec<[f32; 1]> = phis.iter().map(|&phi| [phi]).collect();
-        self.render_mix_sequence(&frames, work, deliver)
-    }
-
-    /// [`FrameRenderer::render_sequence`] of a mix: frame i at intensities `frames[i]`. On the
-    /// CPU, as many frames as the pool has threads are rendered and worked on at a time.
-    pub fn render_mix_sequence<F, T, W, D>(
+    /// Frame i at `frames[i]` (a φ each, or a mix's intensities each), each turned into a `T` by
+    /// `work` on the rayon pool and handed to `deliver` in order (see
+    /// [`OffscreenRenderer::render_sequence`]). On the CPU, as many frames as the pool has
+    /// threads are rendered and worked on at a time.
+    pub fn render_sequence<F, T, W, D>(
         &mut self,
         frames: &[F],
         work: W,
         mut deliver: D,
     ) -> Result<(), RenderError>
     where
-        F: AsRef<[f32]> + Sync,
+        F: Weights + Sync,
         T: Send,
         W: Fn(usize, RgbaImage) -> T + Sync,
         D: FnMut(usize, T),
     {
         match self {
-            FrameRenderer::Gpu(r) => r.render_mix_sequence(frames, work, deliver),
+            FrameRenderer::Gpu(r) => r.render_sequence(frames, work, deliver),
             FrameRenderer::Cpu(face) => {
                 let batch = rayon::current_num_threads().max(1);
                 for (b, chunk) in frames.chunks(batch).enumerate() {
                     let results: Vec<T> = chunk
                         .par_iter()
                         .enumerate()
-                        .map(|(k, w)| work(b * batch + k, face.render(w.as_ref())))
+                        .map(|(k, w)| work(b * batch + k, face.render(w)))
                         .collect();
                     for (k, t) in results.into_iter().enumerate() {
                         deliver(b * batch + k, t);
@@ -298,7 +249,8 @@ pub fn render_frames(
     plan: &SynthesisPlan,
     phis: &[f32],
 ) -> Result<Vec<RgbaImage>, RenderError> {
-    let mut renderer = FrameRenderer::new(backend, plan)?;
+    let context = GpuContext::for_backend(backend)?;
+    let mut renderer = FrameRenderer::new(context.as_ref(), plan)?;
     let mut frames = Vec::with_capacity(phis.len());
     renderer.render_sequence(phis, |_, image| image, |_, image| frames.push(image))?;
     Ok(frames)

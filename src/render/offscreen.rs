@@ -14,7 +14,7 @@ use glam::Vec2;
 use image::RgbaImage;
 
 use super::{FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
-use crate::plan::{Mix, SynthesisPlan};
+use crate::plan::{Mix, Weights};
 
 /// Readback buffers in flight during a sequence: frame i + 2 renders while frame i is copied out
 /// and earlier frames are encoded.
@@ -137,42 +137,31 @@ pub struct OffscreenRenderer {
 }
 
 impl OffscreenRenderer {
-    /// Uploads the plan and allocates the target ([`OFFSCREEN_FORMAT`]) and [`READBACK_RING`]
-    /// readback buffers.
-    pub fn new(ctx: &GpuContext, plan: &SynthesisPlan) -> Result<OffscreenRenderer, RenderError> {
-        OffscreenRenderer::with_format(ctx, plan, OFFSCREEN_FORMAT)
-    }
-
-    /// [`OffscreenRenderer::new`] for a mix of plans of one target: frames at intensities per
-    /// part ([`OffscreenRenderer::render_weights`]).
-    pub fn of_mix(ctx: &GpuContext, mix: &Mix<'_>) -> Result<OffscreenRenderer, RenderError> {
-        OffscreenRenderer::mix_with_format(ctx, mix, OFFSCREEN_FORMAT)
+    /// Uploads a plan or a mix (`face`) and allocates the target ([`OFFSCREEN_FORMAT`]) and
+    /// [`READBACK_RING`] readback buffers.
+    pub fn new<'a>(
+        ctx: &GpuContext,
+        face: impl Into<Mix<'a>>,
+    ) -> Result<OffscreenRenderer, RenderError> {
+        OffscreenRenderer::with_format(ctx, face, OFFSCREEN_FORMAT)
     }
 
     /// [`OffscreenRenderer::new`] with a target of `Rgba8UnormSrgb` (the hardware encodes) or
     /// `Rgba8Unorm` (the shader encodes, as for a window's format; see
     /// [`super::shader_encodes_srgb`]). Both give the same sRGB bytes.
-    pub fn with_format(
+    pub fn with_format<'a>(
         ctx: &GpuContext,
-        plan: &SynthesisPlan,
+        face: impl Into<Mix<'a>>,
         format: wgpu::TextureFormat,
     ) -> Result<OffscreenRenderer, RenderError> {
-        OffscreenRenderer::mix_with_format(ctx, &Mix::one(plan), format)
-    }
-
-    /// [`OffscreenRenderer::with_format`] for a mix.
-    pub fn mix_with_format(
-        ctx: &GpuContext,
-        mix: &Mix<'_>,
-        format: wgpu::TextureFormat,
-    ) -> Result<OffscreenRenderer, RenderError> {
+        let mix = face.into();
         if !matches!(format, wgpu::TextureFormat::Rgba8UnormSrgb | wgpu::TextureFormat::Rgba8Unorm)
         {
             return Err(RenderError::UnsupportedFormat(format));
         }
         let device = &ctx.device;
         let pipeline = ctx.face_pipeline(format)?;
-        let face = FaceDrawData::of_mix(device, &ctx.queue, &pipeline, mix)?;
+        let face = FaceDrawData::new(device, &ctx.queue, &pipeline, &mix)?;
         let plan = mix.first();
         let (width, height) = plan.size();
         let dirty = PixelRect::covering(face.changing_bounds(), width, height);
@@ -222,47 +211,28 @@ impl OffscreenRenderer {
         &self.pipeline
     }
 
-    /// Renders one frame at intensity `phi` and reads it back.
-    pub fn render_to_image(&mut self, phi: f32) -> Result<RgbaImage, RenderError> {
-        self.render_weights(&[phi])
-    }
-
-    /// Renders one frame at intensities `weights` (one per part of the mix) and reads it back.
-    pub fn render_weights(&mut self, weights: &[f32]) -> Result<RgbaImage, RenderError> {
-        let in_flight = self.submit(0, 0, weights)?;
+    /// Renders one frame at `weights` (a φ for a plan, one intensity per part for a mix) and
+    /// reads it back.
+    pub fn render(&mut self, weights: impl Weights) -> Result<RgbaImage, RenderError> {
+        let in_flight = self.submit(0, 0, weights.weights())?;
         self.read_back(in_flight)
     }
 
-    /// Renders a frame per φ and hands each, in order, to `deliver` after `work` has turned it
-    /// into a `T` on the rayon pool (PNG encoding, say). Up to [`READBACK_RING`] frames are on the
-    /// GPU while earlier ones are read back and worked on, and at most a few frames per rayon
-    /// thread wait for `work`, so memory stays bounded.
+    /// Renders frame i at `frames[i]` (a φ each, or a mix's intensities each) and hands each, in
+    /// order, to `deliver` after `work` has turned it into a `T` on the rayon pool (PNG encoding,
+    /// say). Up to [`READBACK_RING`] frames are on the GPU while earlier ones are read back and
+    /// worked on, and at most a few frames per rayon thread wait for `work`, so memory stays
+    /// bounded.
     ///
     /// Call it from outside the rayon pool: the calling thread blocks on results from it.
-    pub fn render_sequence<T, W, D>(
-        &mut self,
-        phis: &[f32],
-        work: W,
-        deliver: D,
-    ) -> Result<(), RenderError>
-    where
-        T: Send,
-        W: Fn(usize, RgbaImage) -> T + Sync,
-        D: FnMut(usize, T),
-    {
-        let frames: Vec<[f32; 1]> = phis.iter().map(|&phi| [phi]).collect();
-        self.render_mix_sequence(&frames, work, deliver)
-    }
-
-    /// [`OffscreenRenderer::render_sequence`] of a mix: frame i at intensities `frames[i]`.
-    pub fn render_mix_sequence<F, T, W, D>(
+    pub fn render_sequence<F, T, W, D>(
         &mut self,
         frames: &[F],
         work: W,
         mut deliver: D,
     ) -> Result<(), RenderError>
     where
-        F: AsRef<[f32]>,
+        F: Weights,
         T: Send,
         W: Fn(usize, RgbaImage) -> T + Sync,
         D: FnMut(usize, T),
@@ -309,7 +279,7 @@ impl OffscreenRenderer {
                         accept(result, &mut waiting, &mut next);
                     }
                     let slot = frame % this.ring.len();
-                    in_flight.push_back(this.submit(frame, slot, weights.as_ref())?);
+                    in_flight.push_back(this.submit(frame, slot, weights.weights())?);
                 }
                 while !in_flight.is_empty() {
                     read_oldest(this, in_flight)?;
@@ -328,27 +298,6 @@ impl OffscreenRenderer {
             }
             result
         })
-    }
-
-    /// [`OffscreenRenderer::render_sequence`] with PNG encoding as the work: `deliver` gets each
-    /// frame's PNG file bytes, in order.
-    pub fn render_png_sequence(
-        &mut self,
-        phis: &[f32],
-        mut deliver: impl FnMut(usize, Vec<u8>),
-    ) -> Result<(), RenderError> {
-        let mut first_error = None;
-        self.render_sequence(
-            phis,
-            |_, image| encode_png(&image),
-            |frame, png| match png {
-                Ok(bytes) => deliver(frame, bytes),
-                Err(e) => {
-                    first_error.get_or_insert(e);
-                }
-            },
-        )?;
-        first_error.map_or(Ok(()), Err)
     }
 
     /// Records and submits frame `frame` into readback slot `slot`: the changing triangles drawn
@@ -485,12 +434,6 @@ impl OffscreenRenderer {
         let pixels = rows.unpad(&buffer.get_mapped_range(..)?);
         RgbaImage::from_raw(width, height, pixels).ok_or(RenderError::MapLost)
     }
-}
-
-/// Encodes an image as PNG file bytes ([`crate::io::encode_png`]: fast compression, adaptive
-/// filters).
-pub fn encode_png(image: &RgbaImage) -> Result<Vec<u8>, RenderError> {
-    crate::io::encode_png(image).map_err(|e| RenderError::Png(image::ImageError::IoError(e)))
 }
 
 #[cfg(test)]

@@ -25,7 +25,7 @@ use std::collections::HashMap;
 use egui_wgpu::{CallbackResources, CallbackTrait, RenderState, ScreenDescriptor};
 
 use super::{Blitter, FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
-use crate::plan::{MAX_PARTS, Mix, SynthesisPlan};
+use crate::plan::{MAX_PARTS, Mix, Weights};
 
 /// The format of the face textures: sRGB bytes, as the window's non-sRGB formats take them.
 const FACE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -86,20 +86,14 @@ impl WindowGpu {
         &self.shared.context
     }
 
-    /// Uploads `plan` for face `id`, replacing what that face drew: its [`FaceDrawData`] and
-    /// [`FaceTarget`], drawn with the one face pipeline of the window. The only upload a face
-    /// ever gets: later frames change φ alone.
-    pub fn upload_face(&self, id: FaceId, plan: &SynthesisPlan) -> Result<(), RenderError> {
-        self.upload_mix(id, &Mix::one(plan))
-    }
-
-    /// [`WindowGpu::upload_face`] of a mix: later frames change the intensities alone
-    /// ([`paint_mix`]).
-    pub fn upload_mix(&self, id: FaceId, mix: &Mix<'_>) -> Result<(), RenderError> {
+    /// Uploads a plan or a mix (`face`) for face `id`, replacing what that face drew: its
+    /// [`FaceDrawData`] and [`FaceTarget`], drawn with the one face pipeline of the window. The
+    /// only upload a face ever gets: later frames change the intensities alone ([`paint_face`]).
+    pub fn upload_face<'a>(&self, id: FaceId, face: impl Into<Mix<'a>>) -> Result<(), RenderError> {
         let ctx = &self.shared.context;
         let (device, queue) = (&ctx.device, &ctx.queue);
         let pipeline = ctx.face_pipeline(FACE_FORMAT)?;
-        let data = FaceDrawData::of_mix(device, queue, &pipeline, mix)?;
+        let data = FaceDrawData::new(device, queue, &pipeline, face)?;
         let target = FaceTarget::new(device, queue, &pipeline, &data, TargetUse::Shown);
         let shown = self.shared.blitter.bind(device, target.texture());
         let face = WindowFace { data, target, shown, drawn: None };
@@ -162,18 +156,19 @@ pub fn present_without_vsync(options: &mut eframe::NativeOptions) {
     options.wgpu_options.surface.present_mode = wgpu::PresentMode::AutoNoVsync;
 }
 
-/// Adds to `painter` the paint callback that shows face `id` at `phi` over `rect` (points): its
-/// texture, drawn at φ first where φ moved.
-pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, id: FaceId, phi: f32) {
-    paint_mix(painter, rect, id, &[phi]);
+/// Adds to `painter` the paint callback that shows face `id` at `weights` (a φ, or one
+/// intensity per part of a mix, missing ones 0) over `rect` (points): its texture, drawn at
+/// those intensities first where they moved.
+pub fn paint_face(painter: &egui::Painter, rect: egui::Rect, id: FaceId, weights: impl Weights) {
+    let callback = FaceCallback { id, weights: all_parts(weights), zoomed: None };
+    painter.add(egui_wgpu::Callback::new_paint_callback(rect, callback));
 }
 
-/// [`paint_face`] of a mix at intensities `weights`, one per part (missing ones 0).
-pub fn paint_mix(painter: &egui::Painter, rect: egui::Rect, id: FaceId, weights: &[f32]) {
+/// `weights` padded with zeros to [`MAX_PARTS`] (more than that are dropped).
+fn all_parts(weights: impl Weights) -> [f32; MAX_PARTS] {
     let mut all = [0.0; MAX_PARTS];
-    all.iter_mut().zip(weights).for_each(|(a, &w)| *a = w);
-    let callback = FaceCallback { id, weights: all, zoomed: None };
-    painter.add(egui_wgpu::Callback::new_paint_callback(rect, callback));
+    all.iter_mut().zip(weights.weights()).for_each(|(a, &w)| *a = w);
+    all
 }
 
 /// The longest side, in pixels, of a face drawn zoomed ([`paint_face_zoomed`]): wgpu refuses a
@@ -189,11 +184,9 @@ pub fn paint_face_zoomed(
     rect: egui::Rect,
     face: egui::Rect,
     id: FaceId,
-    phi: f32,
+    weights: impl Weights,
 ) {
-    let mut weights = [0.0; MAX_PARTS];
-    weights[0] = phi;
-    let callback = FaceCallback { id, weights, zoomed: Some(face) };
+    let callback = FaceCallback { id, weights: all_parts(weights), zoomed: Some(face) };
     painter.with_clip_rect(rect).add(egui_wgpu::Callback::new_paint_callback(rect, callback));
 }
 

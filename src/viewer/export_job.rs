@@ -110,7 +110,7 @@ fn write_sequence(
     tick: &(dyn Fn() + Sync),
 ) -> Result<PathBuf, String> {
     let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
-    let mut renderer = FrameRenderer::for_plan(gpu.as_ref(), plan, Backend::Auto, stem)
+    let mut renderer = FrameRenderer::with_fallback(gpu.as_ref(), plan, Backend::Auto, stem)
         .map_err(|e| e.to_string())?;
     let phis = export::phis(num_frames);
     export::write_sequence(
@@ -135,7 +135,7 @@ fn write_timeline(
 ) -> Result<PathBuf, String> {
     let staged = io::StagedDir::new(out, force).map_err(|e| e.to_string())?;
     let mix = Mix::new(timeline.plans.iter().map(Arc::as_ref)).map_err(|e| e.to_string())?;
-    let mut renderer = FrameRenderer::for_mix(gpu.as_ref(), mix, Backend::Auto, stem)
+    let mut renderer = FrameRenderer::with_fallback(gpu.as_ref(), mix, Backend::Auto, stem)
         .map_err(|e| e.to_string())?;
     let name = |i: usize| export::timeline_frame_name(stem, i);
     let frames = export::Frames {

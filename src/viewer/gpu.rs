@@ -40,7 +40,7 @@ const MIX_FACE: FaceId = FaceId(100);
 
 /// Uploads `mix` as the mix mode's face, replacing the one it drew.
 pub fn upload_mix(gpu: &WindowGpu, mix: &Mix<'_>) -> Result<(), RenderError> {
-    gpu.upload_mix(MIX_FACE, mix)
+    gpu.upload_face(MIX_FACE, mix)
 }
 
 /// Frees the mix mode's face.
@@ -50,7 +50,7 @@ pub fn release_mix(gpu: &WindowGpu) {
 
 /// Shows the mix mode's face at `weights` (one per part) over `rect`.
 pub fn paint_mix(painter: &egui::Painter, rect: egui::Rect, weights: &[f32]) {
-    render::paint_mix(painter, rect, MIX_FACE, weights);
+    render::paint_face(painter, rect, MIX_FACE, weights);
 }
 
 /// Frees what `slot` drew (a comparison or demo that is switched off).

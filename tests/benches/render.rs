@@ -39,7 +39,7 @@ fn render(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new("gpu render+readback", size), &size, |b, _| {
                 b.iter(|| {
                     phi = (phi + 0.37) % 1.0;
-                    black_box(gpu.render_to_image(black_box(phi)).ok())
+                    black_box(gpu.render(black_box(phi)).ok())
                 })
             });
             let phis: Vec<f32> = (0..SEQUENCE).map(|i| i as f32 / (SEQUENCE - 1) as f32).collect();
@@ -52,7 +52,11 @@ fn render(c: &mut Criterion) {
                 |b, _| {
                     b.iter(|| {
                         let mut bytes = 0usize;
-                        let _ = gpu.render_png_sequence(&phis, |_, png| bytes += png.len());
+                        let _ = gpu.render_sequence(
+                            &phis,
+                            |_, image| facefuse::io::encode_png(&image).map_or(0, |png| png.len()),
+                            |_, len| bytes += len,
+                        );
                         black_box(bytes)
                     })
                 },

@@ -548,7 +548,8 @@ impl<'a> Export<'a> {
         let plan = self.plan(t, e)?;
         let stem = format!("{}_{label}_{}", t.name, self.args.method);
         let meshes = self.dump_mesh(&plan, &stem)?;
-        let mut renderer = FrameRenderer::for_plan(self.gpu, &plan, self.args.backend, &t.name)?;
+        let mut renderer =
+            FrameRenderer::with_fallback(self.gpu, &plan, self.args.backend, &t.name)?;
         let bar = &self.bar;
         let files =
             export::write_sequence(&mut renderer, self.dir, &stem, phis, outputs, &mut || {
@@ -604,7 +605,8 @@ impl<'a> Export<'a> {
         frames: &export::Frames<'_, Vec<f32>>,
         outputs: export::SequenceOutputs,
     ) -> Result<Vec<PathBuf>> {
-        let mut renderer = FrameRenderer::for_mix(self.gpu, mixed, self.args.backend, &t.name)?;
+        let mut renderer =
+            FrameRenderer::with_fallback(self.gpu, mixed, self.args.backend, &t.name)?;
         let bar = &self.bar;
         let files =
             export::write_frames(&mut renderer, self.dir, stem, frames, outputs, &mut || {
