@@ -8,6 +8,13 @@
 
 #![warn(missing_docs)]
 
+// The test scaffolding in tests/support/ names the crate `facefuse`, as the integration tests do.
+#[cfg(test)]
+extern crate self as facefuse;
+#[cfg(test)]
+#[path = "../tests/support/plan.rs"]
+mod test_plan;
+
 pub mod aam;
 pub mod canonical;
 pub mod dataset;

@@ -2,13 +2,16 @@
 //! exists (lavapipe here and in CI). Without an adapter these tests skip loudly, unless
 //! `FACEFUSE_REQUIRE_GPU=1` (CI), where they fail.
 
+#[path = "support/plan.rs"]
+mod test_plan;
+
 use facefuse::plan::planner;
 use facefuse::render::cpu;
 use facefuse::render::{
     Backend, FrameRenderer, GpuContext, OffscreenRenderer, context_for_tests, render_frames,
-    testing::test_plan,
 };
 use image::RgbaImage;
+use test_plan::test_plan;
 
 /// Mean absolute difference per channel (RGBA bytes), GPU against CPU: 0.5/255. Measured on
 /// lavapipe (Mesa llvmpipe): 0 at φ = 0, 0.11–0.13 codes at φ > 0, never more than 1 code in a

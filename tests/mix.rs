@@ -12,13 +12,17 @@ use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
 use facefuse::landmarks::pts::Origin;
 use facefuse::model::{Model, TrainOptions};
+#[path = "support/plan.rs"]
+mod test_plan;
+
 use facefuse::plan::planner;
 use facefuse::plan::{Method, Mix, PlanOptions, SynthesisPlan, Target};
 use facefuse::render::cpu::{self, CpuFace};
-use facefuse::render::{OffscreenRenderer, context_for_tests, testing::test_plan};
+use facefuse::render::{OffscreenRenderer, context_for_tests};
 use facefuse::{canonical, generator};
 use glam::Vec2;
 use image::RgbaImage;
+use test_plan::test_plan;
 
 static DATASET: LazyLock<Dataset> = LazyLock::new(Dataset::builtin);
 static MODEL: LazyLock<Model> =

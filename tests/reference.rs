@@ -6,6 +6,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
 
+#[path = "support/plan.rs"]
+mod test_plan;
+
 use facefuse::mesh::FaceMesh;
 use facefuse::plan::mouth::{MouthFill, MouthInterior};
 use facefuse::plan::{SynthesisPlan, TextureOptions};
@@ -174,7 +177,7 @@ fn the_gpu_refuses_what_the_cpu_refuses() {
 /// The checks name the problem: an empty target, a short array, a triangle past the vertices.
 #[test]
 fn refusals_name_the_problem() {
-    let good = facefuse::render::testing::test_plan(16, 12);
+    let good = test_plan::test_plan(16, 12);
     assert!(cpu::render(&good, 0.5).is_ok());
     let mut empty = good.clone();
     empty.target = RgbaImage::new(0, 12);

@@ -51,15 +51,23 @@ fn harness_on(
     state: ViewState,
     size: [f32; 2],
 ) -> Option<Harness<'static, Viewer>> {
-    let rs = render_state()?;
+    Some(harness_in(render_state()?, session, state, size))
+}
+
+/// [`harness_on`] in the window of render state `rs`.
+fn harness_in(
+    rs: egui_wgpu::RenderState,
+    session: Session,
+    state: ViewState,
+    size: [f32; 2],
+) -> Harness<'static, Viewer> {
     let mut viewer = Viewer::new(WindowGpu::new(rs.clone()), session, state);
     viewer.show_timings(false);
-    let harness = Harness::builder()
+    Harness::builder()
         .with_size(size)
         .with_pixels_per_point(1.0)
         .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
-        .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer);
-    Some(harness)
+        .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer)
 }
 
 /// The viewer's data on `dataset`, with a model trained on it and the new face at 256².
@@ -956,92 +964,16 @@ fn without_a_display_the_bare_command_says_how_to_export() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no display"));
 }
 
-/// Frame times while φ moves, for the report (not a pass/fail check: speed targets live in
-/// benchmarks and reports). `cargo test --test viewer -- --ignored --nocapture measure`.
-///
-/// Per frame: `step` is the app's ui plus egui's layout and tessellation (CPU); `render` is
-/// egui-wgpu drawing the whole window with the face callbacks on the adapter, plus the readback
-/// of the window to the CPU that a test harness needs (a window presents instead).
-#[test]
-#[ignore = "a measurement, not a test"]
-fn measure_frame_times() {
-    {
-        // egui alone: a window of text, no face, for scale.
-        let Some(rs) = render_state() else { return };
-        let mut h = Harness::builder()
-            .with_size([1280.0, 800.0])
-            .with_pixels_per_point(1.0)
-            .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
-            .build_ui(|ui| {
-                ui.label("egui alone");
-            });
-        h.run();
-        let t0 = std::time::Instant::now();
-        for _ in 0..20 {
-            h.step();
-            let _ = h.render().unwrap();
-        }
-        let ms = t0.elapsed().as_secs_f64() * 1e3 / 20.0;
-        eprintln!("egui alone, window 1280×800, step+render+readback: {ms:.2} ms");
-    }
-    for (demo, size) in [(false, 512), (true, 256), (true, 512)] {
-        let Some(rs) = render_state() else { return };
-        let mut session = Session::builtin().unwrap();
-        session.new_face_size = size;
-        let state = ViewState { demo, ..ViewState::default() };
-        let mut viewer = Viewer::new(WindowGpu::new(rs.clone()), session, state);
-        viewer.show_timings(false);
-        let mut h = Harness::builder()
-            .with_size([1280.0, 800.0])
-            .with_pixels_per_point(1.0)
-            .renderer(egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs))
-            .build_ui_state(|ui, viewer: &mut Viewer| viewer.ui(ui), viewer);
-        let _ = frame(&mut h);
-        let (mut step, mut render) = (Vec::new(), Vec::new());
-        for i in 0..40 {
-            h.state_mut().state.phi = (i as f32 / 20.0 - 1.0).abs();
-            let t0 = std::time::Instant::now();
-            h.step();
-            let t1 = std::time::Instant::now();
-            let _ = h.render().unwrap();
-            step.push((t1 - t0).as_secs_f64() * 1e3);
-            render.push(t1.elapsed().as_secs_f64() * 1e3);
-        }
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
-        if !demo {
-            // The face alone, offscreen at its own size, for scale.
-            let ctx = context_for_tests().unwrap();
-            let plan = h.state().main_plan().unwrap().0.clone();
-            let mut off = facefuse::render::OffscreenRenderer::new(&ctx, &plan).unwrap();
-            let t0 = std::time::Instant::now();
-            for i in 0..20 {
-                let _ = off.render(i as f32 / 19.0).unwrap();
-            }
-            let ms = t0.elapsed().as_secs_f64() * 1e3 / 20.0;
-            eprintln!("offscreen {size}² face alone, render+readback: {ms:.2} ms");
-        }
-        let face = h.state().face_rects().first().copied().unwrap_or(egui::Rect::ZERO);
-        eprintln!(
-            "{} face {size}² (drawn {:.0}×{:.0} pt), window 1280×800: step {:.2} ms, render+readback {:.2} ms",
-            if demo { "demo, 6 faces," } else { "view, 1" },
-            face.width(),
-            face.height(),
-            mean(&step),
-            mean(&render)
-        );
-    }
-}
-
 /// The window builds one face pipeline, however many faces it shows and however often their
 /// plans change: the demo's six faces, their plans switched to another method, then the
 /// side-by-side view (a face pipeline compiles WGSL and two pipelines; it used to be built per
 /// face and plan).
 #[test]
 fn the_window_builds_one_face_pipeline_for_all_its_faces() {
-    use facefuse::render::testing::face_pipelines_built;
-    let before = face_pipelines_built();
     let state = ViewState { demo: true, phi: 1.0, ..ViewState::default() };
-    let Some(mut h) = harness_with(state, WINDOW) else { return };
+    let Some(rs) = render_state() else { return };
+    let gpu = WindowGpu::new(rs.clone());
+    let mut h = harness_in(rs, Session::builtin().unwrap(), state, WINDOW);
     let fusion = frame(&mut h);
     assert_eq!(h.state().face_rects().len(), 6);
     h.state_mut().state.method = Method::Eri;
@@ -1056,57 +988,7 @@ fn the_window_builds_one_face_pipeline_for_all_its_faces() {
     h.state_mut().state.compare = Some(Method::Warp);
     let _ = frame(&mut h);
     assert_eq!(h.state().compare_plan().unwrap().1.method, Method::Warp);
-    assert_eq!(face_pipelines_built() - before, 1, "face pipelines built for the window");
-}
-
-/// What showing six new plans costs the window (the demo switching plans): the six uploads, timed
-/// until the device is idle, on one window. Not a pass/fail check.
-/// `cargo test --test viewer -- --ignored --nocapture measure_demo_uploads`.
-#[test]
-#[ignore = "a measurement, not a test"]
-fn measure_demo_uploads() {
-    use facefuse::plan::{PlanOptions, Target};
-    use facefuse::viewer::gpu::{Slot, upload};
-    let Some(rs) = render_state() else { return };
-    let session = Session::builtin().unwrap();
-    let gpu = WindowGpu::new(rs.clone());
-    for size in [256, 512] {
-        let person = facefuse::generator::subject(
-            facefuse::generator::BUILTIN_SEED,
-            facefuse::generator::BUILTIN_SUBJECTS,
-        );
-        let target = Target {
-            id: None,
-            image: person.render(None, size),
-            landmarks: person.landmarks_at(None, size),
-        };
-        let plans: Vec<_> = Expression::ALL
-            .iter()
-            .map(|&e| {
-                let options = PlanOptions::new(Method::Fusion, e);
-                facefuse::plan::planner::build(&session.model, &session.dataset, &target, &options)
-                    .unwrap()
-                    .0
-            })
-            .collect();
-        let mut rounds = Vec::new();
-        for _ in 0..7 {
-            let t0 = std::time::Instant::now();
-            for (i, plan) in plans.iter().enumerate() {
-                upload(&gpu, Slot::Demo(i), plan).unwrap();
-            }
-            rs.device.poll(wgpu::PollType::Wait { submission_index: None, timeout: None }).unwrap();
-            rounds.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-        let first = rounds.remove(0);
-        rounds.sort_by(f64::total_cmp);
-        eprintln!(
-            "six {size}² demo uploads: first {first:.1} ms, then median {:.1} ms (min {:.1}, max {:.1})",
-            rounds[rounds.len() / 2],
-            rounds[0],
-            rounds[rounds.len() - 1]
-        );
-    }
+    assert_eq!(gpu.context().face_pipelines(), 1, "face pipelines built for the window");
 }
 
 /// A dataset with contempt (a CK+ import) gets a seventh expression button and key 7.

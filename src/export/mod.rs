@@ -405,7 +405,7 @@ mod tests {
     #[test]
     fn sequences_stream_frames_sheet_and_gif() {
         use image::AnimationDecoder as _;
-        let plan = crate::render::testing::test_plan(40, 30);
+        let plan = crate::test_plan::test_plan(40, 30);
         let mut renderer = FrameRenderer::new(None, &plan).unwrap();
         let dir = tempfile::tempdir().unwrap();
         let phis = phis(4);

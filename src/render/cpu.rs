@@ -391,7 +391,7 @@ pub fn render_direct_within(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::testing::test_plan;
+    use crate::test_plan::test_plan;
 
     #[test]
     fn a_part_of_the_frame_has_the_bytes_of_the_whole_and_b_elsewhere() {

@@ -168,6 +168,12 @@ impl GpuContext {
         Ok(pipeline)
     }
 
+    /// How many face pipelines this device has built: one per colour format drawn in, however
+    /// many faces are drawn ([`GpuContext::face_pipeline`]).
+    pub fn face_pipelines(&self) -> usize {
+        self.face_pipelines.lock().unwrap_or_else(PoisonError::into_inner).len()
+    }
+
     /// The context a [`Backend`] asks for: `Ok(None)` means "use the CPU reference renderer" —
     /// chosen ([`Backend::Cpu`]) or fallen back to ([`Backend::Auto`] without an adapter, with a
     /// warning). [`Backend::Gpu`] without an adapter is an error.

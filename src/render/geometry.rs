@@ -165,7 +165,7 @@ fn mix_vertices(mix: &Mix<'_>) -> Vec<FaceVertex> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::testing::test_plan;
+    use crate::test_plan::test_plan;
 
     /// Twice the absolute area of a triangle at φ = 0 and at φ = 1.
     fn areas2(v: &[FaceVertex], t: &[u32]) -> [f32; 2] {

@@ -40,7 +40,6 @@ mod pipeline;
 pub mod ratio;
 mod split;
 mod target;
-pub mod testing;
 mod window;
 
 use image::RgbaImage;

@@ -1,7 +1,6 @@
 //! The face pipeline: the GPU structs of face.wgsl, and [`FacePipeline`], what every face drawn
 //! on one device in one colour format shares.
 
-use std::cell::Cell;
 use std::sync::{Arc, Mutex};
 
 use bytemuck::{Pod, Zeroable};
@@ -209,26 +208,14 @@ pub struct FacePipeline {
     format: wgpu::TextureFormat,
 }
 
-thread_local! {
-    /// [`FacePipeline`]s built on this thread, for tests that check that faces share them
-    /// ([`super::testing::face_pipelines_built`]). Per thread, so that tests running in
-    /// parallel do not count each other's.
-    static PIPELINES_BUILT: Cell<u64> = const { Cell::new(0) };
-}
-
-/// [`FacePipeline`]s built so far on the calling thread.
-pub(super) fn pipelines_built() -> u64 {
-    PIPELINES_BUILT.with(Cell::get)
-}
-
 impl FacePipeline {
     /// Compiles face.wgsl and builds both pipelines for colour targets of `format` (the shader
-    /// encodes sRGB itself where `format` does not, [`shader_encodes_srgb`]).
-    pub fn new(
+    /// encodes sRGB itself where `format` does not, [`shader_encodes_srgb`]). Only a device's
+    /// cache builds one ([`super::GpuContext::face_pipeline`]), so faces share it.
+    pub(super) fn new(
         device: &wgpu::Device,
         format: wgpu::TextureFormat,
     ) -> Result<FacePipeline, RenderError> {
-        PIPELINES_BUILT.with(|n| n.set(n.get() + 1));
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let texture_entry = |binding, view_dimension| wgpu::BindGroupLayoutEntry {
             binding,

@@ -221,7 +221,7 @@ pub fn sample_ratio(codes: &RgbaImage, code: &RatioCode, p: Vec2) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::testing::test_plan;
+    use crate::test_plan::test_plan;
 
     #[test]
     fn the_code_keeps_one_exact_and_every_ratio_within_half_a_step() {

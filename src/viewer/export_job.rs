@@ -161,7 +161,7 @@ mod tests {
 
     #[test]
     fn writes_frames_sheet_and_gif_on_the_cpu() {
-        let plan = crate::render::testing::test_plan(32, 24);
+        let plan = crate::test_plan::test_plan(32, 24);
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("seq");
         let count = AtomicUsize::new(0);

@@ -106,7 +106,7 @@ pub fn paint_landmarks(painter: &egui::Painter, points: &[Vec2], t: ScreenFromIm
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::testing::test_plan;
+    use crate::test_plan::test_plan;
 
     #[test]
     fn heat_map_is_clear_where_the_ratio_is_one() {

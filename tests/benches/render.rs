@@ -3,12 +3,16 @@
 //!
 //! `cargo bench --bench render`
 
+#[path = "../support/plan.rs"]
+mod test_plan;
+
 use std::hint::black_box;
 use std::time::Duration;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use facefuse::render::cpu;
-use facefuse::render::{GpuContext, OffscreenRenderer, testing::test_plan};
+use facefuse::render::{GpuContext, OffscreenRenderer};
+use test_plan::test_plan;
 
 const SIZES: [u32; 2] = [512, 1024];
 /// Frames of the streamed sequence (the paper's figure 5 has 6; exports are longer).

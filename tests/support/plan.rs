@@ -1,14 +1,17 @@
 //! A synthetic [`SynthesisPlan`] of any size for tests and benchmarks, built by hand (no dataset,
 //! no landmarks): a 5×5 vertex grid over the whole image, so every pixel is covered, with varied
 //! mask weights, S(1) ≠ S(0), samples of a different size with their own vertex positions, and
-//! textures with gradients and sharp features. And [`face_pipelines_built`], the count of face
-//! pipelines that tests check the viewer shares.
+//! textures with gradients and sharp features.
+//!
+//! Test scaffolding, not the library's API: the library's unit tests include this file as
+//! `crate::test_plan` (where `facefuse` names the crate itself), the integration tests and the
+//! benchmark by path.
 
 use glam::Vec2;
 use image::{Rgba, RgbaImage};
 
-use crate::mesh::FaceMesh;
-use crate::plan::{SynthesisPlan, TextureOptions};
+use facefuse::mesh::FaceMesh;
+use facefuse::plan::{SynthesisPlan, TextureOptions};
 
 /// Vertices per side of the grid.
 const GRID: usize = 5;
@@ -45,7 +48,7 @@ fn hash(x: u32, y: u32, seed: u32) -> f32 {
 
 /// The target B: colour gradients, a checkerboard of 16-pixel blocks, a one-pixel cross, per-pixel
 /// noise in blue (so that any shift or skew of rows shows), alpha with a gradient band.
-pub fn target_image(width: u32, height: u32) -> RgbaImage {
+fn target_image(width: u32, height: u32) -> RgbaImage {
     RgbaImage::from_fn(width, height, |x, y| {
         let checker = ((x / 16 + y / 16) % 2) as f32;
         let r = 20.0 + 215.0 * x as f32 / width as f32;
@@ -63,7 +66,7 @@ pub fn target_image(width: u32, height: u32) -> RgbaImage {
 /// A sample image: smooth shading; the expression adds dark wrinkle stripes (ratios below the
 /// lower clamp at their core), a bright highlight (above the upper clamp) and near-black pupils
 /// where ε matters.
-pub fn sample_image(width: u32, height: u32, expression: bool) -> RgbaImage {
+fn sample_image(width: u32, height: u32, expression: bool) -> RgbaImage {
     RgbaImage::from_fn(width, height, |x, y| {
         let (u, v) = (x as f32 / width as f32, y as f32 / height as f32);
         let mut c = [0.55 + 0.3 * u, 0.45 + 0.2 * v, 0.35 + 0.25 * (u * v)];
@@ -142,11 +145,4 @@ pub fn test_plan(width: u32, height: u32) -> SynthesisPlan {
         texture: TextureOptions::default(),
         mouth: None,
     }
-}
-
-/// How many face pipelines ([`super::FacePipeline`]) were built so far on the calling thread:
-/// for tests that check that faces share their device's pipeline (the viewer builds one per
-/// window, however many plans it shows).
-pub fn face_pipelines_built() -> u64 {
-    super::pipeline::pipelines_built()
 }
