@@ -16,7 +16,7 @@ override ENCODE_SRGB: bool = false;
 
 // Parts of the mix that `fs_main` multiplies, 1 to 7 (plan::mix::MAX_PARTS): a pipeline constant
 // like ENCODE_SRGB, so that each part's read is straight-line code. A loop over a uniform count
-// cost llvmpipe a quarter of a one-part frame (measured; README "The GPU frame on lavapipe").
+// cost llvmpipe a quarter of a one-part frame (measured; docs/decisions.md "The baked ratio").
 override PARTS: u32 = 1u;
 
 // Mirrors `FaceUniforms` in src/render/pipeline.rs (288 bytes, no implicit padding).

@@ -355,8 +355,8 @@ pub struct ExportArgs {
     #[arg(long, value_name = "NAME=X,…", value_parser = parse_mix, conflicts_with_all = ["expression", "timeline"])]
     pub mix: Option<MixSpec>,
     /// A keyframed sequence of mixes (JSON: {"fps": 30, "keyframes": [{"t": 0, "mix": {}},
-    /// {"t": 1.5, "mix": {"happy": 0.8}, "ease": "ease-in-out"}]}; README "Mixed expressions and
-    /// timelines"): frames NAME_timeline_METHOD_f00000.png … at the frame rate, streamed to every
+    /// {"t": 1.5, "mix": {"happy": 0.8}, "ease": "ease-in-out"}]}; docs/usage.md "Mixed expressions
+    /// and timelines"): frames NAME_timeline_METHOD_f00000.png … at the frame rate, streamed to every
     /// output as they render (a long sequence is never held in memory).
     #[arg(long, value_name = "FILE.json", conflicts_with_all = ["expression", "phi", "frames"])]
     pub timeline: Option<PathBuf>,
@@ -433,7 +433,7 @@ pub struct ExportArgs {
     /// With --targets: export only slice K of N (K from 0 to N − 1; target i of the sorted
     /// targets is in slice i mod N), into an --out shared with the other slices. Each target's
     /// files are moved in when complete, with a record; a rerun skips complete targets, and a
-    /// failed target is recorded and does not stop the slice (README "Batches on a cluster").
+    /// failed target is recorded and does not stop the slice (docs/cluster.md "Resuming and failures").
     /// Without it, SLURM_ARRAY_TASK_ID and SLURM_ARRAY_TASK_COUNT, or JOB_COMPLETION_INDEX with
     /// --shards, choose the slice.
     #[arg(long, value_name = "K/N", value_parser = parse_shard, requires = "targets")]

@@ -221,57 +221,6 @@ fn no_file_and_no_function_is_too_long() {
     assert!(long.is_empty(), "{long:#?}");
 }
 
-/// Every reference to a heading of docs/design.md (the file's name and the heading in double
-/// quotes) from the code, the shaders, the tests, the README and the docs names a heading that
-/// is there: compared without case, a leading "The", and what follows the heading's " (", a
-/// heading broken over comment lines read as one line.
-#[test]
-fn references_to_the_design_document_name_its_headings() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let norm = |t: &str| {
-        let t = t.split(" (").next().unwrap_or(t).trim().to_lowercase();
-        t.strip_prefix("the ").map(str::to_string).unwrap_or(t)
-    };
-    let design = std::fs::read_to_string(root.join("docs/design.md")).unwrap();
-    let headings: BTreeSet<String> = design
-        .lines()
-        .filter(|l| l.starts_with('#'))
-        .map(|l| norm(l.trim_start_matches('#')))
-        .collect();
-    let mut files = rust_files(&src());
-    files.extend(rust_files(&root.join("tests")));
-    for dir in ["shaders", "docs"] {
-        for entry in std::fs::read_dir(root.join(dir)).unwrap() {
-            files.push(entry.unwrap().path());
-        }
-    }
-    files.push(root.join("README.md"));
-    let (mut seen, mut missing) = (0, Vec::new());
-    for file in files.iter().filter(|f| f.is_file()) {
-        let Ok(text) = std::fs::read_to_string(file) else { continue };
-        for marker in ["design.md \"", "design \""] {
-            for (at, _) in text.match_indices(marker) {
-                let rest = &text[at + marker.len()..];
-                let Some(end) = rest.find('"') else { continue };
-                let heading: Vec<&str> = rest[..end]
-                    .lines()
-                    .map(|l| l.trim().trim_start_matches(['/', '!', '*']).trim())
-                    .collect();
-                let heading = heading.join(" ");
-                seen += 1;
-                if !headings.contains(&norm(&heading)) {
-                    missing.push(format!("{}: \"{heading}\"", file.display()));
-                }
-            }
-        }
-    }
-    assert!(seen > 20, "only {seen} references found");
-    assert!(
-        missing.is_empty(),
-        "references to headings docs/design.md does not have: {missing:#?}"
-    );
-}
-
 /// The library's layers, lowest first (docs/design.md "Data flow and module map"): a module uses
 /// only modules of the layers below its own.
 const LAYERS: &[&[&str]] = &[

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// The command that writes `assets_synthetic/` (README, "Synthetic data").
+/// The command that writes `assets_synthetic/` (docs/datasets.md "Synthetic data").
 const ASSETS_ARGS: [&str; 7] =
     ["synth", "--subjects", "8", "--intensities", "0.5", "--intensity-subjects", "2"];
 
@@ -610,7 +610,7 @@ fn the_gif_is_close_to_its_frames() {
         let phi = facefuse::export::phis(4)[i];
         let png = image::open(out.join(facefuse::export::frame_name("s080_happy_fusion", phi)));
         let png = png.unwrap().into_rgba8();
-        let e = facefuse::texture::color::mean_delta_e(&png, decoded[k].buffer()).unwrap();
+        let e = facefuse::texture::color::mean_delta_e(&png, decoded[k].buffer(), None).unwrap();
         eprintln!("GIF frame {k}: ΔE {e:.2} from frame {i}");
         assert!(e < 2.5, "GIF frame {k} is ΔE {e:.2} from frame {i}");
     }

@@ -65,7 +65,7 @@ fn video_delta_e(png: &image::RgbaImage, rgb: &[u8], width: usize) -> f64 {
         let i = (y as usize * width + x as usize) * 3;
         image::Rgba([rgb[i], rgb[i + 1], rgb[i + 2], 255])
     });
-    facefuse::texture::color::mean_delta_e(png, &picture).unwrap()
+    facefuse::texture::color::mean_delta_e(png, &picture, None).unwrap()
 }
 
 /// The bound on a video frame's mean CIELab ΔE from its PNG. Measured on the built-in face:

@@ -91,8 +91,8 @@ fn the_search_finds_held_out_built_in_faces() {
     // Measured: mean 3.3 %, each face 1.0–3.3 % but s082 (the placement alone: mean 11 %).
     // s082 (dark skin, 2.3× and rolled 0.2 rad) ends 19.1 % off (19.7 % before the starts that
     // fit the turn): the detector's upright box cuts its chin, and from no start of the search
-    // (scaled, shifted, rolled) does the best-scoring result come nearer than 15 %; README
-    // "Known limitations".
+    // (scaled, shifted, rolled) does the best-scoring result come nearer than 15 %; docs/landmarks.md
+    // "Limits".
     assert_nme("held-out built-in faces", &errors, 0.05, 0.25);
 }
 

@@ -36,7 +36,7 @@ const MAX_BLUE_GREEN: f64 = 0.01;
 /// At most this share of the interior may be brighter than the brightest skin (3 %).
 const MAX_BRIGHTER: f64 = 0.03;
 /// Blue-green in CIELab: a* and b* both below −3 (a neutral grey or white has both near 0).
-const TINT: f32 = -3.0;
+const TINT: f64 = -3.0;
 
 /// Pixel indices of the plan's mouth interior at φ = 1.
 fn interior(plan: &SynthesisPlan) -> Vec<usize> {
@@ -50,7 +50,7 @@ fn interior(plan: &SynthesisPlan) -> Vec<usize> {
 
 /// L* of the photo's brightest skin: the 99.5th percentile over the face's cheeks, chin and
 /// nose (the triangles of jaw and nose landmarks, as the mouth's gain measures skin).
-fn brightest_skin(plan: &SynthesisPlan) -> f32 {
+fn brightest_skin(plan: &SynthesisPlan) -> f64 {
     let skin = |i: u32| (i as usize) < 17 || (27..36).contains(&(i as usize));
     let tris: Vec<[u32; 3]> =
         plan.mesh.triangles.iter().copied().filter(|t| t.iter().all(|&i| skin(i))).collect();
@@ -61,8 +61,8 @@ fn brightest_skin(plan: &SynthesisPlan) -> f32 {
         l.push(lab([raw[4 * i], raw[4 * i + 1], raw[4 * i + 2]])[0]);
     });
     assert!(l.len() > 100, "only {} skin pixels", l.len());
-    l.sort_by(f32::total_cmp);
-    l[(l.len() as f32 * 0.995) as usize]
+    l.sort_by(f64::total_cmp);
+    l[(l.len() as f64 * 0.995) as usize]
 }
 
 /// The shares of the interior of `frame` that are blue-green and brighter than the skin.

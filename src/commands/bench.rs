@@ -1,4 +1,4 @@
-//! `facefuse bench`: the speed figures of the README, measured on this machine.
+//! `facefuse bench`: the speed figures of docs/performance.md "Figures", measured on this machine.
 
 use std::time::Instant;
 

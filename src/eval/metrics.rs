@@ -55,29 +55,6 @@ pub fn mouth_region(landmarks: &Shape, (w, h): (u32, u32)) -> Option<Vec<bool>> 
     (count >= MIN_MOUTH_PIXELS).then_some(region)
 }
 
-/// The mean CIE76 colour difference ΔE*ab (D65) of `a` and `b` over `region`: about 2.3 is a
-/// just-noticeable difference; teal teeth against white ones are tens.
-pub fn mean_delta_e(a: &RgbaImage, b: &RgbaImage, region: &[bool]) -> f64 {
-    let lab = |p: &[u8]| {
-        let lin = |c: u8| crate::texture::color::decode(c) as f64;
-        let (r, g, b) = (lin(p[0]), lin(p[1]), lin(p[2]));
-        let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
-        let y = 0.2126 * r + 0.7152 * g + 0.0722 * b;
-        let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
-        let f = |t: f64| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
-        [116.0 * f(y) - 16.0, 500.0 * (f(x) - f(y)), 200.0 * (f(y) - f(z))]
-    };
-    let (mut sum, mut n) = (0.0, 0usize);
-    for ((p, q), _) in
-        a.as_raw().chunks_exact(4).zip(b.as_raw().chunks_exact(4)).zip(region).filter(|(_, r)| **r)
-    {
-        let (u, v) = (lab(p), lab(q));
-        sum += ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt();
-        n += 1;
-    }
-    if n == 0 { f64::NAN } else { sum / n as f64 }
-}
-
 /// PSNR in dB of `a` against `b` over the pixels where `region` is true (all if `None`), on the
 /// 8-bit sRGB codes of R, G and B (peak 255), as image codecs report it. Identical images give
 /// `f64::INFINITY` (written as `null` in report.json); an empty region gives NaN.

@@ -328,7 +328,7 @@ impl<'a> Held<'a> {
         let (mouth_psnr, mouth_delta_e) = match mouth.flatten() {
             Some(region) => (
                 Some(metrics::psnr(out, &truth.image, Some(&region))),
-                Some(metrics::mean_delta_e(out, &truth.image, &region)),
+                crate::texture::color::mean_delta_e(out, &truth.image, Some(&region)),
             ),
             None => (None, None),
         };

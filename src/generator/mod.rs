@@ -2,7 +2,7 @@
 //! the neutral face and the six basic expressions at any intensity (and contempt, which only the
 //! CK+-layout writer [`ckplus`] uses: the built-in dataset keeps the six).
 //!
-//! No public expression database may be shipped (docs/design.md, "Synthetic data"), so facefuse makes
+//! No public expression database may be shipped (docs/datasets.md "Synthetic data"), so facefuse makes
 //! its own. A [`Subject`] is drawn from `(seed, index)` and renders itself; the built-in dataset is
 //! [`builtin_subjects`] ([`BUILTIN_SUBJECTS`] subjects of [`BUILTIN_SEED`], 7 images each).
 //!

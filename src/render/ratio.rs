@@ -11,7 +11,7 @@
 //! L = max(ln r_max, −ln r_min) (ln 5 for the default clamp [0.2, 5]), so R′ = 1 is code 128
 //! exactly and R′ = exp(L·(c − 128)/127). A code step is 1.3 % of R′, which moves an output
 //! pixel by at most half a code; the frame filters the codes bilinearly, i.e. interpolates ln R′.
-//! `Rgba8Unorm` is the cheapest texture llvmpipe filters (the README measures the formats); a
+//! `Rgba8Unorm` is the cheapest texture llvmpipe filters (docs/performance.md "The GPU frame on lavapipe" measures the formats); a
 //! 16-bit float texture would keep 0.05 % steps and cost more per read than the sRGB texture
 //! it replaces.
 

@@ -11,7 +11,7 @@
 //! sides of every branch under a lane mask, so `fs_main`'s early exit for m = 0 saves it nothing,
 //! and on face plans a third of the pixels that change lie outside the mask (the band between the
 //! face's outline and the fixed ring). Why not a depth or stencil test per fragment: on llvmpipe
-//! the test costs about what it saves (measured, see the README's performance section).
+//! the test costs about what it saves (measured: docs/decisions.md "The GPU frame on lavapipe").
 //!
 //! A new vertex interpolates every attribute of its edge's endpoints (the position at φ = 0 and
 //! each part's displacement, the position in B, the mask weight) with one parameter, so it sits on that edge at every φ

@@ -150,10 +150,16 @@ pub fn to_grayscale(image: &image::RgbaImage) -> image::RgbaImage {
     out
 }
 
-/// The luminance weights of linear Rec. 709 / sRGB primaries (the Y row of the XYZ matrix
-/// below). Every luminance in facefuse is this one ([`luminance`]), but the f64 CIELab of the
-/// evaluation's ΔE.
-pub const LUMINANCE: [f32; 3] = [0.2126, 0.7152, 0.0722];
+/// Linear sRGB (Rec. 709 primaries) to CIE XYZ under D65; its middle row, Y, is the luminance.
+const XYZ_FROM_LINEAR: [[f64; 3]; 3] =
+    [[0.4124, 0.3576, 0.1805], [0.2126, 0.7152, 0.0722], [0.0193, 0.1192, 0.9505]];
+/// The D65 white point in XYZ (Y = 1), CIELab's reference white.
+const D65_WHITE: [f64; 3] = [0.95047, 1.0, 1.08883];
+
+/// The luminance weights of linear Rec. 709 / sRGB primaries: the Y row of the XYZ matrix that
+/// [`lab`] uses. Every luminance in facefuse is this one ([`luminance`]).
+pub const LUMINANCE: [f32; 3] =
+    [XYZ_FROM_LINEAR[1][0] as f32, XYZ_FROM_LINEAR[1][1] as f32, XYZ_FROM_LINEAR[1][2] as f32];
 
 /// Y of linear RGB: 0.2126 r + 0.7152 g + 0.0722 b, summed in that order (as `Vec3::dot` with
 /// [`LUMINANCE`] sums it, bit for bit).
@@ -162,38 +168,49 @@ pub fn luminance(rgb: [f32; 3]) -> f32 {
     LUMINANCE[0] * rgb[0] + LUMINANCE[1] * rgb[1] + LUMINANCE[2] * rgb[2]
 }
 
-/// CIELab (D65 white) of an sRGB byte triple.
-pub fn lab(p: [u8; 3]) -> [f32; 3] {
-    let [r, g, b] = p.map(decode);
-    let x = (0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.95047;
-    let y = luminance([r, g, b]);
-    let z = (0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.08883;
-    let f = |t: f32| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
-    let (fx, fy, fz) = (f(x), f(y), f(z));
-    [116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)]
+/// CIELab (D65 white) of an sRGB byte triple, in f64.
+pub fn lab(p: [u8; 3]) -> [f64; 3] {
+    let rgb = p.map(|c| f64::from(decode(c)));
+    let [x, y, z] = [0, 1, 2].map(|i| {
+        let m = XYZ_FROM_LINEAR[i];
+        (m[0] * rgb[0] + m[1] * rgb[1] + m[2] * rgb[2]) / D65_WHITE[i]
+    });
+    let f = |t: f64| if t > 0.008856 { t.cbrt() } else { 7.787 * t + 16.0 / 116.0 };
+    [116.0 * f(y) - 16.0, 500.0 * (f(x) - f(y)), 200.0 * (f(y) - f(z))]
 }
 
-/// The mean CIELab distance (ΔE*76) between two images of one size, over every pixel (alpha
-/// ignored); `None` when the sizes differ or they are empty.
-pub fn mean_delta_e(a: &image::RgbaImage, b: &image::RgbaImage) -> Option<f64> {
-    if a.dimensions() != b.dimensions() || a.width() == 0 || a.height() == 0 {
+/// The mean CIE76 colour difference ΔE*ab (D65) of two images of one size over the pixels where
+/// `region` is true (all if `None`; alpha ignored): about 2.3 is a just-noticeable difference,
+/// teal teeth against white ones are tens. `None` when the sizes differ or no pixel counts.
+pub fn mean_delta_e(
+    a: &image::RgbaImage,
+    b: &image::RgbaImage,
+    region: Option<&[bool]>,
+) -> Option<f64> {
+    if a.dimensions() != b.dimensions() {
         return None;
     }
-    let sum: f64 = a
-        .pixels()
-        .zip(b.pixels())
-        .map(|(p, q)| {
-            let (l, m) = (lab([p[0], p[1], p[2]]), lab([q[0], q[1], q[2]]));
-            let d: f32 = l.iter().zip(&m).map(|(x, y)| (x - y) * (x - y)).sum();
-            f64::from(d.sqrt())
-        })
-        .sum();
-    Some(sum / f64::from(a.width() * a.height()))
+    let (mut sum, mut n) = (0.0, 0usize);
+    let pixels = a.as_raw().chunks_exact(4).zip(b.as_raw().chunks_exact(4)).enumerate();
+    for (_, (p, q)) in pixels.filter(|(i, _)| region.is_none_or(|r| r.get(*i) == Some(&true))) {
+        let (u, v) = (lab([p[0], p[1], p[2]]), lab([q[0], q[1], q[2]]));
+        sum += ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2) + (u[2] - v[2]).powi(2)).sqrt();
+        n += 1;
+    }
+    (n > 0).then(|| sum / n as f64)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_luminance_weights_are_rec_709s_in_f32() {
+        assert_eq!(LUMINANCE, [0.2126f32, 0.7152, 0.0722]);
+        // White is L* 100 and neutral, but for the four-digit matrix's rounding.
+        let [l, a, b] = lab([255; 3]);
+        assert!((l - 100.0).abs() < 1e-3 && a.abs() < 0.02 && b.abs() < 0.02, "{l} {a} {b}");
+    }
 
     #[test]
     fn encode_matches_the_transfer_function_and_inverts_decode() {
