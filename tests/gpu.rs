@@ -356,7 +356,7 @@ fn frames_from_the_dirty_rect_equal_the_whole_target() {
         }
         for phi in [1.0, 0.35, 0.0, 0.8] {
             let frame = gpu.render(phi).expect("frame");
-            let whole = gpu.read_target().expect("target");
+            let whole = gpu.read_canvas().expect("target");
             assert!(frame == whole, "{name} φ = {phi}: {} codes off", diff(&frame, &whole).max);
             for (x, y, p) in frame.enumerate_pixels() {
                 if !rect.contains(x, y) {

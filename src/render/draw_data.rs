@@ -58,7 +58,7 @@ pub struct FaceDrawData {
     /// coverage is measured from; `None` without a mouth interior.
     outline: Option<[FaceVertex; OUTLINE]>,
     uniforms: FaceUniforms,
-    /// B, also what a [`super::FaceTarget`] starts from (`COPY_SRC`).
+    /// B, also what a [`super::FaceCanvas`] starts from (`COPY_SRC`).
     target_texture: wgpu::Texture,
 }
 

@@ -19,7 +19,7 @@ use crate::plan::{MAX_PARTS, Mix};
 ///
 /// Only the triangles that change the picture are listed. The others show B unchanged (every
 /// vertex a fixed anchor outside the mask: the photo around the face), and every target the face
-/// is drawn into already holds B ([`super::FaceTarget`]), so they are never drawn.
+/// is drawn into already holds B ([`super::FaceCanvas`]), so they are never drawn.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FaceGeometry {
     /// The mesh's vertices in mesh order, then the vertices of the cut along the mask's edge.

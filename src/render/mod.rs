@@ -19,7 +19,7 @@
 //!   along the mask's edge, their bounds), pure CPU.
 //! - [`FaceDrawData`]: one plan or mix uploaded (B, the baked ratio, uniforms, buffers, bind
 //!   groups).
-//! - [`FaceTarget`]: a texture of the plan's size holding B, which the face is drawn over; the
+//! - [`FaceCanvas`]: a texture of the plan's size holding B, which the face is drawn over; the
 //!   offscreen frame and the viewer's face texture alike.
 //! - [`OffscreenRenderer`]: frames as images, and streamed sequences for export.
 //! - [`WindowGpu`], [`paint_face`], [`PanelTexture`]: the viewer's window (egui-wgpu), behind
@@ -29,6 +29,7 @@
 //! - [`FrameRenderer`] / [`render_frames`]: GPU or CPU reference by [`Backend`].
 
 mod blit;
+mod canvas;
 mod check;
 pub mod cpu;
 mod device;
@@ -39,20 +40,19 @@ mod panel;
 mod pipeline;
 pub mod ratio;
 mod split;
-mod target;
 mod window;
 
 use image::RgbaImage;
 use rayon::prelude::*;
 
 pub use blit::{BLIT_WGSL, Blitter};
+pub use canvas::{CanvasUse, FaceCanvas};
 pub use device::{Backend, GpuContext, MAX_TEXTURE_ENV, REQUIRE_GPU_ENV, context_for_tests};
 pub use draw_data::FaceDrawData;
 pub use geometry::FaceGeometry;
 pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, PixelRect, READBACK_RING, RowLayout};
 pub use panel::PanelTexture;
 pub use pipeline::{FACE_WGSL, FacePipeline, FaceUniforms, FaceVertex, shader_encodes_srgb};
-pub use target::{FaceTarget, TargetUse};
 pub use window::{
     FaceId, MAX_ZOOMED_SIDE, WindowGpu, paint_face, paint_face_zoomed, present_without_vsync,
 };
@@ -139,12 +139,9 @@ pub enum RenderError {
     /// The mapping callback of a readback never ran.
     #[error("a readback buffer mapping was lost (device lost?)")]
     MapLost,
-    /// The offscreen target takes `Rgba8UnormSrgb` or `Rgba8Unorm` only.
+    /// The offscreen canvas takes `Rgba8UnormSrgb` or `Rgba8Unorm` only.
     #[error("offscreen frames are Rgba8UnormSrgb or Rgba8Unorm, not {0:?}")]
     UnsupportedFormat(wgpu::TextureFormat),
-    /// PNG encoding failed.
-    #[error(transparent)]
-    Png(#[from] image::ImageError),
 }
 
 /// Frames of one plan, or of a mix, from the GPU or from the CPU reference renderer, as a

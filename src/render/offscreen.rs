@@ -1,4 +1,4 @@
-//! Headless frames: an `Rgba8UnormSrgb` target of the plan's size, readback through buffers with
+//! Headless frames: an `Rgba8UnormSrgb` canvas of the plan's size, readback through buffers with
 //! rows padded to [`wgpu::COPY_BYTES_PER_ROW_ALIGNMENT`], and a streaming sequence that overlaps
 //! GPU work, readback and per-frame CPU work (PNG encoding) on the rayon pool.
 //!
@@ -13,7 +13,7 @@ use std::sync::mpsc;
 use glam::Vec2;
 use image::RgbaImage;
 
-use super::{FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
+use super::{CanvasUse, FaceCanvas, FaceDrawData, FacePipeline, GpuContext, RenderError};
 use crate::plan::{Mix, Weights};
 
 /// Readback buffers in flight during a sequence: frame i + 2 renders while frame i is copied out
@@ -126,7 +126,7 @@ pub struct OffscreenRenderer {
     pipeline: FacePipeline,
     face: FaceDrawData,
     /// The frame, B where nothing is drawn.
-    target: FaceTarget,
+    canvas: FaceCanvas,
     /// B, the pixels outside `dirty`.
     background: RgbaImage,
     /// The rectangle that frames change ([`PixelRect::covering`] the changing triangles).
@@ -137,7 +137,7 @@ pub struct OffscreenRenderer {
 }
 
 impl OffscreenRenderer {
-    /// Uploads a plan or a mix (`face`) and allocates the target ([`OFFSCREEN_FORMAT`]) and
+    /// Uploads a plan or a mix (`face`) and allocates the canvas ([`OFFSCREEN_FORMAT`]) and
     /// [`READBACK_RING`] readback buffers.
     pub fn new<'a>(
         ctx: &GpuContext,
@@ -146,7 +146,7 @@ impl OffscreenRenderer {
         OffscreenRenderer::with_format(ctx, face, OFFSCREEN_FORMAT)
     }
 
-    /// [`OffscreenRenderer::new`] with a target of `Rgba8UnormSrgb` (the hardware encodes) or
+    /// [`OffscreenRenderer::new`] with a canvas of `Rgba8UnormSrgb` (the hardware encodes) or
     /// `Rgba8Unorm` (the shader encodes, as for a window's format; see
     /// [`super::shader_encodes_srgb`]). Both give the same sRGB bytes.
     pub fn with_format<'a>(
@@ -176,12 +176,12 @@ impl OffscreenRenderer {
                 })
             })
             .collect();
-        let target = FaceTarget::new(device, &ctx.queue, &pipeline, &face, TargetUse::ReadBack);
+        let canvas = FaceCanvas::new(device, &ctx.queue, &pipeline, &face, CanvasUse::ReadBack);
         Ok(OffscreenRenderer {
             ctx: ctx.clone(),
             pipeline,
             face,
-            target,
+            canvas,
             background: plan.target.clone(),
             dirty,
             rows,
@@ -301,8 +301,8 @@ impl OffscreenRenderer {
     }
 
     /// Records and submits frame `frame` into readback slot `slot`: the changing triangles drawn
-    /// over the target (which holds B elsewhere, as `render::cpu::render` starts from B), the
-    /// dirty rectangle of the target copied into the slot's buffer; then asks for the mapping.
+    /// over the canvas (which holds B elsewhere, as `render::cpu::render` starts from B), the
+    /// dirty rectangle of the canvas copied into the slot's buffer; then asks for the mapping.
     fn submit(
         &mut self,
         frame: usize,
@@ -318,11 +318,11 @@ impl OffscreenRenderer {
         self.face.set_weights(queue, weights);
         let mut encoder = device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face frame") });
-        self.pipeline.draw_over(&mut encoder, &self.face, &self.target);
+        self.pipeline.draw_over(&mut encoder, &self.face, &self.canvas);
         let buffer = &self.ring[slot];
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
-                texture: self.target.texture(),
+                texture: self.canvas.texture(),
                 mip_level: 0,
                 origin: self.dirty.origin(),
                 aspect: wgpu::TextureAspect::All,
@@ -398,22 +398,22 @@ impl OffscreenRenderer {
         RgbaImage::from_raw(width, height, pixels).ok_or(RenderError::MapLost)
     }
 
-    /// The whole target as the GPU holds it after the frames submitted so far, read back in
+    /// The whole canvas as the GPU holds it after the frames submitted so far, read back in
     /// full (not the dirty rectangle pasted into B, as frames are): for tests and debugging.
-    pub fn read_target(&mut self) -> Result<RgbaImage, RenderError> {
+    pub fn read_canvas(&mut self) -> Result<RgbaImage, RenderError> {
         let (device, queue) = (&self.ctx.device, &self.ctx.queue);
         let (width, height) = self.size();
         let rows = RowLayout::new(width, height);
         let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("face target readback"),
+            label: Some("face canvas readback"),
             size: rows.buffer_size(),
             usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
             mapped_at_creation: false,
         });
         let mut encoder = device
-            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face target") });
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("face canvas") });
         encoder.copy_texture_to_buffer(
-            self.target.texture().as_image_copy(),
+            self.canvas.texture().as_image_copy(),
             wgpu::TexelCopyBufferInfo {
                 buffer: &buffer,
                 layout: wgpu::TexelCopyBufferLayout {

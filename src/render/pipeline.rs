@@ -5,7 +5,7 @@ use std::sync::{Arc, Mutex};
 
 use bytemuck::{Pod, Zeroable};
 
-use super::{FaceDrawData, FaceTarget, RenderError};
+use super::{FaceCanvas, FaceDrawData, RenderError};
 use crate::plan::MAX_PARTS;
 
 /// Per-frame and per-plan constants of face.wgsl.
@@ -307,7 +307,7 @@ impl FacePipeline {
         })
     }
 
-    /// Records a pass that draws the changing triangles of `face` over `target`, which holds B
+    /// Records a pass that draws the changing triangles of `face` over `canvas`, which holds B
     /// elsewhere (the offscreen frame, the viewer's face texture): the photo around the face is
     /// not drawn again. At 1024² that is most of a frame's fragment work on a software
     /// rasterizer.
@@ -315,12 +315,12 @@ impl FacePipeline {
         &self,
         encoder: &mut wgpu::CommandEncoder,
         face: &FaceDrawData,
-        target: &FaceTarget,
+        canvas: &FaceCanvas,
     ) {
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("face pass"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: target.view(),
+                view: canvas.view(),
                 depth_slice: None,
                 resolve_target: None,
                 ops: wgpu::Operations { load: wgpu::LoadOp::Load, store: wgpu::StoreOp::Store },

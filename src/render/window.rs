@@ -1,7 +1,7 @@
 //! The faces of the viewer's window, drawn by the export's own pipeline inside egui:
 //! [`WindowGpu`], the window's GPU as the viewer sees it, without a wgpu type in sight.
 //!
-//! Each face is rendered into a [`FaceTarget`] of its plan's size, and an egui-wgpu paint
+//! Each face is rendered into a [`FaceCanvas`] of its plan's size, and an egui-wgpu paint
 //! callback shows that texture over the face's rectangle ([`paint_face`]).
 //!
 //! Why not draw the mesh straight into egui's pass: egui repaints the whole window every frame,
@@ -24,7 +24,7 @@ use std::collections::HashMap;
 
 use egui_wgpu::{CallbackResources, CallbackTrait, RenderState, ScreenDescriptor};
 
-use super::{Blitter, FaceDrawData, FacePipeline, FaceTarget, GpuContext, RenderError, TargetUse};
+use super::{Blitter, CanvasUse, FaceCanvas, FaceDrawData, FacePipeline, GpuContext, RenderError};
 use crate::plan::{MAX_PARTS, Mix, Weights};
 
 /// The format of the face textures: sRGB bytes, as the window's non-sRGB formats take them.
@@ -87,16 +87,16 @@ impl WindowGpu {
     }
 
     /// Uploads a plan or a mix (`face`) for face `id`, replacing what that face drew: its
-    /// [`FaceDrawData`] and [`FaceTarget`], drawn with the one face pipeline of the window. The
+    /// [`FaceDrawData`] and [`FaceCanvas`], drawn with the one face pipeline of the window. The
     /// only upload a face ever gets: later frames change the intensities alone ([`paint_face`]).
     pub fn upload_face<'a>(&self, id: FaceId, face: impl Into<Mix<'a>>) -> Result<(), RenderError> {
         let ctx = &self.shared.context;
         let (device, queue) = (&ctx.device, &ctx.queue);
         let pipeline = ctx.face_pipeline(FACE_FORMAT)?;
         let data = FaceDrawData::new(device, queue, &pipeline, face)?;
-        let target = FaceTarget::new(device, queue, &pipeline, &data, TargetUse::Shown);
-        let shown = self.shared.blitter.bind(device, target.texture());
-        let face = WindowFace { data, target, shown, drawn: None };
+        let canvas = FaceCanvas::new(device, queue, &pipeline, &data, CanvasUse::Shown);
+        let shown = self.shared.blitter.bind(device, canvas.texture());
+        let face = WindowFace { data, canvas, shown, drawn: None };
 
         let mut renderer = self.render_state.renderer.write();
         let resources = &mut renderer.callback_resources;
@@ -194,7 +194,7 @@ pub fn paint_face_zoomed(
 /// that texture.
 struct WindowFace {
     data: FaceDrawData,
-    target: FaceTarget,
+    canvas: FaceCanvas,
     shown: wgpu::BindGroup,
     /// The intensities the texture holds, as bits (`None`: only B, nothing drawn yet).
     drawn: Option<[u32; MAX_PARTS]>,
@@ -241,7 +241,7 @@ impl CallbackTrait for FaceCallback {
         }
         // φ moved: one uniform write, and the changing triangles drawn over B.
         face.data.set_weights(queue, &self.weights);
-        pipeline.draw_over(encoder, &face.data, &face.target);
+        pipeline.draw_over(encoder, &face.data, &face.canvas);
         face.drawn = Some(bits);
         Vec::new()
     }

@@ -48,7 +48,6 @@ const UNREACHABLE: &[(&str, &str)] = &[
     ("RenderError::Map", "device lost while mapping a readback"),
     ("RenderError::MapRange", "a mapped readback of the wrong size: a bug"),
     ("RenderError::MapLost", "a readback whose callback never ran: device lost"),
-    ("RenderError::Png", "encoding a frame the renderer made"),
     (
         "RenderError::TextureSize",
         "needs a GPU adapter (--backend gpu with a photo past its limit; tests/photos.rs checks it on lavapipe); without one, --backend gpu stops at RenderError::NoAdapter, which has rows",

@@ -1,13 +1,13 @@
-//! [`FaceTarget`]: the texture a face is drawn into, offscreen and in the viewer alike.
+//! [`FaceCanvas`]: the texture a face is drawn into, offscreen and in the viewer alike.
 
 use super::{FaceDrawData, FacePipeline};
 
-/// What a [`FaceTarget`] is for, besides being drawn into.
+/// What a [`FaceCanvas`] is for, besides being drawn into.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum TargetUse {
+pub enum CanvasUse {
     /// Frames are copied out of it to the CPU (the offscreen renderer, the export).
     ReadBack,
-    /// It is sampled by the viewer's blit ([`super::Blitter::bind`]), which reads a plain target
+    /// It is sampled by the viewer's blit ([`super::Blitter::bind`]), which reads a plain canvas
     /// through an sRGB view when the window's format is sRGB: that view format is allowed.
     Shown,
 }
@@ -15,33 +15,33 @@ pub enum TargetUse {
 /// A texture of the plan's size and the pipeline's format that holds B, and its view: the face
 /// is drawn over it ([`FacePipeline::draw_over`]), only where it changes the picture.
 ///
-/// B goes in once, when the target is made: the triangles that show B unchanged are never
+/// B goes in once, when the canvas is made: the triangles that show B unchanged are never
 /// drawn, and the others tile the same region (bounded by fixed anchors) at every φ, so each
 /// frame repaints exactly what it changes.
 #[derive(Debug)]
-pub struct FaceTarget {
+pub struct FaceCanvas {
     texture: wgpu::Texture,
     view: wgpu::TextureView,
 }
 
-impl FaceTarget {
-    /// A target for `face` drawn with `pipeline` (its format), B copied in and submitted.
+impl FaceCanvas {
+    /// A canvas for `face` drawn with `pipeline` (its format), B copied in and submitted.
     pub fn new(
         device: &wgpu::Device,
         queue: &wgpu::Queue,
         pipeline: &FacePipeline,
         face: &FaceDrawData,
-        usage: TargetUse,
-    ) -> FaceTarget {
+        usage: CanvasUse,
+    ) -> FaceCanvas {
         let format = pipeline.format();
         let size = face.target_texture().size();
         let srgb = [format.add_srgb_suffix()];
         let (label, extra, view_formats): (_, _, &[wgpu::TextureFormat]) = match usage {
-            TargetUse::ReadBack => ("face target (read back)", wgpu::TextureUsages::COPY_SRC, &[]),
-            TargetUse::Shown if srgb[0] != format => {
-                ("face target (shown)", wgpu::TextureUsages::TEXTURE_BINDING, &srgb)
+            CanvasUse::ReadBack => ("face canvas (read back)", wgpu::TextureUsages::COPY_SRC, &[]),
+            CanvasUse::Shown if srgb[0] != format => {
+                ("face canvas (shown)", wgpu::TextureUsages::TEXTURE_BINDING, &srgb)
             }
-            TargetUse::Shown => ("face target (shown)", wgpu::TextureUsages::TEXTURE_BINDING, &[]),
+            CanvasUse::Shown => ("face canvas (shown)", wgpu::TextureUsages::TEXTURE_BINDING, &[]),
         };
         let texture = device.create_texture(&wgpu::TextureDescriptor {
             label: Some(label),
@@ -54,7 +54,7 @@ impl FaceTarget {
             view_formats,
         });
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-            label: Some("B into the face target"),
+            label: Some("B into the face canvas"),
         });
         // Copy-compatible with an `Rgba8Unorm` target too (formats that differ only in the sRGB
         // suffix): the bytes, which are sRGB-coded either way, are copied as they are.
@@ -65,10 +65,10 @@ impl FaceTarget {
         );
         queue.submit([encoder.finish()]);
         let view = texture.create_view(&wgpu::TextureViewDescriptor {
-            label: Some("face target view"),
+            label: Some("face canvas view"),
             ..Default::default()
         });
-        FaceTarget { texture, view }
+        FaceCanvas { texture, view }
     }
 
     /// The texture.
