@@ -40,9 +40,9 @@ impl Photo {
         read(&path)
     }
 
-    /// `image` (of this photo's size) as an array of this photo's channels.
-    pub fn to_python<'py>(&self, py: Python<'py>, image: &RgbaImage) -> Bound<'py, PyAny> {
-        to_array(py, image, self.channels)
+    /// This photo as an array of its channels.
+    pub fn into_python(self, py: Python<'_>) -> Bound<'_, PyAny> {
+        to_array(py, self.image, self.channels)
     }
 }
 
@@ -95,24 +95,27 @@ fn from_array(array: &Bound<'_, PyUntypedArray>) -> PyResult<Photo> {
     Ok(Photo { image, channels, name: PathBuf::from("the image") })
 }
 
-/// `image` as an H×W (its red channel: a grey photo stays grey), H×W×3 or H×W×4 array.
-pub fn to_array<'py>(py: Python<'py>, image: &RgbaImage, channels: usize) -> Bound<'py, PyAny> {
+/// `image` as an H×W (its red channel: a grey photo stays grey), H×W×3 or H×W×4 array; its
+/// pixels are moved into the array where they are RGBA, copied once otherwise.
+pub fn to_array(py: Python<'_>, image: RgbaImage, channels: usize) -> Bound<'_, PyAny> {
     let (w, h) = (image.width() as usize, image.height() as usize);
-    let raw = image.as_raw();
-    if channels == 1 {
-        let grey: Vec<u8> = raw.chunks_exact(4).map(|p| p[0]).collect();
-        return Array2::from_shape_vec((h, w), grey)
-            .map(|a| a.into_pyarray(py).into_any())
-            .unwrap_or_else(|_| py.None().into_bound(py));
-    }
-    let data: Vec<u8> = if channels == 4 {
-        raw.clone()
-    } else {
-        raw.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+    let data = match channels {
+        4 => image.into_raw(),
+        c => {
+            let raw = image.into_raw();
+            let mut out = vec![0u8; w * h * c];
+            for (to, from) in out.chunks_exact_mut(c).zip(raw.chunks_exact(4)) {
+                to.copy_from_slice(&from[..c]);
+            }
+            out
+        }
     };
-    Array3::from_shape_vec((h, w, channels), data)
-        .map(|a| a.into_pyarray(py).into_any())
-        .unwrap_or_else(|_| py.None().into_bound(py))
+    let array = if channels == 1 {
+        Array2::from_shape_vec((h, w), data).map(|a| a.into_pyarray(py).into_any())
+    } else {
+        Array3::from_shape_vec((h, w, channels), data).map(|a| a.into_pyarray(py).into_any())
+    };
+    array.unwrap_or_else(|_| py.None().into_bound(py))
 }
 
 /// 68 landmarks from a 68×2 `float64` array, each finite and within the photo (with a margin of

@@ -294,7 +294,7 @@ impl Plan {
         }
         let weights: Vec<f32> = self.built.full.iter().map(|w| w * phi).collect();
         let image = py.detach(|| self.frame(&weights))?;
-        Ok(convert::to_array(py, &image, self.channels))
+        Ok(convert::to_array(py, image, self.channels))
     }
 
     /// The frame at `weights`, one intensity per expression of the plan, scaled back as a whole
@@ -315,7 +315,7 @@ impl Plan {
         // The parts were checked to be one mix when the plan was built.
         facefuse::plan::mix::unfold(&parts, &mut weights);
         let image = py.detach(|| self.frame(&weights))?;
-        Ok(convert::to_array(py, &image, self.channels))
+        Ok(convert::to_array(py, image, self.channels))
     }
 
     /// What each expression's plan was built from: method, expression, sample, distance.

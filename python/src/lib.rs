@@ -13,8 +13,7 @@ use pyo3::prelude::*;
 /// H×W×3 `uint8` array, or H×W×4 where a pixel is not opaque.
 #[pyfunction]
 fn read_image<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyAny>> {
-    let photo = convert::read(&path)?;
-    Ok(photo.to_python(py, &photo.image))
+    Ok(convert::read(&path)?.into_python(py))
 }
 
 #[pymodule]
