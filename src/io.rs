@@ -1,8 +1,12 @@
 //! File output that never leaves a half-written file: write to a temporary file in the target's
 //! folder, then rename it over the target (atomic on one file system).
 
+mod interrupt;
+
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+
+pub use interrupt::{OnInterrupt, abandon_staging, uninterrupted};
 
 /// Writes `bytes` to `path` atomically. The folder must exist.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
@@ -10,16 +14,30 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".facefuse-")
-        .suffix(".tmp")
-        .tempfile_in(dir)
-        .map_err(without_temp_path)?;
+    // Registered as soon as it exists, so that a signal removes it.
+    let (mut tmp, registered) = uninterrupted(|| {
+        let tmp = tempfile::Builder::new()
+            .prefix(".facefuse-")
+            .suffix(".tmp")
+            .tempfile_in(dir)
+            .map_err(without_temp_path)?;
+        let registered = OnInterrupt::remove(vec![tmp.path().to_path_buf()]);
+        Ok::<_, std::io::Error>((tmp, registered))
+    })?;
     tmp.write_all(bytes)?;
     set_mode(tmp.as_file(), 0o644)?;
     tmp.as_file().sync_all()?;
-    tmp.persist(path).map_err(|e| e.error)?;
-    Ok(())
+    uninterrupted(|| {
+        tmp.persist(path).map_err(|e| e.error)?;
+        drop(registered);
+        Ok(())
+    })
+}
+
+/// Creates the folder `path` and its parents, uninterrupted: a writer thread that goes on while
+/// a signal removes the staging folder it writes into must not create that folder again.
+pub fn create_dir_all(path: &Path) -> std::io::Result<()> {
+    uninterrupted(|| std::fs::create_dir_all(path))
 }
 
 /// tempfile ends its errors in `at path "…/.facefuse-….tmp"`, a name the user never gave, of a
@@ -175,62 +193,25 @@ pub fn encode_png(image: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
 
 /// An output folder built under a temporary name beside its target and moved into place only
 /// when complete, so that a failed run leaves nothing behind and an existing folder is replaced
-/// only by a finished one.
+/// only by a finished one. A signal removes it ([`OnInterrupt`]).
 #[derive(Debug)]
 pub struct StagedDir {
     tmp: tempfile::TempDir,
     target: PathBuf,
-    /// Its entry in [`LIVE`] (and its claim on the target, without `force`), removed when it
-    /// is committed or dropped.
-    _live: Live,
+    /// What a signal removes (this folder, the claim) and says while it is written.
+    interrupt: OnInterrupt,
+    /// The claim on the target (without `force`).
+    claim: Option<Claim>,
 }
 
-/// The staging folders this process is writing, with their targets: what an interrupted run
-/// removes ([`abandon_staging`]) before it exits, since a signal ends the process without the
-/// drops that would.
-static LIVE: std::sync::Mutex<Vec<LiveEntry>> = std::sync::Mutex::new(Vec::new());
-
-/// A staging folder being written: the folder, its target, and the target's claim file.
-#[derive(Clone, Debug)]
-struct LiveEntry {
-    staging: PathBuf,
-    target: PathBuf,
-    claim: Option<PathBuf>,
-}
-
-/// A staging folder's entry in [`LIVE`], for as long as it lives; its claim file goes with it.
+/// A target's claim file, removed when dropped.
 #[derive(Debug)]
-struct Live(LiveEntry);
+struct Claim(PathBuf);
 
-impl Drop for Live {
+impl Drop for Claim {
     fn drop(&mut self) {
-        let mut live = LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        live.retain(|e| e.staging != self.0.staging);
-        if let Some(claim) = &self.0.claim {
-            let _ = std::fs::remove_file(claim);
-        }
+        let _ = std::fs::remove_file(&self.0);
     }
-}
-
-/// Removes every staging folder this process is writing (for a signal handler, whose process
-/// then exits) and returns their targets, none of which is written. A folder that another
-/// thread is still writing into is tried again for a while.
-pub fn abandon_staging() -> Vec<PathBuf> {
-    let live = LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner).clone();
-    for entry in &live {
-        for _ in 0..100 {
-            match std::fs::remove_dir_all(&entry.staging) {
-                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                    std::thread::sleep(std::time::Duration::from_millis(10));
-                }
-                _ => break,
-            }
-        }
-        if let Some(claim) = &entry.claim {
-            let _ = std::fs::remove_file(claim);
-        }
-    }
-    live.into_iter().map(|e| e.target).collect()
 }
 
 /// The prefix of every staging folder's name.
@@ -373,25 +354,28 @@ impl StagedDir {
         }
         std::fs::create_dir_all(&parent).map_err(io)?;
         remove_dead_staging(&parent);
-        // Without `force` the target is claimed, so that of two runs checking it at once only
-        // one writes it; with `force` each replaces it whole, the last one winning.
-        let claim = if force { None } else { Some(claim(target, &parent)?) };
-        // Another run may have finished the target between the check above and the claim.
-        if let Some(path) = &claim
-            && target.is_dir()
-            && std::fs::read_dir(target).map_err(io)?.next().is_some()
-        {
-            let _ = std::fs::remove_file(path);
-            return Err(OutputError::NotEmpty(target.to_path_buf()));
-        }
-        let tmp = tempfile::Builder::new()
-            .prefix(&format!("{STAGING}{}-", owner_mark()))
-            .tempdir_in(&parent)
-            .map_err(|e| io(without_temp_path(e)))?;
-        let entry =
-            LiveEntry { staging: tmp.path().to_path_buf(), target: target.to_path_buf(), claim };
-        LIVE.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(entry.clone());
-        Ok(StagedDir { tmp, target: target.to_path_buf(), _live: Live(entry) })
+        // The claim and the staging folder are registered as soon as they exist.
+        uninterrupted(|| {
+            // Without `force` the target is claimed, so that of two runs checking it at once
+            // only one writes it; with `force` each replaces it whole, the last one winning.
+            let claim = if force { None } else { Some(Claim(claim(target, &parent)?)) };
+            // Another run may have finished the target between the check above and the claim.
+            if claim.is_some()
+                && target.is_dir()
+                && std::fs::read_dir(target).map_err(io)?.next().is_some()
+            {
+                return Err(OutputError::NotEmpty(target.to_path_buf()));
+            }
+            let tmp = tempfile::Builder::new()
+                .prefix(&format!("{STAGING}{}-", owner_mark()))
+                .tempdir_in(&parent)
+                .map_err(|e| io(without_temp_path(e)))?;
+            let mut remove = vec![tmp.path().to_path_buf()];
+            remove.extend(claim.as_ref().map(|c| c.0.clone()));
+            let said = format!("nothing written to {}", target.display());
+            let interrupt = OnInterrupt::say(remove, move || said.clone());
+            Ok(StagedDir { tmp, target: target.to_path_buf(), interrupt, claim })
+        })
     }
 
     /// The folder to write into.
@@ -399,36 +383,53 @@ impl StagedDir {
         self.tmp.path()
     }
 
-    /// Moves the finished folder onto the target, replacing what was there.
+    /// Moves the finished folder onto the target, replacing what was there; a signal meanwhile
+    /// waits for it.
     pub fn commit(self) -> Result<PathBuf, OutputError> {
-        let io = |source| OutputError::Io { path: self.target.clone(), source };
-        let staged = self.tmp.keep();
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt as _;
-            // The staging folder was created private (0700); a finished output is a normal folder.
-            std::fs::set_permissions(&staged, std::fs::Permissions::from_mode(0o755))
-                .map_err(io)?;
-        }
-        let result = (|| {
-            if self.target.exists() {
-                let parent = staged.parent().unwrap_or(Path::new("."));
-                let old =
-                    tempfile::Builder::new().prefix(".facefuse-old-").tempdir_in(parent)?.keep();
-                std::fs::rename(&self.target, old.join("previous"))?;
-                std::fs::rename(&staged, &self.target)?;
-                std::fs::remove_dir_all(&old)?;
-            } else {
-                std::fs::rename(&staged, &self.target)?;
+        let StagedDir { tmp, target, interrupt, claim } = self;
+        let io = |source| OutputError::Io { path: target.clone(), source };
+        let (old, result) = uninterrupted(|| {
+            let staged = tmp.keep();
+            let result = move_into_place(&staged, &target);
+            if result.is_err() {
+                let _ = std::fs::remove_dir_all(&staged);
             }
-            Ok(())
-        })();
-        if result.is_err() {
-            let _ = std::fs::remove_dir_all(&staged);
+            drop((interrupt, claim));
+            // What the target held, removed after; a signal meanwhile removes the rest.
+            let old = result.as_ref().ok().and_then(|old| old.clone());
+            let old = old.map(|old| (OnInterrupt::remove(vec![old.clone()]), old));
+            (old, result)
+        });
+        if let Some((_registered, old)) = old {
+            std::fs::remove_dir_all(&old).map_err(io)?;
         }
         result.map_err(io)?;
-        Ok(self.target)
+        Ok(target)
     }
+}
+
+/// Renames the finished folder `staged` to `target`, the folder there before moved aside into a
+/// temporary folder beside it, which is returned (to be removed).
+fn move_into_place(staged: &Path, target: &Path) -> std::io::Result<Option<PathBuf>> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        // The staging folder was created private (0700); a finished output is a normal folder.
+        std::fs::set_permissions(staged, std::fs::Permissions::from_mode(0o755))?;
+    }
+    if !target.exists() {
+        std::fs::rename(staged, target)?;
+        return Ok(None);
+    }
+    let parent = staged.parent().unwrap_or(Path::new("."));
+    let old = tempfile::Builder::new().prefix(".facefuse-old-").tempdir_in(parent)?.keep();
+    std::fs::rename(target, old.join("previous"))?;
+    if let Err(e) = std::fs::rename(staged, target) {
+        let _ = std::fs::rename(old.join("previous"), target);
+        let _ = std::fs::remove_dir(&old);
+        return Err(e);
+    }
+    Ok(Some(old))
 }
 
 #[cfg(test)]

@@ -69,11 +69,12 @@ fn quiet_mesa_runtime_dir() {
     }
 }
 
-/// On SIGINT or SIGTERM (Ctrl-C; a scheduler's or a container's stop), the staging folders
-/// this run is writing are removed, "interrupted: nothing written to DIR" is said for each, and
-/// the process exits 130 or 143 (128 + the signal, as a shell reports it); a second signal
-/// exits at once. A run stopped by SIGKILL leaves its staging folder, which the next run into
-/// the same folder removes (`io::StagedDir::new`).
+/// On SIGINT or SIGTERM (Ctrl-C; a scheduler's or a container's stop), the staging folders and
+/// temporary files this run is writing are removed (`io::OnInterrupt`), what was registered is
+/// said, after "interrupted: " ("nothing written to DIR" for a staged folder), and the process
+/// exits 130 or 143 (128 + the signal, as a shell reports it); a second signal exits at once. A
+/// run stopped by SIGKILL leaves its staging folder, which the next run into the same folder
+/// removes (`io::StagedDir::new`).
 fn on_interrupt() {
     use signal_hook::consts::{SIGINT, SIGTERM};
     let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
@@ -87,11 +88,11 @@ fn on_interrupt() {
             }
             stopping = true;
             std::thread::spawn(move || {
-                let targets = io::abandon_staging();
-                for target in &targets {
-                    eprintln!("interrupted: nothing written to {}", target.display());
+                let said = io::abandon_staging();
+                for line in &said {
+                    eprintln!("interrupted: {line}");
                 }
-                if targets.is_empty() {
+                if said.is_empty() {
                     eprintln!("interrupted");
                 }
                 std::process::exit(128 + signal);

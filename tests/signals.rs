@@ -1,8 +1,9 @@
-//! A stopped run leaves nothing: SIGTERM (a scheduler's or a container's stop) and SIGINT
-//! (Ctrl-C) during an export remove its staging folder and say so, with 128 + the signal as the
-//! exit code; a run killed outright (SIGKILL), which no handler sees, has its staging folder
-//! removed by the next run into the same folder; two runs into one folder; the same bytes from
-//! any number of threads. Real processes, real signals.
+//! A stopped run leaves nothing it did not finish: SIGTERM (a scheduler's or a container's stop)
+//! and SIGINT (Ctrl-C) during an export remove its staging folder and say so, with 128 + the
+//! signal as the exit code, and so for every command that writes (synth, import, train, eval);
+//! a run killed outright (SIGKILL), which no handler sees, has its staging
+//! folder removed by the next run into the same folder; two runs into one folder; the same
+//! bytes from any number of threads. Real processes, real signals.
 
 #![cfg(unix)]
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
@@ -145,4 +146,80 @@ fn exports_are_byte_identical_on_any_number_of_threads() {
     assert!(one.len() >= 5, "{} files", one.len());
     assert!(one == four, "one thread and four differ");
     assert!(four == export("again", "4"), "two runs differ");
+}
+
+/// A CK+ tree (two subjects) and a CSV listing of four posed synthetic subjects, in `dir`, for
+/// the importers.
+fn import_inputs(dir: &Path) -> (PathBuf, PathBuf) {
+    let tree = dir.join("ck");
+    facefuse::generator::ckplus::write(&tree, 7, 2, &|| {}).unwrap();
+    let dataset = facefuse::dataset::Dataset::synthetic_posed(7, 4, &[], 0.0);
+    let mut csv = String::from("subject,expression,intensity,image,landmarks\n");
+    for s in &dataset.subjects {
+        let faces = std::iter::once(("neutral", &s.neutral))
+            .chain(s.expressions.iter().map(|(e, f)| (e.name(), f)));
+        for (k, (expression, face)) in faces.enumerate() {
+            let (image, pts) = (format!("{}-{k}.png", s.id), format!("{}-{k}.pts", s.id));
+            face.load_image().unwrap().save(dir.join(&image)).unwrap();
+            let text = facefuse::landmarks::pts::format(
+                &face.landmarks,
+                facefuse::landmarks::pts::Origin::OneBased,
+            );
+            std::fs::write(dir.join(&pts), text).unwrap();
+            csv += &format!("{},{expression},,{image},{pts}\n", s.id);
+        }
+    }
+    let listing = dir.join("faces.csv");
+    std::fs::write(&listing, csv).unwrap();
+    (tree, listing)
+}
+
+/// Every command that writes, stopped mid-run by SIGINT: the output's folder holds what it held
+/// before (here a file of the user's), the run says what it did not write and exits 130. A
+/// command that stages a folder is stopped once its staging folder is there; `train`, which
+/// writes one file at its end, half a second in.
+#[test]
+fn every_writing_command_stopped_leaves_nothing() {
+    let inputs = tempfile::tempdir().unwrap();
+    let (tree, listing) = import_inputs(inputs.path());
+    let (tree, listing) = (tree.to_str().unwrap(), listing.to_str().unwrap());
+    let commands: [(&str, &[&str], &str); 6] = [
+        ("synth", &["synth"], "out"),
+        ("import ckplus", &["import", "ckplus", tree], "out"),
+        ("import list", &["import", "list", listing], "out"),
+        ("train", &["train"], "model.json"),
+        ("eval", &["eval", "--subjects", "12", "--folds", "2"], "out"),
+        ("export", &["export", "--expression", "all", "--backend", "cpu"], "out"),
+    ];
+    for (what, args, output) in commands {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("mine.txt"), "the user's").unwrap();
+        let out = dir.path().join(output);
+        let mut child = Command::new(env!("CARGO_BIN_EXE_facefuse"))
+            .args(args)
+            .arg("--out")
+            .arg(&out)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        loop {
+            assert!(child.try_wait().unwrap().is_none(), "{what} ended before it was stopped");
+            let staging = entries(dir.path()).iter().any(|e| e.starts_with(".facefuse-staging-"));
+            if staging || (what == "train" && start.elapsed() > Duration::from_millis(500)) {
+                break;
+            }
+            assert!(start.elapsed() < Duration::from_secs(60), "{what}: no staging in a minute");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        kill(&child, libc::SIGINT);
+        let stopped = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&stopped.stderr);
+        assert_eq!(stopped.status.code(), Some(130), "{what}: {stderr}");
+        let said = format!("interrupted: nothing written to {}\n", out.display());
+        assert!(stderr.ends_with(&said), "{what}: {stderr}");
+        assert_eq!(entries(dir.path()), ["mine.txt"], "{what}");
+        assert_eq!(std::fs::read_to_string(dir.path().join("mine.txt")).unwrap(), "the user's");
+    }
 }

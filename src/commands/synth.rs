@@ -1,8 +1,6 @@
 //! `facefuse synth`: the built-in generator's faces written as a dataset (or as a CK+ tree),
 //! with a contact sheet.
 
-use std::path::Path;
-
 use anyhow::{Context as _, Result, bail};
 use facefuse::dataset::Dataset;
 use facefuse::expression::Expression;
@@ -39,12 +37,18 @@ pub fn run(args: cli::SynthArgs) -> Result<()> {
     let bar = progress_bar(dataset.num_images() as u64, "rendering");
     dataset.write(staged.path(), &|| bar.inc(1))?;
     bar.finish_and_clear();
-    // The sheet before the dataset is moved into place: a sheet that cannot be written leaves
-    // no dataset behind.
-    if let Some(path) = &args.sheet {
-        write_sheet(&dataset, path)?;
-    }
-    let out = staged.commit()?;
+    // The sheet is drawn before the dataset is moved into place, and written with it as one
+    // step: a sheet that cannot be written leaves no dataset behind, and a signal leaves
+    // neither.
+    let sheet = args.sheet.as_ref().map(|path| Ok::<_, anyhow::Error>((path, sheet(&dataset)?)));
+    let sheet = sheet.transpose()?;
+    let out = io::uninterrupted(|| {
+        if let Some((path, image)) = &sheet {
+            io::write_png(path, image)
+                .with_context(|| format!("writing sheet {}", path.display()))?;
+        }
+        Ok::<_, anyhow::Error>(staged.commit()?)
+    })?;
     println!(
         "wrote {} subjects, {} images to {}",
         dataset.num_subjects(),
@@ -98,8 +102,8 @@ fn synth_ckplus(args: &cli::SynthArgs) -> Result<()> {
     Ok(())
 }
 
-/// One row per subject: neutral, then the six expressions at φ = 1.
-fn write_sheet(dataset: &Dataset, path: &Path) -> Result<()> {
+/// The contact sheet: one row per subject, neutral, then the six expressions at φ = 1.
+fn sheet(dataset: &Dataset) -> Result<image::RgbaImage> {
     use rayon::prelude::*;
     let rows = dataset
         .subjects
@@ -115,6 +119,5 @@ fn write_sheet(dataset: &Dataset, path: &Path) -> Result<()> {
         })
         .collect::<Result<Vec<_>, io::ImageError>>()?;
     let cell = if rows.len() > 16 { 96 } else { 128 };
-    io::write_png(path, &sheet::grid(&rows, cell, 4))
-        .with_context(|| format!("writing sheet {}", path.display()))
+    Ok(sheet::grid(&rows, cell, 4))
 }

@@ -11,6 +11,10 @@ pub fn run(args: cli::TrainArgs) -> Result<()> {
     if args.out.exists() && !args.force {
         bail!("model file {} exists (pass --force to replace it)", args.out.display());
     }
+    // Said on a signal; what a signal stops writes nothing (the model's temporary file is
+    // removed, `io::write_atomic`).
+    let said = format!("nothing written to {}", args.out.display());
+    let said = facefuse::io::OnInterrupt::say(vec![], move || said.clone());
     let dataset = load_dataset(&args.data)?;
     let modes = match args.modes {
         Some(k) => ModeChoice::Count(k),
@@ -37,8 +41,11 @@ pub fn run(args: cli::TrainArgs) -> Result<()> {
         );
         model
     };
-    // The error names the file ("cannot write model file …").
-    model.save(&args.out)?;
+    // The error names the file ("cannot write model file …"). Once saved, the model stays.
+    facefuse::io::uninterrupted(|| {
+        drop(said);
+        model.save(&args.out)
+    })?;
     let summary = model.summary();
     println!(
         "trained on {} subjects ({} points, {} modes, {:.1} % of the variance) in {:.1} ms; wrote {}",

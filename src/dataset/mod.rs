@@ -581,7 +581,7 @@ fn write_subject(
     on_unreadable: OnUnreadable,
 ) -> Result<(Option<manifest::SubjectEntry>, Vec<import::Skipped>), DatasetError> {
     let sub = dir.join(&s.id);
-    std::fs::create_dir_all(&sub)
+    crate::io::create_dir_all(&sub)
         .map_err(|source| DatasetError::Write { path: sub.clone(), source })?;
     let put = |stem: &str, face: &Face| -> Result<FaceEntry, PutError> {
         progress();

@@ -186,7 +186,7 @@ pub fn write(
                 continue;
             }
             let path = folder(top, seq);
-            std::fs::create_dir_all(&path).map_err(at(&path))?;
+            crate::io::create_dir_all(&path).map_err(at(&path))?;
         }
     }
     let frames: Vec<(&SequencePlan, usize)> =

@@ -1,7 +1,6 @@
 //! Model files: the trained [`Model`] as versioned JSON ([`Model::save`], [`Model::load`]),
 //! checked on load so that a damaged or foreign file is refused with the field that is wrong.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -174,24 +173,10 @@ impl Model {
     /// shortest-representation output, parsed back with its `float_roundtrip` feature).
     pub fn save(&self, path: &Path) -> Result<(), ModelFileError> {
         let text = self.to_json_string()?;
-        let write = |source| ModelFileError::Write { path: path.to_path_buf(), source };
-        let dir = match path.parent() {
-            Some(p) if !p.as_os_str().is_empty() => p,
-            _ => Path::new("."),
-        };
-        let mut tmp = tempfile::NamedTempFile::new_in(dir)
-            .map_err(|e| write(crate::io::without_temp_path(e)))?;
-        // A temporary file is created private (0600); a model file is an ordinary document.
-        #[cfg(unix)]
-        {
-            use std::os::unix::fs::PermissionsExt;
-            let readable = std::fs::Permissions::from_mode(MODEL_FILE_MODE);
-            tmp.as_file().set_permissions(readable).map_err(write)?;
-        }
-        tmp.write_all(text.as_bytes()).map_err(write)?;
-        tmp.as_file().sync_all().map_err(write)?;
-        tmp.persist(path).map_err(|e| write(e.error))?;
-        Ok(())
+        // Through a temporary file beside it, which a signal removes; written with the usual
+        // mode of a new file, as a model file is an ordinary document.
+        crate::io::write_atomic(path, text.as_bytes())
+            .map_err(|source| ModelFileError::Write { path: path.to_path_buf(), source })
     }
 
     /// Reads a model written by [`Model::save`]; see [`Model::from_json_str`] for what is refused.

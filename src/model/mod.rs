@@ -39,11 +39,6 @@ pub const VERSION: u32 = 2;
 /// The oldest model file version this build reads.
 pub const OLDEST_VERSION: u32 = 1;
 
-/// Unix permissions of a saved model file: rw-r--r--, what a plain `File::create` gives under
-/// the usual umask 022.
-#[cfg(unix)]
-const MODEL_FILE_MODE: u32 = 0o644;
-
 /// Modes listed in [`Summary::explained_variance_ratio`].
 pub const SUMMARY_MODES: usize = 20;
 
@@ -880,7 +875,8 @@ mod tests {
         {
             use std::os::unix::fs::PermissionsExt;
             let mode = std::fs::metadata(&path).unwrap().permissions().mode();
-            assert_eq!(mode & 0o777, MODEL_FILE_MODE);
+            // rw-r--r--, what a plain `File::create` gives under the usual umask 022.
+            assert_eq!(mode & 0o777, 0o644);
         }
     }
 
