@@ -246,10 +246,12 @@ pub struct Plan {
 
 impl Plan {
     fn new(session: &Synthesizer, built: Built, channels: usize) -> PyResult<Plan> {
-        let mix = Mix::new(&built.plans).map_err(|e| error::other(&e))?;
         let renderer = match &session.gpu {
             None => Renderer::Cpu,
-            Some(ctx) => match OffscreenRenderer::new(ctx, &mix) {
+            Some(ctx) => match OffscreenRenderer::new(
+                ctx,
+                &Mix::new(&built.plans).map_err(|e| error::other(&e))?,
+            ) {
                 Ok(r) => Renderer::Gpu(Box::new(r)),
                 // As the CLI does under --backend auto: a photo past the GPU's textures renders
                 // on the CPU.
@@ -259,7 +261,6 @@ impl Plan {
                 Err(e) => return Err(error::other(&e)),
             },
         };
-        drop(mix);
         Ok(Plan { built, channels, renderer })
     }
 
