@@ -384,3 +384,67 @@ fn a_killed_slice_resumes_and_a_failed_target_does_not_stop_it() {
     assert_eq!(failed["status"], "failed");
     assert!(failed["error"].as_str().unwrap().contains("zz.pts"));
 }
+
+/// A listing of 200 targets (the five faces under 40 names each: hard links) exported as two
+/// slices at once: their results logs list every target once, done, with its one frame, and the
+/// folder holds those 200 frames.
+#[test]
+fn every_target_of_a_200_target_listing_is_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let faces = faces(dir.path());
+    let many = dir.path().join("many");
+    std::fs::create_dir(&many).unwrap();
+    let mut listing = String::new();
+    let names: Vec<String> = (0..200).map(|i| format!("t{i:03}")).collect();
+    for (i, name) in names.iter().enumerate() {
+        let face = ["ada", "bo", "cy", "di", "ed"][i % 5];
+        for ext in ["png", "pts"] {
+            let (from, to) =
+                (faces.join(format!("{face}.{ext}")), many.join(format!("{name}.{ext}")));
+            if std::fs::hard_link(&from, &to).is_err() {
+                std::fs::copy(&from, &to).unwrap();
+            }
+        }
+        listing += &format!("{name}.png {name}.pts\n");
+    }
+    let list = many.join("targets.txt");
+    std::fs::write(&list, listing).unwrap();
+    let (list, out) = (list.to_str().unwrap(), dir.path().join("out"));
+    let one_frame = ["--expression", "happy", "--phi", "1", "--sheet", "false", "--gif", "false"];
+    let slices: Vec<_> = ["0/2", "1/2"]
+        .iter()
+        .map(|k| {
+            let mut a = vec!["export", "--targets", list, "--out", out.to_str().unwrap()];
+            a.extend(one_frame);
+            a.extend(["--backend", "cpu", "--shard", k]);
+            command(&a)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for slice in slices {
+        let o = slice.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let mut recorded = BTreeMap::new();
+    for k in 0..2 {
+        let log =
+            std::fs::read_to_string(out.join(format!("results/shard-{k}-of-2.jsonl"))).unwrap();
+        for line in log.lines() {
+            let v: serde_json::Value = serde_json::from_str(line).unwrap();
+            assert_eq!(v["status"], "done", "{line}");
+            let name = v["target"].as_str().unwrap().to_string();
+            let frame = format!("{name}_happy_fusion_phi1.000.png");
+            assert_eq!(v["outputs"], serde_json::json!([frame]), "{line}");
+            assert!(recorded.insert(name, k).is_none(), "{line}: recorded twice");
+        }
+    }
+    assert_eq!(recorded.keys().cloned().collect::<Vec<_>>(), names);
+    // Target i is in slice i mod 2.
+    assert!(recorded.values().enumerate().all(|(i, &k)| i % 2 == k));
+    let frames = outputs(&out);
+    assert_eq!(frames.len(), 200);
+    assert!(names.iter().all(|n| frames.contains_key(&format!("{n}_happy_fusion_phi1.000.png"))));
+}

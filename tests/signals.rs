@@ -1,13 +1,15 @@
 //! A stopped run leaves nothing it did not finish: SIGTERM (a scheduler's or a container's stop)
 //! and SIGINT (Ctrl-C) during an export remove its staging folder and say so, with 128 + the
 //! signal as the exit code, and so for every command that writes (synth, import, train, eval);
-//! a run killed outright (SIGKILL), which no handler sees, has its staging
+//! a batch slice stopped mid-batch keeps its complete targets, recorded, and its rerun ends as an
+//! uninterrupted one; a run killed outright (SIGKILL), which no handler sees, has its staging
 //! folder removed by the next run into the same folder; two runs into one folder; the same
 //! bytes from any number of threads. Real processes, real signals.
 
 #![cfg(unix)]
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tests unwrap: a failure is the report
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -146,6 +148,223 @@ fn exports_are_byte_identical_on_any_number_of_threads() {
     assert!(one.len() >= 5, "{} files", one.len());
     assert!(one == four, "one thread and four differ");
     assert!(four == export("again", "4"), "two runs differ");
+}
+
+/// Every file under `dir`, by its path relative to `dir`, with its bytes.
+fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    fn walk(root: &Path, dir: &Path, out: &mut BTreeMap<String, Vec<u8>>) {
+        for e in std::fs::read_dir(dir).unwrap() {
+            let path = e.unwrap().path();
+            if path.is_dir() {
+                walk(root, &path, out);
+            } else {
+                let rel = path.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&path).unwrap());
+            }
+        }
+    }
+    let mut out = BTreeMap::new();
+    walk(dir, dir, &mut out);
+    out
+}
+
+/// A batch's files with their timing fields left out: the `seconds` a target took, in each line
+/// of `results/*.jsonl` and in each completion record `.facefuse-batch/done/*.json`. Every other
+/// byte of every file stays.
+fn without_timings(files: BTreeMap<String, Vec<u8>>) -> BTreeMap<String, Vec<u8>> {
+    let strip = |text: &str| {
+        let mut v: serde_json::Value = serde_json::from_str(text).unwrap();
+        assert!(v["seconds"].is_number(), "no seconds in {text}");
+        v.as_object_mut().unwrap().remove("seconds");
+        v.to_string()
+    };
+    files
+        .into_iter()
+        .map(|(name, bytes)| {
+            let text = || String::from_utf8(bytes.clone()).unwrap();
+            let kept = if name.starts_with("results/") {
+                text().lines().map(|l| strip(l) + "\n").collect::<String>().into_bytes()
+            } else if name.starts_with(".facefuse-batch/done/") {
+                strip(&text()).into_bytes()
+            } else {
+                bytes
+            };
+            (name, kept)
+        })
+        .collect()
+}
+
+/// Four faces (128², with their landmark files) in `dir/faces`, for a batch.
+fn batch_faces(dir: &Path) -> PathBuf {
+    let faces = dir.join("faces");
+    std::fs::create_dir(&faces).unwrap();
+    for (i, name) in ["ada", "bo", "cy", "di"].iter().enumerate() {
+        let person = facefuse::generator::subject(42, i);
+        person.render(None, 128).save(faces.join(format!("{name}.png"))).unwrap();
+        let pts = facefuse::landmarks::pts::format(
+            &person.landmarks_at(None, 128),
+            facefuse::landmarks::pts::Origin::OneBased,
+        );
+        std::fs::write(faces.join(format!("{name}.pts")), pts).unwrap();
+    }
+    faces
+}
+
+/// `facefuse export --targets faces --out out` with a batch's options (the frames, the sheet,
+/// the GIF and the video of one expression on the CPU reference) and `extra`.
+fn batch(faces: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_facefuse"));
+    c.args(["export", "--expression", "fear", "--frames", "4", "--gif-size", "64", "--video"])
+        .args(["--backend", "cpu", "--targets"])
+        .arg(faces)
+        .arg("--out")
+        .arg(out)
+        .args(extra);
+    for var in ["SLURM_ARRAY_TASK_ID", "SLURM_ARRAY_TASK_COUNT", "JOB_COMPLETION_INDEX"] {
+        c.env_remove(var);
+    }
+    c
+}
+
+fn run_to_end(mut command: Command) -> std::process::Output {
+    let out = command.output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+/// The lines of a slice's results log.
+fn results(log: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(log).unwrap_or_default();
+    // A line is whole once its newline is there.
+    let whole = &text[..text.rfind('\n').map_or(0, |i| i + 1)];
+    whole.lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+/// A slice stopped once its first target is complete keeps what is complete, recorded, and
+/// nothing of the target in progress, says so and exits 128 + the signal; the same command
+/// again completes it, and the folder is then the uninterrupted slice's, byte for byte but the
+/// seconds each target took.
+#[test]
+fn a_stopped_slice_keeps_its_complete_targets_and_resumes() {
+    let cases =
+        [(&["--shard", "0/1"], libc::SIGINT, 130, 4), (&["--shard", "1/2"], libc::SIGTERM, 143, 2)];
+    for (shard, signal, code, total) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let faces = batch_faces(dir.path());
+        let out = dir.path().join("out");
+        let label = shard[1];
+        let log = out.join(format!("results/shard-{}.jsonl", label.replace('/', "-of-")));
+        // The uninterrupted slice, moved aside: the same --out, so the same recorded options.
+        run_to_end(batch(&faces, &out, shard));
+        let whole = dir.path().join("whole");
+        std::fs::rename(&out, &whole).unwrap();
+
+        let mut child = batch(&faces, &out, shard)
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Stopped once a target is complete (its line is in the log) and the next one has
+        // written a file into its staging folder.
+        let in_progress = |partial: &Path| {
+            std::fs::read_dir(partial)
+                .into_iter()
+                .flatten()
+                .any(|t| std::fs::read_dir(t.unwrap().path()).is_ok_and(|mut f| f.next().is_some()))
+        };
+        let start = Instant::now();
+        while results(&log).is_empty() || !in_progress(&out.join(".facefuse-batch/partial")) {
+            assert!(child.try_wait().unwrap().is_none(), "the slice ended before it was stopped");
+            assert!(start.elapsed() < Duration::from_secs(120), "no target complete in 2 minutes");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        kill(&child, signal);
+        let stopped = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&stopped.stderr);
+        assert_eq!(stopped.status.code(), Some(code), "{label}: {stderr}");
+        let lines = results(&log);
+        let complete: Vec<&str> = lines.iter().map(|l| l["target"].as_str().unwrap()).collect();
+        let mine: Vec<&str> = match label {
+            "0/1" => vec!["ada", "bo", "cy", "di"],
+            _ => vec!["bo", "di"],
+        };
+        assert!(!complete.is_empty() && complete.len() < total, "{label}: {complete:?}");
+        assert_eq!(complete, mine[..complete.len()], "{label}");
+        let said = format!(
+            "interrupted: target {} was in progress and left nothing; {} of slice {label}'s \
+             {total} targets are complete in {}, each recorded in {}; the same command again \
+             exports the other {}",
+            mine[complete.len()],
+            complete.len(),
+            out.display(),
+            log.display(),
+            total - complete.len()
+        );
+        assert!(stderr.contains(&said), "{label}: {stderr}");
+        // In the folder: the complete targets' outputs, their records and lines, and nothing
+        // else (no staging, no part of the target in progress, no temporary file).
+        let mut expected: Vec<String> = vec![".facefuse-batch/batch.json".into()];
+        for line in &lines {
+            assert_eq!(line["status"], "done");
+            let target = line["target"].as_str().unwrap();
+            expected.push(format!(".facefuse-batch/done/{target}.json"));
+            let outputs = line["outputs"].as_array().unwrap();
+            assert_eq!(outputs.len(), 7, "4 frames, the sheet, the GIF and the video");
+            expected.extend(outputs.iter().map(|o| o.as_str().unwrap().to_string()));
+        }
+        expected.push(log.strip_prefix(&out).unwrap().to_string_lossy().into_owned());
+        expected.sort();
+        assert_eq!(tree(&out).into_keys().collect::<Vec<_>>(), expected, "{label}");
+        assert_eq!(entries(&out.join(".facefuse-batch/partial")), Vec::<String>::new());
+        assert_eq!(entries(dir.path()), ["faces", "out", "whole"]);
+
+        let rerun = run_to_end(batch(&faces, &out, shard));
+        let again = String::from_utf8_lossy(&rerun.stderr);
+        let skipped = format!("{} already complete, skipped", complete.len());
+        assert!(again.contains(&skipped), "{label}: {again}");
+        let (got, want) = (without_timings(tree(&out)), without_timings(tree(&whole)));
+        assert_eq!(got.keys().collect::<Vec<_>>(), want.keys().collect::<Vec<_>>(), "{label}");
+        for (name, bytes) in &want {
+            assert!(&got[name] == bytes, "{label}: {name} differs from the uninterrupted slice's");
+        }
+    }
+}
+
+/// A batch without --shard is one staged folder: stopped after its first target it leaves
+/// nothing, says how to keep complete targets, and the same command again writes what an
+/// uninterrupted batch writes.
+#[test]
+fn a_stopped_unsharded_batch_leaves_nothing_and_runs_again_whole() {
+    let dir = tempfile::tempdir().unwrap();
+    let faces = batch_faces(dir.path());
+    let out = dir.path().join("out");
+    let mut child =
+        batch(&faces, &out, &[]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    // The first target is complete once the second's first frame is in the staging folder.
+    let staging = staging_with_frames(dir.path(), &mut child);
+    let start = Instant::now();
+    while !staging.join("bo_fear_fusion_phi0.000.png").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the batch ended before it was stopped");
+        assert!(start.elapsed() < Duration::from_secs(120), "no second target in 2 minutes");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    kill(&child, libc::SIGINT);
+    let stopped = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&stopped.stderr);
+    assert_eq!(stopped.status.code(), Some(130), "{stderr}");
+    let said = format!("interrupted: nothing written to {}\n", out.display());
+    assert!(stderr.contains(&said), "{stderr}");
+    let hint = "interrupted: a batch without --shard is written whole; with --shard 0/1 it keeps \
+                each target as it completes, and the same command again exports the rest\n";
+    assert!(stderr.contains(hint), "{stderr}");
+    assert_eq!(entries(dir.path()), ["faces"]);
+
+    run_to_end(batch(&faces, &out, &[]));
+    let whole = dir.path().join("whole");
+    run_to_end(batch(&faces, &whole, &[]));
+    let (got, want) = (tree(&out), tree(&whole));
+    assert_eq!(got.len(), 4 * 7, "{:?}", got.keys());
+    assert!(got == want, "the rerun differs from an uninterrupted batch");
 }
 
 /// A CK+ tree (two subjects) and a CSV listing of four posed synthetic subjects, in `dir`, for

@@ -219,6 +219,10 @@ const UNREACHABLE: &[(&str, &str)] = &[
 /// The binary's own messages (their text up to the first placeholder) that no input reaches.
 const UNREACHED_MESSAGES: &[(&str, &str)] = &[
     (
+        "writing the video {}",
+        "moving the finished video to --video FILE, whose folder is checked before anything renders: a rename, or a copy onto another file system; only the disk can fail it",
+    ),
+    (
         "cannot synthesize the face found in {}",
         "needs a photo the face mesh sees turned past 50°; the generator draws no face past 45° (tests/facemesh.rs a_turn_past_the_limit_is_refused_by_the_mesh_pose checks the message it wraps)",
     ),

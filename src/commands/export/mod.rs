@@ -236,10 +236,9 @@ pub fn run(args: ExportArgs) -> Result<()> {
         Some(phi) => vec![phi],
         None => export::phis(args.frames as usize),
     };
-    let video_file = args.video.as_ref().and_then(Option::as_ref);
     let finder = Finder::new(&args, &model);
     if let (Some(shard), Some(list)) = (&shard, &args.targets) {
-        if let Some(file) = video_file {
+        if let Some(file) = args.video.as_ref().and_then(Option::as_ref) {
             bail!(
                 "--video {} names one video, but a slice of a batch writes a video per \
                  sequence: give --video alone",
@@ -249,38 +248,115 @@ pub fn run(args: ExportArgs) -> Result<()> {
         let batch = batch_targets(list)?;
         let gpu = open_gpu(&args)?;
         let export = Export::new(&args, &planner, gpu.as_ref(), &args.out);
-        return run_shard(&export, &job, &phis, shard, &batch, &finder);
+        return shard::run(&export, &job, &phis, shard, &batch, &finder);
     }
-    let (targets, found) = targets(&args, &dataset, &finder)?;
+    let gpu = || open_gpu(&args);
+    match &args.targets {
+        Some(list) => {
+            let batch = batch_targets(list)?;
+            let source = Source::Batch(&batch, &finder);
+            write_export(&args, &planner, &job, &phis, &source, &gpu)
+        }
+        None => {
+            let (targets, found) = targets(&args, &dataset, &finder)?;
+            write_export(&args, &planner, &job, &phis, &Source::Read(&targets, &found), &gpu)
+        }
+    }
+}
+
+/// The targets of an export that is not a batch slice.
+enum Source<'a> {
+    /// Read already, with the landmarks found for them.
+    Read(&'a [NamedTarget], &'a [targets::Found]),
+    /// A batch's, read (and their landmarks found) one at a time as the export reaches them,
+    /// so that a batch of any size holds one target at a time.
+    Batch(&'a [BatchTarget], &'a Finder<'a>),
+}
+
+impl Source<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Source::Read(targets, _) => targets.len(),
+            Source::Batch(batch, _) => batch.len(),
+        }
+    }
+}
+
+/// Exports every target of `source` into the staged output folder `args.out`, committed when
+/// all is written; `gpu` opens the renderer's device.
+fn write_export(
+    args: &ExportArgs,
+    planner: &Planner<'_>,
+    job: &Job,
+    phis: &[f32],
+    source: &Source<'_>,
+    gpu: &dyn Fn() -> Result<Option<GpuContext>>,
+) -> Result<()> {
+    let video_file = args.video.as_ref().and_then(Option::as_ref);
     if let Some(file) = video_file {
-        check_video_file(file, targets.len() * job.sequences(), args.force)?;
+        check_video_file(file, source.len() * job.sequences(), args.force)?;
     }
     let staged = io::StagedDir::new(&args.out, args.force)?;
-    for f in &found {
-        crate::commands::landmarks::write_beside(staged.path(), &f.file, &f.shape)?;
+    // A batch without --shard is written whole: an interrupted one says how to keep its
+    // complete targets.
+    let _hint = matches!(source, Source::Batch(..)).then(|| {
+        io::OnInterrupt::say(vec![], || {
+            "a batch without --shard is written whole; with --shard 0/1 it keeps each target \
+             as it completes, and the same command again exports the rest"
+                .to_string()
+        })
+    });
+    let mut found = Vec::new();
+    let write_found = |f: &targets::Found| {
+        crate::commands::landmarks::write_beside(staged.path(), &f.file, &f.shape).map(|_| ())
+    };
+    if let Source::Read(_, read) = source {
+        read.iter().try_for_each(write_found)?;
+        found.extend(read.iter().map(|f| f.file.clone()));
     }
-    let gpu = open_gpu(&args)?;
-    let total = (targets.len() * job.frames_per_target(phis.len())) as u64;
-    let bar = crate::commands::progress_bar(total, "rendering");
-    let mut export = Export::new(&args, &planner, gpu.as_ref(), staged.path());
-    export.bar = bar;
-    let mut written = Vec::new();
-    for t in &targets {
-        written.extend(export.target(t, &job, &phis)?);
+    let gpu = gpu()?;
+    let total = (source.len() * job.frames_per_target(phis.len())) as u64;
+    let mut export = Export::new(args, planner, gpu.as_ref(), staged.path());
+    export.bar = crate::commands::progress_bar(total, "rendering");
+    // What was written: the count, and the video (for --video FILE, of one sequence).
+    let (mut count, mut video) = (0, None);
+    let mut written = |files: Vec<PathBuf>| {
+        count += files.len();
+        if let Some(mp4) = files.into_iter().find(|p| p.extension().is_some_and(|e| e == "mp4")) {
+            video = Some(mp4);
+        }
+    };
+    match source {
+        Source::Read(targets, _) => {
+            for t in *targets {
+                written(export.target(t, job, phis)?);
+            }
+        }
+        Source::Batch(batch, finder) => {
+            for t in *batch {
+                let (named, f) = t.read(finder)?;
+                if let Some(f) = f {
+                    write_found(&f)?;
+                    found.push(f.file);
+                }
+                written(export.target(&named, job, phis)?);
+            }
+        }
     }
     export.bar.finish_and_clear();
+    drop(_hint);
     let out = staged.commit()?;
-    let mut count = written.len();
     if let Some(file) = video_file {
-        let video = written.iter().find(|p| p.extension().is_some_and(|e| e == "mp4"));
-        let video = video.and_then(|p| p.file_name()).context("the export wrote no video")?;
-        move_file(&out.join(video), file, args.force)?;
+        let video =
+            video.as_ref().and_then(|p| p.file_name()).context("the export wrote no video")?;
+        move_file(&out.join(video), file, args.force)
+            .with_context(|| format!("writing the video {}", file.display()))?;
         println!("wrote the video {}", file.display());
         count -= 1;
     }
     match &found[..] {
         [] => {}
-        [one] => println!("wrote the landmarks it found to {}", out.join(&one.file).display()),
+        [one] => println!("wrote the landmarks it found to {}", out.join(one).display()),
         many => println!(
             "wrote the landmarks it found for {} targets to {} (NAME-landmarks.pts)",
             many.len(),
@@ -327,117 +403,27 @@ fn check_video_file(file: &Path, sequences: usize, force: bool) -> Result<()> {
 
 /// Moves `from` to `to` (copying where they are on different file systems), replacing `to`
 /// only with `force`.
-fn move_file(from: &Path, to: &Path, force: bool) -> Result<()> {
-    let context = || format!("writing the video {}", to.display());
+fn move_file(from: &Path, to: &Path, force: bool) -> std::io::Result<()> {
     if std::fs::rename(from, to).is_ok() {
         return Ok(());
     }
     let dir = to.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let mut tmp =
-        tempfile::Builder::new().prefix(".facefuse-").tempfile_in(dir).with_context(context)?;
-    std::io::copy(&mut std::fs::File::open(from).with_context(context)?, tmp.as_file_mut())
-        .with_context(context)?;
-    if force {
-        tmp.persist(to).map_err(|e| e.error).with_context(context)?;
-    } else {
-        tmp.persist_noclobber(to).map_err(|e| e.error).with_context(context)?;
-    }
-    std::fs::remove_file(from).with_context(context)?;
-    Ok(())
-}
-
-/// Exports the targets of `shard` into its batch folder, each target's files moved in when
-/// complete with a record; skips complete targets, and records a failed one and goes on.
-/// Fails at the end if any target failed.
-fn run_shard(
-    export: &Export<'_>,
-    job: &Job,
-    phis: &[f32],
-    shard: &shard::Shard,
-    batch: &[BatchTarget],
-    finder: &Finder<'_>,
-) -> Result<()> {
-    let args = export.args;
-    let mine: Vec<&BatchTarget> =
-        batch.iter().enumerate().filter(|(i, _)| shard.takes(*i)).map(|(_, t)| t).collect();
-    let settings =
-        format!("{:?}", ExportArgs { shard: None, shards: None, force: false, ..args.clone() });
-    let mut dir = shard::BatchDir::open(&args.out, shard, &settings)?;
-    let todo: Vec<&BatchTarget> = mine.iter().copied().filter(|t| !dir.is_done(&t.name)).collect();
-    let skipped = mine.len() - todo.len();
-    eprintln!(
-        "slice {} (from {}): {} of the batch's {} targets; {skipped} already complete, skipped",
-        shard.label(),
-        shard.source,
-        mine.len(),
-        batch.len()
-    );
-    let bar = crate::commands::progress_bar(
-        (todo.len() * job.frames_per_target(phis.len())) as u64,
-        "rendering",
-    );
-    let mut failed = 0;
-    for t in &todo {
-        let started = std::time::Instant::now();
-        let staged = dir.stage(&t.name)?;
-        let target = Export { dir: &staged, bar: bar.clone(), log: Default::default(), ..*export };
-        let outcome = t.read(finder).and_then(|(named, found)| {
-            let mut files = Vec::new();
-            if let Some(f) = found {
-                files.push(crate::commands::landmarks::write_beside(&staged, &f.file, &f.shape)?);
-            }
-            files.extend(target.target(&named, job, phis)?);
-            Ok(files)
-        });
-        let log = target.log.into_inner();
-        let mut line = serde_json::json!({
-            "target": t.name,
-            "image": t.image,
-            "landmarks": t.landmarks,
-            "shard": shard.label(),
-            "samples": log.samples,
-            "warnings": log.warnings,
-            "seconds": (started.elapsed().as_secs_f64() * 1000.0).round() / 1000.0,
-        });
-        match outcome {
-            Ok(files) => {
-                let names: Vec<String> = files
-                    .iter()
-                    .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
-                    .collect();
-                line["status"] = "done".into();
-                line["outputs"] = names.into();
-                dir.complete(&t.name, &staged, &line)?;
-            }
-            Err(e) => {
-                dir.discard(&staged);
-                failed += 1;
-                let message = crate::commands::message(&e);
-                bar.suspend(|| eprintln!("error: target {}: {message}", t.name));
-                line["status"] = "failed".into();
-                line["error"] = message.into();
-            }
+    // The copy is registered as soon as it exists, so that a signal removes it.
+    let (mut tmp, registered) = io::uninterrupted(|| {
+        let tmp = tempfile::Builder::new().prefix(".facefuse-").tempfile_in(dir)?;
+        let registered = io::OnInterrupt::remove(vec![tmp.path().to_path_buf()]);
+        Ok::<_, std::io::Error>((tmp, registered))
+    })?;
+    std::io::copy(&mut std::fs::File::open(from)?, tmp.as_file_mut())?;
+    io::uninterrupted(|| {
+        if force {
+            tmp.persist(to).map_err(|e| e.error)?;
+        } else {
+            tmp.persist_noclobber(to).map_err(|e| e.error)?;
         }
-        dir.log(&line)?;
-    }
-    bar.finish_and_clear();
-    let done = todo.len() - failed;
-    println!(
-        "slice {}: {done} targets exported, {skipped} skipped (already complete), {failed} \
-         failed, into {} (results in {})",
-        shard.label(),
-        args.out.display(),
-        dir.results_path().display()
-    );
-    if failed > 0 {
-        bail!(
-            "{failed} of the slice's {} targets failed (their errors are in {}); a rerun \
-             retries them and skips the complete ones",
-            todo.len(),
-            dir.results_path().display()
-        );
-    }
-    Ok(())
+        drop(registered);
+        std::fs::remove_file(from)
+    })
 }
 
 /// What a target's export noted: the samples chosen and the warnings shown.

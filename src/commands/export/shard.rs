@@ -13,11 +13,22 @@
 //! - `.facefuse-batch/done/TARGET.json`: the completion record, written last; a target with one
 //!   is skipped on a rerun;
 //! - `results/shard-K-of-N.jsonl`: a line per target this slice ran (done or failed), appended.
+//!
+//! A signal (SIGINT, SIGTERM) removes the target in progress's staging folder and leaves the
+//! complete targets as they are: a target's files, its line and its record are written as one
+//! uninterrupted step (`io::uninterrupted`).
 
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context as _, Result, bail};
+use facefuse::io;
+
+use super::targets::{BatchTarget, Finder};
+use super::{Export, Job};
+use crate::cli::ExportArgs;
 
 /// The slice this process exports: K of N, and what chose it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -171,46 +182,66 @@ impl BatchDir {
         self.root.join(BOOKS).join("done").join(format!("{name}.json"))
     }
 
-    /// An empty staging folder for target `name` (what a killed run left there removed).
-    pub fn stage(&self, name: &str) -> Result<PathBuf> {
+    /// An empty staging folder for target `name` (what a killed run left there removed), which
+    /// a signal removes.
+    pub fn stage(&self, name: &str) -> Result<StagedTarget> {
         let dir = self.root.join(BOOKS).join("partial").join(name);
         if dir.exists() {
             std::fs::remove_dir_all(&dir)
                 .with_context(|| format!("cannot clear {}", dir.display()))?;
         }
-        std::fs::create_dir_all(&dir).with_context(|| format!("cannot write {}", dir.display()))?;
-        Ok(dir)
+        io::uninterrupted(|| {
+            std::fs::create_dir_all(&dir)
+                .with_context(|| format!("cannot write {}", dir.display()))?;
+            Ok(StagedTarget { interrupt: io::OnInterrupt::remove(vec![dir.clone()]), path: dir })
+        })
     }
 
-    /// Moves the files of target `name`'s staging folder into the batch folder, then writes its
-    /// completion record `record`; the staging folder is removed.
-    pub fn complete(&self, name: &str, staged: &Path, record: &serde_json::Value) -> Result<()> {
-        let files = std::fs::read_dir(staged)
-            .with_context(|| format!("reading {}", staged.display()))?
-            .map(|e| e.map(|e| e.path()))
-            .collect::<std::io::Result<Vec<_>>>()
-            .with_context(|| format!("reading {}", staged.display()))?;
-        for file in files {
-            let Some(file_name) = file.file_name() else { continue };
-            let to = self.root.join(file_name);
-            std::fs::rename(&file, &to)
-                .with_context(|| format!("moving {} into place", to.display()))?;
-        }
-        let path = self.done_record(name);
-        let text = serde_json::to_string_pretty(record)? + "\n";
-        facefuse::io::write_atomic(&path, text.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))?;
-        std::fs::remove_dir(staged).with_context(|| format!("removing {}", staged.display()))?;
-        Ok(())
+    /// Moves the files of target `name`'s staging folder into the batch folder, appends `line`
+    /// to the results log and writes its completion record (the line), uninterrupted; the
+    /// staging folder is removed.
+    pub fn complete(
+        &mut self,
+        name: &str,
+        staged: StagedTarget,
+        line: &serde_json::Value,
+    ) -> Result<()> {
+        io::uninterrupted(|| {
+            let dir = &staged.path;
+            let files = std::fs::read_dir(dir)
+                .with_context(|| format!("reading {}", dir.display()))?
+                .map(|e| e.map(|e| e.path()))
+                .collect::<std::io::Result<Vec<_>>>()
+                .with_context(|| format!("reading {}", dir.display()))?;
+            for file in files {
+                let Some(file_name) = file.file_name() else { continue };
+                let to = self.root.join(file_name);
+                std::fs::rename(&file, &to)
+                    .with_context(|| format!("moving {} into place", to.display()))?;
+            }
+            // The line before the record: a complete target always has its line.
+            self.log(line)?;
+            let path = self.done_record(name);
+            let text = serde_json::to_string_pretty(line)? + "\n";
+            io::write_atomic(&path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+            std::fs::remove_dir(dir).with_context(|| format!("removing {}", dir.display()))?;
+            drop(staged);
+            Ok(())
+        })
     }
 
-    /// Removes target `name`'s staging folder (after a failure).
-    pub fn discard(&self, staged: &Path) {
-        let _ = std::fs::remove_dir_all(staged);
+    /// Removes target `name`'s staging folder after a failure and appends `line` to the log.
+    pub fn discard(&mut self, staged: StagedTarget, line: &serde_json::Value) -> Result<()> {
+        io::uninterrupted(|| {
+            let _ = std::fs::remove_dir_all(&staged.path);
+            drop(staged);
+            self.log(line)
+        })
     }
 
     /// Appends `line` to this slice's results log, flushed.
-    pub fn log(&mut self, line: &serde_json::Value) -> Result<()> {
+    fn log(&mut self, line: &serde_json::Value) -> Result<()> {
         let text = serde_json::to_string(line)? + "\n";
         self.results
             .write_all(text.as_bytes())
@@ -219,18 +250,216 @@ impl BatchDir {
     }
 }
 
+/// A target's staging folder in the batch's bookkeeping, which a signal removes.
+pub struct StagedTarget {
+    path: PathBuf,
+    /// Its registration with the signal handler.
+    interrupt: io::OnInterrupt,
+}
+
+impl StagedTarget {
+    /// The folder to write the target into.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl std::fmt::Debug for StagedTarget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StagedTarget")
+            .field("path", &self.path)
+            .field("interrupt", &self.interrupt)
+            .finish()
+    }
+}
+
+/// Exports the targets of `shard` into its batch folder, each target's files moved in when
+/// complete with a record; skips complete targets, and records a failed one and goes on.
+/// Fails at the end if any target failed. A signal leaves the complete targets and says so.
+pub(super) fn run(
+    export: &Export<'_>,
+    job: &Job,
+    phis: &[f32],
+    shard: &Shard,
+    batch: &[BatchTarget],
+    finder: &Finder<'_>,
+) -> Result<()> {
+    let args = export.args;
+    let mine: Vec<&BatchTarget> =
+        batch.iter().enumerate().filter(|(i, _)| shard.takes(*i)).map(|(_, t)| t).collect();
+    let settings =
+        format!("{:?}", ExportArgs { shard: None, shards: None, force: false, ..args.clone() });
+    let mut dir = BatchDir::open(&args.out, shard, &settings)?;
+    let todo: Vec<&BatchTarget> = mine.iter().copied().filter(|t| !dir.is_done(&t.name)).collect();
+    let skipped = mine.len() - todo.len();
+    eprintln!(
+        "slice {} (from {}): {} of the batch's {} targets; {skipped} already complete, skipped",
+        shard.label(),
+        shard.source,
+        mine.len(),
+        batch.len()
+    );
+    let bar = crate::commands::progress_bar(
+        (todo.len() * job.frames_per_target(phis.len())) as u64,
+        "rendering",
+    );
+    let progress = Arc::new(Progress {
+        complete: AtomicUsize::new(skipped),
+        current: std::sync::Mutex::new(None),
+    });
+    let said = {
+        let (progress, label, total) = (progress.clone(), shard.label(), mine.len());
+        let (out, results) = (args.out.clone(), dir.results_path().to_path_buf());
+        io::OnInterrupt::say(vec![], move || progress.said(&label, total, &out, &results))
+    };
+    let slice = Export { bar: bar.clone(), log: Default::default(), ..*export };
+    let mut failed = 0;
+    for t in &todo {
+        progress.start(&t.name);
+        let staged = dir.stage(&t.name)?;
+        let line = export_target(&slice, shard, t, &staged, job, phis, finder);
+        let complete = line["status"] == "done";
+        io::uninterrupted(|| {
+            if complete {
+                dir.complete(&t.name, staged, &line)?;
+            } else {
+                failed += 1;
+                let message = line["error"].as_str().unwrap_or_default();
+                bar.suspend(|| eprintln!("error: target {}: {message}", t.name));
+                dir.discard(staged, &line)?;
+            }
+            progress.end(complete);
+            Ok::<_, anyhow::Error>(())
+        })?;
+    }
+    drop(said);
+    bar.finish_and_clear();
+    let done = todo.len() - failed;
+    println!(
+        "slice {}: {done} targets exported, {skipped} skipped (already complete), {failed} \
+         failed, into {} (results in {})",
+        shard.label(),
+        args.out.display(),
+        dir.results_path().display()
+    );
+    if failed > 0 {
+        bail!(
+            "{failed} of the slice's {} targets failed (their errors are in {}); a rerun \
+             retries them and skips the complete ones",
+            todo.len(),
+            dir.results_path().display()
+        );
+    }
+    Ok(())
+}
+
+/// Exports target `t` into `staged` with the options of `slice`: its results line, status
+/// `done` with its outputs, or `failed` with the error.
+fn export_target(
+    slice: &Export<'_>,
+    shard: &Shard,
+    t: &BatchTarget,
+    staged: &StagedTarget,
+    job: &Job,
+    phis: &[f32],
+    finder: &Finder<'_>,
+) -> serde_json::Value {
+    let started = std::time::Instant::now();
+    let dir = staged.path();
+    let target = Export { dir, bar: slice.bar.clone(), log: Default::default(), ..*slice };
+    let outcome = t.read(finder).and_then(|(named, found)| {
+        let mut files = Vec::new();
+        if let Some(f) = found {
+            files.push(crate::commands::landmarks::write_beside(dir, &f.file, &f.shape)?);
+        }
+        files.extend(target.target(&named, job, phis)?);
+        Ok(files)
+    });
+    let log = target.log.into_inner();
+    let mut line = serde_json::json!({
+        "target": t.name,
+        "image": t.image,
+        "landmarks": t.landmarks,
+        "shard": shard.label(),
+        "samples": log.samples,
+        "warnings": log.warnings,
+        "seconds": (started.elapsed().as_secs_f64() * 1000.0).round() / 1000.0,
+    });
+    match outcome {
+        Ok(files) => {
+            let names: Vec<String> = files
+                .iter()
+                .filter_map(|f| f.file_name().map(|n| n.to_string_lossy().into_owned()))
+                .collect();
+            line["status"] = "done".into();
+            line["outputs"] = names.into();
+        }
+        Err(e) => {
+            line["status"] = "failed".into();
+            line["error"] = crate::commands::message(&e).into();
+        }
+    }
+    line
+}
+
+/// Where a slice is, for what a signal says.
+struct Progress {
+    /// The slice's targets complete in the folder.
+    complete: AtomicUsize,
+    /// The target being exported.
+    current: std::sync::Mutex<Option<String>>,
+}
+
+impl Progress {
+    fn start(&self, name: &str) {
+        *self.current.lock().unwrap_or_else(std::sync::PoisonError::into_inner) =
+            Some(name.to_string());
+    }
+
+    /// The current target has ended, `complete` or failed.
+    fn end(&self, complete: bool) {
+        if complete {
+            self.complete.fetch_add(1, Ordering::Relaxed);
+        }
+        *self.current.lock().unwrap_or_else(std::sync::PoisonError::into_inner) = None;
+    }
+
+    /// What an interrupted slice `label` of `total` targets says, writing into `out` with its
+    /// log `results`.
+    fn said(&self, label: &str, total: usize, out: &Path, results: &Path) -> String {
+        let complete = self.complete.load(Ordering::Relaxed);
+        let current = self.current.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let what = match current.as_deref() {
+            Some(name) => format!("target {name} was in progress and left nothing"),
+            None => "between two targets".to_string(),
+        };
+        format!(
+            "{what}; {complete} of slice {label}'s {total} targets are complete in {}, each \
+             recorded in {}; the same command again exports the other {}",
+            out.display(),
+            results.display(),
+            total - complete
+        )
+    }
+}
+
 /// Records `settings` in `path` if the batch is new; otherwise refuses other settings.
 fn check_settings(path: &Path, settings: &str) -> Result<()> {
     let record = serde_json::json!({ "version": 1, "settings": settings });
     let text = serde_json::to_string_pretty(&record)? + "\n";
     let dir = path.parent().unwrap_or(Path::new("."));
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".facefuse-")
-        .tempfile_in(dir)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    tmp.write_all(text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))?;
-    // The first slice to get here records the batch; the others read what it recorded.
-    if tmp.persist_noclobber(path).is_ok() {
+    // The first slice to get here records the batch; the others read what it recorded. A
+    // small file: written uninterrupted, so that a signal leaves no temporary file.
+    let recorded = io::uninterrupted(|| {
+        let mut tmp = tempfile::Builder::new()
+            .prefix(".facefuse-")
+            .tempfile_in(dir)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        tmp.write_all(text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok::<_, anyhow::Error>(tmp.persist_noclobber(path).is_ok())
+    })?;
+    if recorded {
         return Ok(());
     }
     let found = std::fs::read_to_string(path)
@@ -317,15 +546,22 @@ mod tests {
         assert!(e.contains("other options than this run's"), "{e}");
 
         let staged = batch.stage("t").unwrap();
-        std::fs::write(staged.join("t.png"), "png").unwrap();
+        let partial = staged.path().to_path_buf();
+        std::fs::write(partial.join("t.png"), "png").unwrap();
         assert!(!batch.is_done("t"));
-        batch.complete("t", &staged, &serde_json::json!({"target": "t"})).unwrap();
-        assert!(batch.is_done("t") && !staged.exists());
+        batch.complete("t", staged, &serde_json::json!({"target": "t"})).unwrap();
+        assert!(batch.is_done("t") && !partial.exists());
         assert_eq!(std::fs::read_to_string(out.join("t.png")).unwrap(), "png");
-        batch.log(&serde_json::json!({"target": "t"})).unwrap();
-        batch.log(&serde_json::json!({"target": "u"})).unwrap();
+        let staged = batch.stage("u").unwrap();
+        std::fs::write(staged.path().join("u.png"), "half").unwrap();
+        batch.discard(staged, &serde_json::json!({"target": "u"})).unwrap();
+        assert!(!batch.is_done("u") && !out.join("u.png").exists());
+        assert_eq!(std::fs::read_dir(out.join(".facefuse-batch/partial")).unwrap().count(), 0);
+        // A line per target, the complete one's before its record.
         let log = std::fs::read_to_string(batch.results_path()).unwrap();
         assert_eq!(log, "{\"target\":\"t\"}\n{\"target\":\"u\"}\n");
+        let record = std::fs::read_to_string(out.join(".facefuse-batch/done/t.json")).unwrap();
+        assert_eq!(record, "{\n  \"target\": \"t\"\n}\n");
 
         let stranger = root.path().join("mine");
         std::fs::create_dir(&stranger).unwrap();

@@ -76,15 +76,28 @@ fn batch(path: &Path) -> Result<Vec<(PathBuf, Option<PathBuf>)>> {
     Ok(pairs)
 }
 
-/// A file stem that names a target in output files, made unique within a batch.
-fn unique_name(stem: &str, taken: &mut std::collections::BTreeSet<String>) -> String {
-    let mut name = stem.to_string();
-    let mut k = 2;
-    while !taken.insert(name.clone()) {
-        name = format!("{stem}-{k}");
-        k += 1;
+/// The names given so far in a batch, and per stem the next number to try after it.
+#[derive(Default)]
+struct Names {
+    taken: std::collections::HashSet<String>,
+    next: std::collections::HashMap<String, usize>,
+}
+
+impl Names {
+    /// A file stem that names a target in output files, made unique within the batch: the stem,
+    /// or else the first of `STEM-2`, `STEM-3`, … not taken. Each stem's count goes on from
+    /// where it stopped (the names before it stay taken), so a listing naming one file 10 000
+    /// times is not 10 000² tries.
+    fn unique(&mut self, stem: &str) -> String {
+        let k = self.next.entry(stem.to_string()).or_insert(1);
+        loop {
+            let name = if *k == 1 { stem.to_string() } else { format!("{stem}-{k}") };
+            *k += 1;
+            if self.taken.insert(name.clone()) {
+                return name;
+            }
+        }
     }
-    name
 }
 
 /// A target of `--targets`, before its files are read.
@@ -164,34 +177,25 @@ impl<'a> Finder<'a> {
 pub(super) fn batch_targets(list: &Path) -> Result<Vec<BatchTarget>> {
     let mut pairs = batch(list)?;
     pairs.sort();
-    let mut taken = std::collections::BTreeSet::new();
+    let mut names = Names::default();
     Ok(pairs
         .into_iter()
         .map(|(image, landmarks)| {
             let stem =
                 image.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
-            BatchTarget { name: unique_name(&stem, &mut taken), image, landmarks }
+            BatchTarget { name: names.unique(&stem), image, landmarks }
         })
         .collect())
 }
 
-/// The targets of this export, and the landmarks found for those given without them (to be
-/// written beside the outputs: `landmarks.pts` for `--target`, `NAME-landmarks.pts` for each
-/// of a batch).
+/// The target of an export that is not a batch (`--targets` is read one target at a time), and
+/// the landmarks found for it where it was given without them (to be written beside the outputs
+/// as `landmarks.pts`).
 pub(super) fn targets(
     args: &ExportArgs,
     dataset: &Dataset,
     finder: &Finder<'_>,
 ) -> Result<(Vec<NamedTarget>, Vec<Found>)> {
-    if let Some(list) = &args.targets {
-        let (mut targets, mut found) = (Vec::new(), Vec::new());
-        for t in batch_targets(list)? {
-            let (target, f) = t.read(finder)?;
-            targets.push(target);
-            found.extend(f);
-        }
-        return Ok((targets, found));
-    }
     if let Some(img) = &args.target {
         let name = img.file_stem().map_or("target".into(), |s| s.to_string_lossy().into_owned());
         let t = BatchTarget { name, image: img.clone(), landmarks: args.target_landmarks.clone() };
@@ -245,4 +249,22 @@ fn default_target(args: &ExportArgs, dataset: &Dataset) -> Result<NamedTarget> {
             landmarks: first.neutral.landmarks.clone(),
         },
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_made_unique_in_order() {
+        let mut names = Names::default();
+        let given: Vec<String> =
+            ["a", "a", "a-2", "a", "b", "a-3"].iter().map(|s| names.unique(s)).collect();
+        // "a-2" the file is taken by the second "a"; the fourth "a" goes on from 3, so the file
+        // "a-3" after it is "a-3-2".
+        assert_eq!(given, ["a", "a-2", "a-2-2", "a-3", "b", "a-3-2"]);
+        let mut many = Names::default();
+        let last = (0..10_000).map(|_| many.unique("face")).last().unwrap();
+        assert_eq!(last, "face-10000");
+    }
 }
