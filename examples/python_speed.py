@@ -1,15 +1,16 @@
-"""What a frame costs from Python against the command line, in one run on one machine: a 512²
-built-in face (s080, the face the model never saw, as `facefuse bench` draws it), its plan
-built once, then `Plan.render(phi)` timed (the render and readback, and the copy into a numpy
-array) against `facefuse bench`'s per-frame render and readback of the same face and size, the
-export's frame without PNG encoding. The two are run alternately, three times each.
+"""What a frame costs from Python against Rust, in one run on one machine: a 512² built-in face
+(s080, the face the model never saw, written by `facefuse synth`), its plan built once, then
+`Plan.render(phi)` timed (the render and readback, and the copy into a numpy array) against the
+export's render and readback of the same photo, landmarks and plan without PNG encoding
+(`examples/frame_time.rs`). The two are run alternately, seven times each; lavapipe's frame
+times jump between two levels from one run to the next, so both the median and the fastest of
+the runs' medians are reported.
 
     pip install .   # an optimized build
-    cargo build --release
-    python examples/python_speed.py target/release/facefuse
+    cargo build --release --example frame_time
+    python examples/python_speed.py target/release
 """
 
-import json
 import statistics
 import subprocess
 import sys
@@ -42,42 +43,42 @@ def python_ms(fx, image, points) -> float:
     return statistics.median(times)
 
 
-def cli_ms(binary: str) -> float:
+def rust_ms(build: Path, face: Path) -> float:
     out = subprocess.run(
-        [binary, "bench", "--sizes", str(SIZE), "--photo", "0x0", "--repeats", str(FRAMES), "--json"],
+        [str(build / "examples" / "frame_time"), str(face / "neutral.png"), str(face / "neutral.pts")],
         check=True,
         capture_output=True,
         text=True,
     ).stdout
-    report = json.loads(out)
-    (row,) = [r for r in report["sizes"] if r["size"] == SIZE]
-    return row["gpu_ms"]
+    return float(out.strip())
 
 
 def main() -> int:
-    binary = sys.argv[1] if len(sys.argv) > 1 else "target/release/facefuse"
-    with tempfile.TemporaryDirectory() as tmp:
-        data = Path(tmp) / "faces"
-        subprocess.run(
-            [binary, "synth", "--subjects", "81", "--size", str(SIZE), "--out", str(data)],
-            check=True,
-            capture_output=True,
-        )
-        face = data / "s080"
-        image = facefuse.read_image(next(face.glob("*neutral*.png")))
-        points = pts(next(face.glob("*neutral*.pts")))
+    build = Path(sys.argv[1] if len(sys.argv) > 1 else "target/release")
     fx = facefuse.Synthesizer()
     if not fx.gpu:
         print("no GPU adapter: the comparison is of the GPU path", file=sys.stderr)
         return 1
-    py, cli = [], []
-    for _ in range(3):
-        py.append(python_ms(fx, image, points))
-        cli.append(cli_ms(binary))
-    p, c = statistics.median(py), statistics.median(cli)
-    print(f"{SIZE}² frame: Python Plan.render {p:.2f} ms (runs {', '.join(f'{v:.2f}' for v in py)})")
-    print(f"{SIZE}² frame: CLI render + readback {c:.2f} ms (runs {', '.join(f'{v:.2f}' for v in cli)})")
-    print(f"Python / CLI = {p / c:.2f}; crossing into Python and the numpy copy: {p - c:.2f} ms a frame")
+    with tempfile.TemporaryDirectory() as tmp:
+        data = Path(tmp) / "faces"
+        subprocess.run(
+            [str(build / "facefuse"), "synth", "--subjects", "81", "--size", str(SIZE), "--out", str(data)],
+            check=True,
+            capture_output=True,
+        )
+        face = data / "s080"
+        image = facefuse.read_image(face / "neutral.png")
+        points = pts(face / "neutral.pts")
+        py, cli = [], []
+        for _ in range(7):
+            py.append(python_ms(fx, image, points))
+            cli.append(rust_ms(build, face))
+    for name, runs in (("Python Plan.render", py), ("Rust render + readback", cli)):
+        listed = ", ".join(f"{v:.2f}" for v in runs)
+        print(f"{SIZE}² frame, {name}: median {statistics.median(runs):.2f} ms, fastest {min(runs):.2f} ms (runs {listed})")
+    for what, f in (("median", statistics.median), ("fastest", min)):
+        p, c = f(py), f(cli)
+        print(f"Python / Rust by the {what}: {p / c:.2f} ({p - c:+.2f} ms a frame: the call and the numpy copy)")
     return 0
 
 
