@@ -340,6 +340,9 @@ fn write_export(
                     found.push(f.file);
                 }
                 written(export.target(&named, job, phis)?);
+                // What the target's plans noted is a slice's results line; a batch written
+                // whole keeps none (kept, it grew by a sample record a target).
+                export.log.take();
             }
         }
     }
