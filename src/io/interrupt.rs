@@ -37,15 +37,10 @@ thread_local! {
 
 /// A registration for an interrupted run, undone when dropped: a path this process is writing
 /// (removed on a signal), or a message (said on a signal, after `interrupted: `).
+#[derive(Debug)]
 #[must_use = "the registration ends when it is dropped"]
 pub struct OnInterrupt {
     id: u64,
-}
-
-impl std::fmt::Debug for OnInterrupt {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("OnInterrupt").field("id", &self.id).finish()
-    }
 }
 
 impl OnInterrupt {

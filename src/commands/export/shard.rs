@@ -193,7 +193,7 @@ impl BatchDir {
         io::uninterrupted(|| {
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot write {}", dir.display()))?;
-            Ok(StagedTarget { interrupt: io::OnInterrupt::remove(vec![dir.clone()]), path: dir })
+            Ok(StagedTarget { _interrupt: io::OnInterrupt::remove(vec![dir.clone()]), path: dir })
         })
     }
 
@@ -251,25 +251,17 @@ impl BatchDir {
 }
 
 /// A target's staging folder in the batch's bookkeeping, which a signal removes.
+#[derive(Debug)]
 pub struct StagedTarget {
     path: PathBuf,
     /// Its registration with the signal handler.
-    interrupt: io::OnInterrupt,
+    _interrupt: io::OnInterrupt,
 }
 
 impl StagedTarget {
     /// The folder to write the target into.
     pub fn path(&self) -> &Path {
         &self.path
-    }
-}
-
-impl std::fmt::Debug for StagedTarget {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("StagedTarget")
-            .field("path", &self.path)
-            .field("interrupt", &self.interrupt)
-            .finish()
     }
 }
 
