@@ -101,14 +101,8 @@ pub fn to_array(py: Python<'_>, image: RgbaImage, channels: usize) -> Bound<'_, 
     let (w, h) = (image.width() as usize, image.height() as usize);
     let data = match channels {
         4 => image.into_raw(),
-        c => {
-            let raw = image.into_raw();
-            let mut out = vec![0u8; w * h * c];
-            for (to, from) in out.chunks_exact_mut(c).zip(raw.chunks_exact(4)) {
-                to.copy_from_slice(&from[..c]);
-            }
-            out
-        }
+        3 => rgb_of(&image.into_raw()),
+        _ => image.into_raw().chunks_exact(4).map(|p| p[0]).collect(),
     };
     let array = if channels == 1 {
         Array2::from_shape_vec((h, w), data).map(|a| a.into_pyarray(py).into_any())
@@ -116,6 +110,23 @@ pub fn to_array(py: Python<'_>, image: RgbaImage, channels: usize) -> Bound<'_, 
         Array3::from_shape_vec((h, w, channels), data).map(|a| a.into_pyarray(py).into_any())
     };
     array.unwrap_or_else(|_| py.None().into_bound(py))
+}
+
+/// The RGB bytes of RGBA bytes, four pixels at a time (a shape the compiler turns into one
+/// byte shuffle per 16 bytes).
+fn rgb_of(rgba: &[u8]) -> Vec<u8> {
+    let mut out = vec![0u8; rgba.len() / 4 * 3];
+    for (to, from) in out.chunks_exact_mut(12).zip(rgba.chunks_exact(16)) {
+        let f: [u8; 16] = from.try_into().unwrap_or([0; 16]);
+        to.copy_from_slice(&[
+            f[0], f[1], f[2], f[4], f[5], f[6], f[8], f[9], f[10], f[12], f[13], f[14],
+        ]);
+    }
+    let done = rgba.len() / 16 * 4;
+    for (to, from) in out[done * 3..].chunks_exact_mut(3).zip(rgba[done * 4..].chunks_exact(4)) {
+        to.copy_from_slice(&from[..3]);
+    }
+    out
 }
 
 /// 68 landmarks from a 68×2 `float64` array, each finite and within the photo (with a margin of
