@@ -179,6 +179,16 @@ pub fn write_png(path: &Path, image: &image::RgbaImage) -> std::io::Result<()> {
 /// Encodes an RGBA image as PNG bytes (fast compression, adaptive filters: a good size for
 /// photographs at a fraction of the default level's time).
 pub fn encode_png(image: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
+    encode_png_of(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::Rgba8)
+}
+
+/// [`encode_png`] of raw pixels of any colour type (8-bit grey for CK+'s frames, say).
+pub fn encode_png_of(
+    pixels: &[u8],
+    width: u32,
+    height: u32,
+    colour: image::ExtendedColorType,
+) -> std::io::Result<Vec<u8>> {
     use image::ImageEncoder as _;
     let mut bytes = Vec::new();
     image::codecs::png::PngEncoder::new_with_quality(
@@ -186,7 +196,7 @@ pub fn encode_png(image: &image::RgbaImage) -> std::io::Result<Vec<u8>> {
         image::codecs::png::CompressionType::Fast,
         image::codecs::png::FilterType::Adaptive,
     )
-    .write_image(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::Rgba8)
+    .write_image(pixels, width, height, colour)
     .map_err(std::io::Error::other)?;
     Ok(bytes)
 }

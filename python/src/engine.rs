@@ -267,13 +267,8 @@ impl Plan {
     /// The frame at `weights`, one per part, each in [0, 1].
     fn frame(&mut self, weights: &[f32]) -> PyResult<RgbaImage> {
         let plans = &self.built.plans;
-        if weights.len() != plans.len() || !weights.iter().all(|w| (0.0..=1.0).contains(w)) {
-            return Err(input(format!(
-                "a plan of {} expressions got the intensities {weights:?}; each is a number in \
-                 [0, 1]",
-                plans.len()
-            )));
-        }
+        facefuse::plan::mix::check_weights(plans.len(), weights)
+            .map_err(|e| input(e.to_string()))?;
         match &mut self.renderer {
             Renderer::Gpu(r) => r.render(weights),
             Renderer::Cpu => {
@@ -306,13 +301,8 @@ impl Plan {
         mut weights: Vec<f32>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let parts: Vec<&SynthesisPlan> = self.built.plans.iter().collect();
-        if weights.len() != parts.len() {
-            return Err(input(format!(
-                "{} intensities for a plan of {} expressions",
-                weights.len(),
-                parts.len()
-            )));
-        }
+        facefuse::plan::mix::check_weights(parts.len(), &weights)
+            .map_err(|e| input(e.to_string()))?;
         // The parts were checked to be one mix when the plan was built.
         facefuse::plan::mix::unfold(&parts, &mut weights);
         let image = py.detach(|| self.frame(&weights))?;

@@ -168,7 +168,7 @@ def test_the_unknown_expression_message_is_the_clis(tmp_path):
     assert str(caught.value) in out.stderr, (str(caught.value), out.stderr)
 
 
-def test_threads_render_in_parallel_and_agree(fx, photo, landmarks):
+def test_plans_render_on_two_threads_at_once_as_on_one(fx, photo, landmarks):
     plans = [fx.plan(photo, e, landmarks=landmarks) for e in ("happy", "sadness")]
     alone = [p.render(0.7) for p in plans]
     results = [None, None]

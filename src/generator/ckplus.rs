@@ -147,20 +147,6 @@ pub fn num_frames(seed: u64, num_subjects: usize) -> usize {
     plan(seed, num_subjects).iter().map(|s| s.num_frames).sum()
 }
 
-/// Encodes a grey image as PNG (CK+'s frames are 8-bit grey).
-fn encode_grey_png(image: &image::GrayImage) -> std::io::Result<Vec<u8>> {
-    use image::ImageEncoder as _;
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new_with_quality(
-        &mut bytes,
-        image::codecs::png::CompressionType::Fast,
-        image::codecs::png::FilterType::Adaptive,
-    )
-    .write_image(image.as_raw(), image.width(), image.height(), image::ExtendedColorType::L8)
-    .map_err(std::io::Error::other)?;
-    Ok(bytes)
-}
-
 /// An I/O error naming its file.
 fn at(path: &Path) -> impl Fn(std::io::Error) -> std::io::Error + '_ {
     move |e| std::io::Error::new(e.kind(), format!("{}: {e}", path.display()))
@@ -198,7 +184,10 @@ pub fn write(
         let (rgba, mut shape) = person.render_posed(expression, &seq.pose);
         let stem = format!("{}_{}_{:08}", subject_id(seq.subject), seq.name, index + 1);
         let image_path = folder("cohn-kanade-images", seq).join(format!("{stem}.png"));
-        let mut png = encode_grey_png(&image::imageops::grayscale(&rgba))?;
+        // CK+'s frames are 8-bit grey.
+        let grey = image::imageops::grayscale(&rgba);
+        let colour = image::ExtendedColorType::L8;
+        let mut png = crate::io::encode_png_of(grey.as_raw(), grey.width(), grey.height(), colour)?;
         let fault = fault(seq, index);
         if fault == Fault::TruncatedImage {
             png.truncate(png.len() / 2);

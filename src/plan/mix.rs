@@ -89,15 +89,9 @@ impl<'a> Mix<'a> {
         self.parts[0]
     }
 
-    /// Checks intensities for this mix: one per part, each in [0, 1].
+    /// Checks intensities for this mix: one per part, each in [0, 1] ([`check_weights`]).
     pub fn check_weights(&self, weights: &[f32]) -> Result<(), MixError> {
-        let ok =
-            weights.len() == self.parts.len() && weights.iter().all(|w| (0.0..=1.0).contains(w));
-        if ok {
-            Ok(())
-        } else {
-            Err(MixError::Weights { parts: self.parts.len(), weights: weights.to_vec() })
-        }
+        check_weights(self.parts.len(), weights)
     }
 
     /// Vertex positions at intensities `weights` (one per part; missing ones count 0):
@@ -168,6 +162,16 @@ impl Weights for Vec<f32> {
 impl<T: Weights + ?Sized> Weights for &T {
     fn weights(&self) -> &[f32] {
         (**self).weights()
+    }
+}
+
+/// Checks intensities for a mix of `parts` parts: one per part, each in [0, 1]; for a caller that
+/// keeps the plans of a mix (as [`mixed_positions`]).
+pub fn check_weights(parts: usize, weights: &[f32]) -> Result<(), MixError> {
+    if weights.len() == parts && weights.iter().all(|w| (0.0..=1.0).contains(w)) {
+        Ok(())
+    } else {
+        Err(MixError::Weights { parts, weights: weights.to_vec() })
     }
 }
 
